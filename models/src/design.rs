@@ -1,0 +1,195 @@
+//! The GTM design model in English units, built exactly as seed 004 Appendix B
+//! (`gtmpolymod.m`) builds it: Taylor trigonometry, a least-squares quadratic fit of `1/U`
+//! over 100-200 ft/s, the engine and aero polynomials, degree-5 truncation; then trimmed by a
+//! Newton solve at U = 150 ft/s level flight and shifted to trim (open loop, inputs held).
+//!
+//! States `[U (ft/s), alpha (rad), q (rad/s), theta (rad)]`, inputs `[dthr (0..1), de (rad)]`.
+//! Print error handled (seeds README): `sinh`/`cosih` in Fx/Fz are `sinth`/`costh`.
+
+use crate::linear::least_squares;
+use crate::model::{newton, HeldInput, Interval, PolyModel, Published, Shape, StateInfo};
+use crate::poly::Poly;
+use std::f64::consts::PI;
+
+const R2D: f64 = 180.0 / PI;
+const D2R: f64 = PI / 180.0;
+
+// Variable order of the construction: x = [eas, alp, q, theta], u = [dthr, de].
+const N: usize = 6;
+const EAS: usize = 0;
+const ALP: usize = 1;
+const Q: usize = 2;
+const THETA: usize = 3;
+const DTHR: usize = 4;
+const DE: usize = 5;
+
+/// Trim equivalent airspeed (ft/s), 004 Sec 4.
+pub const U_TRIM: f64 = 150.0;
+
+fn cosd(x: f64) -> f64 {
+    (x * D2R).cos()
+}
+fn sind(x: f64) -> f64 {
+    (x * D2R).sin()
+}
+
+/// The open-loop state derivatives over `[eas, alp, q, theta, dthr, de]`, truncated to
+/// degree 5 as `cleanpoly(xdot, [], 0:5)` does.
+pub fn open_loop() -> Vec<Poly> {
+    let v = |i| Poly::var(N, i);
+    let c = |x| Poly::constant(N, x);
+    let (eas, alp, q, theta, dthr, de) = (v(EAS), v(ALP), v(Q), v(THETA), v(DTHR), v(DE));
+
+    // ----- Constants
+    let g = 32.17405; // ft/s^2
+    let rho0 = 0.002375; // slugs/ft^3
+    let sref = 5.9018; // ft^2
+    let mass = 1.5416; // slugs
+    let cbar = 0.9153; // ft
+    let iyy = 4.2540; // slug ft^2
+
+    // ----- Trig approximations
+    let sinth = &theta - &theta.pow(3).scale(1.0 / 6.0);
+    let costh = c(1.0) - theta.pow(2).scale(0.5);
+    let sinalp = &alp - &alp.pow(3).scale(1.0 / 6.0);
+    let cosalp = c(1.0) - alp.pow(2).scale(0.5);
+
+    // ----- Second-order least-squares fit of 1/eas over [100, 200] ft/s, 100 points.
+    let (umin, umax, npts) = (100.0, 200.0, 100usize);
+    let urange: Vec<f64> = (0..npts).map(|k| umin + (umax - umin) * k as f64 / (npts - 1) as f64).collect();
+    let aa: Vec<f64> = urange.iter().flat_map(|u| [1.0, *u, u * u]).collect();
+    let bb: Vec<f64> = urange.iter().map(|u| 1.0 / u).collect();
+    let cc = least_squares(&aa, npts, 3, &bb);
+    let eas_inv = c(cc[0]) + eas.scale(cc[1]) + eas.pow(2).scale(cc[2]);
+
+    // ----- Engine model: direction cosines from engine to body axes (left engine).
+    let engl_ang = [0.0, 2.1460, 1.6830];
+    let delta_l_eng = [0.4498, -1.1833, 0.2976];
+    let dcv_leng = [
+        cosd(engl_ang[1]) * cosd(engl_ang[2]),
+        -sind(engl_ang[2]),
+        sind(engl_ang[1]) * cosd(engl_ang[2]),
+    ];
+    let (b2, b1, b0) = (8.871, 9.151, 1.04);
+    let tdthr = c(b0) + dthr.scale(b1) + dthr.pow(2).scale(b2);
+    let tx = tdthr.scale(dcv_leng[0]);
+    let tz = tdthr.scale(dcv_leng[2]);
+
+    // ----- Aero coefficient models (constant eas in the denominators of Czq, Cmq).
+    let qbar = eas.pow(2).scale(0.5 * rho0);
+    let eas_nom = 152.0;
+    let cubic = |a3: f64, a2: f64, a1: f64, a0: f64| {
+        alp.pow(3).scale(a3) + alp.pow(2).scale(a2) + alp.scale(a1) + c(a0)
+    };
+    let cxa = cubic(-1.0667e-005 * R2D.powi(3), -3.9326e-004 * R2D.powi(2), 0.0129 * R2D, -0.0414);
+    let cx = cxa; // Cxde = Cxq = 0
+    let cza = cubic(-4.6405e-006 * R2D.powi(3), 0.0029 * R2D.powi(2), -0.1101 * R2D, -0.0045);
+    let czde = -0.0083 * R2D;
+    let czq = -24.0 * (0.5 * cbar / eas_nom);
+    let cz = cza + de.scale(czde) + q.scale(czq);
+    let cma = cubic(-1.0904e-004 * R2D.powi(3), 0.0022 * R2D.powi(2), -0.0348 * R2D, 0.1553);
+    let cmde = -0.032 * R2D;
+    let cmq = -45.0 * (0.5 * cbar / eas_nom);
+    let cm = cma + de.scale(cmde) + q.scale(cmq);
+
+    // ----- Forces / moments
+    let neng = 2.0;
+    let fx = (&qbar * &cx).scale(sref) + tx.scale(neng) - sinth.scale(mass * g);
+    let fz = (&qbar * &cz).scale(sref) + tz.scale(neng) + costh.scale(mass * g);
+    let my = (&qbar * &cm).scale(sref * cbar) + tx.scale(neng * delta_l_eng[2]);
+
+    // ----- State derivatives
+    let xdot = [
+        (&fx * &cosalp + &fz * &sinalp).scale(1.0 / mass),
+        (&eas_inv * &(&fz * &cosalp - &fx * &sinalp)).scale(1.0 / mass) + q.clone(),
+        my.scale(1.0 / iyy),
+        q,
+    ];
+    xdot.iter().map(|p| p.truncate_degree(5)).collect()
+}
+
+/// Level-flight trim at `U = u`: `q = 0`, `theta = alpha`, solving for `(alpha, dthr, de)`.
+pub fn level_trim(f: &[Poly], u: f64) -> (Vec<f64>, f64) {
+    let point = |w: &[f64]| vec![u, w[0], 0.0, w[0], w[1], w[2]];
+    let g = |w: &[f64]| {
+        let x = point(w);
+        vec![f[0].eval(&x), f[1].eval(&x), f[2].eval(&x)]
+    };
+    let (w, res) = newton(g, &[0.05, 0.1, 0.05], 1e-13, 60);
+    (point(&w), res)
+}
+
+/// `gtm-design`: the 004 design model, open loop at its 150 ft/s trim, shifted to trim.
+/// Default shape `N = D^-2`, `D = diag(50 ft/s, 20 deg, 50 deg/s, 20 deg)`, so that the
+/// paper's `p(z) = z'z` with `z = D^-1 (x - x_trim)` is `x' N x`.
+pub fn design_model() -> PolyModel {
+    let f = open_loop();
+    let (trim, _) = level_trim(&f, U_TRIM);
+    let subs: Vec<Poly> = (0..N)
+        .map(|i| match i {
+            DTHR | DE => Poly::constant(N, trim[i]),
+            _ => Poly::var(N, i),
+        })
+        .collect();
+    let map = [Some(0), Some(1), Some(2), Some(3), None, None];
+    let shift = [trim[EAS], trim[ALP], trim[Q], trim[THETA]];
+    let fs: Vec<Poly> = f.iter().map(|p| p.compose(&subs).remap_vars(4, &map).shift(&shift)).collect();
+    let pubs = [
+        ("beta_lin", 1.89e-5, "004 Sec 4"),
+        ("beta_lower_deg2", 0.21, "004 Sec 4 (362.9 s)"),
+        ("beta_lower_deg4", 1.86, "004 Sec 4 (7074.8 s)"),
+        ("beta_mc", 3.13, "004 Sec 4"),
+    ];
+    PolyModel {
+        name: "gtm-design".into(),
+        description: "GTM design model, English units, open loop at 150 ft/s level flight (004 Appendix B)".into(),
+        source: "004 Appendix B (gtmpolymod.m), trimmed at U = 150 ft/s".into(),
+        states: vec![
+            StateInfo { name: "U".into(), unit: "ft/s".into(), trim: trim[EAS] },
+            StateInfo { name: "alpha".into(), unit: "rad".into(), trim: trim[ALP] },
+            StateInfo { name: "q".into(), unit: "rad/s".into(), trim: trim[Q] },
+            StateInfo { name: "theta".into(), unit: "rad".into(), trim: trim[THETA] },
+        ],
+        held_inputs: vec![
+            HeldInput { name: "dthr".into(), unit: "1".into(), trim: trim[DTHR] },
+            HeldInput { name: "de".into(), unit: "rad".into(), trim: trim[DE] },
+        ],
+        f: fs,
+        shapes: vec![Shape::from_radii("D", &[50.0, 20.0 * D2R, 50.0 * D2R, 20.0 * D2R])],
+        // 1/U is fitted over 100-200 ft/s; the Taylor trigonometry is accurate to a few
+        // percent within +-45 deg; 004 gives no pitch-rate range (100 deg/s assumed here).
+        validity: Some(vec![
+            Interval { lo: 100.0, hi: 200.0 },
+            Interval { lo: -45.0 * D2R, hi: 45.0 * D2R },
+            Interval { lo: -100.0 * D2R, hi: 100.0 * D2R },
+            Interval { lo: -45.0 * D2R, hi: 45.0 * D2R },
+        ]),
+        published: pubs
+            .iter()
+            .map(|(k, v, s)| Published { key: k.to_string(), value: *v, source: s.to_string() })
+            .collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trim_matches_004() {
+        let f = open_loop();
+        let (t, res) = level_trim(&f, U_TRIM);
+        assert!(res < 1e-10, "residual {res}");
+        assert!((t[ALP] - 0.0458).abs() < 5e-5, "alpha {}", t[ALP]);
+        assert!((t[DTHR] - 0.0859).abs() < 5e-5, "dthr {}", t[DTHR]);
+        assert!((t[DE] - 0.0463).abs() < 5e-5, "de {}", t[DE]);
+    }
+
+    #[test]
+    fn model_is_degree_five_and_stable() {
+        let m = design_model();
+        assert!(m.degree() <= 5);
+        assert!(m.equilibrium_residual() < 1e-9);
+        assert!(m.eigenvalues().iter().all(|e| e.0 < 0.0), "{:?}", m.eigenvalues());
+    }
+}

@@ -1,0 +1,25 @@
+//! roaguard-models: polynomial algebra, the aircraft models of the seed papers, model files
+//! and simulation.
+//!
+//! Conventions (kept here, used everywhere):
+//! - monomial order: graded lexicographic, see [`mono`];
+//! - model coordinates: shifted to trim, in the model's own units, see [`model`].
+#![deny(missing_docs)]
+
+pub mod catalog;
+pub mod design;
+pub mod f18;
+pub mod gtm;
+pub mod linear;
+pub mod model;
+pub mod modelfile;
+pub mod mono;
+pub mod parse;
+pub mod poly;
+pub mod sim;
+pub mod toy;
+
+pub use catalog::{builtin, load_model, BUILTIN_NAMES};
+pub use model::PolyModel;
+pub use mono::Mono;
+pub use poly::Poly;

@@ -1,0 +1,268 @@
+//! The polynomial aircraft model type shared by every part of roaguard.
+//!
+//! **Coordinates.** A model's vector field `f` is written in *shifted* coordinates
+//! `x = x_phys - x_trim`, in the model's own units (the units listed per state), with the trim
+//! point at the origin. Shape matrices `N` are in the same shifted coordinates and units, so
+//! `p(x) = x' N x`. The validity box is in *physical* units (absolute values, as the papers
+//! state them).
+
+use crate::linear;
+use crate::poly::{jacobian_at, Poly};
+use serde::{Deserialize, Serialize};
+
+/// One state of a model.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StateInfo {
+    /// Name used in expressions and reports (`alpha`).
+    pub name: String,
+    /// Unit of the state (`rad`, `rad/s`, `m/s`, `ft/s`).
+    pub unit: String,
+    /// Trim value in physical units.
+    pub trim: f64,
+}
+
+/// An input held fixed (at trim, or through a feedback law written into `f`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HeldInput {
+    /// Input name (`delta_elev`).
+    pub name: String,
+    /// Unit (`rad`, `%`).
+    pub unit: String,
+    /// Trim value in physical units.
+    pub trim: f64,
+}
+
+/// A named shape matrix `N` (row-major, shifted coordinates, model units).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Shape {
+    /// Name (`N1`).
+    pub name: String,
+    /// Row-major `n x n` symmetric positive definite matrix.
+    pub matrix: Vec<f64>,
+}
+
+impl Shape {
+    /// `N = diag(r)^-2` from the semi-axes `r` of the unit ellipsoid.
+    pub fn from_radii(name: &str, radii: &[f64]) -> Shape {
+        let n = radii.len();
+        let mut m = vec![0.0; n * n];
+        for (i, r) in radii.iter().enumerate() {
+            m[i * n + i] = 1.0 / (r * r);
+        }
+        Shape {
+            name: name.into(),
+            matrix: m,
+        }
+    }
+
+    /// `p(x) = x' N x`.
+    pub fn eval(&self, x: &[f64]) -> f64 {
+        let n = x.len();
+        let mut s = 0.0;
+        for i in 0..n {
+            for j in 0..n {
+                s += x[i] * self.matrix[i * n + j] * x[j];
+            }
+        }
+        s
+    }
+}
+
+/// A closed interval `[lo, hi]`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Interval {
+    /// Lower end.
+    pub lo: f64,
+    /// Upper end.
+    pub hi: f64,
+}
+
+/// A number a seed paper publishes for this model, kept beside the model for comparison.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Published {
+    /// What it is (`beta_lower_deg6`, `beta_mc`, `gamma`).
+    pub key: String,
+    /// The printed value.
+    pub value: f64,
+    /// Where it is printed (`000 Sec 4.1`).
+    pub source: String,
+}
+
+/// A polynomial vector field `xdot = f(x)` in shifted coordinates, with its metadata.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PolyModel {
+    /// Model name (`gtm-sp-cubic`).
+    pub name: String,
+    /// One-line description.
+    pub description: String,
+    /// Where the model comes from (seed and equations).
+    pub source: String,
+    /// States in order.
+    pub states: Vec<StateInfo>,
+    /// Inputs held at trim or closed through feedback.
+    pub held_inputs: Vec<HeldInput>,
+    /// Right-hand sides in shifted coordinates, one per state.
+    pub f: Vec<Poly>,
+    /// Named shape matrices; the first is the default.
+    pub shapes: Vec<Shape>,
+    /// Region of validity of the polynomial approximation (physical units), if known.
+    pub validity: Option<Vec<Interval>>,
+    /// The seeds' published numbers for this model.
+    pub published: Vec<Published>,
+}
+
+impl PolyModel {
+    /// Number of states.
+    pub fn dim(&self) -> usize {
+        self.states.len()
+    }
+
+    /// State names.
+    pub fn state_names(&self) -> Vec<&str> {
+        self.states.iter().map(|s| s.name.as_str()).collect()
+    }
+
+    /// Highest degree of the vector field.
+    pub fn degree(&self) -> u32 {
+        self.f.iter().map(|p| p.degree()).max().unwrap_or(0)
+    }
+
+    /// Linearisation `A = df/dx` at the origin (row-major).
+    pub fn linearization(&self) -> Vec<f64> {
+        jacobian_at(&self.f, &vec![0.0; self.dim()])
+    }
+
+    /// Eigenvalues of the linearisation, `(re, im)` pairs.
+    pub fn eigenvalues(&self) -> Vec<(f64, f64)> {
+        linear::eigenvalues(&self.linearization(), self.dim())
+    }
+
+    /// `max_i |f_i(0)|`: how far the origin is from an equilibrium.
+    pub fn equilibrium_residual(&self) -> f64 {
+        let z = vec![0.0; self.dim()];
+        self.f.iter().map(|p| p.eval(&z).abs()).fold(0.0, f64::max)
+    }
+
+    /// The shape named `name`.
+    pub fn shape(&self, name: &str) -> Option<&Shape> {
+        self.shapes.iter().find(|s| s.name == name)
+    }
+
+    /// The default shape (the paper's for this model).
+    pub fn default_shape(&self) -> &Shape {
+        &self.shapes[0]
+    }
+
+    /// Trim point in physical units.
+    pub fn trim(&self) -> Vec<f64> {
+        self.states.iter().map(|s| s.trim).collect()
+    }
+
+    /// The published value with this key.
+    pub fn published(&self, key: &str) -> Option<f64> {
+        self.published.iter().find(|p| p.key == key).map(|p| p.value)
+    }
+
+    /// A 64-bit FNV-1a fingerprint of the vector field's coefficients and the trim point,
+    /// so that a certificate can be tied to the exact model it was computed for.
+    pub fn fingerprint(&self) -> u64 {
+        let mut h = roaguard_shared::Fnv1a::new();
+        h.write(&(self.dim() as u64).to_le_bytes());
+        for s in &self.states {
+            h.write(&s.trim.to_bits().to_le_bytes());
+        }
+        for p in &self.f {
+            h.write(&(p.len() as u64).to_le_bytes());
+            for (m, c) in p.terms() {
+                h.write(&m.packed().to_le_bytes());
+                h.write(&c.to_bits().to_le_bytes());
+            }
+        }
+        h.finish()
+    }
+
+    /// Checks internal consistency: dimensions, finite numbers, shapes positive definite.
+    pub fn validate(&self) -> Result<(), String> {
+        let n = self.dim();
+        if n == 0 || n > crate::mono::MAX_VARS {
+            return Err(format!("a model needs 1 to {} states, found {n}", crate::mono::MAX_VARS));
+        }
+        if self.f.len() != n {
+            return Err(format!("{} right-hand sides for {n} states", self.f.len()));
+        }
+        for (i, p) in self.f.iter().enumerate() {
+            if p.nvars() != n {
+                return Err(format!("right-hand side of '{}' has {} variables", self.states[i].name, p.nvars()));
+            }
+            if p.terms().any(|(_, c)| !c.is_finite()) {
+                return Err(format!("right-hand side of '{}' has a non-finite coefficient", self.states[i].name));
+            }
+        }
+        if self.shapes.is_empty() {
+            return Err("a model needs at least one shape matrix".into());
+        }
+        for s in &self.shapes {
+            if s.matrix.len() != n * n {
+                return Err(format!("shape '{}' must be {n}x{n}", s.name));
+            }
+            for i in 0..n {
+                for j in 0..n {
+                    if (s.matrix[i * n + j] - s.matrix[j * n + i]).abs() > 1e-12 * s.matrix[i * n + j].abs().max(1.0) {
+                        return Err(format!("shape '{}' is not symmetric", s.name));
+                    }
+                }
+            }
+            if linear::sqrt_factor(&s.matrix, n).is_none() {
+                return Err(format!("shape '{}' is not positive definite", s.name));
+            }
+        }
+        if let Some(v) = &self.validity {
+            if v.len() != n {
+                return Err(format!("validity box has {} intervals for {n} states", v.len()));
+            }
+            for (i, iv) in v.iter().enumerate() {
+                if !(iv.lo < iv.hi) || !(iv.lo <= self.states[i].trim && self.states[i].trim <= iv.hi) {
+                    return Err(format!(
+                        "validity interval of '{}' is [{}, {}], which must be ordered and contain the trim {}",
+                        self.states[i].name, iv.lo, iv.hi, self.states[i].trim
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Solves `g(u) = 0` by Newton's method with a finite-difference Jacobian, from `u0`.
+/// Returns the root and the final residual norm (max-abs).
+pub fn newton(g: impl Fn(&[f64]) -> Vec<f64>, u0: &[f64], tol: f64, max_iter: usize) -> (Vec<f64>, f64) {
+    let n = u0.len();
+    let mut u = u0.to_vec();
+    let mut r = g(&u);
+    for _ in 0..max_iter {
+        let norm = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        if norm < tol {
+            break;
+        }
+        let mut jac = vec![0.0; n * n];
+        for j in 0..n {
+            let h = 1e-7 * u[j].abs().max(1e-3);
+            let mut up = u.clone();
+            up[j] += h;
+            let mut um = u.clone();
+            um[j] -= h;
+            let (rp, rm) = (g(&up), g(&um));
+            for i in 0..n {
+                jac[i * n + j] = (rp[i] - rm[i]) / (2.0 * h);
+            }
+        }
+        let Some(inv) = linear::inverse(&jac, n) else { break };
+        for i in 0..n {
+            let step: f64 = (0..n).map(|j| inv[i * n + j] * r[j]).sum();
+            u[i] -= step;
+        }
+        r = g(&u);
+    }
+    let norm = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    (u, norm)
+}

@@ -1,0 +1,332 @@
+//! The text model format (TOML) that users write their own models in, and that every
+//! built-in model exports to (`roaguard models export NAME`).
+//!
+//! ```toml
+//! format = 1
+//! name = "my-model"
+//! description = "..."
+//! source = "..."
+//!
+//! [parameters]            # optional named constants usable in the expressions
+//! k = 0.0698
+//!
+//! [[states]]              # in order; trim and validity in physical units
+//! name = "alpha"
+//! unit = "rad"
+//! trim = 0.04924
+//! valid = [-0.0873, 0.873]
+//!
+//! [[held_inputs]]         # optional: inputs held at trim (documentation)
+//! name = "delta_th"
+//! unit = "%"
+//! trim = 14.33
+//!
+//! [dynamics]              # one right-hand side per state, in SHIFTED coordinates:
+//! alpha = "-1.49*alpha^3 + 0.92*q"   # each state name means its deviation from trim
+//!
+//! [[shapes]]              # first is the default; `diag` or full `matrix` (rows)
+//! name = "N1"
+//! diag = [8.2, 1.3]
+//!
+//! [[published]]           # optional: the paper's numbers, for comparison
+//! key = "beta_lower_N1"
+//! value = 1.76
+//! source = "000 Sec 4.1"
+//! ```
+//! Errors name the file, the line and the field.
+
+use crate::model::{HeldInput, Interval, PolyModel, Published, Shape, StateInfo};
+use crate::parse::{parse_poly, Scope};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::Path;
+use toml::Spanned;
+
+/// Version of the model format this build reads and writes.
+pub const MODEL_FORMAT: u32 = 1;
+
+/// A model-file error: file, line (1-based, when known), field, message.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelFileError {
+    /// File path as given.
+    pub file: String,
+    /// Line of the offending field.
+    pub line: Option<usize>,
+    /// Field path (`dynamics.q`).
+    pub field: String,
+    /// What is wrong and what was expected.
+    pub message: String,
+}
+
+impl fmt::Display for ModelFileError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.line {
+            Some(l) => write!(f, "{}:{}: field '{}': {}", self.file, l, self.field, self.message),
+            None => write!(f, "{}: field '{}': {}", self.file, self.field, self.message),
+        }
+    }
+}
+
+impl std::error::Error for ModelFileError {}
+
+#[derive(Serialize, Deserialize)]
+struct FileState {
+    name: String,
+    unit: String,
+    trim: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    valid: Option<[f64; 2]>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct FileInput {
+    name: String,
+    unit: String,
+    trim: f64,
+}
+
+#[derive(Serialize, Deserialize)]
+struct FileShape {
+    name: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    diag: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    matrix: Option<Vec<Vec<f64>>>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct FilePublished {
+    key: String,
+    value: f64,
+    source: String,
+}
+
+#[derive(Serialize, Deserialize)]
+struct FileModel<S> {
+    format: u32,
+    name: String,
+    #[serde(default)]
+    description: String,
+    #[serde(default)]
+    source: String,
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    parameters: BTreeMap<String, f64>,
+    states: Vec<FileState>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    held_inputs: Vec<FileInput>,
+    dynamics: BTreeMap<String, S>,
+    shapes: Vec<FileShape>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    published: Vec<FilePublished>,
+}
+
+/// Writes `model` in the text format, with round-trip exact numbers.
+pub fn to_toml(model: &PolyModel) -> String {
+    let names = model.state_names();
+    let n = model.dim();
+    let fm = FileModel::<String> {
+        format: MODEL_FORMAT,
+        name: model.name.clone(),
+        description: model.description.clone(),
+        source: model.source.clone(),
+        parameters: BTreeMap::new(),
+        states: model
+            .states
+            .iter()
+            .enumerate()
+            .map(|(i, s)| FileState {
+                name: s.name.clone(),
+                unit: s.unit.clone(),
+                trim: s.trim,
+                valid: model.validity.as_ref().map(|v| [v[i].lo, v[i].hi]),
+            })
+            .collect(),
+        held_inputs: model
+            .held_inputs
+            .iter()
+            .map(|h| FileInput { name: h.name.clone(), unit: h.unit.clone(), trim: h.trim })
+            .collect(),
+        dynamics: model
+            .states
+            .iter()
+            .zip(&model.f)
+            .map(|(s, p)| (s.name.clone(), p.to_string_exact(&names)))
+            .collect(),
+        shapes: model
+            .shapes
+            .iter()
+            .map(|s| {
+                let diagonal = (0..n).all(|i| (0..n).all(|j| i == j || s.matrix[i * n + j] == 0.0));
+                if diagonal {
+                    FileShape { name: s.name.clone(), diag: Some((0..n).map(|i| s.matrix[i * n + i]).collect()), matrix: None }
+                } else {
+                    FileShape { name: s.name.clone(), diag: None, matrix: Some(s.matrix.chunks(n).map(|r| r.to_vec()).collect()) }
+                }
+            })
+            .collect(),
+        published: model
+            .published
+            .iter()
+            .map(|p| FilePublished { key: p.key.clone(), value: p.value, source: p.source.clone() })
+            .collect(),
+    };
+    let body = toml::to_string(&fm).expect("model serialises to TOML");
+    format!(
+        "# roaguard model file (format {MODEL_FORMAT}). Dynamics are in shifted coordinates:\n\
+         # each state name stands for its deviation from trim, in the state's unit.\n{body}"
+    )
+}
+
+fn line_of(text: &str, byte: usize) -> usize {
+    text[..byte.min(text.len())].bytes().filter(|b| *b == b'\n').count() + 1
+}
+
+/// Reads a model from TOML text; `file` names the source in errors.
+pub fn from_toml(text: &str, file: &str) -> Result<PolyModel, ModelFileError> {
+    let err = |line: Option<usize>, field: &str, message: String| ModelFileError {
+        file: file.into(),
+        line,
+        field: field.into(),
+        message,
+    };
+    let fm: FileModel<Spanned<String>> = toml::from_str(text).map_err(|e| {
+        let line = e.span().map(|s| line_of(text, s.start));
+        err(line, "(document)", e.message().to_string())
+    })?;
+    if fm.format != MODEL_FORMAT {
+        return Err(err(None, "format", format!("this build reads model format {MODEL_FORMAT}, the file says {}", fm.format)));
+    }
+    let n = fm.states.len();
+    if n == 0 || n > crate::mono::MAX_VARS {
+        return Err(err(None, "states", format!("expected 1 to {} states, found {n}", crate::mono::MAX_VARS)));
+    }
+    let names: Vec<&str> = fm.states.iter().map(|s| s.name.as_str()).collect();
+    let mut scope = Scope::with_vars(&names);
+    for (k, v) in &fm.parameters {
+        if names.contains(&k.as_str()) {
+            return Err(err(None, &format!("parameters.{k}"), "a parameter may not share a state's name".into()));
+        }
+        scope = scope.constant(k, *v);
+    }
+    let mut f = Vec::with_capacity(n);
+    for s in &fm.states {
+        let Some(expr) = fm.dynamics.get(&s.name) else {
+            return Err(err(None, &format!("dynamics.{}", s.name), format!("missing right-hand side for state '{}'", s.name)));
+        };
+        let p = parse_poly(expr.get_ref(), &scope).map_err(|e| {
+            err(
+                Some(line_of(text, expr.span().start)),
+                &format!("dynamics.{}", s.name),
+                format!("{} at character {} of the expression", e.message, e.pos + 1),
+            )
+        })?;
+        f.push(p);
+    }
+    for (k, v) in &fm.dynamics {
+        if !names.contains(&k.as_str()) {
+            return Err(err(Some(line_of(text, v.span().start)), &format!("dynamics.{k}"), format!("'{k}' is not a state (states: {})", names.join(", "))));
+        }
+    }
+    let mut shapes = Vec::new();
+    for (k, s) in fm.shapes.iter().enumerate() {
+        let field = format!("shapes[{k}] ({})", s.name);
+        let matrix = match (&s.diag, &s.matrix) {
+            (Some(d), None) => {
+                if d.len() != n {
+                    return Err(err(None, &field, format!("diag has {} entries, expected {n}", d.len())));
+                }
+                let mut m = vec![0.0; n * n];
+                for i in 0..n {
+                    m[i * n + i] = d[i];
+                }
+                m
+            }
+            (None, Some(rows)) => {
+                if rows.len() != n || rows.iter().any(|r| r.len() != n) {
+                    return Err(err(None, &field, format!("matrix must be {n} rows of {n}")));
+                }
+                rows.concat()
+            }
+            _ => return Err(err(None, &field, "give exactly one of 'diag' or 'matrix'".into())),
+        };
+        shapes.push(Shape { name: s.name.clone(), matrix });
+    }
+    let validity = if fm.states.iter().all(|s| s.valid.is_some()) {
+        Some(fm.states.iter().map(|s| s.valid.map(|[lo, hi]| Interval { lo, hi }).unwrap_or(Interval { lo: 0.0, hi: 0.0 })).collect())
+    } else if fm.states.iter().any(|s| s.valid.is_some()) {
+        return Err(err(None, "states.valid", "give 'valid' for every state or for none".into()));
+    } else {
+        None
+    };
+    let model = PolyModel {
+        name: fm.name,
+        description: fm.description,
+        source: fm.source,
+        states: fm.states.iter().map(|s| StateInfo { name: s.name.clone(), unit: s.unit.clone(), trim: s.trim }).collect(),
+        held_inputs: fm.held_inputs.iter().map(|h| HeldInput { name: h.name.clone(), unit: h.unit.clone(), trim: h.trim }).collect(),
+        f,
+        shapes,
+        validity,
+        published: fm.published.iter().map(|p| Published { key: p.key.clone(), value: p.value, source: p.source.clone() }).collect(),
+    };
+    model.validate().map_err(|m| err(None, "(model)", m))?;
+    Ok(model)
+}
+
+/// Reads a model file from disk.
+pub fn read_model_file(path: &Path) -> Result<PolyModel, ModelFileError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ModelFileError {
+        file: path.display().to_string(),
+        line: None,
+        field: "(file)".into(),
+        message: format!("cannot read: {e}"),
+    })?;
+    from_toml(&text, &path.display().to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_builtin_round_trips() {
+        for name in crate::catalog::BUILTIN_NAMES {
+            let m = crate::catalog::builtin(name).unwrap();
+            let text = to_toml(&m);
+            let back = from_toml(&text, "export.toml").unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(back, m, "{name} did not round-trip");
+        }
+    }
+
+    #[test]
+    fn errors_name_file_line_field() {
+        let text = r#"format = 1
+name = "x"
+[[states]]
+name = "a"
+unit = "rad"
+trim = 0.0
+[dynamics]
+a = "-a + 2*b"
+[[shapes]]
+name = "N"
+diag = [1.0]
+"#;
+        let e = from_toml(text, "m.toml").unwrap_err();
+        assert_eq!(e.line, Some(8));
+        assert_eq!(e.field, "dynamics.a");
+        assert!(e.message.contains("unknown name 'b'"), "{e}");
+        assert!(e.to_string().starts_with("m.toml:8: field 'dynamics.a'"), "{e}");
+
+        let text = text.replace("-a + 2*b", "-a + 2*a^3");
+        from_toml(&text, "m.toml").unwrap();
+        let bad_shape = text.replace("diag = [1.0]", "diag = [1.0, 2.0]");
+        let e = from_toml(&bad_shape, "m.toml").unwrap_err();
+        assert!(e.message.contains("expected 1"), "{e}");
+
+        let syntax = text.replace("trim = 0.0", "trim = zero");
+        let e = from_toml(&syntax, "m.toml").unwrap_err();
+        assert_eq!(e.line, Some(6), "{e}");
+    }
+}

@@ -1,0 +1,26 @@
+//! A small textbook system for fast tests: the time-reversed Van der Pol oscillator, whose
+//! region of attraction is bounded by the (unstable) limit cycle.
+
+use crate::model::{PolyModel, Shape, StateInfo};
+use crate::parse::{parse_poly, Scope};
+
+/// `toy-2d`: `x1' = -x2`, `x2' = x1 + (x1^2 - 1) x2`. Its ROA is the inside of the limit
+/// cycle (it reaches |x1| ~ 2.0); a classic benchmark of SOS ROA tools.
+pub fn van_der_pol() -> PolyModel {
+    let s = Scope::with_vars(&["x1", "x2"]);
+    let f = vec![parse_poly("-x2", &s).unwrap(), parse_poly("x1 + (x1^2 - 1)*x2", &s).unwrap()];
+    PolyModel {
+        name: "toy-2d".into(),
+        description: "Time-reversed Van der Pol oscillator (textbook ROA benchmark)".into(),
+        source: "textbook (Khalil, Example 8.8 style)".into(),
+        states: vec![
+            StateInfo { name: "x1".into(), unit: "1".into(), trim: 0.0 },
+            StateInfo { name: "x2".into(), unit: "1".into(), trim: 0.0 },
+        ],
+        held_inputs: vec![],
+        f,
+        shapes: vec![Shape::from_radii("I", &[1.0, 1.0])],
+        validity: None,
+        published: vec![],
+    }
+}

@@ -1,0 +1,320 @@
+//! roaguard-shared: the certificate contract between the certifier (workstation) and the
+//! monitor (flight software). `no_std`, no allocation.
+//!
+//! A certificate file is `magic | version | length | postcard(Certificate) | CRC-32`; the
+//! byte-by-byte layout is in `shared/FORMAT.md`. [`encode`] writes one into a caller's
+//! buffer, [`decode`] reads one into fixed-capacity structures and [`Certificate::validate`]
+//! checks every number and dimension.
+#![cfg_attr(not(test), no_std)]
+#![deny(missing_docs)]
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing)]
+
+pub mod monomials;
+
+pub use monomials::{graded_lex_count, next_graded_lex};
+
+use heapless::{String, Vec};
+use serde::{Deserialize, Serialize};
+
+/// Largest state dimension a certificate may have.
+pub const MAX_STATES: usize = 8;
+/// Largest number of terms of V.
+pub const MAX_TERMS: usize = 512;
+/// Largest number of entries of an `n x n` matrix.
+pub const MAX_MATRIX: usize = MAX_STATES * MAX_STATES;
+/// File magic, the first four bytes of every certificate file.
+pub const MAGIC: [u8; 4] = *b"ROAG";
+/// Format version written by this build; readers reject any other.
+pub const FORMAT_VERSION: u16 = 1;
+/// Bytes before the payload: magic (4), version (2), payload length (4).
+pub const HEADER_LEN: usize = 10;
+/// Bytes after the payload: CRC-32.
+pub const TRAILER_LEN: usize = 4;
+
+/// What the post-solve check measured for one SOS constraint of the certificate.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ConstraintMargin {
+    /// Smallest eigenvalue of the Gram matrix.
+    pub min_eig: f64,
+    /// Largest absolute coefficient residual `|p - z'Qz|`.
+    pub max_residual: f64,
+    /// Size of the Gram basis.
+    pub basis_size: u32,
+}
+
+impl ConstraintMargin {
+    /// Löfberg's rule: the constraint is certified when `min_eig > basis_size * max_residual`.
+    pub fn passes(&self) -> bool {
+        self.min_eig.is_finite()
+            && self.max_residual.is_finite()
+            && self.min_eig > 0.0
+            && self.min_eig > self.basis_size as f64 * self.max_residual
+    }
+}
+
+/// A region-of-attraction certificate.
+///
+/// **Coordinates.** `x` is the physical state (model order and units), `z = T (x - trim)`
+/// the certificate's scaled coordinates. `V` is a polynomial in `z`; the shape function is
+/// `p = (x - trim)' N (x - trim)`, and with `T' T = N` also `p = z'z`. Certified claims:
+/// `{V <= gamma}` lies in the region of attraction, and `{p <= beta}` lies in `{V <= gamma}`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Certificate {
+    /// Model name.
+    pub model_name: String<32>,
+    /// FNV-1a fingerprint of the model's coefficients and trim.
+    pub model_fingerprint: u64,
+    /// State names in order.
+    pub state_names: Vec<String<16>, MAX_STATES>,
+    /// State units in order.
+    pub state_units: Vec<String<8>, MAX_STATES>,
+    /// Trim point, physical units.
+    pub trim: Vec<f64, MAX_STATES>,
+    /// `T`, row-major `n x n`: `z = T (x - trim)`.
+    pub transform: Vec<f64, MAX_MATRIX>,
+    /// Smallest total degree of the monomials of V.
+    pub v_degree_lo: u8,
+    /// Largest total degree of the monomials of V.
+    pub v_degree_hi: u8,
+    /// Coefficients of V for *every* monomial in `n` variables with degree in
+    /// `v_degree_lo..=v_degree_hi`, in graded-lex order (see [`monomials`]).
+    pub v_coeffs: Vec<f64, MAX_TERMS>,
+    /// Certified level of V.
+    pub gamma: f64,
+    /// Shape matrix `N`, row-major `n x n`, shifted model coordinates.
+    pub shape: Vec<f64, MAX_MATRIX>,
+    /// Certified level of `p`.
+    pub beta: f64,
+    /// Validity box lower ends, physical units (empty: the model gives none).
+    pub validity_lo: Vec<f64, MAX_STATES>,
+    /// Validity box upper ends, physical units.
+    pub validity_hi: Vec<f64, MAX_STATES>,
+    /// Post-solve check of `V - l1` SOS.
+    pub margin_positivity: ConstraintMargin,
+    /// Post-solve check of the gamma containment `{V <= gamma} in {Vdot < 0}`.
+    pub margin_gamma: ConstraintMargin,
+    /// Post-solve check of the beta containment `{p <= beta} in {V <= gamma}`.
+    pub margin_beta: ConstraintMargin,
+    /// Version of the certifier that wrote the file.
+    pub certifier_version: String<16>,
+}
+
+/// Why a certificate could not be encoded, decoded or accepted. Every failure is distinct.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum CertError {
+    /// Fewer bytes than a header and trailer.
+    Truncated,
+    /// The first four bytes are not `ROAG`.
+    BadMagic,
+    /// A format version this build does not read.
+    UnsupportedVersion,
+    /// The length field disagrees with the number of bytes.
+    LengthMismatch,
+    /// The CRC-32 does not match: the file is corrupted.
+    CrcMismatch,
+    /// The payload is not a valid postcard encoding of a certificate (or exceeds a capacity).
+    Malformed,
+    /// The output buffer is too small.
+    BufferTooSmall,
+    /// Dimensions disagree (names, trim, transform, shape, box, V's term count).
+    DimensionMismatch,
+    /// A number is NaN or infinite.
+    NonFinite,
+    /// gamma or beta is not positive, or the box is inverted.
+    InvalidLevel,
+    /// The recorded post-solve margins do not pass (a file that was never certified).
+    NotCertified,
+    /// The model fingerprint differs from the one the caller expected.
+    ModelMismatch,
+}
+
+impl CertError {
+    /// A short human-readable message.
+    pub const fn message(self) -> &'static str {
+        match self {
+            CertError::Truncated => "certificate truncated",
+            CertError::BadMagic => "not a roaguard certificate (bad magic)",
+            CertError::UnsupportedVersion => "unsupported certificate format version",
+            CertError::LengthMismatch => "certificate length field mismatch",
+            CertError::CrcMismatch => "certificate CRC mismatch (corrupted)",
+            CertError::Malformed => "certificate payload malformed",
+            CertError::BufferTooSmall => "output buffer too small",
+            CertError::DimensionMismatch => "certificate dimensions inconsistent",
+            CertError::NonFinite => "certificate contains a non-finite number",
+            CertError::InvalidLevel => "certificate level or validity box invalid",
+            CertError::NotCertified => "certificate margins do not pass the post-solve check",
+            CertError::ModelMismatch => "certificate is for a different model",
+        }
+    }
+}
+
+impl core::fmt::Display for CertError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.message())
+    }
+}
+
+const CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
+
+/// CRC-32 (IEEE 802.3 / ISO-HDLC polynomial, as zlib) of `bytes`.
+pub fn crc32(bytes: &[u8]) -> u32 {
+    CRC32.checksum(bytes)
+}
+
+/// Encodes `cert` into `out`; returns the number of bytes written.
+pub fn encode(cert: &Certificate, out: &mut [u8]) -> Result<usize, CertError> {
+    if out.len() < HEADER_LEN + TRAILER_LEN {
+        return Err(CertError::BufferTooSmall);
+    }
+    let (header, rest) = out.split_at_mut(HEADER_LEN);
+    let payload_cap = rest.len().saturating_sub(TRAILER_LEN);
+    let payload_len = {
+        let (payload_area, _) = rest.split_at_mut(payload_cap);
+        postcard::to_slice(cert, payload_area).map_err(|_| CertError::BufferTooSmall)?.len()
+    };
+    header[0..4].copy_from_slice(&MAGIC);
+    header[4..6].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
+    header[6..10].copy_from_slice(&(payload_len as u32).to_le_bytes());
+    let total = HEADER_LEN + payload_len;
+    let crc = crc32(out.get(..total).ok_or(CertError::BufferTooSmall)?);
+    out.get_mut(total..total + TRAILER_LEN)
+        .ok_or(CertError::BufferTooSmall)?
+        .copy_from_slice(&crc.to_le_bytes());
+    Ok(total + TRAILER_LEN)
+}
+
+fn read_u16(b: &[u8], at: usize) -> Option<u16> {
+    let s = b.get(at..at + 2)?;
+    Some(u16::from_le_bytes([*s.first()?, *s.get(1)?]))
+}
+
+fn read_u32(b: &[u8], at: usize) -> Option<u32> {
+    let s = b.get(at..at + 4)?;
+    let mut a = [0u8; 4];
+    a.copy_from_slice(s);
+    Some(u32::from_le_bytes(a))
+}
+
+/// Decodes and validates a certificate from `bytes` (magic, version, length, CRC, payload,
+/// then [`Certificate::validate`]).
+pub fn decode(bytes: &[u8]) -> Result<Certificate, CertError> {
+    if bytes.len() < HEADER_LEN + TRAILER_LEN {
+        return Err(CertError::Truncated);
+    }
+    if bytes.get(0..4) != Some(&MAGIC[..]) {
+        return Err(CertError::BadMagic);
+    }
+    if read_u16(bytes, 4) != Some(FORMAT_VERSION) {
+        return Err(CertError::UnsupportedVersion);
+    }
+    let len = read_u32(bytes, 6).ok_or(CertError::Truncated)? as usize;
+    if len.checked_add(HEADER_LEN + TRAILER_LEN) != Some(bytes.len()) {
+        return Err(if bytes.len() < len.saturating_add(HEADER_LEN + TRAILER_LEN) {
+            CertError::Truncated
+        } else {
+            CertError::LengthMismatch
+        });
+    }
+    let body_end = HEADER_LEN + len;
+    let stored = read_u32(bytes, body_end).ok_or(CertError::Truncated)?;
+    if crc32(bytes.get(..body_end).ok_or(CertError::Truncated)?) != stored {
+        return Err(CertError::CrcMismatch);
+    }
+    let payload = bytes.get(HEADER_LEN..body_end).ok_or(CertError::Truncated)?;
+    let cert: Certificate = postcard::from_bytes(payload).map_err(|_| CertError::Malformed)?;
+    cert.validate()?;
+    Ok(cert)
+}
+
+impl Certificate {
+    /// State dimension.
+    pub fn dim(&self) -> usize {
+        self.trim.len()
+    }
+
+    /// Checks dimensions, finiteness, levels and the recorded margins.
+    pub fn validate(&self) -> Result<(), CertError> {
+        let n = self.dim();
+        if n == 0
+            || self.state_names.len() != n
+            || self.state_units.len() != n
+            || self.transform.len() != n * n
+            || self.shape.len() != n * n
+            || self.v_degree_lo > self.v_degree_hi
+            || self.v_degree_hi > 16
+        {
+            return Err(CertError::DimensionMismatch);
+        }
+        let expected = graded_lex_count(n, self.v_degree_lo as u32, self.v_degree_hi as u32);
+        if expected != Some(self.v_coeffs.len()) {
+            return Err(CertError::DimensionMismatch);
+        }
+        if !(self.validity_lo.is_empty() && self.validity_hi.is_empty())
+            && (self.validity_lo.len() != n || self.validity_hi.len() != n)
+        {
+            return Err(CertError::DimensionMismatch);
+        }
+        let all_finite = self
+            .trim
+            .iter()
+            .chain(self.transform.iter())
+            .chain(self.v_coeffs.iter())
+            .chain(self.shape.iter())
+            .chain(self.validity_lo.iter())
+            .chain(self.validity_hi.iter())
+            .all(|v| v.is_finite())
+            && self.gamma.is_finite()
+            && self.beta.is_finite();
+        if !all_finite {
+            return Err(CertError::NonFinite);
+        }
+        if !(self.gamma > 0.0 && self.beta > 0.0) {
+            return Err(CertError::InvalidLevel);
+        }
+        if self.validity_lo.iter().zip(self.validity_hi.iter()).any(|(lo, hi)| !(lo < hi)) {
+            return Err(CertError::InvalidLevel);
+        }
+        if !(self.margin_positivity.passes() && self.margin_gamma.passes() && self.margin_beta.passes()) {
+            return Err(CertError::NotCertified);
+        }
+        Ok(())
+    }
+
+    /// Checks the fingerprint against the model the caller expects.
+    pub fn check_model(&self, fingerprint: u64) -> Result<(), CertError> {
+        if self.model_fingerprint == fingerprint {
+            Ok(())
+        } else {
+            Err(CertError::ModelMismatch)
+        }
+    }
+}
+
+/// 64-bit FNV-1a hash, for model fingerprints.
+#[derive(Clone, Copy, Debug)]
+pub struct Fnv1a(u64);
+
+impl Default for Fnv1a {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Fnv1a {
+    /// A hasher at the FNV offset basis.
+    pub const fn new() -> Fnv1a {
+        Fnv1a(0xcbf2_9ce4_8422_2325)
+    }
+    /// Feeds bytes.
+    pub fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.0 ^= *b as u64;
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    /// The hash.
+    pub fn finish(&self) -> u64 {
+        self.0
+    }
+}

@@ -1,0 +1,1 @@
+//! Host hardware-in-the-loop style tests live in `tests/tests/`.
