@@ -1,1 +1,6 @@
-pub fn placeholder() {}
+//! roaguard-certifier: the SOS/SDP engine on Clarabel, region-of-attraction algorithms,
+//! certificate files and reports.
+#![deny(missing_docs)]
+
+pub mod roa;
+pub mod sos;

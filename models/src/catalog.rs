@@ -45,7 +45,10 @@ pub fn load_model(spec: &str) -> Result<PolyModel, ModelFileError> {
             file: spec.into(),
             line: None,
             field: "(model)".into(),
-            message: format!("neither a built-in model ({}) nor an existing file", BUILTIN_NAMES.join(", ")),
+            message: format!(
+                "neither a built-in model ({}) nor an existing file",
+                BUILTIN_NAMES.join(", ")
+            ),
         });
     }
     read_model_file(path)

@@ -7,7 +7,9 @@
 //! Print error handled (seeds README): `sinh`/`cosih` in Fx/Fz are `sinth`/`costh`.
 
 use crate::linear::least_squares;
-use crate::model::{newton, HeldInput, Interval, PolyModel, Published, Shape, StateInfo};
+use crate::model::{
+    drop_trim_residual, newton, HeldInput, Interval, PolyModel, Published, Shape, StateInfo,
+};
 use crate::poly::Poly;
 use std::f64::consts::PI;
 
@@ -56,7 +58,9 @@ pub fn open_loop() -> Vec<Poly> {
 
     // ----- Second-order least-squares fit of 1/eas over [100, 200] ft/s, 100 points.
     let (umin, umax, npts) = (100.0, 200.0, 100usize);
-    let urange: Vec<f64> = (0..npts).map(|k| umin + (umax - umin) * k as f64 / (npts - 1) as f64).collect();
+    let urange: Vec<f64> = (0..npts)
+        .map(|k| umin + (umax - umin) * k as f64 / (npts - 1) as f64)
+        .collect();
     let aa: Vec<f64> = urange.iter().flat_map(|u| [1.0, *u, u * u]).collect();
     let bb: Vec<f64> = urange.iter().map(|u| 1.0 / u).collect();
     let cc = least_squares(&aa, npts, 3, &bb);
@@ -81,13 +85,28 @@ pub fn open_loop() -> Vec<Poly> {
     let cubic = |a3: f64, a2: f64, a1: f64, a0: f64| {
         alp.pow(3).scale(a3) + alp.pow(2).scale(a2) + alp.scale(a1) + c(a0)
     };
-    let cxa = cubic(-1.0667e-005 * R2D.powi(3), -3.9326e-004 * R2D.powi(2), 0.0129 * R2D, -0.0414);
+    let cxa = cubic(
+        -1.0667e-005 * R2D.powi(3),
+        -3.9326e-004 * R2D.powi(2),
+        0.0129 * R2D,
+        -0.0414,
+    );
     let cx = cxa; // Cxde = Cxq = 0
-    let cza = cubic(-4.6405e-006 * R2D.powi(3), 0.0029 * R2D.powi(2), -0.1101 * R2D, -0.0045);
+    let cza = cubic(
+        -4.6405e-006 * R2D.powi(3),
+        0.0029 * R2D.powi(2),
+        -0.1101 * R2D,
+        -0.0045,
+    );
     let czde = -0.0083 * R2D;
     let czq = -24.0 * (0.5 * cbar / eas_nom);
     let cz = cza + de.scale(czde) + q.scale(czq);
-    let cma = cubic(-1.0904e-004 * R2D.powi(3), 0.0022 * R2D.powi(2), -0.0348 * R2D, 0.1553);
+    let cma = cubic(
+        -1.0904e-004 * R2D.powi(3),
+        0.0022 * R2D.powi(2),
+        -0.0348 * R2D,
+        0.1553,
+    );
     let cmde = -0.032 * R2D;
     let cmq = -45.0 * (0.5 * cbar / eas_nom);
     let cm = cma + de.scale(cmde) + q.scale(cmq);
@@ -133,7 +152,11 @@ pub fn design_model() -> PolyModel {
         .collect();
     let map = [Some(0), Some(1), Some(2), Some(3), None, None];
     let shift = [trim[EAS], trim[ALP], trim[Q], trim[THETA]];
-    let fs: Vec<Poly> = f.iter().map(|p| p.compose(&subs).remap_vars(4, &map).shift(&shift)).collect();
+    let fs = drop_trim_residual(
+        f.iter()
+            .map(|p| p.compose(&subs).remap_vars(4, &map).shift(&shift))
+            .collect(),
+    );
     let pubs = [
         ("beta_lin", 1.89e-5, "004 Sec 4"),
         ("beta_lower_deg2", 0.21, "004 Sec 4 (362.9 s)"),
@@ -142,31 +165,76 @@ pub fn design_model() -> PolyModel {
     ];
     PolyModel {
         name: "gtm-design".into(),
-        description: "GTM design model, English units, open loop at 150 ft/s level flight (004 Appendix B)".into(),
+        description:
+            "GTM design model, English units, open loop at 150 ft/s level flight (004 Appendix B)"
+                .into(),
         source: "004 Appendix B (gtmpolymod.m), trimmed at U = 150 ft/s".into(),
         states: vec![
-            StateInfo { name: "U".into(), unit: "ft/s".into(), trim: trim[EAS] },
-            StateInfo { name: "alpha".into(), unit: "rad".into(), trim: trim[ALP] },
-            StateInfo { name: "q".into(), unit: "rad/s".into(), trim: trim[Q] },
-            StateInfo { name: "theta".into(), unit: "rad".into(), trim: trim[THETA] },
+            StateInfo {
+                name: "U".into(),
+                unit: "ft/s".into(),
+                trim: trim[EAS],
+            },
+            StateInfo {
+                name: "alpha".into(),
+                unit: "rad".into(),
+                trim: trim[ALP],
+            },
+            StateInfo {
+                name: "q".into(),
+                unit: "rad/s".into(),
+                trim: trim[Q],
+            },
+            StateInfo {
+                name: "theta".into(),
+                unit: "rad".into(),
+                trim: trim[THETA],
+            },
         ],
         held_inputs: vec![
-            HeldInput { name: "dthr".into(), unit: "1".into(), trim: trim[DTHR] },
-            HeldInput { name: "de".into(), unit: "rad".into(), trim: trim[DE] },
+            HeldInput {
+                name: "dthr".into(),
+                unit: "1".into(),
+                trim: trim[DTHR],
+            },
+            HeldInput {
+                name: "de".into(),
+                unit: "rad".into(),
+                trim: trim[DE],
+            },
         ],
         f: fs,
-        shapes: vec![Shape::from_radii("D", &[50.0, 20.0 * D2R, 50.0 * D2R, 20.0 * D2R])],
+        shapes: vec![Shape::from_radii(
+            "D",
+            &[50.0, 20.0 * D2R, 50.0 * D2R, 20.0 * D2R],
+        )],
         // 1/U is fitted over 100-200 ft/s; the Taylor trigonometry is accurate to a few
         // percent within +-45 deg; 004 gives no pitch-rate range (100 deg/s assumed here).
         validity: Some(vec![
-            Interval { lo: 100.0, hi: 200.0 },
-            Interval { lo: -45.0 * D2R, hi: 45.0 * D2R },
-            Interval { lo: -100.0 * D2R, hi: 100.0 * D2R },
-            Interval { lo: -45.0 * D2R, hi: 45.0 * D2R },
+            Interval {
+                lo: 100.0,
+                hi: 200.0,
+            },
+            Interval {
+                lo: -45.0 * D2R,
+                hi: 45.0 * D2R,
+            },
+            Interval {
+                lo: -100.0 * D2R,
+                hi: 100.0 * D2R,
+            },
+            Interval {
+                lo: -45.0 * D2R,
+                hi: 45.0 * D2R,
+            },
         ]),
         published: pubs
             .iter()
-            .map(|(k, v, s)| Published { key: k.to_string(), value: *v, source: s.to_string() })
+            .map(|(k, v, s)| Published {
+                key: k.to_string(),
+                value: *v,
+                source: s.to_string(),
+            })
             .collect(),
     }
 }
@@ -190,6 +258,10 @@ mod tests {
         let m = design_model();
         assert!(m.degree() <= 5);
         assert!(m.equilibrium_residual() < 1e-9);
-        assert!(m.eigenvalues().iter().all(|e| e.0 < 0.0), "{:?}", m.eigenvalues());
+        assert!(
+            m.eigenvalues().iter().all(|e| e.0 < 0.0),
+            "{:?}",
+            m.eigenvalues()
+        );
     }
 }

@@ -119,7 +119,10 @@ pub fn f18_model(law: ControlLaw) -> PolyModel {
         ControlLaw::Baseline => &BASELINE,
         ControlLaw::Revised => &REVISED,
     };
-    let f = text.iter().map(|s| parse_poly(s, &scope).expect("built-in F/A-18 polynomial parses")).collect();
+    let f = text
+        .iter()
+        .map(|s| parse_poly(s, &scope).expect("built-in F/A-18 polynomial parses"))
+        .collect();
     // Trim and validity box of 003 Table 4 (degrees converted to radians).
     let trim_deg = [0.0, 20.17, -1.083, 1.85, 2.63, 35.0, 0.0];
     let range_deg = [
@@ -136,19 +139,33 @@ pub fn f18_model(law: ControlLaw) -> PolyModel {
         .iter()
         .zip(units)
         .zip(trim_deg)
-        .map(|((n, u), t)| StateInfo { name: n.to_string(), unit: u.into(), trim: t * DEG })
+        .map(|((n, u), t)| StateInfo {
+            name: n.to_string(),
+            unit: u.into(),
+            trim: t * DEG,
+        })
         .collect();
     let radii_deg = [10.0, 25.0, 35.0, 30.0, 15.0, 25.0, 20.0];
     let (name, desc, pubs) = match law {
         ControlLaw::Baseline => (
             "f18-baseline",
             "F/A-18 7-state cubic closed loop, baseline control law (003 Appendix B.I)",
-            [("beta_lin", 5.1e-3), ("beta_lower_deg2", 0.8921), ("beta_lower_deg4", 2.006), ("beta_mc", 2.298)],
+            [
+                ("beta_lin", 5.1e-3),
+                ("beta_lower_deg2", 0.8921),
+                ("beta_lower_deg4", 2.006),
+                ("beta_mc", 2.298),
+            ],
         ),
         ControlLaw::Revised => (
             "f18-revised",
             "F/A-18 7-state cubic closed loop, revised control law (003 Appendix B.II)",
-            [("beta_lin", 8.2e-3), ("beta_lower_deg2", 3.719), ("beta_lower_deg4", 4.299), ("beta_mc", 5.836)],
+            [
+                ("beta_lin", 8.2e-3),
+                ("beta_lower_deg2", 3.719),
+                ("beta_lower_deg4", 4.299),
+                ("beta_mc", 5.836),
+            ],
         ),
     };
     PolyModel {
@@ -159,10 +176,22 @@ pub fn f18_model(law: ControlLaw) -> PolyModel {
         held_inputs: vec![],
         f,
         shapes: vec![Shape::from_radii("N", &radii_deg.map(|r| r * DEG))],
-        validity: Some(range_deg.iter().map(|(lo, hi)| Interval { lo: lo * DEG, hi: hi * DEG }).collect()),
+        validity: Some(
+            range_deg
+                .iter()
+                .map(|(lo, hi)| Interval {
+                    lo: lo * DEG,
+                    hi: hi * DEG,
+                })
+                .collect(),
+        ),
         published: pubs
             .iter()
-            .map(|(k, v)| Published { key: k.to_string(), value: *v, source: "003 Sec VI".into() })
+            .map(|(k, v)| Published {
+                key: k.to_string(),
+                value: *v,
+                source: "003 Sec VI".into(),
+            })
             .collect(),
     }
 }
@@ -177,7 +206,11 @@ mod tests {
             let m = f18_model(law);
             assert_eq!(m.degree(), 3);
             assert_eq!(m.equilibrium_residual(), 0.0);
-            assert!(m.eigenvalues().iter().all(|e| e.0 < 0.0), "{:?}", m.eigenvalues());
+            assert!(
+                m.eigenvalues().iter().all(|e| e.0 < 0.0),
+                "{:?}",
+                m.eigenvalues()
+            );
             m.validate().unwrap();
         }
     }

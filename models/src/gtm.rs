@@ -10,7 +10,9 @@
 //! trim) and the closed-loop longitudinal models (000 Sec 4.2: `delta_elev = 0.0698 q + trim`)
 //! are built by substitution, trimmed by a Newton solve for level flight at V = 45 m/s.
 
-use crate::model::{newton, HeldInput, Interval, PolyModel, Published, Shape, StateInfo};
+use crate::model::{
+    drop_trim_residual, newton, HeldInput, Interval, PolyModel, Published, Shape, StateInfo,
+};
 use crate::parse::{parse_poly, Scope};
 use crate::poly::Poly;
 use std::f64::consts::PI;
@@ -68,7 +70,8 @@ const F3_LINEAR: &str = "-3.569e-3*V^2*alpha^3 + 4.9530e-5*V^3*q
  + 2.461e-3*V^2 + 1.516e-4*delta_th^2 + 1.089e-2*delta_th + 1.430e-1";
 
 /// The four cubic pitch-damping terms of 000 Eq 35 (from `5.318 q_hat^3`).
-const F3_CUBIC_TERMS: &str = "-6.573e-9*V^5*q^3 + 1.747e-6*V^4*q^3 - 1.548e-4*V^3*q^3 + 4.571e-3*V^2*q^3";
+const F3_CUBIC_TERMS: &str =
+    "-6.573e-9*V^5*q^3 + 1.747e-6*V^4*q^3 - 1.548e-4*V^3*q^3 + 4.571e-3*V^2*q^3";
 
 /// Pitch-rate feedback gain of 000 Eq 37 (rad per rad/s).
 pub const KQ: f64 = 0.0698;
@@ -111,7 +114,9 @@ pub fn level_trim(f: &[Poly], v: f64) -> (Vec<f64>, f64) {
 }
 
 fn radii_to_deg(r: &[(f64, &str)]) -> Vec<f64> {
-    r.iter().map(|(v, unit)| if unit.contains("deg") { v * DEG } else { *v }).collect()
+    r.iter()
+        .map(|(v, unit)| if unit.contains("deg") { v * DEG } else { *v })
+        .collect()
 }
 
 fn published(key: &str, value: f64, source: &str) -> Published {
@@ -143,7 +148,7 @@ pub fn short_period(damping: Damping) -> PolyModel {
         .collect();
     // Shift to trim: x = [alpha - alpha_t, q - q_t].
     let shift = [trim[IALPHA], trim[IQ]];
-    let fshift: Vec<Poly> = sp.iter().map(|p| p.shift(&shift)).collect();
+    let fshift = drop_trim_residual(sp.iter().map(|p| p.shift(&shift)).collect());
     let (name, desc, pubs) = match damping {
         Damping::Cubic => (
             "gtm-sp-cubic",
@@ -166,14 +171,38 @@ pub fn short_period(damping: Damping) -> PolyModel {
         description: desc.into(),
         source: "000 Appendix A.2 at the trim of Eq 16".into(),
         states: vec![
-            StateInfo { name: "alpha".into(), unit: "rad".into(), trim: trim[IALPHA] },
-            StateInfo { name: "q".into(), unit: "rad/s".into(), trim: trim[IQ] },
+            StateInfo {
+                name: "alpha".into(),
+                unit: "rad".into(),
+                trim: trim[IALPHA],
+            },
+            StateInfo {
+                name: "q".into(),
+                unit: "rad/s".into(),
+                trim: trim[IQ],
+            },
         ],
         held_inputs: vec![
-            HeldInput { name: "V".into(), unit: "m/s".into(), trim: trim[IV] },
-            HeldInput { name: "theta".into(), unit: "rad".into(), trim: trim[ITHETA] },
-            HeldInput { name: "delta_elev".into(), unit: "rad".into(), trim: trim[IDE] },
-            HeldInput { name: "delta_th".into(), unit: "%".into(), trim: trim[IDTH] },
+            HeldInput {
+                name: "V".into(),
+                unit: "m/s".into(),
+                trim: trim[IV],
+            },
+            HeldInput {
+                name: "theta".into(),
+                unit: "rad".into(),
+                trim: trim[ITHETA],
+            },
+            HeldInput {
+                name: "delta_elev".into(),
+                unit: "rad".into(),
+                trim: trim[IDE],
+            },
+            HeldInput {
+                name: "delta_th".into(),
+                unit: "%".into(),
+                trim: trim[IDTH],
+            },
         ],
         f: fshift,
         shapes: vec![
@@ -181,8 +210,14 @@ pub fn short_period(damping: Damping) -> PolyModel {
             Shape::from_radii("N2", &radii_to_deg(&[(10.0, "deg"), (50.0, "deg/s")])),
         ],
         validity: Some(vec![
-            Interval { lo: -5.0 * DEG, hi: 50.0 * DEG },
-            Interval { lo: -70.0 * DEG, hi: 70.0 * DEG },
+            Interval {
+                lo: -5.0 * DEG,
+                hi: 50.0 * DEG,
+            },
+            Interval {
+                lo: -70.0 * DEG,
+                hi: 70.0 * DEG,
+            },
         ]),
         published: pubs,
     }
@@ -204,10 +239,18 @@ pub fn longitudinal(damping: Damping) -> PolyModel {
         .collect();
     let map = [Some(0), Some(1), Some(2), Some(3), None, None];
     let shift = [trim[IV], trim[IALPHA], trim[IQ], trim[ITHETA]];
-    let fcl: Vec<Poly> = f[..4]
-        .iter()
-        .map(|p| p.compose(&subs).remap_vars(4, &map).shift(&shift).truncate_degree(5).clean(1e-6))
-        .collect();
+    let fcl = drop_trim_residual(
+        f[..4]
+            .iter()
+            .map(|p| {
+                p.compose(&subs)
+                    .remap_vars(4, &map)
+                    .shift(&shift)
+                    .truncate_degree(5)
+                    .clean(1e-6)
+            })
+            .collect(),
+    );
     let (name, desc, pubs) = match damping {
         Damping::Linear => (
             "gtm-long",
@@ -228,14 +271,38 @@ pub fn longitudinal(damping: Damping) -> PolyModel {
         description: desc.into(),
         source: "000 Appendix A.2, Eq 37, Sec 4.2".into(),
         states: vec![
-            StateInfo { name: "V".into(), unit: "m/s".into(), trim: trim[IV] },
-            StateInfo { name: "alpha".into(), unit: "rad".into(), trim: trim[IALPHA] },
-            StateInfo { name: "q".into(), unit: "rad/s".into(), trim: trim[IQ] },
-            StateInfo { name: "theta".into(), unit: "rad".into(), trim: trim[ITHETA] },
+            StateInfo {
+                name: "V".into(),
+                unit: "m/s".into(),
+                trim: trim[IV],
+            },
+            StateInfo {
+                name: "alpha".into(),
+                unit: "rad".into(),
+                trim: trim[IALPHA],
+            },
+            StateInfo {
+                name: "q".into(),
+                unit: "rad/s".into(),
+                trim: trim[IQ],
+            },
+            StateInfo {
+                name: "theta".into(),
+                unit: "rad".into(),
+                trim: trim[ITHETA],
+            },
         ],
         held_inputs: vec![
-            HeldInput { name: "delta_elev".into(), unit: "rad".into(), trim: trim[IDE] },
-            HeldInput { name: "delta_th".into(), unit: "%".into(), trim: trim[IDTH] },
+            HeldInput {
+                name: "delta_elev".into(),
+                unit: "rad".into(),
+                trim: trim[IDE],
+            },
+            HeldInput {
+                name: "delta_th".into(),
+                unit: "%".into(),
+                trim: trim[IDTH],
+            },
         ],
         f: fcl,
         shapes: vec![Shape::from_radii(
@@ -244,9 +311,18 @@ pub fn longitudinal(damping: Damping) -> PolyModel {
         )],
         validity: Some(vec![
             Interval { lo: 30.0, hi: 60.0 },
-            Interval { lo: -5.0 * DEG, hi: 50.0 * DEG },
-            Interval { lo: -70.0 * DEG, hi: 70.0 * DEG },
-            Interval { lo: -50.0 * DEG, hi: 50.0 * DEG },
+            Interval {
+                lo: -5.0 * DEG,
+                hi: 50.0 * DEG,
+            },
+            Interval {
+                lo: -70.0 * DEG,
+                hi: 70.0 * DEG,
+            },
+            Interval {
+                lo: -50.0 * DEG,
+                hi: 50.0 * DEG,
+            },
         ]),
         published: pubs,
     }
@@ -261,11 +337,19 @@ mod tests {
         let f = open_loop(Damping::Cubic);
         let (t, res) = level_trim(&f, V_TRIM);
         assert!(res < 1e-10, "trim residual {res}");
-        assert!((t[IALPHA] - 0.04924).abs() < 5e-5, "alpha_t = {}", t[IALPHA]);
+        assert!(
+            (t[IALPHA] - 0.04924).abs() < 5e-5,
+            "alpha_t = {}",
+            t[IALPHA]
+        );
         assert!((t[IDE] - 0.04892).abs() < 5e-5, "delta_elev_t = {}", t[IDE]);
         assert!((t[IDTH] - 14.33).abs() < 1e-2, "delta_th_t = {}", t[IDTH]);
         // 002 Eq 1 prints the throttle to more digits: 14.33901 %.
-        assert!((t[IDTH] - 14.33901).abs() < 1e-4, "delta_th_t = {}", t[IDTH]);
+        assert!(
+            (t[IDTH] - 14.33901).abs() < 1e-4,
+            "delta_th_t = {}",
+            t[IDTH]
+        );
     }
 
     #[test]
@@ -277,7 +361,10 @@ mod tests {
             assert!(((ours - theirs) / theirs).abs() < 0.005, "A = {a:?}");
         }
         let ev = m.eigenvalues();
-        assert!((ev[0].0 + 3.80).abs() < 0.01 && (ev[0].1.abs() - 6.44).abs() < 0.01, "{ev:?}");
+        assert!(
+            (ev[0].0 + 3.80).abs() < 0.01 && (ev[0].1.abs() - 6.44).abs() < 0.01,
+            "{ev:?}"
+        );
         let (re, im) = ev[0];
         let zeta = -re / (re * re + im * im).sqrt();
         assert!((zeta - 0.509).abs() < 0.001, "damping ratio {zeta}");
@@ -301,7 +388,10 @@ mod tests {
         let ev = crate::linear::eigenvalues(&a, 2);
         let (re, im) = ev[0];
         let zeta = -re / (re * re + im * im).sqrt();
-        assert!((zeta - 0.713).abs() < 0.002, "closed-loop damping ratio {zeta}");
+        assert!(
+            (zeta - 0.713).abs() < 0.002,
+            "closed-loop damping ratio {zeta}"
+        );
     }
 
     #[test]
@@ -325,9 +415,12 @@ mod tests {
         assert!((m.states[0].trim - 0.04927).abs() < 1e-5);
         let d_alpha_dot = &m.f[0] - &eq3a;
         let d_q_dot = &m.f[1] - &eq3b;
-        assert!(d_alpha_dot.max_abs_coeff() < 1e-9, "alpha dot differs: {d_alpha_dot:?}");
+        assert!(
+            d_alpha_dot.max_abs_coeff() < 1e-9,
+            "alpha dot differs: {d_alpha_dot:?}"
+        );
         assert!(d_q_dot.max_abs_coeff() < 1e-9, "q dot differs: {d_q_dot:?}");
-        assert!(m.equilibrium_residual() < 1e-9);
+        assert_eq!(m.equilibrium_residual(), 0.0);
     }
 
     #[test]

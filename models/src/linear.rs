@@ -13,7 +13,11 @@ pub fn to_dmatrix(a: &[f64], n: usize) -> DMatrix<f64> {
 /// imaginary part.
 pub fn eigenvalues(a: &[f64], n: usize) -> Vec<(f64, f64)> {
     let m = to_dmatrix(a, n);
-    let mut ev: Vec<(f64, f64)> = m.complex_eigenvalues().iter().map(|c| (c.re, c.im)).collect();
+    let mut ev: Vec<(f64, f64)> = m
+        .complex_eigenvalues()
+        .iter()
+        .map(|c| (c.re, c.im))
+        .collect();
     ev.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.total_cmp(&y.1)));
     ev
 }
@@ -51,7 +55,10 @@ pub fn least_squares(a: &[f64], rows: usize, cols: usize, b: &[f64]) -> Vec<f64>
     let am = DMatrix::from_row_slice(rows, cols, a);
     let bv = DVector::from_column_slice(b);
     let svd = am.svd(true, true);
-    svd.solve(&bv, 1e-14).expect("SVD with U and V computed").as_slice().to_vec()
+    svd.solve(&bv, 1e-14)
+        .expect("SVD with U and V computed")
+        .as_slice()
+        .to_vec()
 }
 
 /// Symmetric eigenvalues (ascending) of a row-major symmetric matrix.

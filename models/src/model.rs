@@ -160,7 +160,10 @@ impl PolyModel {
 
     /// The published value with this key.
     pub fn published(&self, key: &str) -> Option<f64> {
-        self.published.iter().find(|p| p.key == key).map(|p| p.value)
+        self.published
+            .iter()
+            .find(|p| p.key == key)
+            .map(|p| p.value)
     }
 
     /// A 64-bit FNV-1a fingerprint of the vector field's coefficients and the trim point,
@@ -185,17 +188,27 @@ impl PolyModel {
     pub fn validate(&self) -> Result<(), String> {
         let n = self.dim();
         if n == 0 || n > crate::mono::MAX_VARS {
-            return Err(format!("a model needs 1 to {} states, found {n}", crate::mono::MAX_VARS));
+            return Err(format!(
+                "a model needs 1 to {} states, found {n}",
+                crate::mono::MAX_VARS
+            ));
         }
         if self.f.len() != n {
             return Err(format!("{} right-hand sides for {n} states", self.f.len()));
         }
         for (i, p) in self.f.iter().enumerate() {
             if p.nvars() != n {
-                return Err(format!("right-hand side of '{}' has {} variables", self.states[i].name, p.nvars()));
+                return Err(format!(
+                    "right-hand side of '{}' has {} variables",
+                    self.states[i].name,
+                    p.nvars()
+                ));
             }
             if p.terms().any(|(_, c)| !c.is_finite()) {
-                return Err(format!("right-hand side of '{}' has a non-finite coefficient", self.states[i].name));
+                return Err(format!(
+                    "right-hand side of '{}' has a non-finite coefficient",
+                    self.states[i].name
+                ));
             }
         }
         if self.shapes.is_empty() {
@@ -207,7 +220,9 @@ impl PolyModel {
             }
             for i in 0..n {
                 for j in 0..n {
-                    if (s.matrix[i * n + j] - s.matrix[j * n + i]).abs() > 1e-12 * s.matrix[i * n + j].abs().max(1.0) {
+                    if (s.matrix[i * n + j] - s.matrix[j * n + i]).abs()
+                        > 1e-12 * s.matrix[i * n + j].abs().max(1.0)
+                    {
                         return Err(format!("shape '{}' is not symmetric", s.name));
                     }
                 }
@@ -218,10 +233,15 @@ impl PolyModel {
         }
         if let Some(v) = &self.validity {
             if v.len() != n {
-                return Err(format!("validity box has {} intervals for {n} states", v.len()));
+                return Err(format!(
+                    "validity box has {} intervals for {n} states",
+                    v.len()
+                ));
             }
             for (i, iv) in v.iter().enumerate() {
-                if !(iv.lo < iv.hi) || !(iv.lo <= self.states[i].trim && self.states[i].trim <= iv.hi) {
+                if !(iv.lo < iv.hi)
+                    || !(iv.lo <= self.states[i].trim && self.states[i].trim <= iv.hi)
+                {
                     return Err(format!(
                         "validity interval of '{}' is [{}, {}], which must be ordered and contain the trim {}",
                         self.states[i].name, iv.lo, iv.hi, self.states[i].trim
@@ -233,9 +253,33 @@ impl PolyModel {
     }
 }
 
+/// Removes the constant terms left by a numerical trim from a field shifted to trim, so that
+/// the origin is an *exact* equilibrium of the model as defined (SOS conditions need
+/// `f(0) = 0` exactly).
+///
+/// # Panics
+/// If a constant exceeds `1e-9`: the shift point was not a trim.
+pub fn drop_trim_residual(f: Vec<Poly>) -> Vec<Poly> {
+    f.into_iter()
+        .map(|p| {
+            let c = p.coeff(crate::mono::Mono::ONE);
+            assert!(
+                c.abs() < 1e-9,
+                "trim residual {c} too large: not an equilibrium"
+            );
+            p.filter(|m, _| m != crate::mono::Mono::ONE)
+        })
+        .collect()
+}
+
 /// Solves `g(u) = 0` by Newton's method with a finite-difference Jacobian, from `u0`.
 /// Returns the root and the final residual norm (max-abs).
-pub fn newton(g: impl Fn(&[f64]) -> Vec<f64>, u0: &[f64], tol: f64, max_iter: usize) -> (Vec<f64>, f64) {
+pub fn newton(
+    g: impl Fn(&[f64]) -> Vec<f64>,
+    u0: &[f64],
+    tol: f64,
+    max_iter: usize,
+) -> (Vec<f64>, f64) {
     let n = u0.len();
     let mut u = u0.to_vec();
     let mut r = g(&u);
@@ -256,7 +300,9 @@ pub fn newton(g: impl Fn(&[f64]) -> Vec<f64>, u0: &[f64], tol: f64, max_iter: us
                 jac[i * n + j] = (rp[i] - rm[i]) / (2.0 * h);
             }
         }
-        let Some(inv) = linear::inverse(&jac, n) else { break };
+        let Some(inv) = linear::inverse(&jac, n) else {
+            break;
+        };
         for i in 0..n {
             let step: f64 = (0..n).map(|j| inv[i * n + j] * r[j]).sum();
             u[i] -= step;

@@ -62,7 +62,11 @@ pub struct ModelFileError {
 impl fmt::Display for ModelFileError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self.line {
-            Some(l) => write!(f, "{}:{}: field '{}': {}", self.file, l, self.field, self.message),
+            Some(l) => write!(
+                f,
+                "{}:{}: field '{}': {}",
+                self.file, l, self.field, self.message
+            ),
             None => write!(f, "{}: field '{}': {}", self.file, self.field, self.message),
         }
     }
@@ -145,7 +149,11 @@ pub fn to_toml(model: &PolyModel) -> String {
         held_inputs: model
             .held_inputs
             .iter()
-            .map(|h| FileInput { name: h.name.clone(), unit: h.unit.clone(), trim: h.trim })
+            .map(|h| FileInput {
+                name: h.name.clone(),
+                unit: h.unit.clone(),
+                trim: h.trim,
+            })
             .collect(),
         dynamics: model
             .states
@@ -159,16 +167,28 @@ pub fn to_toml(model: &PolyModel) -> String {
             .map(|s| {
                 let diagonal = (0..n).all(|i| (0..n).all(|j| i == j || s.matrix[i * n + j] == 0.0));
                 if diagonal {
-                    FileShape { name: s.name.clone(), diag: Some((0..n).map(|i| s.matrix[i * n + i]).collect()), matrix: None }
+                    FileShape {
+                        name: s.name.clone(),
+                        diag: Some((0..n).map(|i| s.matrix[i * n + i]).collect()),
+                        matrix: None,
+                    }
                 } else {
-                    FileShape { name: s.name.clone(), diag: None, matrix: Some(s.matrix.chunks(n).map(|r| r.to_vec()).collect()) }
+                    FileShape {
+                        name: s.name.clone(),
+                        diag: None,
+                        matrix: Some(s.matrix.chunks(n).map(|r| r.to_vec()).collect()),
+                    }
                 }
             })
             .collect(),
         published: model
             .published
             .iter()
-            .map(|p| FilePublished { key: p.key.clone(), value: p.value, source: p.source.clone() })
+            .map(|p| FilePublished {
+                key: p.key.clone(),
+                value: p.value,
+                source: p.source.clone(),
+            })
             .collect(),
     };
     let body = toml::to_string(&fm).expect("model serialises to TOML");
@@ -179,7 +199,11 @@ pub fn to_toml(model: &PolyModel) -> String {
 }
 
 fn line_of(text: &str, byte: usize) -> usize {
-    text[..byte.min(text.len())].bytes().filter(|b| *b == b'\n').count() + 1
+    text[..byte.min(text.len())]
+        .bytes()
+        .filter(|b| *b == b'\n')
+        .count()
+        + 1
 }
 
 /// Reads a model from TOML text; `file` names the source in errors.
@@ -195,24 +219,43 @@ pub fn from_toml(text: &str, file: &str) -> Result<PolyModel, ModelFileError> {
         err(line, "(document)", e.message().to_string())
     })?;
     if fm.format != MODEL_FORMAT {
-        return Err(err(None, "format", format!("this build reads model format {MODEL_FORMAT}, the file says {}", fm.format)));
+        return Err(err(
+            None,
+            "format",
+            format!(
+                "this build reads model format {MODEL_FORMAT}, the file says {}",
+                fm.format
+            ),
+        ));
     }
     let n = fm.states.len();
     if n == 0 || n > crate::mono::MAX_VARS {
-        return Err(err(None, "states", format!("expected 1 to {} states, found {n}", crate::mono::MAX_VARS)));
+        return Err(err(
+            None,
+            "states",
+            format!("expected 1 to {} states, found {n}", crate::mono::MAX_VARS),
+        ));
     }
     let names: Vec<&str> = fm.states.iter().map(|s| s.name.as_str()).collect();
     let mut scope = Scope::with_vars(&names);
     for (k, v) in &fm.parameters {
         if names.contains(&k.as_str()) {
-            return Err(err(None, &format!("parameters.{k}"), "a parameter may not share a state's name".into()));
+            return Err(err(
+                None,
+                &format!("parameters.{k}"),
+                "a parameter may not share a state's name".into(),
+            ));
         }
         scope = scope.constant(k, *v);
     }
     let mut f = Vec::with_capacity(n);
     for s in &fm.states {
         let Some(expr) = fm.dynamics.get(&s.name) else {
-            return Err(err(None, &format!("dynamics.{}", s.name), format!("missing right-hand side for state '{}'", s.name)));
+            return Err(err(
+                None,
+                &format!("dynamics.{}", s.name),
+                format!("missing right-hand side for state '{}'", s.name),
+            ));
         };
         let p = parse_poly(expr.get_ref(), &scope).map_err(|e| {
             err(
@@ -225,7 +268,11 @@ pub fn from_toml(text: &str, file: &str) -> Result<PolyModel, ModelFileError> {
     }
     for (k, v) in &fm.dynamics {
         if !names.contains(&k.as_str()) {
-            return Err(err(Some(line_of(text, v.span().start)), &format!("dynamics.{k}"), format!("'{k}' is not a state (states: {})", names.join(", "))));
+            return Err(err(
+                Some(line_of(text, v.span().start)),
+                &format!("dynamics.{k}"),
+                format!("'{k}' is not a state (states: {})", names.join(", ")),
+            ));
         }
     }
     let mut shapes = Vec::new();
@@ -234,7 +281,11 @@ pub fn from_toml(text: &str, file: &str) -> Result<PolyModel, ModelFileError> {
         let matrix = match (&s.diag, &s.matrix) {
             (Some(d), None) => {
                 if d.len() != n {
-                    return Err(err(None, &field, format!("diag has {} entries, expected {n}", d.len())));
+                    return Err(err(
+                        None,
+                        &field,
+                        format!("diag has {} entries, expected {n}", d.len()),
+                    ));
                 }
                 let mut m = vec![0.0; n * n];
                 for i in 0..n {
@@ -248,14 +299,36 @@ pub fn from_toml(text: &str, file: &str) -> Result<PolyModel, ModelFileError> {
                 }
                 rows.concat()
             }
-            _ => return Err(err(None, &field, "give exactly one of 'diag' or 'matrix'".into())),
+            _ => {
+                return Err(err(
+                    None,
+                    &field,
+                    "give exactly one of 'diag' or 'matrix'".into(),
+                ))
+            }
         };
-        shapes.push(Shape { name: s.name.clone(), matrix });
+        shapes.push(Shape {
+            name: s.name.clone(),
+            matrix,
+        });
     }
     let validity = if fm.states.iter().all(|s| s.valid.is_some()) {
-        Some(fm.states.iter().map(|s| s.valid.map(|[lo, hi]| Interval { lo, hi }).unwrap_or(Interval { lo: 0.0, hi: 0.0 })).collect())
+        Some(
+            fm.states
+                .iter()
+                .map(|s| {
+                    s.valid
+                        .map(|[lo, hi]| Interval { lo, hi })
+                        .unwrap_or(Interval { lo: 0.0, hi: 0.0 })
+                })
+                .collect(),
+        )
     } else if fm.states.iter().any(|s| s.valid.is_some()) {
-        return Err(err(None, "states.valid", "give 'valid' for every state or for none".into()));
+        return Err(err(
+            None,
+            "states.valid",
+            "give 'valid' for every state or for none".into(),
+        ));
     } else {
         None
     };
@@ -263,12 +336,36 @@ pub fn from_toml(text: &str, file: &str) -> Result<PolyModel, ModelFileError> {
         name: fm.name,
         description: fm.description,
         source: fm.source,
-        states: fm.states.iter().map(|s| StateInfo { name: s.name.clone(), unit: s.unit.clone(), trim: s.trim }).collect(),
-        held_inputs: fm.held_inputs.iter().map(|h| HeldInput { name: h.name.clone(), unit: h.unit.clone(), trim: h.trim }).collect(),
+        states: fm
+            .states
+            .iter()
+            .map(|s| StateInfo {
+                name: s.name.clone(),
+                unit: s.unit.clone(),
+                trim: s.trim,
+            })
+            .collect(),
+        held_inputs: fm
+            .held_inputs
+            .iter()
+            .map(|h| HeldInput {
+                name: h.name.clone(),
+                unit: h.unit.clone(),
+                trim: h.trim,
+            })
+            .collect(),
         f,
         shapes,
         validity,
-        published: fm.published.iter().map(|p| Published { key: p.key.clone(), value: p.value, source: p.source.clone() }).collect(),
+        published: fm
+            .published
+            .iter()
+            .map(|p| Published {
+                key: p.key.clone(),
+                value: p.value,
+                source: p.source.clone(),
+            })
+            .collect(),
     };
     model.validate().map_err(|m| err(None, "(model)", m))?;
     Ok(model)
@@ -317,7 +414,10 @@ diag = [1.0]
         assert_eq!(e.line, Some(8));
         assert_eq!(e.field, "dynamics.a");
         assert!(e.message.contains("unknown name 'b'"), "{e}");
-        assert!(e.to_string().starts_with("m.toml:8: field 'dynamics.a'"), "{e}");
+        assert!(
+            e.to_string().starts_with("m.toml:8: field 'dynamics.a'"),
+            "{e}"
+        );
 
         let text = text.replace("-a + 2*b", "-a + 2*a^3");
         from_toml(&text, "m.toml").unwrap();

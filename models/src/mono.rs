@@ -149,7 +149,9 @@ impl PartialOrd for Mono {
 
 impl fmt::Debug for Mono {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let n = (0..MAX_VARS).rposition(|i| self.exp(i) > 0).map_or(0, |i| i + 1);
+        let n = (0..MAX_VARS)
+            .rposition(|i| self.exp(i) > 0)
+            .map_or(0, |i| i + 1);
         write!(f, "Mono{:?}", self.exponents(n))
     }
 }

@@ -208,7 +208,9 @@ impl Parser<'_> {
     fn atom(&mut self) -> Result<Poly, ParseError> {
         let n = self.scope.nvars;
         match self.peek() {
-            None => Err(self.err("unexpected end of expression; expected a number, name or '('".into())),
+            None => {
+                Err(self.err("unexpected end of expression; expected a number, name or '('".into()))
+            }
             Some('(') => {
                 self.pos += 1;
                 let e = self.expr()?;
@@ -220,13 +222,19 @@ impl Parser<'_> {
             }
             Some(c) if c.is_ascii_digit() || c == '.' => {
                 let start = self.pos;
-                while self.pos < self.chars.len() && (self.chars[self.pos].is_ascii_digit() || self.chars[self.pos] == '.') {
+                while self.pos < self.chars.len()
+                    && (self.chars[self.pos].is_ascii_digit() || self.chars[self.pos] == '.')
+                {
                     self.pos += 1;
                 }
-                if self.pos < self.chars.len() && (self.chars[self.pos] == 'e' || self.chars[self.pos] == 'E') {
+                if self.pos < self.chars.len()
+                    && (self.chars[self.pos] == 'e' || self.chars[self.pos] == 'E')
+                {
                     let save = self.pos;
                     self.pos += 1;
-                    if self.pos < self.chars.len() && (self.chars[self.pos] == '+' || self.chars[self.pos] == '-') {
+                    if self.pos < self.chars.len()
+                        && (self.chars[self.pos] == '+' || self.chars[self.pos] == '-')
+                    {
                         self.pos += 1;
                     }
                     let digits = self.pos;
@@ -246,7 +254,9 @@ impl Parser<'_> {
             }
             Some(c) if c.is_alphabetic() || c == '_' => {
                 let start = self.pos;
-                while self.pos < self.chars.len() && (self.chars[self.pos].is_alphanumeric() || self.chars[self.pos] == '_') {
+                while self.pos < self.chars.len()
+                    && (self.chars[self.pos].is_alphanumeric() || self.chars[self.pos] == '_')
+                {
                     self.pos += 1;
                 }
                 let name: String = self.chars[start..self.pos].iter().collect();
@@ -258,7 +268,11 @@ impl Parser<'_> {
                         known.sort();
                         let mut e = self.err(format!(
                             "unknown name '{name}' (known: {})",
-                            known.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ")
+                            known
+                                .iter()
+                                .map(|s| s.as_str())
+                                .collect::<Vec<_>>()
+                                .join(", ")
                         ));
                         e.pos = start;
                         Err(e)

@@ -35,7 +35,10 @@ impl Poly {
 
     /// The polynomial `x_var`.
     pub fn var(nvars: usize, var: usize) -> Poly {
-        assert!(var < nvars, "variable {var} out of range for {nvars} variables");
+        assert!(
+            var < nvars,
+            "variable {var} out of range for {nvars} variables"
+        );
         let mut p = Poly::zero(nvars);
         p.add_term(Mono::var(var), 1.0);
         p
@@ -178,9 +181,15 @@ impl Poly {
     pub fn compose(&self, g: &[Poly]) -> Poly {
         assert_eq!(g.len(), self.nvars, "one polynomial per variable");
         let m = g.first().map_or(0, |p| p.nvars);
-        assert!(g.iter().all(|p| p.nvars == m), "substitutes must share variables");
+        assert!(
+            g.iter().all(|p| p.nvars == m),
+            "substitutes must share variables"
+        );
         // Cache powers of each substitute.
-        let mut powers: Vec<Vec<Poly>> = g.iter().map(|gi| vec![Poly::constant(m, 1.0), gi.clone()]).collect();
+        let mut powers: Vec<Vec<Poly>> = g
+            .iter()
+            .map(|gi| vec![Poly::constant(m, 1.0), gi.clone()])
+            .collect();
         let mut out = Poly::zero(m);
         for (mono, c) in self.terms() {
             let mut term = Poly::constant(m, c);
@@ -205,7 +214,13 @@ impl Poly {
     pub fn substitute(&self, var: usize, g: &Poly) -> Poly {
         assert_eq!(g.nvars, self.nvars);
         let subs: Vec<Poly> = (0..self.nvars)
-            .map(|i| if i == var { g.clone() } else { Poly::var(self.nvars, i) })
+            .map(|i| {
+                if i == var {
+                    g.clone()
+                } else {
+                    Poly::var(self.nvars, i)
+                }
+            })
             .collect();
         self.compose(&subs)
     }
@@ -272,7 +287,12 @@ impl Poly {
     pub fn filter(&self, keep: impl Fn(Mono, f64) -> bool) -> Poly {
         Poly {
             nvars: self.nvars,
-            terms: self.terms.iter().filter(|(m, c)| keep(**m, **c)).map(|(m, c)| (*m, *c)).collect(),
+            terms: self
+                .terms
+                .iter()
+                .filter(|(m, c)| keep(**m, **c))
+                .map(|(m, c)| (*m, *c))
+                .collect(),
         }
     }
 
@@ -507,7 +527,10 @@ mod tests {
     fn printing() {
         let (x, y) = xy();
         let p = &(&x.pow(3).scale(-1.492063) + &y.scale(0.92266)) + &Poly::constant(2, 0.5);
-        assert_eq!(p.to_string_with(&["a", "q"], 4), "-1.492*a^3 + 0.9227*q + 0.5");
+        assert_eq!(
+            p.to_string_with(&["a", "q"], 4),
+            "-1.492*a^3 + 0.9227*q + 0.5"
+        );
         let exact = p.to_string_exact(&["a", "q"]);
         assert!(exact.contains("1.492063"));
     }

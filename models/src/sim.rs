@@ -42,7 +42,12 @@ impl PolyField {
                 terms.push((i, k, c));
             }
         }
-        PolyField { n, monos, terms, max_exp }
+        PolyField {
+            n,
+            monos,
+            terms,
+            max_exp,
+        }
     }
 }
 
@@ -62,7 +67,12 @@ impl Dynamics for PolyField {
         let vals: Vec<f64> = self
             .monos
             .iter()
-            .map(|m| m.iter().enumerate().map(|(i, &e)| pow[i * stride + e as usize]).product())
+            .map(|m| {
+                m.iter()
+                    .enumerate()
+                    .map(|(i, &e)| pow[i * stride + e as usize])
+                    .product()
+            })
             .collect();
         dx.iter_mut().for_each(|d| *d = 0.0);
         for &(i, k, c) in &self.terms {
@@ -135,7 +145,10 @@ pub struct SimResult {
 }
 
 fn scaled_max(x: &[f64], r: &[f64]) -> f64 {
-    x.iter().zip(r).map(|(a, b)| a.abs() / b).fold(0.0, f64::max)
+    x.iter()
+        .zip(r)
+        .map(|(a, b)| a.abs() / b)
+        .fold(0.0, f64::max)
 }
 
 // Dormand-Prince 5(4) tableau.
@@ -144,11 +157,40 @@ const A: [[f64; 6]; 7] = [
     [1.0 / 5.0, 0.0, 0.0, 0.0, 0.0, 0.0],
     [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
     [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
-    [19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0, 0.0, 0.0],
-    [9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0, 0.0],
-    [35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0],
+    [
+        19372.0 / 6561.0,
+        -25360.0 / 2187.0,
+        64448.0 / 6561.0,
+        -212.0 / 729.0,
+        0.0,
+        0.0,
+    ],
+    [
+        9017.0 / 3168.0,
+        -355.0 / 33.0,
+        46732.0 / 5247.0,
+        49.0 / 176.0,
+        -5103.0 / 18656.0,
+        0.0,
+    ],
+    [
+        35.0 / 384.0,
+        0.0,
+        500.0 / 1113.0,
+        125.0 / 192.0,
+        -2187.0 / 6784.0,
+        11.0 / 84.0,
+    ],
 ];
-const B5: [f64; 7] = [35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0, 0.0];
+const B5: [f64; 7] = [
+    35.0 / 384.0,
+    0.0,
+    500.0 / 1113.0,
+    125.0 / 192.0,
+    -2187.0 / 6784.0,
+    11.0 / 84.0,
+    0.0,
+];
 const B4: [f64; 7] = [
     5179.0 / 57600.0,
     0.0,
@@ -228,7 +270,13 @@ pub fn simulate(f: &dyn Dynamics, x0: &[f64], opt: &SimOptions) -> SimResult {
                 traj.push((t, x.clone()));
             }
         }
-        let factor = if err.is_finite() && err > 0.0 { 0.9 * err.powf(-0.2) } else if err == 0.0 { 5.0 } else { 0.1 };
+        let factor = if err.is_finite() && err > 0.0 {
+            0.9 * err.powf(-0.2)
+        } else if err == 0.0 {
+            5.0
+        } else {
+            0.1
+        };
         h *= factor.clamp(0.1, 5.0);
     };
     SimResult {

@@ -8,14 +8,25 @@ use crate::parse::{parse_poly, Scope};
 /// cycle (it reaches |x1| ~ 2.0); a classic benchmark of SOS ROA tools.
 pub fn van_der_pol() -> PolyModel {
     let s = Scope::with_vars(&["x1", "x2"]);
-    let f = vec![parse_poly("-x2", &s).unwrap(), parse_poly("x1 + (x1^2 - 1)*x2", &s).unwrap()];
+    let f = vec![
+        parse_poly("-x2", &s).unwrap(),
+        parse_poly("x1 + (x1^2 - 1)*x2", &s).unwrap(),
+    ];
     PolyModel {
         name: "toy-2d".into(),
         description: "Time-reversed Van der Pol oscillator (textbook ROA benchmark)".into(),
         source: "textbook (Khalil, Example 8.8 style)".into(),
         states: vec![
-            StateInfo { name: "x1".into(), unit: "1".into(), trim: 0.0 },
-            StateInfo { name: "x2".into(), unit: "1".into(), trim: 0.0 },
+            StateInfo {
+                name: "x1".into(),
+                unit: "1".into(),
+                trim: 0.0,
+            },
+            StateInfo {
+                name: "x2".into(),
+                unit: "1".into(),
+                trim: 0.0,
+            },
         ],
         held_inputs: vec![],
         f,

@@ -7,7 +7,12 @@
 //! checks every number and dimension.
 #![cfg_attr(not(test), no_std)]
 #![deny(missing_docs)]
-#![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing)]
+#![deny(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing
+)]
 
 pub mod monomials;
 
@@ -171,7 +176,9 @@ pub fn encode(cert: &Certificate, out: &mut [u8]) -> Result<usize, CertError> {
     let payload_cap = rest.len().saturating_sub(TRAILER_LEN);
     let payload_len = {
         let (payload_area, _) = rest.split_at_mut(payload_cap);
-        postcard::to_slice(cert, payload_area).map_err(|_| CertError::BufferTooSmall)?.len()
+        postcard::to_slice(cert, payload_area)
+            .map_err(|_| CertError::BufferTooSmall)?
+            .len()
     };
     header[0..4].copy_from_slice(&MAGIC);
     header[4..6].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
@@ -210,18 +217,22 @@ pub fn decode(bytes: &[u8]) -> Result<Certificate, CertError> {
     }
     let len = read_u32(bytes, 6).ok_or(CertError::Truncated)? as usize;
     if len.checked_add(HEADER_LEN + TRAILER_LEN) != Some(bytes.len()) {
-        return Err(if bytes.len() < len.saturating_add(HEADER_LEN + TRAILER_LEN) {
-            CertError::Truncated
-        } else {
-            CertError::LengthMismatch
-        });
+        return Err(
+            if bytes.len() < len.saturating_add(HEADER_LEN + TRAILER_LEN) {
+                CertError::Truncated
+            } else {
+                CertError::LengthMismatch
+            },
+        );
     }
     let body_end = HEADER_LEN + len;
     let stored = read_u32(bytes, body_end).ok_or(CertError::Truncated)?;
     if crc32(bytes.get(..body_end).ok_or(CertError::Truncated)?) != stored {
         return Err(CertError::CrcMismatch);
     }
-    let payload = bytes.get(HEADER_LEN..body_end).ok_or(CertError::Truncated)?;
+    let payload = bytes
+        .get(HEADER_LEN..body_end)
+        .ok_or(CertError::Truncated)?;
     let cert: Certificate = postcard::from_bytes(payload).map_err(|_| CertError::Malformed)?;
     cert.validate()?;
     Ok(cert)
@@ -272,10 +283,18 @@ impl Certificate {
         if !(self.gamma > 0.0 && self.beta > 0.0) {
             return Err(CertError::InvalidLevel);
         }
-        if self.validity_lo.iter().zip(self.validity_hi.iter()).any(|(lo, hi)| !(lo < hi)) {
+        if self
+            .validity_lo
+            .iter()
+            .zip(self.validity_hi.iter())
+            .any(|(lo, hi)| !(lo < hi))
+        {
             return Err(CertError::InvalidLevel);
         }
-        if !(self.margin_positivity.passes() && self.margin_gamma.passes() && self.margin_beta.passes()) {
+        if !(self.margin_positivity.passes()
+            && self.margin_gamma.passes()
+            && self.margin_beta.passes())
+        {
             return Err(CertError::NotCertified);
         }
         Ok(())

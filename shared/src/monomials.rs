@@ -88,7 +88,18 @@ mod tests {
         }
         assert_eq!(
             seen,
-            std::vec![[0, 0], [1, 0], [0, 1], [2, 0], [1, 1], [0, 2], [3, 0], [2, 1], [1, 2], [0, 3]]
+            std::vec![
+                [0, 0],
+                [1, 0],
+                [0, 1],
+                [2, 0],
+                [1, 1],
+                [0, 2],
+                [3, 0],
+                [2, 1],
+                [1, 2],
+                [0, 3]
+            ]
         );
         assert_eq!(graded_lex_count(2, 0, 3), Some(10));
         assert_eq!(graded_lex_count(7, 1, 4), Some(329));
@@ -101,6 +112,16 @@ mod tests {
         while next_graded_lex(&mut e, 2) {
             seen.push(e);
         }
-        assert_eq!(seen, std::vec![[2, 0, 0], [1, 1, 0], [1, 0, 1], [0, 2, 0], [0, 1, 1], [0, 0, 2]]);
+        assert_eq!(
+            seen,
+            std::vec![
+                [2, 0, 0],
+                [1, 1, 0],
+                [1, 0, 1],
+                [0, 2, 0],
+                [0, 1, 1],
+                [0, 0, 2]
+            ]
+        );
     }
 }

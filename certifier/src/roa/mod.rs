@@ -1,0 +1,460 @@
+//! Region-of-attraction algorithms: beta_LIN and the V-s iteration of the seeds, with
+//! warm starts across Lyapunov degrees and a V step that maximises beta.
+//!
+//! **Coordinates.** A [`Problem`] works in scaled coordinates `z = T x`, where `x` is the
+//! model's shifted state and `T'T = N` (upper-triangular Cholesky factor), so the shape
+//! function is `p = x'Nx = z'z` and the seeds' state scaling (000 Sec 4.2, 004 Sec 4) is the
+//! special case of diagonal `N`. beta is invariant under the change; V is reported in `z`.
+
+pub mod steps;
+
+use crate::sos::SolverSettings;
+use roaguard_models::{linear, Poly, PolyModel};
+use roaguard_shared::ConstraintMargin;
+use serde::Serialize;
+use std::time::Instant;
+use steps::{maximize_level, BetaCert, GammaCert, StepStats};
+
+/// Knobs of the ROA algorithms, with documented defaults.
+#[derive(Clone, Debug)]
+pub struct RoaOptions {
+    /// Lyapunov degrees run in sequence, each warm-started from the previous best V
+    /// (default `[2, 4]`).
+    pub degrees: Vec<u32>,
+    /// V-s iterations per degree at most (default 30).
+    pub max_iterations: usize,
+    /// A degree stops when beta grew by less than this fraction over `stall_window`
+    /// iterations (default 1e-3).
+    pub stall_rel_tol: f64,
+    /// See `stall_rel_tol` (default 3).
+    pub stall_window: usize,
+    /// `l1 = eps_l1 z'z` in `V - l1 in SOS` (default 1e-6).
+    pub eps_l1: f64,
+    /// `l2 = eps_l2 z'z` in the gamma containment (default 1e-6).
+    pub eps_l2: f64,
+    /// Every Gram matrix of the gamma and beta steps must satisfy `Q >= gram_margin I`
+    /// (default 0: interior-point solutions of these feasibility problems are interior).
+    pub gram_margin: f64,
+    /// The V step fixes beta at `beta* - backoff (beta* - beta_prev)` and then maximises the
+    /// Gram margins, so the new V is strictly feasible (default 0.25).
+    pub v_step_backoff: f64,
+    /// Relative tolerance of the gamma and beta bisections (default 2e-3).
+    pub bisect_rel_tol: f64,
+    /// When a degree starts from a lower-degree V, `degree_step_seed * (z'z)^(d/2)` is added
+    /// to it (default 1e-4).
+    pub degree_step_seed: f64,
+    /// Extra degree of the gamma-step multiplier s2 for V of degree > 2 (default 2; see
+    /// [`steps::s2_basis`]). Costly for many states: 0 keeps the seeds' minimal degree.
+    pub s2_extra_degree: u32,
+    /// Solver settings.
+    pub solver: SolverSettings,
+}
+
+impl Default for RoaOptions {
+    fn default() -> Self {
+        RoaOptions {
+            degrees: vec![2, 4],
+            max_iterations: 30,
+            stall_rel_tol: 1e-3,
+            stall_window: 3,
+            eps_l1: 1e-6,
+            eps_l2: 1e-6,
+            gram_margin: 0.0,
+            v_step_backoff: 0.25,
+            bisect_rel_tol: 2e-3,
+            degree_step_seed: 1e-4,
+            s2_extra_degree: 2,
+            solver: SolverSettings::default(),
+        }
+    }
+}
+
+/// A model and a shape, in the scaled coordinates `z = T x` with `p = z'z`.
+#[derive(Clone, Debug)]
+pub struct Problem {
+    /// State dimension.
+    pub n: usize,
+    /// Vector field in `z`: `zdot = T f(T^-1 z)`.
+    pub f: Vec<Poly>,
+    /// `T`, row-major, `z = T x`.
+    pub t: Vec<f64>,
+    /// `T^-1`, row-major.
+    pub t_inv: Vec<f64>,
+    /// The shape matrix `N` in model coordinates.
+    pub shape: Vec<f64>,
+}
+
+impl Problem {
+    /// Builds the scaled problem for `model` and the row-major shape matrix `shape`.
+    pub fn new(model: &PolyModel, shape: &[f64]) -> Result<Problem, String> {
+        let n = model.dim();
+        if let Some((i, c)) = model
+            .f
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (i, p.coeff(roaguard_models::Mono::ONE)))
+            .find(|(_, c)| *c != 0.0)
+        {
+            return Err(format!(
+                "the origin is not an exact equilibrium: the right-hand side of '{}' has the constant term {c:e}; shift the model to its trim",
+                model.states[i].name
+            ));
+        }
+        if shape.len() != n * n {
+            return Err(format!(
+                "the shape matrix has {} entries, expected {}",
+                shape.len(),
+                n * n
+            ));
+        }
+        let t = linear::sqrt_factor(shape, n).ok_or("the shape matrix is not positive definite")?;
+        let t_inv = linear::inverse(&t, n).ok_or("the shape matrix is singular")?;
+        let fx: Vec<Poly> = model.f.iter().map(|p| p.linear_change(&t_inv)).collect();
+        let f = (0..n)
+            .map(|i| {
+                let mut acc = Poly::zero(n);
+                for (j, fj) in fx.iter().enumerate() {
+                    if t[i * n + j] != 0.0 {
+                        acc = &acc + &fj.scale(t[i * n + j]);
+                    }
+                }
+                acc
+            })
+            .collect();
+        Ok(Problem {
+            n,
+            f,
+            t,
+            t_inv,
+            shape: shape.to_vec(),
+        })
+    }
+
+    /// Degree of the vector field.
+    pub fn field_degree(&self) -> u32 {
+        self.f.iter().map(|p| p.degree()).max().unwrap_or(1)
+    }
+
+    /// `p(z) = z'z`.
+    pub fn shape_poly(&self) -> Poly {
+        steps::eps_norm(self.n, 1.0)
+    }
+
+    /// A polynomial in model coordinates `x` rewritten in `z`: `q(z) = v(T^-1 z)`.
+    pub fn to_scaled(&self, v_x: &Poly) -> Poly {
+        v_x.linear_change(&self.t_inv)
+    }
+
+    /// A polynomial in `z` rewritten in model coordinates: `v(T x)`.
+    pub fn to_model(&self, v_z: &Poly) -> Poly {
+        v_z.linear_change(&self.t)
+    }
+
+    /// Linearisation of the scaled field at the origin.
+    pub fn linearization(&self) -> Vec<f64> {
+        roaguard_models::poly::jacobian_at(&self.f, &vec![0.0; self.n])
+    }
+}
+
+/// One V-s iteration, for the history.
+#[derive(Clone, Debug, Serialize)]
+pub struct IterationRecord {
+    /// Lyapunov degree.
+    pub degree: u32,
+    /// Iteration within the degree (0: the starting V).
+    pub iteration: usize,
+    /// gamma of the (normalised) V.
+    pub gamma: f64,
+    /// Certified beta after this iteration.
+    pub beta: f64,
+    /// Best certified beta so far.
+    pub best_beta: f64,
+    /// Wall time of the gamma step (s).
+    pub t_gamma_s: f64,
+    /// Wall time of the beta step (s).
+    pub t_beta_s: f64,
+    /// Wall time of the V step (s).
+    pub t_v_s: f64,
+    /// SDPs solved in this iteration.
+    pub solves: usize,
+    /// Largest Gram block in this iteration.
+    pub max_gram: usize,
+}
+
+/// A certified result in scaled coordinates.
+#[derive(Clone, Debug)]
+pub struct Certified {
+    /// Lyapunov degree.
+    pub degree: u32,
+    /// V in `z`.
+    pub v: Poly,
+    /// Certified gamma-step solution.
+    pub gamma: GammaCert,
+    /// Certified beta-step solution.
+    pub beta: BetaCert,
+    /// Check of `V - l1 in SOS`.
+    pub positivity: ConstraintMargin,
+}
+
+/// The result of [`certify`].
+#[derive(Clone, Debug)]
+pub struct RoaResult {
+    /// The best certified result (every SOS condition checked), if any.
+    pub best: Option<Certified>,
+    /// beta from the linearisation's Lyapunov function (`A'P + PA = -I` in model
+    /// coordinates), if certified.
+    pub beta_lin: Option<f64>,
+    /// gamma of V_LIN.
+    pub gamma_lin: Option<f64>,
+    /// Iteration history.
+    pub history: Vec<IterationRecord>,
+    /// SDPs solved in total.
+    pub solves: usize,
+    /// Solver panics contained.
+    pub panics: usize,
+    /// Wall time (s).
+    pub wall_s: f64,
+}
+
+fn certify_v(
+    prob: &Problem,
+    degree: u32,
+    v: &Poly,
+    gamma_hint: Option<f64>,
+    beta_hint: Option<f64>,
+    opt: &RoaOptions,
+    st: &mut StepStats,
+) -> Option<(GammaCert, BetaCert, f64, f64)> {
+    let t0 = Instant::now();
+    let known_g =
+        gamma_hint.and_then(|g| steps::gamma_feasible(prob, degree, v, g, opt, st).map(|c| (g, c)));
+    let (_, gc) = maximize_level(
+        |g| steps::gamma_feasible(prob, degree, v, g, opt, st),
+        known_g,
+        1.0,
+        opt.bisect_rel_tol,
+    )?;
+    let tg = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let gamma = gc.gamma;
+    let known_b = beta_hint
+        .and_then(|b| steps::beta_feasible(prob, degree, v, gamma, b, opt, st).map(|c| (b, c)));
+    let start = beta_hint.unwrap_or(gamma);
+    let (_, bc) = maximize_level(
+        |b| steps::beta_feasible(prob, degree, v, gamma, b, opt, st),
+        known_b,
+        start,
+        opt.bisect_rel_tol,
+    )?;
+    Some((gc, bc, tg, t1.elapsed().as_secs_f64()))
+}
+
+/// Runs beta_LIN and then the V-s iteration for each degree of `opt.degrees`, warm-starting
+/// each degree from the previous best V. `progress` is called after every iteration.
+pub fn certify(
+    prob: &Problem,
+    opt: &RoaOptions,
+    mut progress: impl FnMut(&IterationRecord),
+) -> RoaResult {
+    let start = Instant::now();
+    let n = prob.n;
+    let mut total = StepStats::default();
+    let mut history = Vec::new();
+    // V_LIN from the Lyapunov equation in model coordinates, rewritten in z.
+    let a_x = {
+        // A_x = T^-1 A_z T
+        let a_z = prob.linearization();
+        let mut tmp = vec![0.0; n * n];
+        let mut a = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                tmp[i * n + j] = (0..n).map(|k| a_z[i * n + k] * prob.t[k * n + j]).sum();
+            }
+        }
+        for i in 0..n {
+            for j in 0..n {
+                a[i * n + j] = (0..n).map(|k| prob.t_inv[i * n + k] * tmp[k * n + j]).sum();
+            }
+        }
+        a
+    };
+    let eye: Vec<f64> = (0..n * n)
+        .map(|k| if k % (n + 1) == 0 { 1.0 } else { 0.0 })
+        .collect();
+    let mut best: Option<Certified> = None;
+    let (mut beta_lin, mut gamma_lin) = (None, None);
+    let mut v0: Option<Poly> = None;
+    if let Some(p) = linear::lyapunov(&a_x, &eye, n) {
+        let mut vx = Poly::zero(n);
+        for i in 0..n {
+            for j in 0..n {
+                vx.add_term(
+                    roaguard_models::Mono::var(i).mul(roaguard_models::Mono::var(j)),
+                    p[i * n + j],
+                );
+            }
+        }
+        let vz = prob.to_scaled(&vx);
+        let mut st = StepStats::default();
+        if let Some((gc, bc, tg, tb)) = certify_v(prob, 2, &vz, None, None, opt, &mut st) {
+            gamma_lin = Some(gc.gamma);
+            beta_lin = Some(bc.beta);
+            let rec = IterationRecord {
+                degree: 2,
+                iteration: 0,
+                gamma: gc.gamma,
+                beta: bc.beta,
+                best_beta: bc.beta,
+                t_gamma_s: tg,
+                t_beta_s: tb,
+                t_v_s: 0.0,
+                solves: st.solves,
+                max_gram: st.max_gram,
+            };
+            progress(&rec);
+            history.push(rec);
+            let vz = vz.scale(1.0 / gc.gamma);
+            v0 = Some(vz);
+        }
+        accumulate(&mut total, &st);
+    }
+    let Some(mut v_start) = v0 else {
+        return RoaResult {
+            best: None,
+            beta_lin,
+            gamma_lin,
+            history,
+            solves: total.solves,
+            panics: total.panics,
+            wall_s: start.elapsed().as_secs_f64(),
+        };
+    };
+
+    for &degree in &opt.degrees {
+        let mut st = StepStats::default();
+        // Start from the previous degree's V plus a small positive top-degree term, so that
+        // every Gram matrix of this degree can be strictly positive definite; certify it at
+        // this degree's multiplier degrees.
+        if v_start.degree() < degree {
+            let top = steps::eps_norm(n, 1.0).pow(degree / 2);
+            v_start = &v_start + &top.scale(opt.degree_step_seed);
+        }
+        let Some((mut gc, mut bc, _, _)) =
+            certify_v(prob, degree, &v_start, Some(1.0), None, opt, &mut st)
+        else {
+            break;
+        };
+        let mut v = v_start.scale(1.0 / gc.gamma);
+        bc.s1 = bc.s1.scale(1.0 / gc.gamma);
+        gc.gamma = 1.0;
+        let mut degree_best = bc.beta;
+        let mut recent: Vec<f64> = vec![bc.beta];
+        update_best(prob, &mut best, degree, &v, &gc, &bc, opt, &mut st);
+        for it in 1..=opt.max_iterations {
+            let mut ist = StepStats::default();
+            let t0 = Instant::now();
+            let Some((vn, b_v)) = steps::v_step(
+                prob, degree, &bc.s1, &gc.s2, gc.gamma, bc.beta, opt, &mut ist,
+            ) else {
+                accumulate(&mut st, &ist);
+                break;
+            };
+            let tv = t0.elapsed().as_secs_f64();
+            // The V step keeps gamma = 1, so gamma >= 1 and beta >= b_v are known feasible.
+            let Some((g2, b2, tg, tb)) =
+                certify_v(prob, degree, &vn, Some(gc.gamma), Some(b_v), opt, &mut ist)
+            else {
+                accumulate(&mut st, &ist);
+                break;
+            };
+            v = vn.scale(1.0 / g2.gamma);
+            gc = GammaCert {
+                gamma: 1.0,
+                s2: g2.s2,
+                margin: g2.margin,
+            };
+            bc = b2;
+            // With V' = V/gamma the gamma constraint holds with the same s2 (up to the l2 term,
+            // rechecked in the next step) and the beta constraint with s1' = s1/gamma.
+            bc.s1 = bc.s1.scale(1.0 / g2.gamma);
+            degree_best = degree_best.max(bc.beta);
+            let rec = IterationRecord {
+                degree,
+                iteration: it,
+                gamma: g2.gamma,
+                beta: bc.beta,
+                best_beta: degree_best.max(best.as_ref().map_or(0.0, |b| b.beta.beta)),
+                t_gamma_s: tg,
+                t_beta_s: tb,
+                t_v_s: tv,
+                solves: ist.solves,
+                max_gram: ist.max_gram,
+            };
+            progress(&rec);
+            history.push(rec);
+            accumulate(&mut st, &ist);
+            update_best(prob, &mut best, degree, &v, &gc, &bc, opt, &mut st);
+            recent.push(bc.beta);
+            if recent.len() > opt.stall_window {
+                let old = recent[recent.len() - 1 - opt.stall_window];
+                if bc.beta < old * (1.0 + opt.stall_rel_tol) {
+                    break;
+                }
+            }
+        }
+        accumulate(&mut total, &st);
+        if let Some(b) = &best {
+            v_start = b.v.clone();
+        }
+    }
+    RoaResult {
+        best,
+        beta_lin,
+        gamma_lin,
+        history,
+        solves: total.solves,
+        panics: total.panics,
+        wall_s: start.elapsed().as_secs_f64(),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn update_best(
+    prob: &Problem,
+    best: &mut Option<Certified>,
+    degree: u32,
+    v: &Poly,
+    gc: &GammaCert,
+    bc: &BetaCert,
+    opt: &RoaOptions,
+    st: &mut StepStats,
+) {
+    if best.as_ref().is_some_and(|b| b.beta.beta >= bc.beta) {
+        return;
+    }
+    // The level-1 scaling was applied to V after the checks; re-check everything on the
+    // exact polynomials that will be written, so the recorded margins are the final ones.
+    let Some(pos) = steps::positivity(prob, v, opt, st) else {
+        return;
+    };
+    let Some(g) = steps::gamma_feasible(prob, degree, v, gc.gamma, opt, st) else {
+        return;
+    };
+    let Some(b) = steps::beta_feasible(prob, degree, v, gc.gamma, bc.beta, opt, st) else {
+        return;
+    };
+    *best = Some(Certified {
+        degree,
+        v: v.clone(),
+        gamma: g,
+        beta: b,
+        positivity: pos,
+    });
+}
+
+fn accumulate(total: &mut StepStats, s: &StepStats) {
+    total.solves += s.solves;
+    total.solver_s += s.solver_s;
+    total.panics += s.panics;
+    total.max_gram = total.max_gram.max(s.max_gram);
+}

@@ -1,0 +1,410 @@
+//! The three SOS steps of the V-s iteration (000 Sec 3, 003 Sec II) and the positivity
+//! check, all in the scaled coordinates `z` of a [`Problem`] (where `p(z) = z'z`).
+//!
+//! Every step is accepted only when the solver reports `Solved` **and** the post-solve check
+//! of each SOS constraint passes ([`crate::sos::check`]); multipliers are projected onto the
+//! PSD cone before the check, so they are SOS by construction.
+
+use super::{Problem, RoaOptions};
+use crate::sos::check::{check_gram, clip_psd, gram_poly};
+use crate::sos::{AffExpr, AffPoly, Margin, SolveOutcome, SosProgram};
+use roaguard_models::{Mono, Poly};
+use roaguard_shared::ConstraintMargin;
+
+/// Statistics of one step (possibly many SDPs in a bisection).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StepStats {
+    /// SDPs solved.
+    pub solves: usize,
+    /// Wall time in the solver (s).
+    pub solver_s: f64,
+    /// Solver panics contained.
+    pub panics: usize,
+    /// Largest Gram block.
+    pub max_gram: usize,
+}
+
+impl StepStats {
+    fn record(&mut self, out: &SolveOutcome, secs: f64, max_gram: usize) {
+        self.solves += 1;
+        self.solver_s += secs;
+        self.max_gram = self.max_gram.max(max_gram);
+        if matches!(out, SolveOutcome::SolverPanic(_)) {
+            self.panics += 1;
+        }
+    }
+}
+
+/// A checked gamma-step solution: `-(gamma - V) s2 - (Vdot + l2)` is SOS.
+#[derive(Clone, Debug)]
+pub struct GammaCert {
+    /// The level.
+    pub gamma: f64,
+    /// The multiplier (SOS by construction).
+    pub s2: Poly,
+    /// Check of the containment constraint.
+    pub margin: ConstraintMargin,
+}
+
+/// A checked beta-step solution: `(gamma - V) + (p - beta) s1` is SOS.
+#[derive(Clone, Debug)]
+pub struct BetaCert {
+    /// The level of `p`.
+    pub beta: f64,
+    /// The multiplier (SOS by construction).
+    pub s1: Poly,
+    /// Check of the containment constraint.
+    pub margin: ConstraintMargin,
+}
+
+fn even_ceil(d: i64) -> u32 {
+    let d = d.max(0) as u32;
+    d + (d % 2)
+}
+
+/// Monomial basis of the gamma-step multiplier s2: degrees 1..=deg/2 (no constant, since the
+/// containment polynomial vanishes at the origin), deg = max(2, deg Vdot - deg V) + extra.
+///
+/// With the minimal degree, the top-degree part of the containment polynomial is
+/// `V_top s2_top - grad(V_top) f_top`, which ties s2 to the field's top-degree terms for any
+/// V of degree > 2 however small its top part; `extra = 2` makes the top part
+/// `V_top s2_top` instead, which lets a quartic V grow from a quadratic one.
+pub fn s2_basis(prob: &Problem, v_degree: u32, extra: u32) -> Vec<Mono> {
+    let vdot_deg = v_degree as i64 - 1 + prob.field_degree() as i64;
+    let d = even_ceil(vdot_deg - v_degree as i64).max(2) + if v_degree > 2 { extra } else { 0 };
+    Mono::all_up_to(prob.n, 1, d / 2)
+}
+
+/// Monomial basis of the beta-step multiplier s1: degrees 0..=(deg V - 2)/2.
+pub fn s1_basis(prob: &Problem, v_degree: u32) -> Vec<Mono> {
+    let d = even_ceil(v_degree as i64 - 2);
+    Mono::all_up_to(prob.n, 0, d / 2)
+}
+
+/// `eps * z'z`.
+pub fn eps_norm(n: usize, eps: f64) -> Poly {
+    let mut p = Poly::zero(n);
+    for i in 0..n {
+        p.add_term(
+            Mono::from_exponents(
+                &(0..n)
+                    .map(|k| if k == i { 2 } else { 0 })
+                    .collect::<Vec<_>>(),
+            ),
+            eps,
+        );
+    }
+    p
+}
+
+/// Extracts a multiplier `z'Qz` with `Q` projected onto the PSD cone.
+fn multiplier(prog: &SosProgram, gram: usize, y: &[f64]) -> Poly {
+    let g = &prog.grams()[gram];
+    let (q, _) = clip_psd(&g.value(y), g.size());
+    gram_poly(&g.basis, &q, prog.nvars())
+}
+
+/// Checks constraint `c` of a solved program against the recomputed polynomial `p`.
+fn check_constraint(prog: &SosProgram, c: usize, p: &Poly, y: &[f64]) -> ConstraintMargin {
+    let con = &prog.constraints()[c];
+    let g = &prog.grams()[con.gram];
+    check_gram(p, &g.basis, &g.value(y))
+}
+
+fn max_gram(prog: &SosProgram) -> usize {
+    prog.grams().iter().map(|g| g.size()).max().unwrap_or(0)
+}
+
+/// Gamma step at a fixed level (multiplier degrees chosen for a V of degree `degree`): is `{V <= gamma}` inside `{Vdot < 0}` (with l2)?
+pub fn gamma_feasible(
+    prob: &Problem,
+    degree: u32,
+    v: &Poly,
+    gamma: f64,
+    opt: &RoaOptions,
+    stats: &mut StepStats,
+) -> Option<GammaCert> {
+    let n = prob.n;
+    let vdot_l2 = &v.lie_derivative(&prob.f) + &eps_norm(n, opt.eps_l2);
+    let mut prog = SosProgram::new(n);
+    let basis = s2_basis(prob, degree, opt.s2_extra_degree);
+    let (s2, g2) = prog.new_sos_poly(basis, Margin::Fixed(opt.gram_margin));
+    let v_minus_g = v.add_const(-gamma);
+    let h = s2.mul_poly(&v_minus_g).sub(&AffPoly::from_poly(&vdot_l2));
+    let c = prog.require_sos("gamma containment", h, Margin::Fixed(opt.gram_margin));
+    let (out, _, secs) = prog.solve(&opt.solver);
+    stats.record(&out, secs, max_gram(&prog));
+    if std::env::var("ROAGUARD_DEBUG").is_ok() && out.solution().is_none() {
+        eprintln!("gamma {gamma} solve failed: {out:?}");
+    }
+    let y = out.solution()?;
+    let s2n = multiplier(&prog, g2, y);
+    let hn = &(&s2n * &v_minus_g) - &vdot_l2;
+    let margin = check_constraint(&prog, c, &hn, y);
+    if std::env::var("ROAGUARD_DEBUG").is_ok() {
+        eprintln!("gamma {gamma} check {margin:?}");
+    }
+    margin.passes().then_some(GammaCert {
+        gamma,
+        s2: s2n,
+        margin,
+    })
+}
+
+/// Beta step at a fixed level: is `{p <= beta}` inside `{V <= gamma}`?
+pub fn beta_feasible(
+    prob: &Problem,
+    degree: u32,
+    v: &Poly,
+    gamma: f64,
+    beta: f64,
+    opt: &RoaOptions,
+    stats: &mut StepStats,
+) -> Option<BetaCert> {
+    let n = prob.n;
+    let mut prog = SosProgram::new(n);
+    let (s1, g1) = prog.new_sos_poly(s1_basis(prob, degree), Margin::Fixed(opt.gram_margin));
+    let g_minus_v = (-v).add_const(gamma);
+    let p_minus_b = prob.shape_poly().add_const(-beta);
+    let h = AffPoly::from_poly(&g_minus_v).add(&s1.mul_poly(&p_minus_b));
+    let c = prog.require_sos("beta containment", h, Margin::Fixed(opt.gram_margin));
+    let (out, _, secs) = prog.solve(&opt.solver);
+    stats.record(&out, secs, max_gram(&prog));
+    let y = out.solution()?;
+    let s1n = multiplier(&prog, g1, y);
+    let hn = &g_minus_v + &(&s1n * &p_minus_b);
+    let margin = check_constraint(&prog, c, &hn, y);
+    margin.passes().then_some(BetaCert {
+        beta,
+        s1: s1n,
+        margin,
+    })
+}
+
+/// Positivity: `V - l1` is SOS.
+pub fn positivity(
+    prob: &Problem,
+    v: &Poly,
+    opt: &RoaOptions,
+    stats: &mut StepStats,
+) -> Option<ConstraintMargin> {
+    let mut prog = SosProgram::new(prob.n);
+    let p = v - &eps_norm(prob.n, opt.eps_l1);
+    let c = prog.require_sos(
+        "positivity",
+        AffPoly::from_poly(&p),
+        Margin::Fixed(opt.gram_margin),
+    );
+    let (out, _, secs) = prog.solve(&opt.solver);
+    stats.record(&out, secs, max_gram(&prog));
+    let y = out.solution()?;
+    let m = check_constraint(&prog, c, &p, y);
+    m.passes().then_some(m)
+}
+
+/// The V step: with the multipliers `s1`, `s2` and the level `gamma` held, find a new V
+/// (degree `degree`, no constant or linear part) that **maximises beta** subject to all three
+/// SOS conditions. Two SDPs: the first finds the largest beta*, the second fixes beta
+/// between the previous beta and beta* and maximises the common Gram margin `t`
+/// (`Q >= t I` for all three Gram matrices, `t <= 1`), so that the new V is strictly inside
+/// every constraint and passes the post-solve check. Returns the new V and its beta.
+#[allow(clippy::too_many_arguments)]
+pub fn v_step(
+    prob: &Problem,
+    degree: u32,
+    s1: &Poly,
+    s2: &Poly,
+    gamma: f64,
+    beta_prev: f64,
+    opt: &RoaOptions,
+    stats: &mut StepStats,
+) -> Option<(Poly, f64)> {
+    let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
+    // Phase 1: beta* with plain PSD Gram matrices.
+    let (prog, v, beta, _, cons) = v_step_program(prob, degree, s1, s2, gamma, opt, None);
+    let (out, _, secs) = prog.solve(&opt.solver);
+    stats.record(&out, secs, max_gram(&prog));
+    if debug && out.solution().is_none() {
+        eprintln!("v_step phase 1 failed: {out:?}");
+    }
+    let y = out.solution()?;
+    let b_star = y[beta];
+    let _ = (v, cons);
+    // Phase 2: beta fixed part of the way back towards the previous (strictly feasible)
+    // beta, maximise the Gram margin. By concavity of lambda_min the margin there is at
+    // least `v_step_backoff` times the previous one.
+    let b = if b_star > beta_prev {
+        b_star - opt.v_step_backoff * (b_star - beta_prev)
+    } else {
+        beta_prev
+    };
+    let (prog, v, _, t, cons) = v_step_program(prob, degree, s1, s2, gamma, opt, Some(b));
+    let (out, _, secs) = prog.solve(&opt.solver);
+    stats.record(&out, secs, max_gram(&prog));
+    if debug && out.solution().is_none() {
+        eprintln!("v_step phase 2 failed: {out:?}");
+    }
+    let y = out.solution()?;
+    let vn = v.eval_decision(y);
+    let n = prob.n;
+    // Check all three with the numeric V before accepting it.
+    let p1 = &vn - &eps_norm(n, opt.eps_l1);
+    let p2 = &(&(&(&vn * s2) - &s2.scale(gamma)) - &vn.lie_derivative(&prob.f))
+        - &eps_norm(n, opt.eps_l2);
+    let p3 = (-&vn).add_const(gamma) + &(s1 * &prob.shape_poly().add_const(-b));
+    let m1 = check_constraint(&prog, cons[0], &p1, y);
+    let m2 = check_constraint(&prog, cons[1], &p2, y);
+    let m3 = check_constraint(&prog, cons[2], &p3, y);
+    let ok = m1.passes() && m2.passes() && m3.passes();
+    if debug {
+        eprintln!(
+            "v_step beta* {b_star} t {} checks {m1:?} {m2:?} {m3:?}",
+            t.map_or(0.0, |t| y[t])
+        );
+    }
+    (ok && b.is_finite() && b > 0.0).then_some((vn, b))
+}
+
+/// Builds the V-step program. With `fixed_beta = None` beta is a decision variable to
+/// maximise; with `Some(b)` beta is fixed and the common Gram margin `t` is maximised.
+#[allow(clippy::type_complexity)]
+fn v_step_program(
+    prob: &Problem,
+    degree: u32,
+    s1: &Poly,
+    s2: &Poly,
+    gamma: f64,
+    opt: &RoaOptions,
+    fixed_beta: Option<f64>,
+) -> (SosProgram, AffPoly, usize, Option<usize>, [usize; 3]) {
+    let n = prob.n;
+    let mut prog = SosProgram::new(n);
+    let v = prog.new_free_poly(&Mono::all_up_to(n, 2, degree));
+    let beta = prog.new_scalar();
+    let (margin, t) = match fixed_beta {
+        None => (Margin::Fixed(opt.gram_margin), None),
+        Some(b) => {
+            prog.require_zero({
+                let mut e = AffExpr::var(beta, 1.0);
+                e.constant = -b;
+                e
+            });
+            let t = prog.new_scalar();
+            let mut cap = AffExpr::var(t, -1.0);
+            cap.constant = 1.0;
+            prog.require_nonnegative(cap);
+            prog.minimize(AffExpr::var(t, -1.0));
+            (Margin::Var(t), Some(t))
+        }
+    };
+    // V - l1 in SOS
+    let c1 = prog.require_sos(
+        "positivity",
+        v.sub(&AffPoly::from_poly(&eps_norm(n, opt.eps_l1))),
+        margin,
+    );
+    // (V - gamma) s2 - Vdot - l2 in SOS
+    let vdot = v.lie_derivative(&prob.f);
+    let h2 = v
+        .mul_poly(s2)
+        .sub(&AffPoly::from_poly(&s2.scale(gamma)))
+        .sub(&vdot)
+        .sub(&AffPoly::from_poly(&eps_norm(n, opt.eps_l2)));
+    let c2 = prog.require_sos("gamma containment", h2, margin);
+    // (gamma - V) + (p - beta) s1 in SOS
+    let mut h3 = v.scale(-1.0).add(&AffPoly::from_poly(
+        &(s1 * &prob.shape_poly()).add_const(gamma),
+    ));
+    for (m, c) in s1.terms() {
+        h3.add_term(m, &AffExpr::var(beta, -c), 1.0);
+    }
+    let c3 = prog.require_sos("beta containment", h3, margin);
+    if fixed_beta.is_none() {
+        prog.minimize(AffExpr::var(beta, -1.0));
+    }
+    (prog, v, beta, t, [c1, c2, c3])
+}
+
+/// Maximises a level by bisection. `feasible(level)` returns a certificate or `None`.
+/// Starts from a known feasible `(lo, cert)` when given (and searches upward from it), else
+/// from `start` searching geometrically in both directions. Stops when the bracket is
+/// within `rel_tol` (relative).
+pub fn maximize_level<T>(
+    mut feasible: impl FnMut(f64) -> Option<T>,
+    known: Option<(f64, T)>,
+    start: f64,
+    rel_tol: f64,
+) -> Option<(f64, T)> {
+    let (mut lo, mut best, mut hi) = match known {
+        Some((l, c)) => {
+            let mut hi = l * 1.25;
+            let mut lo = l;
+            let mut best = c;
+            // Expand upward while feasible.
+            let mut grow = 0;
+            loop {
+                match feasible(hi) {
+                    Some(c) if grow < 8 => {
+                        lo = hi;
+                        best = c;
+                        hi *= 2.0;
+                        grow += 1;
+                    }
+                    Some(c) => {
+                        return Some((hi, c));
+                    }
+                    None => break,
+                }
+            }
+            (lo, best, hi)
+        }
+        None => {
+            let mut x = start;
+            match feasible(x) {
+                Some(c) => {
+                    let mut lo = x;
+                    let mut best = c;
+                    let mut steps = 0;
+                    loop {
+                        x *= 4.0;
+                        steps += 1;
+                        match feasible(x) {
+                            Some(c) if steps < 20 => {
+                                lo = x;
+                                best = c;
+                            }
+                            Some(c) => return Some((x, c)),
+                            None => break (lo, best, x),
+                        }
+                    }
+                }
+                None => {
+                    let mut hi = x;
+                    let mut steps = 0;
+                    loop {
+                        x /= 4.0;
+                        steps += 1;
+                        if steps > 20 {
+                            return None;
+                        }
+                        if let Some(c) = feasible(x) {
+                            break (x, c, hi);
+                        }
+                        hi = x;
+                    }
+                }
+            }
+        }
+    };
+    while (hi - lo) > rel_tol * lo {
+        let mid = 0.5 * (lo + hi);
+        match feasible(mid) {
+            Some(c) => {
+                lo = mid;
+                best = c;
+            }
+            None => hi = mid,
+        }
+    }
+    Some((lo, best))
+}

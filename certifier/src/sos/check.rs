@@ -1,0 +1,126 @@
+//! The post-solve check of an SOS certificate (Löfberg 2009): for `p = z'Qz + r`, with `r`
+//! the coefficient residual, `p` is SOS when `lambda_min(Q) > |z| * max|r|` and every
+//! monomial of `r` is a product of two basis monomials (so that `r` can be absorbed into `Q`).
+
+use nalgebra::{DMatrix, SymmetricEigen};
+use roaguard_models::{Mono, Poly};
+use roaguard_shared::ConstraintMargin;
+use std::collections::BTreeSet;
+
+/// `z' Q z` as a polynomial (row-major dense `Q`).
+pub fn gram_poly(basis: &[Mono], q: &[f64], nvars: usize) -> Poly {
+    let k = basis.len();
+    let mut p = Poly::zero(nvars);
+    for i in 0..k {
+        for j in 0..k {
+            p.add_term(basis[i].mul(basis[j]), q[i * k + j]);
+        }
+    }
+    p
+}
+
+/// Smallest eigenvalue of a symmetric row-major matrix (`+inf` for an empty one).
+pub fn min_eigenvalue(q: &[f64], k: usize) -> f64 {
+    if k == 0 {
+        return f64::INFINITY;
+    }
+    let m = DMatrix::from_row_slice(k, k, q);
+    m.symmetric_eigenvalues()
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Projects a symmetric matrix onto the PSD cone (negative eigenvalues set to zero).
+/// Returns the projection and the smallest eigenvalue before projection.
+pub fn clip_psd(q: &[f64], k: usize) -> (Vec<f64>, f64) {
+    if k == 0 {
+        return (Vec::new(), f64::INFINITY);
+    }
+    let m = DMatrix::from_row_slice(k, k, q);
+    let m = (&m + m.transpose()) * 0.5;
+    let eig = SymmetricEigen::new(m);
+    let lmin = eig
+        .eigenvalues
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    if lmin >= 0.0 {
+        let mut out = vec![0.0; k * k];
+        let full = eig.recompose();
+        for i in 0..k {
+            for j in 0..k {
+                out[i * k + j] = full[(i, j)];
+            }
+        }
+        return (out, lmin);
+    }
+    let mut vals = eig.eigenvalues.clone();
+    vals.iter_mut().for_each(|v| *v = v.max(0.0));
+    let clipped = &eig.eigenvectors * DMatrix::from_diagonal(&vals) * eig.eigenvectors.transpose();
+    let mut out = vec![0.0; k * k];
+    for i in 0..k {
+        for j in 0..k {
+            out[i * k + j] = 0.5 * (clipped[(i, j)] + clipped[(j, i)]);
+        }
+    }
+    (out, lmin)
+}
+
+/// Checks `p in SOS` through the Gram matrix `q` over `basis`. The residual of a monomial
+/// that is not a product of two basis monomials counts as infinite.
+pub fn check_gram(p: &Poly, basis: &[Mono], q: &[f64]) -> ConstraintMargin {
+    let k = basis.len();
+    let zqz = gram_poly(basis, q, p.nvars());
+    let residual = p - &zqz;
+    let products: BTreeSet<Mono> = basis
+        .iter()
+        .flat_map(|a| basis.iter().map(move |b| a.mul(*b)))
+        .collect();
+    let mut max_res: f64 = 0.0;
+    for (m, c) in residual.terms() {
+        if products.contains(&m) {
+            max_res = max_res.max(c.abs());
+        } else {
+            max_res = f64::INFINITY;
+        }
+    }
+    ConstraintMargin {
+        min_eig: min_eigenvalue(q, k),
+        max_residual: max_res,
+        basis_size: k as u32,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn passes_and_fails_as_expected() {
+        // x^2 + 2xy + 2y^2 = [x y] [[1,1],[1,2]] [x y]'
+        let basis = vec![Mono::from_exponents(&[1, 0]), Mono::from_exponents(&[0, 1])];
+        let p = Poly::from_terms(
+            2,
+            &[(vec![2, 0], 1.0), (vec![1, 1], 2.0), (vec![0, 2], 2.0)],
+        );
+        let q = [1.0, 1.0, 1.0, 2.0];
+        let m = check_gram(&p, &basis, &q);
+        assert!(m.passes(), "{m:?}");
+        assert!(m.max_residual < 1e-15);
+        // A residual in a monomial the basis cannot reach fails.
+        let p2 = &p + &Poly::constant(2, 1e-3);
+        assert!(!check_gram(&p2, &basis, &q).passes());
+        // An indefinite Gram matrix fails.
+        let q3 = [1.0, 2.0, 2.0, 1.0];
+        let p3 = gram_poly(&basis, &q3, 2);
+        assert!(!check_gram(&p3, &basis, &q3).passes());
+    }
+
+    #[test]
+    fn clipping_makes_psd() {
+        let (c, lmin) = clip_psd(&[1.0, 2.0, 2.0, 1.0], 2);
+        assert!(lmin < 0.0);
+        assert!(min_eigenvalue(&c, 2) > -1e-12);
+    }
+}

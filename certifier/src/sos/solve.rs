@@ -1,0 +1,301 @@
+//! Compiling an [`SosProgram`] to Clarabel's conic form and solving it.
+//!
+//! Clarabel solves `min q'x  s.t.  A x + s = b, s in K`. Every constraint of ours is
+//! "an affine expression `e(y) = c + a'y` lies in a cone", which is the row `A = -a`, `b = c`.
+//! Cones, in order: one `ZeroConeT` for coefficient matching and explicit equalities, one
+//! `NonnegativeConeT` for scalar bounds, then one `PSDTriangleConeT` per Gram block with
+//! `s = svec(Q - margin I)` (see [`super::svec`]).
+//!
+//! Clarabel 0.11 can panic inside the PSD step length on near-infeasible problems; such a
+//! panic is caught here and reported as [`SolveOutcome::SolverPanic`], a failed step.
+
+use super::{svec, AffExpr, Margin, SosProgram};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use std::cell::Cell;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::Once;
+use std::time::Instant;
+
+/// Solver settings.
+#[derive(Clone, Debug)]
+pub struct SolverSettings {
+    /// Interior-point iteration limit.
+    pub max_iter: u32,
+    /// Wall-time limit per solve (s).
+    pub time_limit: f64,
+    /// Use faer's sparse LDL (5-10x faster than QDLDL on SOS problems, measured).
+    pub faer: bool,
+    /// Print Clarabel's log.
+    pub verbose: bool,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        SolverSettings {
+            max_iter: 200,
+            time_limit: 600.0,
+            faer: true,
+            verbose: false,
+        }
+    }
+}
+
+/// Sizes of a compiled SDP.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct SdpSize {
+    /// Scalar decision variables.
+    pub variables: usize,
+    /// Equality rows.
+    pub equality_rows: usize,
+    /// Gram block sizes.
+    pub gram_sizes: Vec<usize>,
+    /// Nonzeros of `A`.
+    pub nonzeros: usize,
+}
+
+/// What a solve returned.
+#[derive(Clone, Debug)]
+pub enum SolveOutcome {
+    /// Clarabel reports `Solved` or `AlmostSolved`: `y` is the decision vector.
+    Solved {
+        /// Decision vector.
+        y: Vec<f64>,
+        /// Objective value.
+        objective: f64,
+        /// Interior-point iterations.
+        iterations: u32,
+    },
+    /// Infeasible, inaccurate or out of iterations; the status as Clarabel prints it.
+    Failed(String),
+    /// Clarabel panicked (contained).
+    SolverPanic(String),
+}
+
+impl SolveOutcome {
+    /// The decision vector when solved.
+    pub fn solution(&self) -> Option<&[f64]> {
+        match self {
+            SolveOutcome::Solved { y, .. } => Some(y),
+            _ => None,
+        }
+    }
+}
+
+thread_local! {
+    static IN_SOLVER: Cell<bool> = const { Cell::new(false) };
+}
+static QUIET_HOOK: Once = Once::new();
+
+/// Installs (once) a panic hook that stays silent for panics inside a Clarabel solve, which
+/// are contained and reported as failed steps; other panics print as usual.
+fn install_quiet_panic_hook() {
+    QUIET_HOOK.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !IN_SOLVER.with(|f| f.get()) {
+                previous(info);
+            }
+        }));
+    });
+}
+
+struct Rows {
+    /// Per row: sparse (column, value) of A and the entry of b.
+    a: Vec<Vec<(usize, f64)>>,
+    b: Vec<f64>,
+}
+
+impl Rows {
+    fn push_expr(&mut self, e: &AffExpr) {
+        self.a
+            .push(e.linear.iter().map(|(k, v)| (*k, -v)).collect());
+        self.b.push(e.constant);
+    }
+}
+
+impl SosProgram {
+    fn compile(&self) -> (Rows, Vec<SupportedConeT<f64>>, SdpSize) {
+        let mut rows = Rows {
+            a: Vec::new(),
+            b: Vec::new(),
+        };
+        let mut cones = Vec::new();
+        let matching = self.matching_rows();
+        let n_eq = matching.len() + self.equalities.len();
+        for e in matching.iter().chain(&self.equalities) {
+            rows.push_expr(e);
+        }
+        if n_eq > 0 {
+            cones.push(SupportedConeT::ZeroConeT(n_eq));
+        }
+        for e in &self.nonnegatives {
+            rows.push_expr(e);
+        }
+        if !self.nonnegatives.is_empty() {
+            cones.push(SupportedConeT::NonnegativeConeT(self.nonnegatives.len()));
+        }
+        for g in &self.grams {
+            let k = g.size();
+            // svec order: column j, then row i <= j.
+            for j in 0..k {
+                for i in 0..=j {
+                    let sc = svec::scale(i, j);
+                    match (i == j, g.margin) {
+                        (true, Margin::Fixed(m)) => {
+                            rows.a.push(vec![(g.var(i, j), -sc)]);
+                            rows.b.push(-m);
+                        }
+                        (true, Margin::Var(t)) => {
+                            rows.a.push(vec![(g.var(i, j), -sc), (t, 1.0)]);
+                            rows.b.push(0.0);
+                        }
+                        (false, _) => {
+                            rows.a.push(vec![(g.var(i, j), -sc)]);
+                            rows.b.push(0.0);
+                        }
+                    }
+                }
+            }
+            cones.push(SupportedConeT::PSDTriangleConeT(k));
+        }
+        let size = SdpSize {
+            variables: self.n_decision,
+            equality_rows: n_eq,
+            gram_sizes: self.grams.iter().map(|g| g.size()).collect(),
+            nonzeros: rows.a.iter().map(|r| r.len()).sum(),
+        };
+        (rows, cones, size)
+    }
+
+    /// Sizes of the SDP this program compiles to.
+    pub fn size(&self) -> SdpSize {
+        self.compile().2
+    }
+
+    /// Compiles and solves with Clarabel. Returns the outcome, the SDP size and the wall
+    /// time of the solve (s).
+    pub fn solve(&self, settings: &SolverSettings) -> (SolveOutcome, SdpSize, f64) {
+        let (rows, cones, size) = self.compile();
+        let n = self.n_decision;
+        let m = rows.b.len();
+        // Assemble A column-wise (CSC).
+        let mut cols: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
+        for (r, row) in rows.a.iter().enumerate() {
+            for (c, v) in row {
+                if *v != 0.0 {
+                    cols[*c].push((r, *v));
+                }
+            }
+        }
+        let mut colptr = Vec::with_capacity(n + 1);
+        let mut rowval = Vec::new();
+        let mut nzval = Vec::new();
+        colptr.push(0);
+        for col in &mut cols {
+            col.sort_by_key(|(r, _)| *r);
+            for (r, v) in col.iter() {
+                rowval.push(*r);
+                nzval.push(*v);
+            }
+            colptr.push(rowval.len());
+        }
+        let a = CscMatrix::new(m, n, colptr, rowval, nzval);
+        let p = CscMatrix::zeros((n, n));
+        let mut q = vec![0.0; n];
+        for (k, v) in &self.objective.linear {
+            q[*k] = *v;
+        }
+        let mut builder = DefaultSettingsBuilder::default();
+        builder
+            .verbose(settings.verbose)
+            .max_iter(settings.max_iter)
+            .time_limit(settings.time_limit)
+            .tol_feas(1e-9)
+            .tol_gap_abs(1e-9)
+            .tol_gap_rel(1e-9);
+        if settings.faer {
+            builder.direct_solve_method("faer".to_string());
+        }
+        let Ok(st) = builder.build() else {
+            return (
+                SolveOutcome::Failed("invalid solver settings".into()),
+                size,
+                0.0,
+            );
+        };
+        install_quiet_panic_hook();
+        let start = Instant::now();
+        IN_SOLVER.with(|f| f.set(true));
+        let result = catch_unwind(AssertUnwindSafe(|| {
+            let mut solver = match DefaultSolver::new(&p, &q, &a, &rows.b, &cones, st) {
+                Ok(s) => s,
+                Err(e) => return Err(format!("setup failed: {e:?}")),
+            };
+            solver.solve();
+            let sol = &solver.solution;
+            Ok((sol.status, sol.x.clone(), sol.obj_val, sol.iterations))
+        }));
+        IN_SOLVER.with(|f| f.set(false));
+        let elapsed = start.elapsed().as_secs_f64();
+        let outcome = match result {
+            Err(payload) => {
+                let msg = payload
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| payload.downcast_ref::<&str>().map(|s| s.to_string()))
+                    .unwrap_or_else(|| "unknown panic".into());
+                SolveOutcome::SolverPanic(msg)
+            }
+            Ok(Err(msg)) => SolveOutcome::Failed(msg),
+            Ok(Ok((status, x, obj, iters))) => match status {
+                // AlmostSolved (reduced accuracy) is returned too: every use of a solution
+                // goes through the post-solve check, which is the arbiter.
+                SolverStatus::Solved | SolverStatus::AlmostSolved => SolveOutcome::Solved {
+                    y: x,
+                    objective: obj + self.objective.constant,
+                    iterations: iters,
+                },
+                other => SolveOutcome::Failed(format!("{other:?}")),
+            },
+        };
+        (outcome, size, elapsed)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::*;
+    use roaguard_models::{Mono, Poly};
+
+    #[test]
+    fn finds_minimum_of_univariate_quartic() {
+        // max t s.t. x^4 - 3x^2 + 2 - t is SOS: t* = -1/4 (min at x^2 = 3/2).
+        let mut prog = SosProgram::new(1);
+        let t = prog.new_scalar();
+        let p = Poly::from_terms(1, &[(vec![4], 1.0), (vec![2], -3.0), (vec![0], 2.0)]);
+        let expr = AffPoly::from_poly(&p).sub(&{
+            let mut a = AffPoly::zero(1);
+            a.add_term(Mono::ONE, &AffExpr::var(t, 1.0), 1.0);
+            a
+        });
+        prog.require_sos("p - t", expr, Margin::Fixed(0.0));
+        prog.minimize(AffExpr::var(t, -1.0));
+        let (out, size, _) = prog.solve(&SolverSettings::default());
+        let y = out.solution().expect("solved");
+        assert!((y[t] + 0.25).abs() < 1e-6, "t = {}", y[t]);
+        assert_eq!(size.gram_sizes, vec![3]);
+    }
+
+    #[test]
+    fn infeasible_is_reported_not_solved() {
+        // -x^2 - 1 is not SOS.
+        let mut prog = SosProgram::new(1);
+        let p = Poly::from_terms(1, &[(vec![2], -1.0), (vec![0], -1.0)]);
+        prog.require_sos("negative", AffPoly::from_poly(&p), Margin::Fixed(0.0));
+        let (out, _, _) = prog.solve(&SolverSettings::default());
+        assert!(out.solution().is_none());
+    }
+}
