@@ -4,3 +4,6 @@
 
 pub mod roa;
 pub mod sos;
+pub mod certificate;
+pub mod plot;
+pub mod report;

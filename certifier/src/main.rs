@@ -1,1 +1,427 @@
-fn main() {}
+//! The `roaguard` command-line tool.
+
+use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use roaguard_certifier::certificate::{build_certificate, certificate_v, read_certificate, write_atomic, write_certificate};
+use roaguard_certifier::plot::{default_plane, plot_slice, SliceInput};
+use roaguard_certifier::report::{build_report, markdown};
+use roaguard_certifier::roa::{certify, Problem, RoaOptions};
+use roaguard_models::modelfile::to_toml;
+use roaguard_models::sim::{simulate, PolyField, SimOptions};
+use roaguard_models::{builtin, load_model, PolyModel, BUILTIN_NAMES};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Duration;
+
+#[derive(Parser)]
+#[command(name = "roaguard", version, about = "Sum-of-squares region-of-attraction certificates for polynomial aircraft models")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// List the built-in models (states, degree, trim, eigenvalues), or export one.
+    Models(ModelsArgs),
+    /// Integrate one upset of a model and print or write the trajectory (CSV).
+    Simulate(SimulateArgs),
+    /// Certify a region of attraction and write the certificate, a JSON report and a plot.
+    Certify(CertifyArgs),
+    /// Decode a certificate file and print what it claims.
+    Inspect {
+        /// Certificate file.
+        file: PathBuf,
+    },
+    /// Reproduce the seeds' lower-bound table (our beta beside the paper's).
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct ModelsArgs {
+    /// Print the list as a JSON array.
+    #[arg(long)]
+    json: bool,
+    #[command(subcommand)]
+    action: Option<ModelsAction>,
+}
+
+#[derive(Subcommand)]
+enum ModelsAction {
+    /// Write a built-in model in the text model format (TOML).
+    Export {
+        /// Built-in model name.
+        name: String,
+        /// Output file (default: standard output).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+#[derive(Args)]
+struct SimulateArgs {
+    /// Built-in model name or model file.
+    model: String,
+    /// Initial state in physical units, comma-separated in the model's state order.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, conflicts_with = "dx0")]
+    x0: Option<Vec<f64>>,
+    /// Initial deviation from trim in model units, comma-separated.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    dx0: Option<Vec<f64>>,
+    /// Final time (s).
+    #[arg(long, default_value_t = 20.0)]
+    t_end: f64,
+    /// Output CSV (default: standard output).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct CertifyArgs {
+    /// Built-in model name or model file.
+    model: String,
+    /// Shape: a shape name of the model, `diag:n1,n2,...` (N's diagonal) or
+    /// `radii:r1,r2,...` (N = diag(r)^-2), in model units. Default: the paper's shape.
+    #[arg(long)]
+    shape: Option<String>,
+    /// Highest Lyapunov degree; degrees 2, 4, ..., D are run, each warm-started from the
+    /// previous best V.
+    #[arg(long, default_value_t = 4)]
+    degree: u32,
+    /// V-s iterations per degree at most.
+    #[arg(long, default_value_t = 30)]
+    max_iter: usize,
+    /// Certificate file to write.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// JSON report to write (a Markdown summary is written beside it).
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// SVG slice figure to write.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// Run only the rows whose model name contains this text.
+    #[arg(long)]
+    only: Option<String>,
+    /// V-s iterations per degree at most.
+    #[arg(long, default_value_t = 30)]
+    max_iter: usize,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Models(a) => cmd_models(a),
+        Command::Simulate(a) => cmd_simulate(a),
+        Command::Certify(a) => cmd_certify(a),
+        Command::Inspect { file } => cmd_inspect(&file),
+        Command::Bench(a) => cmd_bench(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn load(spec: &str) -> Result<PolyModel, String> {
+    load_model(spec).map_err(|e| e.to_string())
+}
+
+fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
+    if let Some(ModelsAction::Export { name, out }) = a.action {
+        let m = builtin(&name).ok_or_else(|| format!("no built-in model '{name}' (built-in: {})", BUILTIN_NAMES.join(", ")))?;
+        let text = to_toml(&m);
+        match out {
+            Some(p) => write_atomic(&p, text.as_bytes()).map_err(|e| format!("{}: {e}", p.display()))?,
+            None => print!("{text}"),
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    let models: Vec<PolyModel> = BUILTIN_NAMES.iter().filter_map(|n| builtin(n)).collect();
+    if a.json {
+        let arr: Vec<serde_json::Value> = models
+            .iter()
+            .map(|m| {
+                let mut trim = serde_json::Map::new();
+                for s in &m.states {
+                    trim.insert(s.name.clone(), s.trim.into());
+                }
+                for h in &m.held_inputs {
+                    trim.insert(h.name.clone(), h.trim.into());
+                }
+                serde_json::json!({
+                    "name": m.name,
+                    "description": m.description,
+                    "states": m.state_names(),
+                    "units": m.states.iter().map(|s| s.unit.clone()).collect::<Vec<_>>(),
+                    "degree": m.degree(),
+                    "eigenvalues": m.eigenvalues().iter().map(|(re, im)| [*re, *im]).collect::<Vec<_>>(),
+                    "trim": trim,
+                    "shapes": m.shapes.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
+                })
+            })
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&arr).map_err(|e| e.to_string())?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    for m in &models {
+        println!("{}  ({} states, degree {})", m.name, m.dim(), m.degree());
+        println!("    {}", m.description);
+        let states: Vec<String> = m.states.iter().map(|s| format!("{} [{}] = {:.6}", s.name, s.unit, s.trim)).collect();
+        println!("    trim: {}", states.join(", "));
+        if !m.held_inputs.is_empty() {
+            let h: Vec<String> = m.held_inputs.iter().map(|h| format!("{} [{}] = {:.6}", h.name, h.unit, h.trim)).collect();
+            println!("    held: {}", h.join(", "));
+        }
+        let ev: Vec<String> = m.eigenvalues().iter().map(|(re, im)| if *im == 0.0 { format!("{re:.4}") } else { format!("{re:.4}{im:+.4}i") }).collect();
+        println!("    eigenvalues: {}", ev.join(", "));
+        println!("    shapes: {}", m.shapes.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_simulate(a: SimulateArgs) -> Result<ExitCode, String> {
+    let m = load(&a.model)?;
+    let n = m.dim();
+    let trim = m.trim();
+    let dx0: Vec<f64> = match (a.x0, a.dx0) {
+        (Some(x), None) => {
+            if x.len() != n {
+                return Err(format!("--x0 has {} values, the model has {n} states ({})", x.len(), m.state_names().join(", ")));
+            }
+            x.iter().zip(&trim).map(|(x, t)| x - t).collect()
+        }
+        (None, Some(d)) => {
+            if d.len() != n {
+                return Err(format!("--dx0 has {} values, the model has {n} states ({})", d.len(), m.state_names().join(", ")));
+            }
+            d
+        }
+        _ => return Err("give the initial state with --x0 (physical units) or --dx0 (deviation from trim)".into()),
+    };
+    let field = PolyField::new(&m.f);
+    let mut opt = SimOptions::new(n);
+    opt.t_end = a.t_end;
+    opt.record = true;
+    opt.converge_radius = vec![1e-9; n];
+    let r = simulate(&field, &dx0, &opt);
+    let mut csv = format!("t,{}\n", m.states.iter().map(|s| format!("{} [{}]", s.name, s.unit)).collect::<Vec<_>>().join(","));
+    for (t, x) in &r.trajectory {
+        let row: Vec<String> = x.iter().zip(&trim).map(|(d, tr)| format!("{}", d + tr)).collect();
+        csv.push_str(&format!("{t},{}\n", row.join(",")));
+    }
+    match a.out {
+        Some(p) => write_atomic(&p, csv.as_bytes()).map_err(|e| format!("{}: {e}", p.display()))?,
+        None => print!("{csv}"),
+    }
+    eprintln!("outcome: {:?} at t = {:.3} s after {} steps", r.outcome, r.t, r.trajectory.len());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Resolves `--shape` to a name and a row-major matrix.
+fn resolve_shape(m: &PolyModel, spec: Option<&str>) -> Result<(String, Vec<f64>), String> {
+    let n = m.dim();
+    let Some(spec) = spec else {
+        let s = m.default_shape();
+        return Ok((s.name.clone(), s.matrix.clone()));
+    };
+    let parse_list = |body: &str| -> Result<Vec<f64>, String> {
+        let v: Result<Vec<f64>, _> = body.split(',').map(|t| t.trim().parse::<f64>()).collect();
+        let v = v.map_err(|e| format!("--shape '{spec}': {e}"))?;
+        if v.len() != n {
+            return Err(format!("--shape '{spec}' has {} values, the model has {n} states", v.len()));
+        }
+        if v.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+            return Err(format!("--shape '{spec}': every value must be positive and finite"));
+        }
+        Ok(v)
+    };
+    let diag = |d: Vec<f64>| -> Vec<f64> { (0..n * n).map(|k| if k % (n + 1) == 0 { d[k / (n + 1)] } else { 0.0 }).collect() };
+    if let Some(body) = spec.strip_prefix("diag:") {
+        return Ok(("custom".into(), diag(parse_list(body)?)));
+    }
+    if let Some(body) = spec.strip_prefix("radii:") {
+        return Ok(("custom".into(), diag(parse_list(body)?.iter().map(|r| 1.0 / (r * r)).collect())));
+    }
+    match m.shape(spec) {
+        Some(s) => Ok((s.name.clone(), s.matrix.clone())),
+        None => Err(format!(
+            "model '{}' has no shape '{spec}' (shapes: {}; or give diag:... or radii:...)",
+            m.name,
+            m.shapes.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", ")
+        )),
+    }
+}
+
+fn degrees_up_to(d: u32) -> Result<Vec<u32>, String> {
+    if d < 2 || d % 2 == 1 || d > 8 {
+        return Err(format!("--degree must be an even number from 2 to 8, got {d}"));
+    }
+    Ok((1..=d / 2).map(|k| 2 * k).collect())
+}
+
+struct Run {
+    model: PolyModel,
+    shape_name: String,
+    problem: Problem,
+    result: roaguard_certifier::roa::RoaResult,
+    degrees: Vec<u32>,
+}
+
+fn run_certify(model: PolyModel, shape_name: String, shape: Vec<f64>, degrees: Vec<u32>, max_iter: usize, show: bool) -> Result<Run, String> {
+    let problem = Problem::new(&model, &shape)?;
+    let opt = RoaOptions { degrees: degrees.clone(), max_iterations: max_iter, ..RoaOptions::default() };
+    let pb = if show { ProgressBar::new_spinner() } else { ProgressBar::hidden() };
+    pb.set_style(ProgressStyle::with_template("{spinner} [{elapsed_precise}] {msg}").unwrap_or_else(|_| ProgressStyle::default_spinner()));
+    pb.enable_steady_tick(Duration::from_millis(120));
+    let interactive = show && !pb.is_hidden();
+    let result = certify(&problem, &opt, |rec| {
+        let line = format!(
+            "degree {} iteration {:>2}: beta = {:.5} (best {:.5}), gamma step {:.2}s, beta step {:.2}s, V step {:.2}s, {} SDPs, Gram <= {}",
+            rec.degree, rec.iteration, rec.beta, rec.best_beta, rec.t_gamma_s, rec.t_beta_s, rec.t_v_s, rec.solves, rec.max_gram
+        );
+        if interactive {
+            pb.println(&line);
+            pb.set_message(format!("degree {} best beta {:.5}", rec.degree, rec.best_beta));
+        } else if show {
+            eprintln!("{line}");
+        }
+    });
+    pb.finish_and_clear();
+    Ok(Run { model, shape_name, problem, result, degrees })
+}
+
+fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
+    let model = load(&a.model)?;
+    let (shape_name, shape) = resolve_shape(&model, a.shape.as_deref())?;
+    let degrees = degrees_up_to(a.degree)?;
+    eprintln!("certifying {} with shape {} at degrees {:?}", model.name, shape_name, degrees);
+    let run = run_certify(model, shape_name, shape, degrees, a.max_iter, true)?;
+    let mut rep = build_report(&run.model, &run.shape_name, &run.problem.shape, &run.degrees, &run.result);
+    if let (Some(path), Some(best)) = (&a.out, &run.result.best) {
+        if rep.verified {
+            let cert = build_certificate(&run.model, &run.problem, best)?;
+            let bytes = write_certificate(path, &cert).map_err(|e| format!("{}: {e}", path.display()))?;
+            rep.certificate = Some(path.display().to_string());
+            rep.certificate_bytes = Some(bytes);
+            eprintln!("certificate written: {} ({bytes} bytes, {} terms of V)", path.display(), cert.v_coeffs.len());
+        }
+    }
+    if let Some(path) = &a.report {
+        let json = serde_json::to_string_pretty(&rep).map_err(|e| e.to_string())?;
+        write_atomic(path, json.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
+        let md = path.with_extension("md");
+        write_atomic(&md, markdown(&rep).as_bytes()).map_err(|e| format!("{}: {e}", md.display()))?;
+        eprintln!("report written: {} and {}", path.display(), md.display());
+    }
+    if let Some(path) = &a.plot {
+        let best = run.result.best.as_ref();
+        let input = SliceInput {
+            model: &run.model,
+            problem: &run.problem,
+            v: best.map(|b| (&b.v, b.gamma.gamma)),
+            beta: rep.beta,
+            beta_upper: rep.paper.beta_mc,
+            plane: default_plane(&run.model),
+            title: format!("{}: certified region (degree {}), slice through trim", run.model.name, rep.degree),
+        };
+        plot_slice(path, &input)?;
+        eprintln!("plot written: {}", path.display());
+    }
+    print_summary(&rep);
+    if rep.verified {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        eprintln!("NOT VERIFIED: no result passed the post-solve check; no certificate written");
+        Ok(ExitCode::from(1))
+    }
+}
+
+fn print_summary(rep: &roaguard_certifier::report::CertifyReport) {
+    println!(
+        "{}: beta = {:.5} (paper {}), gamma = {:.5}, degree {}, {} iterations, {:.2} s, verified = {}",
+        rep.model,
+        rep.beta,
+        rep.paper.beta_lower.map_or("-".into(), |b| b.to_string()),
+        rep.gamma,
+        rep.degree,
+        rep.iterations,
+        rep.wall_s,
+        rep.verified
+    );
+    if let Some(m) = &rep.margins {
+        println!(
+            "  margins (min eig / max residual / basis): positivity {:.2e}/{:.1e}/{}, gamma {:.2e}/{:.1e}/{}, beta {:.2e}/{:.1e}/{}",
+            m.positivity.min_eig,
+            m.positivity.max_residual,
+            m.positivity.basis_size,
+            m.gamma_containment.min_eig,
+            m.gamma_containment.max_residual,
+            m.gamma_containment.basis_size,
+            m.beta_containment.min_eig,
+            m.beta_containment.max_residual,
+            m.beta_containment.basis_size
+        );
+    }
+}
+
+fn cmd_inspect(file: &Path) -> Result<ExitCode, String> {
+    let c = read_certificate(file)?;
+    println!("certificate {} ({})", file.display(), c.certifier_version);
+    println!("  model {} fingerprint {:016x}", c.model_name, c.model_fingerprint);
+    let states: Vec<String> = c.state_names.iter().zip(&c.state_units).zip(&c.trim).map(|((n, u), t)| format!("{n} [{u}] trim {t:.6}")).collect();
+    println!("  states: {}", states.join(", "));
+    println!("  V: degree {}..{}, {} terms; gamma = {:.6}", c.v_degree_lo, c.v_degree_hi, c.v_coeffs.len(), c.gamma);
+    println!("  beta = {:.6} (level of x'Nx, x = deviation from trim)", c.beta);
+    for (name, m) in [("positivity", c.margin_positivity), ("gamma", c.margin_gamma), ("beta", c.margin_beta)] {
+        println!("  {name}: min eig {:.3e}, max residual {:.3e}, basis {}, passes {}", m.min_eig, m.max_residual, m.basis_size, m.passes());
+    }
+    let v = certificate_v(&c);
+    println!("  V(0) = {}", v.eval(&vec![0.0; c.dim()]));
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
+    // (model, shape, highest degree, paper lower bound, paper time)
+    let rows: [(&str, &str, u32, f64, &str); 9] = [
+        ("gtm-sp-cubic", "N1", 6, 1.76, "-"),
+        ("gtm-sp-cubic", "N2", 6, 5.69, "-"),
+        ("gtm-design", "D", 2, 0.21, "363 s"),
+        ("gtm-design", "D", 4, 1.86, "7075 s"),
+        ("gtm-long", "N", 6, 3.36, "-"),
+        ("f18-baseline", "N", 2, 0.8921, "0.11 h"),
+        ("f18-baseline", "N", 4, 2.006, "7.9 h"),
+        ("f18-revised", "N", 2, 3.719, "0.11 h"),
+        ("f18-revised", "N", 4, 4.299, "7.4 h"),
+    ];
+    println!("| model | shape | degrees | our beta | paper beta | MC ceiling | iterations | wall s | paper time | verified |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for (name, shape, deg, paper, ptime) in rows {
+        if a.only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
+            continue;
+        }
+        let model = load(name)?;
+        let (sname, smat) = resolve_shape(&model, Some(shape))?;
+        let degrees = degrees_up_to(deg)?;
+        let mc = model.published(&format!("beta_mc_{shape}")).or_else(|| model.published("beta_mc"));
+        let run = run_certify(model, sname, smat, degrees.clone(), a.max_iter, false)?;
+        let rep = build_report(&run.model, &run.shape_name, &run.problem.shape, &run.degrees, &run.result);
+        println!(
+            "| {name} | {shape} | {} | {:.4} | {paper} | {} | {} | {:.1} | {ptime} | {} |",
+            degrees.iter().map(|d| d.to_string()).collect::<Vec<_>>().join("/"),
+            rep.beta,
+            mc.map_or("-".into(), |m| m.to_string()),
+            rep.iterations,
+            rep.wall_s,
+            rep.verified
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

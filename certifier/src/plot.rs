@@ -1,0 +1,222 @@
+//! SVG figures like the seeds': a 2-D slice through the trim point of the certified
+//! ellipsoid `{x'Nx <= beta}` and the level curve `{V = gamma}`, the validity box, and for
+//! 2-state models a phase portrait of converging and diverging trajectories (000 Fig 8).
+//! Angles and rates are drawn in degrees and deg/s.
+
+use crate::roa::Problem;
+use plotters::prelude::*;
+use roaguard_models::sim::{simulate, Outcome, PolyField, SimOptions};
+use roaguard_models::{Poly, PolyModel};
+use std::path::Path;
+
+/// Factor from the model unit to the displayed unit, and the displayed unit's name.
+pub fn display_unit(unit: &str) -> (f64, String) {
+    match unit {
+        "rad" => (180.0 / std::f64::consts::PI, "deg".into()),
+        "rad/s" => (180.0 / std::f64::consts::PI, "deg/s".into()),
+        u => (1.0, u.into()),
+    }
+}
+
+/// The pair of states a slice is drawn in: alpha-q for the GTM (000 Fig 9), alpha-beta
+/// for the F/A-18 (003 Fig 8), else the first two states.
+pub fn default_plane(model: &PolyModel) -> (usize, usize) {
+    let idx = |n: &str| model.states.iter().position(|s| s.name == n);
+    match (idx("alpha"), idx("q"), idx("beta")) {
+        (Some(a), _, Some(b)) => (b, a),
+        (Some(a), Some(q), None) => (a, q),
+        _ => (0, 1.min(model.dim() - 1)),
+    }
+}
+
+/// What to draw.
+pub struct SliceInput<'a> {
+    /// The model.
+    pub model: &'a PolyModel,
+    /// The scaled problem (for `z = T x`).
+    pub problem: &'a Problem,
+    /// V in `z`, with its level.
+    pub v: Option<(&'a Poly, f64)>,
+    /// Certified beta.
+    pub beta: f64,
+    /// A Monte Carlo (or paper) upper bound to draw as a dashed ellipse.
+    pub beta_upper: Option<f64>,
+    /// States on the horizontal and vertical axes.
+    pub plane: (usize, usize),
+    /// Title.
+    pub title: String,
+}
+
+fn ray_point(n: usize, plane: (usize, usize), theta: f64, r: f64) -> Vec<f64> {
+    let mut x = vec![0.0; n];
+    x[plane.0] = r * theta.cos();
+    x[plane.1] = r * theta.sin();
+    x
+}
+
+fn ellipse_radius(shape: &[f64], n: usize, u: &[f64], level: f64) -> f64 {
+    let mut q = 0.0;
+    for i in 0..n {
+        for j in 0..n {
+            q += u[i] * shape[i * n + j] * u[j];
+        }
+    }
+    (level / q).sqrt()
+}
+
+fn apply(t: &[f64], x: &[f64]) -> Vec<f64> {
+    let n = x.len();
+    (0..n).map(|i| (0..n).map(|j| t[i * n + j] * x[j]).sum()).collect()
+}
+
+/// First radius along the ray where `V(T x) >= gamma`, searched up to `r_max`.
+fn level_radius(prob: &Problem, v: &Poly, gamma: f64, plane: (usize, usize), theta: f64, r_max: f64) -> Option<f64> {
+    let n = prob.n;
+    let f = |r: f64| v.eval(&apply(&prob.t, &ray_point(n, plane, theta, r))) - gamma;
+    let steps = 400;
+    let mut prev = 0.0;
+    for k in 1..=steps {
+        let r = r_max * k as f64 / steps as f64;
+        if f(r) >= 0.0 {
+            let (mut a, mut b) = (prev, r);
+            for _ in 0..50 {
+                let m = 0.5 * (a + b);
+                if f(m) >= 0.0 {
+                    b = m;
+                } else {
+                    a = m;
+                }
+            }
+            return Some(0.5 * (a + b));
+        }
+        prev = r;
+    }
+    None
+}
+
+/// Draws the slice figure to an SVG file.
+pub fn plot_slice(path: &Path, inp: &SliceInput) -> Result<(), String> {
+    let m = inp.model;
+    let n = m.dim();
+    let (i, j) = inp.plane;
+    let (sx, ux) = display_unit(&m.states[i].unit);
+    let (sy, uy) = display_unit(&m.states[j].unit);
+    let shape = &inp.problem.shape;
+    let to_disp = |x: &[f64]| (x[i] * sx, x[j] * sy);
+    let ring = |level: f64| -> Vec<(f64, f64)> {
+        (0..=360)
+            .map(|k| {
+                let th = k as f64 * std::f64::consts::PI / 180.0;
+                let u = ray_point(n, (i, j), th, 1.0);
+                let r = ellipse_radius(shape, n, &u, level);
+                to_disp(&ray_point(n, (i, j), th, r))
+            })
+            .collect()
+    };
+    let inner = ring(inp.beta);
+    let outer = inp.beta_upper.map(ring);
+    let r_big = inner.iter().map(|(a, b)| (a / sx).hypot(b / sy)).fold(0.0, f64::max).max(1e-9) * 4.0;
+    let level: Option<Vec<(f64, f64)>> = inp.v.map(|(v, g)| {
+        (0..=360)
+            .filter_map(|k| {
+                let th = k as f64 * std::f64::consts::PI / 180.0;
+                level_radius(inp.problem, v, g, (i, j), th, r_big).map(|r| to_disp(&ray_point(n, (i, j), th, r)))
+            })
+            .collect()
+    });
+    // Phase portrait for 2-state models.
+    let mut trajectories: Vec<(bool, Vec<(f64, f64)>)> = Vec::new();
+    if n == 2 {
+        let field = PolyField::new(&m.f);
+        let mut opt = SimOptions::new(2);
+        opt.t_end = 8.0;
+        opt.record = true;
+        let start_level = 2.0 * inp.beta_upper.unwrap_or(inp.beta).max(inp.beta);
+        let r_far = ellipse_radius(shape, 2, &ray_point(2, (i, j), 0.0, 1.0), start_level)
+            .max(ellipse_radius(shape, 2, &ray_point(2, (i, j), 1.5707963, 1.0), start_level));
+        opt.escape_radius = vec![r_far * 4.0; 2];
+        for k in 0..24 {
+            let th = k as f64 * std::f64::consts::PI / 12.0;
+            let u = ray_point(2, (i, j), th, 1.0);
+            let x0 = ray_point(2, (i, j), th, ellipse_radius(shape, 2, &u, start_level));
+            let res = simulate(&field, &x0, &opt);
+            let ok = res.outcome == Outcome::Converged || res.outcome == Outcome::Undecided && res.x.iter().all(|v| v.abs() < 1e-3);
+            trajectories.push((ok, res.trajectory.iter().map(|(_, x)| to_disp(x)).collect()));
+        }
+    }
+    let all: Vec<(f64, f64)> = inner
+        .iter()
+        .chain(outer.iter().flatten())
+        .chain(level.iter().flatten())
+        .copied()
+        .collect();
+    let xmax = all.iter().map(|p| p.0.abs()).fold(0.0, f64::max) * 1.3;
+    let ymax = all.iter().map(|p| p.1.abs()).fold(0.0, f64::max) * 1.3;
+    let root = SVGBackend::new(path, (820, 700)).into_drawing_area();
+    let err = |e: &dyn std::fmt::Display| format!("{}: cannot draw: {e}", path.display());
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(&inp.title, ("sans-serif", 20))
+        .margin(20)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(-xmax..xmax, -ymax..ymax)
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc(format!("{} - trim ({ux})", m.states[i].name))
+        .y_desc(format!("{} - trim ({uy})", m.states[j].name))
+        .draw()
+        .map_err(|e| err(&e))?;
+    let clip = |pts: &[(f64, f64)]| -> Vec<(f64, f64)> {
+        pts.iter().map(|(a, b)| (a.clamp(-xmax, xmax), b.clamp(-ymax, ymax))).collect()
+    };
+    for (ok, t) in &trajectories {
+        let color = if *ok { RGBColor(120, 190, 120) } else { RGBColor(230, 120, 120) };
+        chart.draw_series(LineSeries::new(clip(t), color.stroke_width(1))).map_err(|e| err(&e))?;
+    }
+    if let Some(b) = &m.validity {
+        let (lo_x, hi_x) = ((b[i].lo - m.states[i].trim) * sx, (b[i].hi - m.states[i].trim) * sx);
+        let (lo_y, hi_y) = ((b[j].lo - m.states[j].trim) * sy, (b[j].hi - m.states[j].trim) * sy);
+        let rect = vec![(lo_x, lo_y), (hi_x, lo_y), (hi_x, hi_y), (lo_x, hi_y), (lo_x, lo_y)];
+        chart
+            .draw_series(LineSeries::new(clip(&rect), BLACK.mix(0.4).stroke_width(1)))
+            .map_err(|e| err(&e))?
+            .label("validity box")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.4)));
+    }
+    if let Some(l) = &level {
+        chart
+            .draw_series(LineSeries::new(clip(l), BLUE.stroke_width(2)))
+            .map_err(|e| err(&e))?
+            .label("V = gamma (certified invariant set)")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+    }
+    chart
+        .draw_series(LineSeries::new(inner.clone(), BLACK.stroke_width(3)))
+        .map_err(|e| err(&e))?
+        .label(format!("x'Nx = {:.4} (certified)", inp.beta))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(3)));
+    if let Some(o) = &outer {
+        let dashed: Vec<Vec<(f64, f64)>> = o.chunks(6).step_by(2).map(|c| c.to_vec()).collect();
+        for (k, d) in dashed.iter().enumerate() {
+            let s = chart.draw_series(LineSeries::new(d.clone(), RED.stroke_width(2))).map_err(|e| err(&e))?;
+            if k == 0 {
+                s.label(format!("x'Nx = {:.4} (upper bound)", inp.beta_upper.unwrap_or(0.0)))
+                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+            }
+        }
+    }
+    chart
+        .draw_series(std::iter::once(Cross::new((0.0, 0.0), 6, BLACK.stroke_width(2))))
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}

@@ -1,0 +1,230 @@
+//! The JSON report of a certification and its Markdown summary.
+
+use crate::roa::{IterationRecord, RoaResult};
+use crate::plot::display_unit;
+use roaguard_models::{linear, PolyModel};
+use roaguard_shared::ConstraintMargin;
+use serde::Serialize;
+
+/// One checked SOS constraint in the report.
+#[derive(Clone, Debug, Serialize)]
+pub struct MarginReport {
+    /// Smallest Gram eigenvalue.
+    pub min_eig: f64,
+    /// Largest coefficient residual.
+    pub max_residual: f64,
+    /// Gram basis size.
+    pub basis_size: u32,
+    /// `min_eig > basis_size * max_residual`.
+    pub passes: bool,
+}
+
+impl From<ConstraintMargin> for MarginReport {
+    fn from(m: ConstraintMargin) -> Self {
+        MarginReport { min_eig: m.min_eig, max_residual: m.max_residual, basis_size: m.basis_size, passes: m.passes() }
+    }
+}
+
+/// The three checked constraints.
+#[derive(Clone, Debug, Serialize)]
+pub struct Margins {
+    /// `V - l1 in SOS`.
+    pub positivity: MarginReport,
+    /// `{V <= gamma} in {Vdot < 0}`.
+    pub gamma_containment: MarginReport,
+    /// `{p <= beta} in {V <= gamma}`.
+    pub beta_containment: MarginReport,
+}
+
+/// Extent of the certified ellipsoid along one state axis.
+#[derive(Clone, Debug, Serialize)]
+pub struct AxisExtent {
+    /// State name.
+    pub state: String,
+    /// Model unit.
+    pub unit: String,
+    /// Trim value (model unit).
+    pub trim: f64,
+    /// Half-width `sqrt(beta (N^-1)_ii)` of `{x'Nx <= beta}` along the axis (model unit).
+    pub half_width: f64,
+    /// The same in the display unit (deg, deg/s for angles and rates).
+    pub half_width_display: f64,
+    /// Display unit.
+    pub display_unit: String,
+}
+
+/// The paper's numbers for this run.
+#[derive(Clone, Debug, Serialize)]
+pub struct PaperFigures {
+    /// Published lower bound for this shape/degree.
+    pub beta_lower: Option<f64>,
+    /// Published Monte Carlo upper bound.
+    pub beta_mc: Option<f64>,
+    /// Published beta_LIN.
+    pub beta_lin: Option<f64>,
+}
+
+/// The JSON report of `roaguard certify`.
+#[derive(Clone, Debug, Serialize)]
+pub struct CertifyReport {
+    /// Model name.
+    pub model: String,
+    /// Model fingerprint (hex).
+    pub model_fingerprint: String,
+    /// Degree of the certified V.
+    pub degree: u32,
+    /// Degrees run, in order.
+    pub degrees_run: Vec<u32>,
+    /// Shape name (or `custom`).
+    pub shape_name: String,
+    /// `N` as rows.
+    pub shape: Vec<Vec<f64>>,
+    /// What beta means.
+    pub beta_meaning: String,
+    /// Certified level of `p(x) = x'Nx` (0 when nothing was certified).
+    pub beta: f64,
+    /// Certified level of V.
+    pub gamma: f64,
+    /// beta from the linearisation's Lyapunov function.
+    pub beta_lin: Option<f64>,
+    /// V-s iterations run (all degrees).
+    pub iterations: usize,
+    /// Wall time (s).
+    pub wall_s: f64,
+    /// True when every SOS constraint of the certificate passed the post-solve check.
+    pub verified: bool,
+    /// Checked margins.
+    pub margins: Option<Margins>,
+    /// Iteration history.
+    pub history: Vec<IterationRecord>,
+    /// SDPs solved.
+    pub sdp_solves: usize,
+    /// Solver panics contained (each counted as a failed step).
+    pub solver_panics: usize,
+    /// The paper's figures.
+    pub paper: PaperFigures,
+    /// Extents of the certified ellipsoid.
+    pub envelope: Vec<AxisExtent>,
+    /// Number of terms of V.
+    pub v_terms: usize,
+    /// Certificate file written, if any.
+    pub certificate: Option<String>,
+    /// Certificate size (bytes).
+    pub certificate_bytes: Option<usize>,
+}
+
+/// Looks up the paper's figures for `model` with shape `shape` at `degree`.
+pub fn paper_figures(model: &PolyModel, shape: &str, degree: u32) -> PaperFigures {
+    PaperFigures {
+        beta_lower: model
+            .published(&format!("beta_lower_{shape}"))
+            .or_else(|| model.published(&format!("beta_lower_deg{degree}"))),
+        beta_mc: model.published(&format!("beta_mc_{shape}")).or_else(|| model.published("beta_mc")),
+        beta_lin: model.published("beta_lin"),
+    }
+}
+
+/// Half-widths of `{x'Nx <= beta}` along each axis.
+pub fn envelope(model: &PolyModel, shape: &[f64], beta: f64) -> Vec<AxisExtent> {
+    let n = model.dim();
+    let inv = linear::inverse(shape, n).unwrap_or_else(|| vec![f64::NAN; n * n]);
+    model
+        .states
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let hw = (beta * inv[i * n + i]).sqrt();
+            let (f, u) = display_unit(&s.unit);
+            AxisExtent {
+                state: s.name.clone(),
+                unit: s.unit.clone(),
+                trim: s.trim,
+                half_width: hw,
+                half_width_display: hw * f,
+                display_unit: u,
+            }
+        })
+        .collect()
+}
+
+/// Builds the report (without the certificate fields).
+pub fn build_report(model: &PolyModel, shape_name: &str, shape: &[f64], degrees: &[u32], r: &RoaResult) -> CertifyReport {
+    let n = model.dim();
+    let (beta, gamma, degree, margins, v_terms) = match &r.best {
+        Some(b) => (
+            b.beta.beta,
+            b.gamma.gamma,
+            b.degree,
+            Some(Margins {
+                positivity: b.positivity.into(),
+                gamma_containment: b.gamma.margin.into(),
+                beta_containment: b.beta.margin.into(),
+            }),
+            b.v.len(),
+        ),
+        None => (0.0, 0.0, 0, None, 0),
+    };
+    let verified = r.best.as_ref().is_some_and(|b| b.positivity.passes() && b.gamma.margin.passes() && b.beta.margin.passes());
+    CertifyReport {
+        model: model.name.clone(),
+        model_fingerprint: format!("{:016x}", model.fingerprint()),
+        degree,
+        degrees_run: degrees.to_vec(),
+        shape_name: shape_name.into(),
+        shape: shape.chunks(n).map(|c| c.to_vec()).collect(),
+        beta_meaning: "certified level of p(x) = x'Nx, x the deviation from trim in the model's state order and units".into(),
+        beta,
+        gamma,
+        beta_lin: r.beta_lin,
+        iterations: r.history.iter().filter(|h| h.iteration > 0).count(),
+        wall_s: r.wall_s,
+        verified,
+        margins,
+        history: r.history.clone(),
+        sdp_solves: r.solves,
+        solver_panics: r.panics,
+        paper: paper_figures(model, shape_name, degree.max(*degrees.last().unwrap_or(&2))),
+        envelope: envelope(model, shape, beta),
+        v_terms,
+        certificate: None,
+        certificate_bytes: None,
+    }
+}
+
+/// A Markdown summary of a report.
+pub fn markdown(rep: &CertifyReport) -> String {
+    let mut s = String::new();
+    s.push_str(&format!("# roaguard certificate: {}\n\n", rep.model));
+    s.push_str(&format!(
+        "- shape: {}; V degree {} (degrees run {:?})\n- **certified beta = {:.5}** (gamma = {:.5}), {}\n",
+        rep.shape_name,
+        rep.degree,
+        rep.degrees_run,
+        rep.beta,
+        rep.gamma,
+        if rep.verified { "every SOS constraint checked after the solve" } else { "NOT VERIFIED" }
+    ));
+    if let Some(b) = rep.paper.beta_lower {
+        s.push_str(&format!("- paper's lower bound: {b}\n"));
+    }
+    if let Some(b) = rep.paper.beta_mc {
+        s.push_str(&format!("- paper's Monte Carlo upper bound: {b}\n"));
+    }
+    if let Some(b) = rep.beta_lin {
+        s.push_str(&format!("- beta_LIN (Lyapunov of the linearisation): {b:.4e}\n"));
+    }
+    s.push_str(&format!("- {} V-s iterations, {} SDPs, {:.2} s wall\n\n", rep.iterations, rep.sdp_solves, rep.wall_s));
+    if let Some(m) = &rep.margins {
+        s.push_str("| constraint | min eig(Q) | max residual | basis | passes |\n|---|---|---|---|---|\n");
+        for (name, r) in [("V - l1 SOS", &m.positivity), ("gamma containment", &m.gamma_containment), ("beta containment", &m.beta_containment)] {
+            s.push_str(&format!("| {name} | {:.3e} | {:.3e} | {} | {} |\n", r.min_eig, r.max_residual, r.basis_size, r.passes));
+        }
+        s.push('\n');
+    }
+    s.push_str("Envelope (half-widths of the certified ellipsoid along each state axis, from trim):\n\n| state | trim | half-width |\n|---|---|---|\n");
+    for e in &rep.envelope {
+        let (f, _) = display_unit(&e.unit);
+        s.push_str(&format!("| {} | {:.4} {} | {:.3} {} |\n", e.state, e.trim * f, e.display_unit, e.half_width_display, e.display_unit));
+    }
+    s
+}
