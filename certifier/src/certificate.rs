@@ -13,12 +13,16 @@ fn hstring<const N: usize>(s: &str, what: &str) -> Result<heapless::String<N>, S
 }
 
 fn hvec<const N: usize>(v: &[f64], what: &str) -> Result<heapless::Vec<f64, N>, String> {
-    heapless::Vec::from_slice(v).map_err(|_| format!("{what} has {} entries, at most {N} fit", v.len()))
+    heapless::Vec::from_slice(v)
+        .map_err(|_| format!("{what} has {} entries, at most {N} fit", v.len()))
 }
 
 /// V's coefficients for every monomial of degree `lo..=hi` in graded-lex order.
 pub fn dense_coefficients(v: &Poly, lo: u32, hi: u32) -> Vec<f64> {
-    Mono::all_up_to(v.nvars(), lo, hi).into_iter().map(|m| v.coeff(m)).collect()
+    Mono::all_up_to(v.nvars(), lo, hi)
+        .into_iter()
+        .map(|m| v.coeff(m))
+        .collect()
 }
 
 /// V from dense graded-lex coefficients.
@@ -31,13 +35,20 @@ pub fn poly_from_dense(n: usize, lo: u32, hi: u32, coeffs: &[f64]) -> Poly {
 }
 
 /// Builds the certificate of `cert` for `model` (checked margins included).
-pub fn build_certificate(model: &PolyModel, prob: &Problem, cert: &Certified) -> Result<Certificate, String> {
+pub fn build_certificate(
+    model: &PolyModel,
+    prob: &Problem,
+    cert: &Certified,
+) -> Result<Certificate, String> {
     let n = model.dim();
     let lo = cert.v.min_degree();
     let hi = cert.v.degree();
     let coeffs = dense_coefficients(&cert.v, lo, hi);
     if coeffs.len() > MAX_TERMS {
-        return Err(format!("V has {} terms, the certificate format holds at most {MAX_TERMS}", coeffs.len()));
+        return Err(format!(
+            "V has {} terms, the certificate format holds at most {MAX_TERMS}",
+            coeffs.len()
+        ));
     }
     let (vlo, vhi): (Vec<f64>, Vec<f64>) = match &model.validity {
         Some(b) => b.iter().map(|iv| (iv.lo, iv.hi)).unzip(),
@@ -46,8 +57,12 @@ pub fn build_certificate(model: &PolyModel, prob: &Problem, cert: &Certified) ->
     let mut names = heapless::Vec::new();
     let mut units = heapless::Vec::new();
     for s in &model.states {
-        names.push(hstring::<16>(&s.name, "state name")?).map_err(|_| "too many states")?;
-        units.push(hstring::<8>(&s.unit, "unit")?).map_err(|_| "too many states")?;
+        names
+            .push(hstring::<16>(&s.name, "state name")?)
+            .map_err(|_| "too many states")?;
+        units
+            .push(hstring::<8>(&s.unit, "unit")?)
+            .map_err(|_| "too many states")?;
     }
     let c = Certificate {
         model_name: hstring(&model.name, "model name")?,
@@ -70,7 +85,8 @@ pub fn build_certificate(model: &PolyModel, prob: &Problem, cert: &Certified) ->
         certifier_version: hstring(CERTIFIER_VERSION, "version")?,
     };
     debug_assert_eq!(graded_lex_count(n, lo, hi), Some(c.v_coeffs.len()));
-    c.validate().map_err(|e| format!("the certificate does not validate: {e}"))?;
+    c.validate()
+        .map_err(|e| format!("the certificate does not validate: {e}"))?;
     Ok(c)
 }
 
@@ -110,5 +126,10 @@ pub fn read_certificate(path: &Path) -> Result<Certificate, String> {
 
 /// V of a certificate as a polynomial in the certificate's scaled coordinates `z`.
 pub fn certificate_v(c: &Certificate) -> Poly {
-    poly_from_dense(c.dim(), c.v_degree_lo as u32, c.v_degree_hi as u32, &c.v_coeffs)
+    poly_from_dense(
+        c.dim(),
+        c.v_degree_lo as u32,
+        c.v_degree_hi as u32,
+        &c.v_coeffs,
+    )
 }

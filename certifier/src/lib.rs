@@ -2,8 +2,8 @@
 //! certificate files and reports.
 #![deny(missing_docs)]
 
-pub mod roa;
-pub mod sos;
 pub mod certificate;
 pub mod plot;
 pub mod report;
+pub mod roa;
+pub mod sos;

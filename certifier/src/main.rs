@@ -2,7 +2,9 @@
 
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use roaguard_certifier::certificate::{build_certificate, certificate_v, read_certificate, write_atomic, write_certificate};
+use roaguard_certifier::certificate::{
+    build_certificate, certificate_v, read_certificate, write_atomic, write_certificate,
+};
 use roaguard_certifier::plot::{default_plane, plot_slice, SliceInput};
 use roaguard_certifier::report::{build_report, markdown};
 use roaguard_certifier::roa::{certify, Problem, RoaOptions};
@@ -14,7 +16,11 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 #[derive(Parser)]
-#[command(name = "roaguard", version, about = "Sum-of-squares region-of-attraction certificates for polynomial aircraft models")]
+#[command(
+    name = "roaguard",
+    version,
+    about = "Sum-of-squares region-of-attraction certificates for polynomial aircraft models"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -63,7 +69,12 @@ struct SimulateArgs {
     /// Built-in model name or model file.
     model: String,
     /// Initial state in physical units, comma-separated in the model's state order.
-    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, conflicts_with = "dx0")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        conflicts_with = "dx0"
+    )]
     x0: Option<Vec<f64>>,
     /// Initial deviation from trim in model units, comma-separated.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
@@ -136,10 +147,17 @@ fn load(spec: &str) -> Result<PolyModel, String> {
 
 fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
     if let Some(ModelsAction::Export { name, out }) = a.action {
-        let m = builtin(&name).ok_or_else(|| format!("no built-in model '{name}' (built-in: {})", BUILTIN_NAMES.join(", ")))?;
+        let m = builtin(&name).ok_or_else(|| {
+            format!(
+                "no built-in model '{name}' (built-in: {})",
+                BUILTIN_NAMES.join(", ")
+            )
+        })?;
         let text = to_toml(&m);
         match out {
-            Some(p) => write_atomic(&p, text.as_bytes()).map_err(|e| format!("{}: {e}", p.display()))?,
+            Some(p) => {
+                write_atomic(&p, text.as_bytes()).map_err(|e| format!("{}: {e}", p.display()))?
+            }
             None => print!("{text}"),
         }
         return Ok(ExitCode::SUCCESS);
@@ -168,21 +186,49 @@ fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
                 })
             })
             .collect();
-        println!("{}", serde_json::to_string_pretty(&arr).map_err(|e| e.to_string())?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&arr).map_err(|e| e.to_string())?
+        );
         return Ok(ExitCode::SUCCESS);
     }
     for m in &models {
         println!("{}  ({} states, degree {})", m.name, m.dim(), m.degree());
         println!("    {}", m.description);
-        let states: Vec<String> = m.states.iter().map(|s| format!("{} [{}] = {:.6}", s.name, s.unit, s.trim)).collect();
+        let states: Vec<String> = m
+            .states
+            .iter()
+            .map(|s| format!("{} [{}] = {:.6}", s.name, s.unit, s.trim))
+            .collect();
         println!("    trim: {}", states.join(", "));
         if !m.held_inputs.is_empty() {
-            let h: Vec<String> = m.held_inputs.iter().map(|h| format!("{} [{}] = {:.6}", h.name, h.unit, h.trim)).collect();
+            let h: Vec<String> = m
+                .held_inputs
+                .iter()
+                .map(|h| format!("{} [{}] = {:.6}", h.name, h.unit, h.trim))
+                .collect();
             println!("    held: {}", h.join(", "));
         }
-        let ev: Vec<String> = m.eigenvalues().iter().map(|(re, im)| if *im == 0.0 { format!("{re:.4}") } else { format!("{re:.4}{im:+.4}i") }).collect();
+        let ev: Vec<String> = m
+            .eigenvalues()
+            .iter()
+            .map(|(re, im)| {
+                if *im == 0.0 {
+                    format!("{re:.4}")
+                } else {
+                    format!("{re:.4}{im:+.4}i")
+                }
+            })
+            .collect();
         println!("    eigenvalues: {}", ev.join(", "));
-        println!("    shapes: {}", m.shapes.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "));
+        println!(
+            "    shapes: {}",
+            m.shapes
+                .iter()
+                .map(|s| s.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -191,37 +237,65 @@ fn cmd_simulate(a: SimulateArgs) -> Result<ExitCode, String> {
     let m = load(&a.model)?;
     let n = m.dim();
     let trim = m.trim();
-    let dx0: Vec<f64> = match (a.x0, a.dx0) {
-        (Some(x), None) => {
-            if x.len() != n {
-                return Err(format!("--x0 has {} values, the model has {n} states ({})", x.len(), m.state_names().join(", ")));
+    let dx0: Vec<f64> =
+        match (a.x0, a.dx0) {
+            (Some(x), None) => {
+                if x.len() != n {
+                    return Err(format!(
+                        "--x0 has {} values, the model has {n} states ({})",
+                        x.len(),
+                        m.state_names().join(", ")
+                    ));
+                }
+                x.iter().zip(&trim).map(|(x, t)| x - t).collect()
             }
-            x.iter().zip(&trim).map(|(x, t)| x - t).collect()
-        }
-        (None, Some(d)) => {
-            if d.len() != n {
-                return Err(format!("--dx0 has {} values, the model has {n} states ({})", d.len(), m.state_names().join(", ")));
+            (None, Some(d)) => {
+                if d.len() != n {
+                    return Err(format!(
+                        "--dx0 has {} values, the model has {n} states ({})",
+                        d.len(),
+                        m.state_names().join(", ")
+                    ));
+                }
+                d
             }
-            d
-        }
-        _ => return Err("give the initial state with --x0 (physical units) or --dx0 (deviation from trim)".into()),
-    };
+            _ => return Err(
+                "give the initial state with --x0 (physical units) or --dx0 (deviation from trim)"
+                    .into(),
+            ),
+        };
     let field = PolyField::new(&m.f);
     let mut opt = SimOptions::new(n);
     opt.t_end = a.t_end;
     opt.record = true;
     opt.converge_radius = vec![1e-9; n];
     let r = simulate(&field, &dx0, &opt);
-    let mut csv = format!("t,{}\n", m.states.iter().map(|s| format!("{} [{}]", s.name, s.unit)).collect::<Vec<_>>().join(","));
+    let mut csv = format!(
+        "t,{}\n",
+        m.states
+            .iter()
+            .map(|s| format!("{} [{}]", s.name, s.unit))
+            .collect::<Vec<_>>()
+            .join(",")
+    );
     for (t, x) in &r.trajectory {
-        let row: Vec<String> = x.iter().zip(&trim).map(|(d, tr)| format!("{}", d + tr)).collect();
+        let row: Vec<String> = x
+            .iter()
+            .zip(&trim)
+            .map(|(d, tr)| format!("{}", d + tr))
+            .collect();
         csv.push_str(&format!("{t},{}\n", row.join(",")));
     }
     match a.out {
         Some(p) => write_atomic(&p, csv.as_bytes()).map_err(|e| format!("{}: {e}", p.display()))?,
         None => print!("{csv}"),
     }
-    eprintln!("outcome: {:?} at t = {:.3} s after {} steps", r.outcome, r.t, r.trajectory.len());
+    eprintln!(
+        "outcome: {:?} at t = {:.3} s after {} steps",
+        r.outcome,
+        r.t,
+        r.trajectory.len()
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -236,33 +310,57 @@ fn resolve_shape(m: &PolyModel, spec: Option<&str>) -> Result<(String, Vec<f64>)
         let v: Result<Vec<f64>, _> = body.split(',').map(|t| t.trim().parse::<f64>()).collect();
         let v = v.map_err(|e| format!("--shape '{spec}': {e}"))?;
         if v.len() != n {
-            return Err(format!("--shape '{spec}' has {} values, the model has {n} states", v.len()));
+            return Err(format!(
+                "--shape '{spec}' has {} values, the model has {n} states",
+                v.len()
+            ));
         }
         if v.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
-            return Err(format!("--shape '{spec}': every value must be positive and finite"));
+            return Err(format!(
+                "--shape '{spec}': every value must be positive and finite"
+            ));
         }
         Ok(v)
     };
-    let diag = |d: Vec<f64>| -> Vec<f64> { (0..n * n).map(|k| if k % (n + 1) == 0 { d[k / (n + 1)] } else { 0.0 }).collect() };
+    let diag = |d: Vec<f64>| -> Vec<f64> {
+        (0..n * n)
+            .map(|k| {
+                if k % (n + 1) == 0 {
+                    d[k / (n + 1)]
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    };
     if let Some(body) = spec.strip_prefix("diag:") {
         return Ok(("custom".into(), diag(parse_list(body)?)));
     }
     if let Some(body) = spec.strip_prefix("radii:") {
-        return Ok(("custom".into(), diag(parse_list(body)?.iter().map(|r| 1.0 / (r * r)).collect())));
+        return Ok((
+            "custom".into(),
+            diag(parse_list(body)?.iter().map(|r| 1.0 / (r * r)).collect()),
+        ));
     }
     match m.shape(spec) {
         Some(s) => Ok((s.name.clone(), s.matrix.clone())),
         None => Err(format!(
             "model '{}' has no shape '{spec}' (shapes: {}; or give diag:... or radii:...)",
             m.name,
-            m.shapes.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", ")
+            m.shapes
+                .iter()
+                .map(|s| s.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
         )),
     }
 }
 
 fn degrees_up_to(d: u32) -> Result<Vec<u32>, String> {
     if d < 2 || d % 2 == 1 || d > 8 {
-        return Err(format!("--degree must be an even number from 2 to 8, got {d}"));
+        return Err(format!(
+            "--degree must be an even number from 2 to 8, got {d}"
+        ));
     }
     Ok((1..=d / 2).map(|k| 2 * k).collect())
 }
@@ -275,11 +373,29 @@ struct Run {
     degrees: Vec<u32>,
 }
 
-fn run_certify(model: PolyModel, shape_name: String, shape: Vec<f64>, degrees: Vec<u32>, max_iter: usize, show: bool) -> Result<Run, String> {
+fn run_certify(
+    model: PolyModel,
+    shape_name: String,
+    shape: Vec<f64>,
+    degrees: Vec<u32>,
+    max_iter: usize,
+    show: bool,
+) -> Result<Run, String> {
     let problem = Problem::new(&model, &shape)?;
-    let opt = RoaOptions { degrees: degrees.clone(), max_iterations: max_iter, ..RoaOptions::default() };
-    let pb = if show { ProgressBar::new_spinner() } else { ProgressBar::hidden() };
-    pb.set_style(ProgressStyle::with_template("{spinner} [{elapsed_precise}] {msg}").unwrap_or_else(|_| ProgressStyle::default_spinner()));
+    let opt = RoaOptions {
+        degrees: degrees.clone(),
+        max_iterations: max_iter,
+        ..RoaOptions::default()
+    };
+    let pb = if show {
+        ProgressBar::new_spinner()
+    } else {
+        ProgressBar::hidden()
+    };
+    pb.set_style(
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+    );
     pb.enable_steady_tick(Duration::from_millis(120));
     let interactive = show && !pb.is_hidden();
     let result = certify(&problem, &opt, |rec| {
@@ -289,36 +405,60 @@ fn run_certify(model: PolyModel, shape_name: String, shape: Vec<f64>, degrees: V
         );
         if interactive {
             pb.println(&line);
-            pb.set_message(format!("degree {} best beta {:.5}", rec.degree, rec.best_beta));
+            pb.set_message(format!(
+                "degree {} best beta {:.5}",
+                rec.degree, rec.best_beta
+            ));
         } else if show {
             eprintln!("{line}");
         }
     });
     pb.finish_and_clear();
-    Ok(Run { model, shape_name, problem, result, degrees })
+    Ok(Run {
+        model,
+        shape_name,
+        problem,
+        result,
+        degrees,
+    })
 }
 
 fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
     let model = load(&a.model)?;
     let (shape_name, shape) = resolve_shape(&model, a.shape.as_deref())?;
     let degrees = degrees_up_to(a.degree)?;
-    eprintln!("certifying {} with shape {} at degrees {:?}", model.name, shape_name, degrees);
+    eprintln!(
+        "certifying {} with shape {} at degrees {:?}",
+        model.name, shape_name, degrees
+    );
     let run = run_certify(model, shape_name, shape, degrees, a.max_iter, true)?;
-    let mut rep = build_report(&run.model, &run.shape_name, &run.problem.shape, &run.degrees, &run.result);
+    let mut rep = build_report(
+        &run.model,
+        &run.shape_name,
+        &run.problem.shape,
+        &run.degrees,
+        &run.result,
+    );
     if let (Some(path), Some(best)) = (&a.out, &run.result.best) {
         if rep.verified {
             let cert = build_certificate(&run.model, &run.problem, best)?;
-            let bytes = write_certificate(path, &cert).map_err(|e| format!("{}: {e}", path.display()))?;
+            let bytes =
+                write_certificate(path, &cert).map_err(|e| format!("{}: {e}", path.display()))?;
             rep.certificate = Some(path.display().to_string());
             rep.certificate_bytes = Some(bytes);
-            eprintln!("certificate written: {} ({bytes} bytes, {} terms of V)", path.display(), cert.v_coeffs.len());
+            eprintln!(
+                "certificate written: {} ({bytes} bytes, {} terms of V)",
+                path.display(),
+                cert.v_coeffs.len()
+            );
         }
     }
     if let Some(path) = &a.report {
         let json = serde_json::to_string_pretty(&rep).map_err(|e| e.to_string())?;
         write_atomic(path, json.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
         let md = path.with_extension("md");
-        write_atomic(&md, markdown(&rep).as_bytes()).map_err(|e| format!("{}: {e}", md.display()))?;
+        write_atomic(&md, markdown(&rep).as_bytes())
+            .map_err(|e| format!("{}: {e}", md.display()))?;
         eprintln!("report written: {} and {}", path.display(), md.display());
     }
     if let Some(path) = &a.plot {
@@ -330,7 +470,10 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
             beta: rep.beta,
             beta_upper: rep.paper.beta_mc,
             plane: default_plane(&run.model),
-            title: format!("{}: certified region (degree {}), slice through trim", run.model.name, rep.degree),
+            title: format!(
+                "{}: certified region (degree {}), slice through trim",
+                run.model.name, rep.degree
+            ),
         };
         plot_slice(path, &input)?;
         eprintln!("plot written: {}", path.display());
@@ -375,13 +518,41 @@ fn print_summary(rep: &roaguard_certifier::report::CertifyReport) {
 fn cmd_inspect(file: &Path) -> Result<ExitCode, String> {
     let c = read_certificate(file)?;
     println!("certificate {} ({})", file.display(), c.certifier_version);
-    println!("  model {} fingerprint {:016x}", c.model_name, c.model_fingerprint);
-    let states: Vec<String> = c.state_names.iter().zip(&c.state_units).zip(&c.trim).map(|((n, u), t)| format!("{n} [{u}] trim {t:.6}")).collect();
+    println!(
+        "  model {} fingerprint {:016x}",
+        c.model_name, c.model_fingerprint
+    );
+    let states: Vec<String> = c
+        .state_names
+        .iter()
+        .zip(&c.state_units)
+        .zip(&c.trim)
+        .map(|((n, u), t)| format!("{n} [{u}] trim {t:.6}"))
+        .collect();
     println!("  states: {}", states.join(", "));
-    println!("  V: degree {}..{}, {} terms; gamma = {:.6}", c.v_degree_lo, c.v_degree_hi, c.v_coeffs.len(), c.gamma);
-    println!("  beta = {:.6} (level of x'Nx, x = deviation from trim)", c.beta);
-    for (name, m) in [("positivity", c.margin_positivity), ("gamma", c.margin_gamma), ("beta", c.margin_beta)] {
-        println!("  {name}: min eig {:.3e}, max residual {:.3e}, basis {}, passes {}", m.min_eig, m.max_residual, m.basis_size, m.passes());
+    println!(
+        "  V: degree {}..{}, {} terms; gamma = {:.6}",
+        c.v_degree_lo,
+        c.v_degree_hi,
+        c.v_coeffs.len(),
+        c.gamma
+    );
+    println!(
+        "  beta = {:.6} (level of x'Nx, x = deviation from trim)",
+        c.beta
+    );
+    for (name, m) in [
+        ("positivity", c.margin_positivity),
+        ("gamma", c.margin_gamma),
+        ("beta", c.margin_beta),
+    ] {
+        println!(
+            "  {name}: min eig {:.3e}, max residual {:.3e}, basis {}, passes {}",
+            m.min_eig,
+            m.max_residual,
+            m.basis_size,
+            m.passes()
+        );
     }
     let v = certificate_v(&c);
     println!("  V(0) = {}", v.eval(&vec![0.0; c.dim()]));
@@ -410,12 +581,24 @@ fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
         let model = load(name)?;
         let (sname, smat) = resolve_shape(&model, Some(shape))?;
         let degrees = degrees_up_to(deg)?;
-        let mc = model.published(&format!("beta_mc_{shape}")).or_else(|| model.published("beta_mc"));
+        let mc = model
+            .published(&format!("beta_mc_{shape}"))
+            .or_else(|| model.published("beta_mc"));
         let run = run_certify(model, sname, smat, degrees.clone(), a.max_iter, false)?;
-        let rep = build_report(&run.model, &run.shape_name, &run.problem.shape, &run.degrees, &run.result);
+        let rep = build_report(
+            &run.model,
+            &run.shape_name,
+            &run.problem.shape,
+            &run.degrees,
+            &run.result,
+        );
         println!(
             "| {name} | {shape} | {} | {:.4} | {paper} | {} | {} | {:.1} | {ptime} | {} |",
-            degrees.iter().map(|d| d.to_string()).collect::<Vec<_>>().join("/"),
+            degrees
+                .iter()
+                .map(|d| d.to_string())
+                .collect::<Vec<_>>()
+                .join("/"),
             rep.beta,
             mc.map_or("-".into(), |m| m.to_string()),
             rep.iterations,

@@ -66,11 +66,20 @@ fn ellipse_radius(shape: &[f64], n: usize, u: &[f64], level: f64) -> f64 {
 
 fn apply(t: &[f64], x: &[f64]) -> Vec<f64> {
     let n = x.len();
-    (0..n).map(|i| (0..n).map(|j| t[i * n + j] * x[j]).sum()).collect()
+    (0..n)
+        .map(|i| (0..n).map(|j| t[i * n + j] * x[j]).sum())
+        .collect()
 }
 
 /// First radius along the ray where `V(T x) >= gamma`, searched up to `r_max`.
-fn level_radius(prob: &Problem, v: &Poly, gamma: f64, plane: (usize, usize), theta: f64, r_max: f64) -> Option<f64> {
+fn level_radius(
+    prob: &Problem,
+    v: &Poly,
+    gamma: f64,
+    plane: (usize, usize),
+    theta: f64,
+    r_max: f64,
+) -> Option<f64> {
     let n = prob.n;
     let f = |r: f64| v.eval(&apply(&prob.t, &ray_point(n, plane, theta, r))) - gamma;
     let steps = 400;
@@ -115,12 +124,18 @@ pub fn plot_slice(path: &Path, inp: &SliceInput) -> Result<(), String> {
     };
     let inner = ring(inp.beta);
     let outer = inp.beta_upper.map(ring);
-    let r_big = inner.iter().map(|(a, b)| (a / sx).hypot(b / sy)).fold(0.0, f64::max).max(1e-9) * 4.0;
+    let r_big = inner
+        .iter()
+        .map(|(a, b)| (a / sx).hypot(b / sy))
+        .fold(0.0, f64::max)
+        .max(1e-9)
+        * 4.0;
     let level: Option<Vec<(f64, f64)>> = inp.v.map(|(v, g)| {
         (0..=360)
             .filter_map(|k| {
                 let th = k as f64 * std::f64::consts::PI / 180.0;
-                level_radius(inp.problem, v, g, (i, j), th, r_big).map(|r| to_disp(&ray_point(n, (i, j), th, r)))
+                level_radius(inp.problem, v, g, (i, j), th, r_big)
+                    .map(|r| to_disp(&ray_point(n, (i, j), th, r)))
             })
             .collect()
     });
@@ -132,15 +147,17 @@ pub fn plot_slice(path: &Path, inp: &SliceInput) -> Result<(), String> {
         opt.t_end = 8.0;
         opt.record = true;
         let start_level = 2.0 * inp.beta_upper.unwrap_or(inp.beta).max(inp.beta);
-        let r_far = ellipse_radius(shape, 2, &ray_point(2, (i, j), 0.0, 1.0), start_level)
-            .max(ellipse_radius(shape, 2, &ray_point(2, (i, j), 1.5707963, 1.0), start_level));
+        let r_far = ellipse_radius(shape, 2, &ray_point(2, (i, j), 0.0, 1.0), start_level).max(
+            ellipse_radius(shape, 2, &ray_point(2, (i, j), 1.5707963, 1.0), start_level),
+        );
         opt.escape_radius = vec![r_far * 4.0; 2];
         for k in 0..24 {
             let th = k as f64 * std::f64::consts::PI / 12.0;
             let u = ray_point(2, (i, j), th, 1.0);
             let x0 = ray_point(2, (i, j), th, ellipse_radius(shape, 2, &u, start_level));
             let res = simulate(&field, &x0, &opt);
-            let ok = res.outcome == Outcome::Converged || res.outcome == Outcome::Undecided && res.x.iter().all(|v| v.abs() < 1e-3);
+            let ok = res.outcome == Outcome::Converged
+                || res.outcome == Outcome::Undecided && res.x.iter().all(|v| v.abs() < 1e-3);
             trajectories.push((ok, res.trajectory.iter().map(|(_, x)| to_disp(x)).collect()));
         }
     }
@@ -169,16 +186,36 @@ pub fn plot_slice(path: &Path, inp: &SliceInput) -> Result<(), String> {
         .draw()
         .map_err(|e| err(&e))?;
     let clip = |pts: &[(f64, f64)]| -> Vec<(f64, f64)> {
-        pts.iter().map(|(a, b)| (a.clamp(-xmax, xmax), b.clamp(-ymax, ymax))).collect()
+        pts.iter()
+            .map(|(a, b)| (a.clamp(-xmax, xmax), b.clamp(-ymax, ymax)))
+            .collect()
     };
     for (ok, t) in &trajectories {
-        let color = if *ok { RGBColor(120, 190, 120) } else { RGBColor(230, 120, 120) };
-        chart.draw_series(LineSeries::new(clip(t), color.stroke_width(1))).map_err(|e| err(&e))?;
+        let color = if *ok {
+            RGBColor(120, 190, 120)
+        } else {
+            RGBColor(230, 120, 120)
+        };
+        chart
+            .draw_series(LineSeries::new(clip(t), color.stroke_width(1)))
+            .map_err(|e| err(&e))?;
     }
     if let Some(b) = &m.validity {
-        let (lo_x, hi_x) = ((b[i].lo - m.states[i].trim) * sx, (b[i].hi - m.states[i].trim) * sx);
-        let (lo_y, hi_y) = ((b[j].lo - m.states[j].trim) * sy, (b[j].hi - m.states[j].trim) * sy);
-        let rect = vec![(lo_x, lo_y), (hi_x, lo_y), (hi_x, hi_y), (lo_x, hi_y), (lo_x, lo_y)];
+        let (lo_x, hi_x) = (
+            (b[i].lo - m.states[i].trim) * sx,
+            (b[i].hi - m.states[i].trim) * sx,
+        );
+        let (lo_y, hi_y) = (
+            (b[j].lo - m.states[j].trim) * sy,
+            (b[j].hi - m.states[j].trim) * sy,
+        );
+        let rect = vec![
+            (lo_x, lo_y),
+            (hi_x, lo_y),
+            (hi_x, hi_y),
+            (lo_x, hi_y),
+            (lo_x, lo_y),
+        ];
         chart
             .draw_series(LineSeries::new(clip(&rect), BLACK.mix(0.4).stroke_width(1)))
             .map_err(|e| err(&e))?
@@ -200,15 +237,24 @@ pub fn plot_slice(path: &Path, inp: &SliceInput) -> Result<(), String> {
     if let Some(o) = &outer {
         let dashed: Vec<Vec<(f64, f64)>> = o.chunks(6).step_by(2).map(|c| c.to_vec()).collect();
         for (k, d) in dashed.iter().enumerate() {
-            let s = chart.draw_series(LineSeries::new(d.clone(), RED.stroke_width(2))).map_err(|e| err(&e))?;
+            let s = chart
+                .draw_series(LineSeries::new(d.clone(), RED.stroke_width(2)))
+                .map_err(|e| err(&e))?;
             if k == 0 {
-                s.label(format!("x'Nx = {:.4} (upper bound)", inp.beta_upper.unwrap_or(0.0)))
-                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+                s.label(format!(
+                    "x'Nx = {:.4} (upper bound)",
+                    inp.beta_upper.unwrap_or(0.0)
+                ))
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
             }
         }
     }
     chart
-        .draw_series(std::iter::once(Cross::new((0.0, 0.0), 6, BLACK.stroke_width(2))))
+        .draw_series(std::iter::once(Cross::new(
+            (0.0, 0.0),
+            6,
+            BLACK.stroke_width(2),
+        )))
         .map_err(|e| err(&e))?;
     chart
         .configure_series_labels()

@@ -1,7 +1,7 @@
 //! The JSON report of a certification and its Markdown summary.
 
-use crate::roa::{IterationRecord, RoaResult};
 use crate::plot::display_unit;
+use crate::roa::{IterationRecord, RoaResult};
 use roaguard_models::{linear, PolyModel};
 use roaguard_shared::ConstraintMargin;
 use serde::Serialize;
@@ -21,7 +21,12 @@ pub struct MarginReport {
 
 impl From<ConstraintMargin> for MarginReport {
     fn from(m: ConstraintMargin) -> Self {
-        MarginReport { min_eig: m.min_eig, max_residual: m.max_residual, basis_size: m.basis_size, passes: m.passes() }
+        MarginReport {
+            min_eig: m.min_eig,
+            max_residual: m.max_residual,
+            basis_size: m.basis_size,
+            passes: m.passes(),
+        }
     }
 }
 
@@ -119,7 +124,9 @@ pub fn paper_figures(model: &PolyModel, shape: &str, degree: u32) -> PaperFigure
         beta_lower: model
             .published(&format!("beta_lower_{shape}"))
             .or_else(|| model.published(&format!("beta_lower_deg{degree}"))),
-        beta_mc: model.published(&format!("beta_mc_{shape}")).or_else(|| model.published("beta_mc")),
+        beta_mc: model
+            .published(&format!("beta_mc_{shape}"))
+            .or_else(|| model.published("beta_mc")),
         beta_lin: model.published("beta_lin"),
     }
 }
@@ -148,7 +155,13 @@ pub fn envelope(model: &PolyModel, shape: &[f64], beta: f64) -> Vec<AxisExtent> 
 }
 
 /// Builds the report (without the certificate fields).
-pub fn build_report(model: &PolyModel, shape_name: &str, shape: &[f64], degrees: &[u32], r: &RoaResult) -> CertifyReport {
+pub fn build_report(
+    model: &PolyModel,
+    shape_name: &str,
+    shape: &[f64],
+    degrees: &[u32],
+    r: &RoaResult,
+) -> CertifyReport {
     let n = model.dim();
     let (beta, gamma, degree, margins, v_terms) = match &r.best {
         Some(b) => (
@@ -164,7 +177,9 @@ pub fn build_report(model: &PolyModel, shape_name: &str, shape: &[f64], degrees:
         ),
         None => (0.0, 0.0, 0, None, 0),
     };
-    let verified = r.best.as_ref().is_some_and(|b| b.positivity.passes() && b.gamma.margin.passes() && b.beta.margin.passes());
+    let verified = r.best.as_ref().is_some_and(|b| {
+        b.positivity.passes() && b.gamma.margin.passes() && b.beta.margin.passes()
+    });
     CertifyReport {
         model: model.name.clone(),
         model_fingerprint: format!("{:016x}", model.fingerprint()),
@@ -211,20 +226,41 @@ pub fn markdown(rep: &CertifyReport) -> String {
         s.push_str(&format!("- paper's Monte Carlo upper bound: {b}\n"));
     }
     if let Some(b) = rep.beta_lin {
-        s.push_str(&format!("- beta_LIN (Lyapunov of the linearisation): {b:.4e}\n"));
+        s.push_str(&format!(
+            "- beta_LIN (Lyapunov of the linearisation): {b:.4e}\n"
+        ));
     }
-    s.push_str(&format!("- {} V-s iterations, {} SDPs, {:.2} s wall\n\n", rep.iterations, rep.sdp_solves, rep.wall_s));
+    s.push_str(&format!(
+        "- {} V-s iterations, {} SDPs, {:.2} s wall\n\n",
+        rep.iterations, rep.sdp_solves, rep.wall_s
+    ));
     if let Some(m) = &rep.margins {
-        s.push_str("| constraint | min eig(Q) | max residual | basis | passes |\n|---|---|---|---|---|\n");
-        for (name, r) in [("V - l1 SOS", &m.positivity), ("gamma containment", &m.gamma_containment), ("beta containment", &m.beta_containment)] {
-            s.push_str(&format!("| {name} | {:.3e} | {:.3e} | {} | {} |\n", r.min_eig, r.max_residual, r.basis_size, r.passes));
+        s.push_str(
+            "| constraint | min eig(Q) | max residual | basis | passes |\n|---|---|---|---|---|\n",
+        );
+        for (name, r) in [
+            ("V - l1 SOS", &m.positivity),
+            ("gamma containment", &m.gamma_containment),
+            ("beta containment", &m.beta_containment),
+        ] {
+            s.push_str(&format!(
+                "| {name} | {:.3e} | {:.3e} | {} | {} |\n",
+                r.min_eig, r.max_residual, r.basis_size, r.passes
+            ));
         }
         s.push('\n');
     }
     s.push_str("Envelope (half-widths of the certified ellipsoid along each state axis, from trim):\n\n| state | trim | half-width |\n|---|---|---|\n");
     for e in &rep.envelope {
         let (f, _) = display_unit(&e.unit);
-        s.push_str(&format!("| {} | {:.4} {} | {:.3} {} |\n", e.state, e.trim * f, e.display_unit, e.half_width_display, e.display_unit));
+        s.push_str(&format!(
+            "| {} | {:.4} {} | {:.3} {} |\n",
+            e.state,
+            e.trim * f,
+            e.display_unit,
+            e.half_width_display,
+            e.display_unit
+        ));
     }
     s
 }

@@ -216,18 +216,26 @@ pub struct RoaResult {
     pub wall_s: f64,
 }
 
+/// Gamma step then beta step for a fixed V, by bisection, starting from known certificates
+/// when given (their levels are then lower bounds of the search).
 fn certify_v(
     prob: &Problem,
     degree: u32,
     v: &Poly,
-    gamma_hint: Option<f64>,
-    beta_hint: Option<f64>,
+    known_g: Option<GammaCert>,
+    known_b: Option<BetaCert>,
     opt: &RoaOptions,
     st: &mut StepStats,
 ) -> Option<(GammaCert, BetaCert, f64, f64)> {
     let t0 = Instant::now();
-    let known_g =
-        gamma_hint.and_then(|g| steps::gamma_feasible(prob, degree, v, g, opt, st).map(|c| (g, c)));
+    // Re-solve at the known level first: the alternation needs *fresh* multipliers for the
+    // new V (the old ones only prove the level); the old certificate is the fallback.
+    let known_g = known_g.map(|c| {
+        (
+            c.gamma,
+            steps::gamma_feasible(prob, degree, v, c.gamma, opt, st).unwrap_or(c),
+        )
+    });
     let (_, gc) = maximize_level(
         |g| steps::gamma_feasible(prob, degree, v, g, opt, st),
         known_g,
@@ -237,9 +245,16 @@ fn certify_v(
     let tg = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     let gamma = gc.gamma;
-    let known_b = beta_hint
-        .and_then(|b| steps::beta_feasible(prob, degree, v, gamma, b, opt, st).map(|c| (b, c)));
-    let start = beta_hint.unwrap_or(gamma);
+    // A known beta certificate is reused only if it was checked at this very gamma, so that
+    // the recorded margins are always those of the recorded polynomials; otherwise its beta
+    // is where the search starts.
+    let start = known_b.as_ref().map_or(gamma, |k| k.beta);
+    let known_b = known_b.filter(|c| c.gamma == gamma).map(|c| {
+        (
+            c.beta,
+            steps::beta_feasible(prob, degree, v, gamma, c.beta, opt, st).unwrap_or(c),
+        )
+    });
     let (_, bc) = maximize_level(
         |b| steps::beta_feasible(prob, degree, v, gamma, b, opt, st),
         known_b,
@@ -339,51 +354,83 @@ pub fn certify(
             let top = steps::eps_norm(n, 1.0).pow(degree / 2);
             v_start = &v_start + &top.scale(opt.degree_step_seed);
         }
-        let Some((mut gc, mut bc, _, _)) =
-            certify_v(prob, degree, &v_start, Some(1.0), None, opt, &mut st)
+        let Some((gc0, bc0, _, _)) = certify_v(prob, degree, &v_start, None, None, opt, &mut st)
         else {
+            accumulate(&mut total, &st);
             break;
         };
-        let mut v = v_start.scale(1.0 / gc.gamma);
-        bc.s1 = bc.s1.scale(1.0 / gc.gamma);
-        gc.gamma = 1.0;
-        let mut degree_best = bc.beta;
-        let mut recent: Vec<f64> = vec![bc.beta];
-        update_best(prob, &mut best, degree, &v, &gc, &bc, opt, &mut st);
+        let Some(pos0) = steps::positivity(prob, &v_start, opt, &mut st) else {
+            accumulate(&mut total, &st);
+            break;
+        };
+        let mut cur = Certified {
+            degree,
+            v: v_start.clone(),
+            gamma: gc0,
+            beta: bc0,
+            positivity: pos0,
+        };
+        normalize(prob, &mut cur, opt, &mut st);
+        consider(&mut best, &cur);
+        let mut recent: Vec<f64> = vec![cur.beta.beta];
         for it in 1..=opt.max_iterations {
             let mut ist = StepStats::default();
             let t0 = Instant::now();
-            let Some((vn, b_v)) = steps::v_step(
-                prob, degree, &bc.s1, &gc.s2, gc.gamma, bc.beta, opt, &mut ist,
+            let vs = steps::v_step(
+                prob,
+                degree,
+                &cur.beta.s1,
+                &cur.gamma.s2,
+                cur.gamma.gamma,
+                cur.beta.beta,
+                opt,
+                &mut ist,
+            );
+            let tv = t0.elapsed().as_secs_f64();
+            let Some(vs) = vs else {
+                accumulate(&mut st, &ist);
+                break;
+            };
+            // The V step proves (gamma, s2) and (beta, s1) still work for the new V: they
+            // are the lower ends of the next searches.
+            let known_g = GammaCert {
+                gamma: cur.gamma.gamma,
+                s2: cur.gamma.s2.clone(),
+                margin: vs.gamma_margin,
+            };
+            let known_b = BetaCert {
+                beta: vs.beta,
+                gamma: cur.gamma.gamma,
+                s1: cur.beta.s1.clone(),
+                margin: vs.beta_margin,
+            };
+            let Some((g2, b2, tg, tb)) = certify_v(
+                prob,
+                degree,
+                &vs.v,
+                Some(known_g),
+                Some(known_b),
+                opt,
+                &mut ist,
             ) else {
                 accumulate(&mut st, &ist);
                 break;
             };
-            let tv = t0.elapsed().as_secs_f64();
-            // The V step keeps gamma = 1, so gamma >= 1 and beta >= b_v are known feasible.
-            let Some((g2, b2, tg, tb)) =
-                certify_v(prob, degree, &vn, Some(gc.gamma), Some(b_v), opt, &mut ist)
-            else {
-                accumulate(&mut st, &ist);
-                break;
+            cur = Certified {
+                degree,
+                v: vs.v,
+                gamma: g2,
+                beta: b2,
+                positivity: vs.positivity,
             };
-            v = vn.scale(1.0 / g2.gamma);
-            gc = GammaCert {
-                gamma: 1.0,
-                s2: g2.s2,
-                margin: g2.margin,
-            };
-            bc = b2;
-            // With V' = V/gamma the gamma constraint holds with the same s2 (up to the l2 term,
-            // rechecked in the next step) and the beta constraint with s1' = s1/gamma.
-            bc.s1 = bc.s1.scale(1.0 / g2.gamma);
-            degree_best = degree_best.max(bc.beta);
+            normalize(prob, &mut cur, opt, &mut ist);
+            consider(&mut best, &cur);
             let rec = IterationRecord {
                 degree,
                 iteration: it,
-                gamma: g2.gamma,
-                beta: bc.beta,
-                best_beta: degree_best.max(best.as_ref().map_or(0.0, |b| b.beta.beta)),
+                gamma: cur.gamma.gamma,
+                beta: cur.beta.beta,
+                best_beta: best.as_ref().map_or(0.0, |b| b.beta.beta),
                 t_gamma_s: tg,
                 t_beta_s: tb,
                 t_v_s: tv,
@@ -393,11 +440,10 @@ pub fn certify(
             progress(&rec);
             history.push(rec);
             accumulate(&mut st, &ist);
-            update_best(prob, &mut best, degree, &v, &gc, &bc, opt, &mut st);
-            recent.push(bc.beta);
+            recent.push(cur.beta.beta);
             if recent.len() > opt.stall_window {
                 let old = recent[recent.len() - 1 - opt.stall_window];
-                if bc.beta < old * (1.0 + opt.stall_rel_tol) {
+                if cur.beta.beta < old * (1.0 + opt.stall_rel_tol) {
                     break;
                 }
             }
@@ -418,38 +464,38 @@ pub fn certify(
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn update_best(
-    prob: &Problem,
-    best: &mut Option<Certified>,
-    degree: u32,
-    v: &Poly,
-    gc: &GammaCert,
-    bc: &BetaCert,
-    opt: &RoaOptions,
-    st: &mut StepStats,
-) {
-    if best.as_ref().is_some_and(|b| b.beta.beta >= bc.beta) {
+/// Keeps `cur` if it certifies a larger beta than `best`.
+fn consider(best: &mut Option<Certified>, cur: &Certified) {
+    if best.as_ref().is_none_or(|b| b.beta.beta < cur.beta.beta) {
+        *best = Some(cur.clone());
+    }
+}
+
+/// Rescales V to level 1 when gamma has drifted outside [0.5, 2] (for conditioning), and
+/// re-checks every constraint on the rescaled polynomials so that the recorded margins are
+/// those of what is recorded. If a re-check fails, `cur` is left as it was.
+fn normalize(prob: &Problem, cur: &mut Certified, opt: &RoaOptions, st: &mut StepStats) {
+    let g = cur.gamma.gamma;
+    if (0.5..=2.0).contains(&g) {
         return;
     }
-    // The level-1 scaling was applied to V after the checks; re-check everything on the
-    // exact polynomials that will be written, so the recorded margins are the final ones.
-    let Some(pos) = steps::positivity(prob, v, opt, st) else {
+    let v = cur.v.scale(1.0 / g);
+    let Some(pos) = steps::positivity(prob, &v, opt, st) else {
         return;
     };
-    let Some(g) = steps::gamma_feasible(prob, degree, v, gc.gamma, opt, st) else {
+    let Some(gc) = steps::gamma_feasible(prob, cur.degree, &v, 1.0, opt, st) else {
         return;
     };
-    let Some(b) = steps::beta_feasible(prob, degree, v, gc.gamma, bc.beta, opt, st) else {
+    let Some(bc) = steps::beta_feasible(prob, cur.degree, &v, 1.0, cur.beta.beta, opt, st) else {
         return;
     };
-    *best = Some(Certified {
-        degree,
-        v: v.clone(),
-        gamma: g,
-        beta: b,
+    *cur = Certified {
+        degree: cur.degree,
+        v,
+        gamma: gc,
+        beta: bc,
         positivity: pos,
-    });
+    };
 }
 
 fn accumulate(total: &mut StepStats, s: &StepStats) {

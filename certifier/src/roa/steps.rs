@@ -51,6 +51,8 @@ pub struct GammaCert {
 pub struct BetaCert {
     /// The level of `p`.
     pub beta: f64,
+    /// The level of V it was checked with.
+    pub gamma: f64,
     /// The multiplier (SOS by construction).
     pub s1: Poly,
     /// Check of the containment constraint.
@@ -176,6 +178,7 @@ pub fn beta_feasible(
     let margin = check_constraint(&prog, c, &hn, y);
     margin.passes().then_some(BetaCert {
         beta,
+        gamma,
         s1: s1n,
         margin,
     })
@@ -202,6 +205,21 @@ pub fn positivity(
     m.passes().then_some(m)
 }
 
+/// A checked V-step solution: the new V certifies `beta` with the old multipliers.
+#[derive(Clone, Debug)]
+pub struct VStep {
+    /// The new V.
+    pub v: Poly,
+    /// The beta it certifies with the old s1.
+    pub beta: f64,
+    /// Check of `V - l1 in SOS`.
+    pub positivity: ConstraintMargin,
+    /// Check of the gamma containment with the old s2.
+    pub gamma_margin: ConstraintMargin,
+    /// Check of the beta containment with the old s1.
+    pub beta_margin: ConstraintMargin,
+}
+
 /// The V step: with the multipliers `s1`, `s2` and the level `gamma` held, find a new V
 /// (degree `degree`, no constant or linear part) that **maximises beta** subject to all three
 /// SOS conditions. Two SDPs: the first finds the largest beta*, the second fixes beta
@@ -218,7 +236,7 @@ pub fn v_step(
     beta_prev: f64,
     opt: &RoaOptions,
     stats: &mut StepStats,
-) -> Option<(Poly, f64)> {
+) -> Option<VStep> {
     let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
     // Phase 1: beta* with plain PSD Gram matrices.
     let (prog, v, beta, _, cons) = v_step_program(prob, degree, s1, s2, gamma, opt, None);
@@ -262,7 +280,13 @@ pub fn v_step(
             t.map_or(0.0, |t| y[t])
         );
     }
-    (ok && b.is_finite() && b > 0.0).then_some((vn, b))
+    (ok && b.is_finite() && b > 0.0).then_some(VStep {
+        v: vn,
+        beta: b,
+        positivity: m1,
+        gamma_margin: m2,
+        beta_margin: m3,
+    })
 }
 
 /// Builds the V-step program. With `fixed_beta = None` beta is a decision variable to
@@ -337,17 +361,17 @@ pub fn maximize_level<T>(
 ) -> Option<(f64, T)> {
     let (mut lo, mut best, mut hi) = match known {
         Some((l, c)) => {
-            let mut hi = l * 1.25;
+            let mut hi = l * 1.05;
             let mut lo = l;
             let mut best = c;
             // Expand upward while feasible.
             let mut grow = 0;
             loop {
                 match feasible(hi) {
-                    Some(c) if grow < 8 => {
+                    Some(c) if grow < 12 => {
                         lo = hi;
                         best = c;
-                        hi *= 2.0;
+                        hi = lo * (1.0 + 0.05 * 4f64.powi(grow + 1));
                         grow += 1;
                     }
                     Some(c) => {

@@ -5,7 +5,7 @@
 use nalgebra::{DMatrix, SymmetricEigen};
 use roaguard_models::{Mono, Poly};
 use roaguard_shared::ConstraintMargin;
-use std::collections::BTreeSet;
+use std::collections::BTreeMap;
 
 /// `z' Q z` as a polynomial (row-major dense `Q`).
 pub fn gram_poly(basis: &[Mono], q: &[f64], nvars: usize) -> Poly {
@@ -67,26 +67,48 @@ pub fn clip_psd(q: &[f64], k: usize) -> (Vec<f64>, f64) {
     (out, lmin)
 }
 
-/// Checks `p in SOS` through the Gram matrix `q` over `basis`. The residual of a monomial
-/// that is not a product of two basis monomials counts as infinite.
+/// Checks `p in SOS` through the Gram matrix `q` over `basis`.
+///
+/// The solver's `Q` matches `p` only to its tolerance (residuals ~1e-10). Before the check,
+/// `Q` is projected onto the affine set `{Q : z'Qz = p}`: the residual of each monomial is
+/// spread evenly over the Gram entries that produce it, which is the least-squares
+/// (Frobenius) correction because distinct monomials use disjoint entries. The check is
+/// then Löfberg's rule on the projected matrix, whose residual is only floating-point
+/// rounding. The residual of a monomial that is not a product of two basis monomials counts
+/// as infinite.
 pub fn check_gram(p: &Poly, basis: &[Mono], q: &[f64]) -> ConstraintMargin {
     let k = basis.len();
-    let zqz = gram_poly(basis, q, p.nvars());
-    let residual = p - &zqz;
-    let products: BTreeSet<Mono> = basis
-        .iter()
-        .flat_map(|a| basis.iter().map(move |b| a.mul(*b)))
-        .collect();
-    let mut max_res: f64 = 0.0;
-    for (m, c) in residual.terms() {
-        if products.contains(&m) {
-            max_res = max_res.max(c.abs());
-        } else {
-            max_res = f64::INFINITY;
+    let nvars = p.nvars();
+    let residual = p - &gram_poly(basis, q, nvars);
+    let mut entries: BTreeMap<Mono, Vec<(usize, usize)>> = BTreeMap::new();
+    for i in 0..k {
+        for j in 0..k {
+            entries
+                .entry(basis[i].mul(basis[j]))
+                .or_default()
+                .push((i, j));
         }
     }
+    for (m, _) in residual.terms() {
+        if !entries.contains_key(&m) {
+            return ConstraintMargin {
+                min_eig: min_eigenvalue(q, k),
+                max_residual: f64::INFINITY,
+                basis_size: k as u32,
+            };
+        }
+    }
+    let mut projected = q.to_vec();
+    for (m, c) in residual.terms() {
+        let e = &entries[&m];
+        let share = c / e.len() as f64;
+        for (i, j) in e {
+            projected[i * k + j] += share;
+        }
+    }
+    let max_res = (p - &gram_poly(basis, &projected, nvars)).max_abs_coeff();
     ConstraintMargin {
-        min_eig: min_eigenvalue(q, k),
+        min_eig: min_eigenvalue(&projected, k),
         max_residual: max_res,
         basis_size: k as u32,
     }
