@@ -46,6 +46,9 @@ pub struct RoaOptions {
     /// Extra degree of the gamma-step multiplier s2 for V of degree > 2 (default 2; see
     /// [`steps::s2_basis`]). Costly for many states: 0 keeps the seeds' minimal degree.
     pub s2_extra_degree: u32,
+    /// How the gamma and beta steps search their levels inside the iteration (default
+    /// [`LevelSearch::Linear`]; the first certificate of each degree always bisects).
+    pub level_search: LevelSearch,
     /// Solver settings.
     pub solver: SolverSettings,
 }
@@ -64,6 +67,7 @@ impl Default for RoaOptions {
             bisect_rel_tol: 2e-3,
             degree_step_seed: 1e-4,
             s2_extra_degree: 2,
+            level_search: LevelSearch::Linear,
             solver: SolverSettings::default(),
         }
     }
@@ -216,8 +220,40 @@ pub struct RoaResult {
     pub wall_s: f64,
 }
 
-/// Gamma step then beta step for a fixed V, by bisection, starting from known certificates
-/// when given (their levels are then lower bounds of the search).
+/// How the gamma and beta steps search their level once a certificate is known.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LevelSearch {
+    /// Bisection with a free multiplier (the seeds' way): about 8 SDPs per step.
+    Bisection,
+    /// One SDP for the largest level with the known multiplier held, then one feasibility
+    /// SDP with a free multiplier at a level part of the way there (to refresh the
+    /// multiplier and obtain a checked certificate): 2 SDPs per step.
+    Linear,
+}
+
+/// Moves from a known certificate towards a larger level: `max_fixed` gives the largest
+/// level with the known multiplier, `feasible` certifies a level with a fresh multiplier.
+fn linear_step<T>(
+    known_level: f64,
+    known: T,
+    max_fixed: Option<f64>,
+    backoff: f64,
+    mut feasible: impl FnMut(f64) -> Option<T>,
+) -> (f64, T) {
+    if let Some(top) = max_fixed.filter(|t| *t > known_level) {
+        let target = top - backoff * (top - known_level);
+        if let Some(c) = feasible(target) {
+            return (target, c);
+        }
+    }
+    match feasible(known_level) {
+        Some(c) => (known_level, c),
+        None => (known_level, known),
+    }
+}
+
+/// Gamma step then beta step for a fixed V, starting from known certificates when given
+/// (their levels are then lower bounds of the search), else by bisection.
 fn certify_v(
     prob: &Problem,
     degree: u32,
@@ -228,20 +264,32 @@ fn certify_v(
     st: &mut StepStats,
 ) -> Option<(GammaCert, BetaCert, f64, f64)> {
     let t0 = Instant::now();
-    // Re-solve at the known level first: the alternation needs *fresh* multipliers for the
-    // new V (the old ones only prove the level); the old certificate is the fallback.
-    let known_g = known_g.map(|c| {
-        (
-            c.gamma,
-            steps::gamma_feasible(prob, degree, v, c.gamma, opt, st).unwrap_or(c),
-        )
-    });
-    let (_, gc) = maximize_level(
-        |g| steps::gamma_feasible(prob, degree, v, g, opt, st),
-        known_g,
-        1.0,
-        opt.bisect_rel_tol,
-    )?;
+    let gc = match (known_g, opt.level_search) {
+        (Some(k), LevelSearch::Linear) => {
+            let top = steps::gamma_max_fixed(prob, v, &k.s2, opt, st);
+            linear_step(k.gamma, k, top, opt.v_step_backoff, |g| {
+                steps::gamma_feasible(prob, degree, v, g, opt, st)
+            })
+            .1
+        }
+        (known, _) => {
+            // Re-solve at the known level first: the alternation needs *fresh* multipliers
+            // for the new V (the old ones only prove the level); the old one is the fallback.
+            let known = known.map(|c| {
+                (
+                    c.gamma,
+                    steps::gamma_feasible(prob, degree, v, c.gamma, opt, st).unwrap_or(c),
+                )
+            });
+            maximize_level(
+                |g| steps::gamma_feasible(prob, degree, v, g, opt, st),
+                known,
+                1.0,
+                opt.bisect_rel_tol,
+            )?
+            .1
+        }
+    };
     let tg = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     let gamma = gc.gamma;
@@ -249,18 +297,31 @@ fn certify_v(
     // the recorded margins are always those of the recorded polynomials; otherwise its beta
     // is where the search starts.
     let start = known_b.as_ref().map_or(gamma, |k| k.beta);
-    let known_b = known_b.filter(|c| c.gamma == gamma).map(|c| {
-        (
-            c.beta,
-            steps::beta_feasible(prob, degree, v, gamma, c.beta, opt, st).unwrap_or(c),
-        )
-    });
-    let (_, bc) = maximize_level(
-        |b| steps::beta_feasible(prob, degree, v, gamma, b, opt, st),
-        known_b,
-        start,
-        opt.bisect_rel_tol,
-    )?;
+    let known_b = known_b.filter(|c| c.gamma == gamma);
+    let bc = match (known_b, opt.level_search) {
+        (Some(k), LevelSearch::Linear) => {
+            let top = steps::beta_max_fixed(prob, v, gamma, &k.s1, opt, st);
+            linear_step(k.beta, k, top, opt.v_step_backoff, |b| {
+                steps::beta_feasible(prob, degree, v, gamma, b, opt, st)
+            })
+            .1
+        }
+        (known, _) => {
+            let known = known.map(|c| {
+                (
+                    c.beta,
+                    steps::beta_feasible(prob, degree, v, gamma, c.beta, opt, st).unwrap_or(c),
+                )
+            });
+            maximize_level(
+                |b| steps::beta_feasible(prob, degree, v, gamma, b, opt, st),
+                known,
+                start,
+                opt.bisect_rel_tol,
+            )?
+            .1
+        }
+    };
     Some((gc, bc, tg, t1.elapsed().as_secs_f64()))
 }
 
@@ -298,28 +359,40 @@ pub fn certify(
         .collect();
     let mut best: Option<Certified> = None;
     let (mut beta_lin, mut gamma_lin) = (None, None);
-    let mut v0: Option<Poly> = None;
-    if let Some(p) = linear::lyapunov(&a_x, &eye, n) {
-        let mut vx = Poly::zero(n);
+    let mut v0: Option<(Poly, f64)> = None;
+    let quad = |p: &[f64]| {
+        let mut v = Poly::zero(n);
         for i in 0..n {
             for j in 0..n {
-                vx.add_term(
+                v.add_term(
                     roaguard_models::Mono::var(i).mul(roaguard_models::Mono::var(j)),
                     p[i * n + j],
                 );
             }
         }
-        let vz = prob.to_scaled(&vx);
+        v
+    };
+    // beta_LIN as the papers define it: A'P + PA = -I in model coordinates. The iteration
+    // then starts from the better of that V and the same construction in the scaled
+    // coordinates (better conditioned when the states have very different units).
+    let candidates = [
+        linear::lyapunov(&a_x, &eye, n).map(|p| prob.to_scaled(&quad(&p))),
+        linear::lyapunov(&prob.linearization(), &eye, n).map(|p| quad(&p)),
+    ];
+    for (k, cand) in candidates.into_iter().enumerate() {
+        let Some(vz) = cand else { continue };
         let mut st = StepStats::default();
         if let Some((gc, bc, tg, tb)) = certify_v(prob, 2, &vz, None, None, opt, &mut st) {
-            gamma_lin = Some(gc.gamma);
-            beta_lin = Some(bc.beta);
+            if k == 0 {
+                gamma_lin = Some(gc.gamma);
+                beta_lin = Some(bc.beta);
+            }
             let rec = IterationRecord {
                 degree: 2,
                 iteration: 0,
                 gamma: gc.gamma,
                 beta: bc.beta,
-                best_beta: bc.beta,
+                best_beta: bc.beta.max(v0.as_ref().map_or(0.0, |v| v.1)),
                 t_gamma_s: tg,
                 t_beta_s: tb,
                 t_v_s: 0.0,
@@ -328,11 +401,13 @@ pub fn certify(
             };
             progress(&rec);
             history.push(rec);
-            let vz = vz.scale(1.0 / gc.gamma);
-            v0 = Some(vz);
+            if v0.as_ref().is_none_or(|v| v.1 < bc.beta) {
+                v0 = Some((vz.scale(1.0 / gc.gamma), bc.beta));
+            }
         }
         accumulate(&mut total, &st);
     }
+    let v0 = v0.map(|v| v.0);
     let Some(mut v_start) = v0 else {
         return RoaResult {
             best: None,

@@ -184,6 +184,59 @@ pub fn beta_feasible(
     })
 }
 
+/// Largest gamma for which the gamma containment holds with `s2` held fixed (one SDP,
+/// linear in gamma). The value is a search target, not a certificate: it sits on the
+/// boundary of the feasible set and is certified afterwards with a fresh multiplier.
+pub fn gamma_max_fixed(
+    prob: &Problem,
+    v: &Poly,
+    s2: &Poly,
+    opt: &RoaOptions,
+    stats: &mut StepStats,
+) -> Option<f64> {
+    let n = prob.n;
+    let vdot_l2 = &v.lie_derivative(&prob.f) + &eps_norm(n, opt.eps_l2);
+    let mut prog = SosProgram::new(n);
+    let g = prog.new_scalar();
+    let mut h = AffPoly::from_poly(&(&(s2 * v) - &vdot_l2));
+    for (m, c) in s2.terms() {
+        h.add_term(m, &AffExpr::var(g, -c), 1.0);
+    }
+    prog.require_sos("gamma containment", h, Margin::Fixed(0.0));
+    prog.minimize(AffExpr::var(g, -1.0));
+    let (out, _, secs) = prog.solve(&opt.solver);
+    stats.record(&out, secs, max_gram(&prog));
+    out.solution()
+        .map(|y| y[g])
+        .filter(|g| g.is_finite() && *g > 0.0)
+}
+
+/// Largest beta for which the beta containment holds with `s1` held fixed (one SDP).
+/// A search target, like [`gamma_max_fixed`].
+pub fn beta_max_fixed(
+    prob: &Problem,
+    v: &Poly,
+    gamma: f64,
+    s1: &Poly,
+    opt: &RoaOptions,
+    stats: &mut StepStats,
+) -> Option<f64> {
+    let n = prob.n;
+    let mut prog = SosProgram::new(n);
+    let b = prog.new_scalar();
+    let mut h = AffPoly::from_poly(&((-v).add_const(gamma) + &(s1 * &prob.shape_poly())));
+    for (m, c) in s1.terms() {
+        h.add_term(m, &AffExpr::var(b, -c), 1.0);
+    }
+    prog.require_sos("beta containment", h, Margin::Fixed(0.0));
+    prog.minimize(AffExpr::var(b, -1.0));
+    let (out, _, secs) = prog.solve(&opt.solver);
+    stats.record(&out, secs, max_gram(&prog));
+    out.solution()
+        .map(|y| y[b])
+        .filter(|b| b.is_finite() && *b > 0.0)
+}
+
 /// Positivity: `V - l1` is SOS.
 pub fn positivity(
     prob: &Problem,

@@ -178,7 +178,9 @@ impl SosProgram {
     /// Compiles and solves with Clarabel. Returns the outcome, the SDP size and the wall
     /// time of the solve (s).
     pub fn solve(&self, settings: &SolverSettings) -> (SolveOutcome, SdpSize, f64) {
+        let t_compile = Instant::now();
         let (rows, cones, size) = self.compile();
+        let compile_s = t_compile.elapsed().as_secs_f64();
         let n = self.n_decision;
         let m = rows.b.len();
         // Assemble A column-wise (CSC).
@@ -240,6 +242,9 @@ impl SosProgram {
         }));
         IN_SOLVER.with(|f| f.set(false));
         let elapsed = start.elapsed().as_secs_f64();
+        if std::env::var("ROAGUARD_DEBUG").is_ok() {
+            eprintln!("sdp: compile {compile_s:.3}s solve {elapsed:.3}s size {size:?}");
+        }
         let outcome = match result {
             Err(payload) => {
                 let msg = payload

@@ -1,0 +1,130 @@
+//! End-to-end certification of small problems: the GTM short period at degrees 2 and 4,
+//! certificate file round trip, margins, and the certified claims checked by sampling and
+//! simulation.
+
+use roaguard_certifier::certificate::{
+    build_certificate, certificate_v, read_certificate, write_certificate,
+};
+use roaguard_certifier::roa::{certify, steps, Problem, RoaOptions};
+use roaguard_models::sim::{simulate, Outcome, PolyField, SimOptions};
+
+fn run(
+    degrees: Vec<u32>,
+    max_iterations: usize,
+) -> (
+    roaguard_models::PolyModel,
+    Problem,
+    roaguard_certifier::roa::RoaResult,
+) {
+    let model = roaguard_models::builtin("gtm-sp-cubic").unwrap();
+    let prob = Problem::new(&model, &model.shape("N1").unwrap().matrix).unwrap();
+    let opt = RoaOptions {
+        degrees,
+        max_iterations,
+        ..RoaOptions::default()
+    };
+    let r = certify(&prob, &opt, |_| {});
+    (model, prob, r)
+}
+
+/// Deterministic pseudo-random numbers in [0, 1).
+fn lcg(state: &mut u64) -> f64 {
+    *state = state
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    (*state >> 11) as f64 / (1u64 << 53) as f64
+}
+
+#[test]
+fn quadratic_and_quartic_certificates() {
+    let (model, prob, r2) = run(vec![2], 15);
+    let b2 = r2.best.as_ref().expect("degree 2 certified");
+    assert!(b2.positivity.passes() && b2.gamma.margin.passes() && b2.beta.margin.passes());
+    // Sound: below the Monte Carlo ceiling 1.77; and useful: far above beta_LIN.
+    assert!(b2.beta.beta < 1.77, "beta_2 = {}", b2.beta.beta);
+    assert!(b2.beta.beta > 1.3, "beta_2 = {}", b2.beta.beta);
+    assert!(r2.beta_lin.unwrap() < 0.1);
+
+    let (_, _, r4) = run(vec![2, 4], 15);
+    let b4 = r4.best.as_ref().expect("degree 4 certified");
+    assert_eq!(b4.degree, 4);
+    assert!(
+        b4.beta.beta > b2.beta.beta,
+        "quartic {} should beat quadratic {}",
+        b4.beta.beta,
+        b2.beta.beta
+    );
+    assert!(
+        b4.beta.beta < 1.77,
+        "beta_4 = {} above the Monte Carlo ceiling",
+        b4.beta.beta
+    );
+
+    // The certificate file round-trips and carries the checked margins.
+    let cert = build_certificate(&model, &prob, b4).unwrap();
+    let dir = std::env::temp_dir().join(format!("roaguard-test-{}", std::process::id()));
+    let path = dir.join("sp.cert");
+    write_certificate(&path, &cert).unwrap();
+    let back = read_certificate(&path).unwrap();
+    assert_eq!(back, cert);
+    assert!(back.margin_gamma.passes());
+    let v = certificate_v(&back);
+    assert_eq!(v, b4.v);
+
+    // Claim 1: {x'Nx <= beta} inside {V <= gamma}, checked at random points.
+    let n = 2;
+    let mut seed = 7u64;
+    let z_of = |x: &[f64]| -> Vec<f64> {
+        (0..n)
+            .map(|i| (0..n).map(|j| back.transform[i * n + j] * x[j]).sum())
+            .collect()
+    };
+    let radii = [20f64.to_radians(), 50f64.to_radians()];
+    for _ in 0..2000 {
+        let th = lcg(&mut seed) * std::f64::consts::TAU;
+        let s = lcg(&mut seed).sqrt() * back.beta.sqrt();
+        let x = [s * radii[0] * th.cos(), s * radii[1] * th.sin()];
+        assert!(
+            v.eval(&z_of(&x)) <= back.gamma * (1.0 + 1e-9),
+            "x = {x:?} in the ellipsoid but V > gamma"
+        );
+    }
+    // Claim 2: trajectories from the boundary of the certified ellipsoid converge.
+    let field = PolyField::new(&model.f);
+    let mut opt = SimOptions::new(2);
+    opt.t_end = 20.0;
+    opt.converge_radius = vec![1e-4; 2];
+    for k in 0..36 {
+        let th = k as f64 * std::f64::consts::TAU / 36.0;
+        let s = back.beta.sqrt() * 0.999;
+        let x = [s * radii[0] * th.cos(), s * radii[1] * th.sin()];
+        assert_eq!(
+            simulate(&field, &x, &opt).outcome,
+            Outcome::Converged,
+            "from {x:?}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn infeasible_levels_are_not_certified() {
+    let (_, prob, r) = run(vec![2], 5);
+    let b = r.best.unwrap();
+    let opt = RoaOptions::default();
+    let mut st = steps::StepStats::default();
+    // Far above the certified gamma the containment cannot hold.
+    assert!(steps::gamma_feasible(&prob, 2, &b.v, 5.0 * b.gamma.gamma, &opt, &mut st).is_none());
+    // A beta above the Monte Carlo ceiling cannot be certified for any V.
+    assert!(steps::beta_feasible(&prob, 2, &b.v, b.gamma.gamma, 1.9, &opt, &mut st).is_none());
+    // The certified levels themselves do pass when re-solved.
+    assert!(steps::gamma_feasible(&prob, 2, &b.v, b.gamma.gamma, &opt, &mut st).is_some());
+}
+
+#[test]
+fn non_equilibrium_origin_is_rejected() {
+    let mut model = roaguard_models::builtin("toy-2d").unwrap();
+    model.f[0] = model.f[0].add_const(1e-3);
+    let e = Problem::new(&model, &model.shapes[0].matrix).unwrap_err();
+    assert!(e.contains("not an exact equilibrium"), "{e}");
+}

@@ -1,0 +1,136 @@
+//! The `roaguard` command line: the certify job end to end, and clear errors on bad input.
+
+use std::process::Command;
+
+fn roaguard() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_roaguard"))
+}
+
+#[test]
+fn certify_writes_certificate_report_and_plot() {
+    let dir = std::env::temp_dir().join(format!("roaguard-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (cert, rep, plot) = (dir.join("sp.cert"), dir.join("sp.json"), dir.join("sp.svg"));
+    let out = roaguard()
+        .args([
+            "certify",
+            "gtm-sp-cubic",
+            "--degree",
+            "2",
+            "--max-iter",
+            "8",
+            "--out",
+        ])
+        .arg(&cert)
+        .arg("--report")
+        .arg(&rep)
+        .arg("--plot")
+        .arg(&plot)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
+    for key in [
+        "model",
+        "degree",
+        "shape",
+        "beta",
+        "gamma",
+        "beta_lin",
+        "iterations",
+        "wall_s",
+        "verified",
+        "margins",
+        "history",
+    ] {
+        assert!(json.get(key).is_some(), "report lacks '{key}'");
+    }
+    assert_eq!(json["verified"], true);
+    assert_eq!(json["shape"].as_array().unwrap().len(), 2);
+    let beta = json["beta"].as_f64().unwrap();
+    assert!(beta > 1.0 && beta < 1.77, "beta {beta}");
+    assert!(std::fs::metadata(&cert).unwrap().len() > 50);
+    assert!(std::fs::read_to_string(&plot).unwrap().contains("<svg"));
+    assert!(std::fs::read_to_string(dir.join("sp.md"))
+        .unwrap()
+        .contains("certified beta"));
+    let inspect = roaguard().arg("inspect").arg(&cert).output().unwrap();
+    assert!(inspect.status.success());
+    assert!(String::from_utf8_lossy(&inspect.stdout).contains("gtm-sp-cubic"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn models_json_lists_every_builtin() {
+    let out = roaguard().args(["models", "--json"]).output().unwrap();
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let arr = v.as_array().unwrap();
+    assert!(arr.len() >= 7);
+    let sp = arr.iter().find(|m| m["name"] == "gtm-sp-cubic").unwrap();
+    assert_eq!(sp["states"], serde_json::json!(["alpha", "q"]));
+    assert!(
+        sp["trim"]["delta_elev"].as_f64().is_some(),
+        "inputs held at trim are listed"
+    );
+    assert_eq!(sp["eigenvalues"].as_array().unwrap().len(), 2);
+}
+
+#[test]
+fn bad_input_gets_clear_errors() {
+    let out = roaguard()
+        .args(["certify", "no-such-model"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("no-such-model") && err.contains("gtm-sp-cubic"),
+        "{err}"
+    );
+    let out = roaguard()
+        .args(["certify", "gtm-sp-cubic", "--shape", "diag:1,2,3"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("3 values"));
+    let out = roaguard()
+        .args(["simulate", "gtm-sp-cubic", "--dx0", "0.1"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn export_then_certify_from_file_and_simulate() {
+    let dir = std::env::temp_dir().join(format!("roaguard-export-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("sp.toml");
+    let out = roaguard()
+        .args(["models", "export", "gtm-sp-cubic", "--out"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let csv = dir.join("traj.csv");
+    let out = roaguard()
+        .arg("simulate")
+        .arg(&file)
+        .args(["--dx0", "0.2,0.5", "--t-end", "5", "--out"])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.starts_with("t,alpha [rad],q [rad/s]"));
+    assert!(text.lines().count() > 10);
+    std::fs::remove_dir_all(&dir).ok();
+}

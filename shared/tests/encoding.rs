@@ -1,0 +1,129 @@
+//! Certificate encoding: round trip, corruption, truncation, versions, invalid content.
+
+use roaguard_shared::*;
+
+fn sample() -> Certificate {
+    let n = 2;
+    let coeffs: Vec<f64> = (0..graded_lex_count(n, 2, 4).unwrap())
+        .map(|k| 0.1 + k as f64 * 0.01)
+        .collect();
+    let margin = ConstraintMargin {
+        min_eig: 1e-6,
+        max_residual: 1e-16,
+        basis_size: 5,
+    };
+    Certificate {
+        model_name: heapless::String::try_from("test-model").unwrap(),
+        model_fingerprint: 0x1234_5678_9abc_def0,
+        state_names: heapless::Vec::from_slice(&[
+            heapless::String::try_from("alpha").unwrap(),
+            heapless::String::try_from("q").unwrap(),
+        ])
+        .unwrap(),
+        state_units: heapless::Vec::from_slice(&[
+            heapless::String::try_from("rad").unwrap(),
+            heapless::String::try_from("rad/s").unwrap(),
+        ])
+        .unwrap(),
+        trim: heapless::Vec::from_slice(&[0.05, 0.0]).unwrap(),
+        transform: heapless::Vec::from_slice(&[2.0, 0.0, 0.0, 1.5]).unwrap(),
+        v_degree_lo: 2,
+        v_degree_hi: 4,
+        v_coeffs: heapless::Vec::from_slice(&coeffs).unwrap(),
+        gamma: 1.0,
+        shape: heapless::Vec::from_slice(&[4.0, 0.0, 0.0, 2.25]).unwrap(),
+        beta: 1.5,
+        validity_lo: heapless::Vec::from_slice(&[-0.1, -1.0]).unwrap(),
+        validity_hi: heapless::Vec::from_slice(&[0.9, 1.0]).unwrap(),
+        margin_positivity: margin,
+        margin_gamma: margin,
+        margin_beta: margin,
+        certifier_version: heapless::String::try_from("test").unwrap(),
+    }
+}
+
+fn encoded(c: &Certificate) -> Vec<u8> {
+    let mut buf = vec![0u8; 8192];
+    let n = encode(c, &mut buf).unwrap();
+    buf.truncate(n);
+    buf
+}
+
+#[test]
+fn round_trips() {
+    let c = sample();
+    let bytes = encoded(&c);
+    assert_eq!(&bytes[0..4], b"ROAG");
+    assert_eq!(decode(&bytes).unwrap(), c);
+    // 12 coefficients, 8 bytes each, plus a fixed part.
+    assert!(bytes.len() < 12 * 8 + 260, "{} bytes", bytes.len());
+}
+
+#[test]
+fn every_single_bit_flip_is_rejected() {
+    let bytes = encoded(&sample());
+    for i in 0..bytes.len() {
+        for bit in 0..8 {
+            let mut b = bytes.clone();
+            b[i] ^= 1 << bit;
+            assert!(
+                decode(&b).is_err(),
+                "flip of bit {bit} of byte {i} was accepted"
+            );
+        }
+    }
+}
+
+#[test]
+fn truncation_and_extension_are_rejected() {
+    let bytes = encoded(&sample());
+    for len in 0..bytes.len() {
+        assert!(
+            decode(&bytes[..len]).is_err(),
+            "truncated to {len} accepted"
+        );
+    }
+    let mut longer = bytes.clone();
+    longer.push(0);
+    assert_eq!(decode(&longer), Err(CertError::LengthMismatch));
+}
+
+#[test]
+fn distinct_errors_for_header_problems() {
+    let mut bytes = encoded(&sample());
+    let mut bad_magic = bytes.clone();
+    bad_magic[0] = b'X';
+    assert_eq!(decode(&bad_magic), Err(CertError::BadMagic));
+    bytes[4] = 2; // version 2
+    assert_eq!(decode(&bytes), Err(CertError::UnsupportedVersion));
+    let mut small = [0u8; 16];
+    assert_eq!(
+        encode(&sample(), &mut small),
+        Err(CertError::BufferTooSmall)
+    );
+}
+
+#[test]
+fn content_validation_catches_what_a_crc_cannot() {
+    let mut c = sample();
+    c.v_coeffs[3] = f64::NAN;
+    assert_eq!(decode(&encoded(&c)), Err(CertError::NonFinite));
+    let mut c = sample();
+    c.v_coeffs.pop();
+    assert_eq!(decode(&encoded(&c)), Err(CertError::DimensionMismatch));
+    let mut c = sample();
+    c.gamma = -1.0;
+    assert_eq!(decode(&encoded(&c)), Err(CertError::InvalidLevel));
+    let mut c = sample();
+    c.margin_gamma.min_eig = 1e-20;
+    assert_eq!(decode(&encoded(&c)), Err(CertError::NotCertified));
+    let c = sample();
+    assert_eq!(c.check_model(1), Err(CertError::ModelMismatch));
+    assert_eq!(c.check_model(0x1234_5678_9abc_def0), Ok(()));
+}
+
+#[test]
+fn crc_matches_the_standard_check_value() {
+    // The CRC-32 (ISO-HDLC) check value of "123456789".
+    assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
+}
