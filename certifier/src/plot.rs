@@ -148,7 +148,12 @@ pub fn plot_slice(path: &Path, inp: &SliceInput) -> Result<(), String> {
         opt.record = true;
         let start_level = 2.0 * inp.beta_upper.unwrap_or(inp.beta).max(inp.beta);
         let r_far = ellipse_radius(shape, 2, &ray_point(2, (i, j), 0.0, 1.0), start_level).max(
-            ellipse_radius(shape, 2, &ray_point(2, (i, j), 1.5707963, 1.0), start_level),
+            ellipse_radius(
+                shape,
+                2,
+                &ray_point(2, (i, j), std::f64::consts::FRAC_PI_2, 1.0),
+                start_level,
+            ),
         );
         opt.escape_radius = vec![r_far * 4.0; 2];
         for k in 0..24 {

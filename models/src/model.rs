@@ -239,9 +239,8 @@ impl PolyModel {
                 ));
             }
             for (i, iv) in v.iter().enumerate() {
-                if !(iv.lo < iv.hi)
-                    || !(iv.lo <= self.states[i].trim && self.states[i].trim <= iv.hi)
-                {
+                let ordered = iv.lo.partial_cmp(&iv.hi) == Some(std::cmp::Ordering::Less);
+                if !ordered || !(iv.lo..=iv.hi).contains(&self.states[i].trim) {
                     return Err(format!(
                         "validity interval of '{}' is [{}, {}], which must be ordered and contain the trim {}",
                         self.states[i].name, iv.lo, iv.hi, self.states[i].trim

@@ -65,6 +65,7 @@ impl Mono {
     ///
     /// # Panics
     /// If an exponent would exceed 255.
+    #[allow(clippy::should_implement_trait)]
     pub fn mul(self, other: Mono) -> Mono {
         for i in 0..MAX_VARS {
             assert!(self.exp(i) + other.exp(i) <= 255, "exponent overflow");

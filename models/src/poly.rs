@@ -77,7 +77,8 @@ impl Poly {
         self.terms.iter().map(|(m, c)| (*m, *c))
     }
 
-    /// Number of non-zero terms.
+    /// Number of non-zero terms (see [`Poly::is_zero`] for emptiness).
+    #[allow(clippy::len_without_is_empty)]
     pub fn len(&self) -> usize {
         self.terms.len()
     }

@@ -203,6 +203,7 @@ const B4: [f64; 7] = [
 
 /// Integrates `xdot = f(x)` from `x0` with Dormand-Prince 5(4) and step-size control,
 /// stopping early on convergence or divergence.
+#[allow(clippy::needless_range_loop)]
 pub fn simulate(f: &dyn Dynamics, x0: &[f64], opt: &SimOptions) -> SimResult {
     let n = f.dim();
     assert_eq!(x0.len(), n, "initial state dimension");

@@ -180,9 +180,12 @@ pub fn encode(cert: &Certificate, out: &mut [u8]) -> Result<usize, CertError> {
             .map_err(|_| CertError::BufferTooSmall)?
             .len()
     };
-    header[0..4].copy_from_slice(&MAGIC);
-    header[4..6].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
-    header[6..10].copy_from_slice(&(payload_len as u32).to_le_bytes());
+    let version = FORMAT_VERSION.to_le_bytes();
+    let length = (payload_len as u32).to_le_bytes();
+    let fields = MAGIC.iter().chain(version.iter()).chain(length.iter());
+    for (dst, src) in header.iter_mut().zip(fields) {
+        *dst = *src;
+    }
     let total = HEADER_LEN + payload_len;
     let crc = crc32(out.get(..total).ok_or(CertError::BufferTooSmall)?);
     out.get_mut(total..total + TRAILER_LEN)
@@ -287,7 +290,7 @@ impl Certificate {
             .validity_lo
             .iter()
             .zip(self.validity_hi.iter())
-            .any(|(lo, hi)| !(lo < hi))
+            .any(|(lo, hi)| lo.partial_cmp(hi) != Some(core::cmp::Ordering::Less))
         {
             return Err(CertError::InvalidLevel);
         }
