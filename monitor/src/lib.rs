@@ -1,1 +1,505 @@
-#![no_std]
+//! roaguard-monitor: the runtime envelope checker that flies.
+//!
+//! It loads a roaguard certificate once (CRC, version, dimensions and margins checked by
+//! `roaguard_shared::decode`) and then, every control frame, tells whether the physical
+//! state is inside the certified invariant set `{V <= gamma}`, with margins. `no_std`, no
+//! allocation, no recursion, no panicking constructs (denied by clippy below), and the same
+//! work for every input: all loops run over the certificate's fixed monomial table.
+//!
+//! **Soundness.** [`Verdict::Inside`] is returned only when the state is finite, has the
+//! certificate's dimension, lies in the model's validity box, and the *computed* V is at
+//! most `gamma - E`, where `E` bounds every floating-point error of the evaluation for any
+//! state in the box. `E` is computed once at load from the box, the transform and V's
+//! coefficients (see [`Monitor::error_bound_f64`]); the f32 path has its own, larger bound.
+#![cfg_attr(not(test), no_std)]
+#![deny(missing_docs)]
+#![deny(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing,
+    clippy::unreachable,
+    clippy::todo,
+    clippy::unimplemented
+)]
+
+mod guard;
+
+pub use guard::{Guard, GuardState};
+pub use roaguard_shared::CertError;
+
+use roaguard_shared::{decode, monomials, Certificate, MAX_MATRIX, MAX_STATES, MAX_TERMS};
+
+/// Capacity of the monomial table: V's terms plus the lower-degree monomials they are built
+/// from.
+pub const MAX_MONOMIALS: usize = MAX_TERMS + 1 + MAX_STATES;
+
+/// What the monitor says about one state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// Inside the certified invariant set (rounding errors accounted for) and inside the
+    /// validity box: the aircraft provably returns to trim (for the polynomial model).
+    Inside,
+    /// V exceeds gamma (minus the error bound): outside the certified envelope.
+    Outside,
+    /// Outside the box in which the polynomial model is valid.
+    OutOfValidity,
+    /// NaN or infinite input, or a state of the wrong length.
+    Invalid,
+}
+
+/// A verdict with margins.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Check {
+    /// The verdict.
+    pub verdict: Verdict,
+    /// `V(z) / gamma` as computed (1 at the boundary); NaN for invalid input.
+    pub v_ratio: f64,
+    /// `p(x) / beta = x'Nx / beta` as computed; NaN for invalid input.
+    pub p_ratio: f64,
+}
+
+/// Why a certificate could not be loaded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum LoadError {
+    /// The file was rejected by the shared decoder (corrupt, wrong version, bad content,
+    /// not certified, other model).
+    Certificate(CertError),
+    /// The certificate gives no validity box, so no error bound can be computed.
+    NoValidityBox,
+    /// V needs more monomials than [`MAX_MONOMIALS`].
+    TooManyMonomials,
+    /// The rounding-error bound is not finite.
+    ErrorBoundOverflow,
+}
+
+impl LoadError {
+    /// A short message.
+    pub const fn message(self) -> &'static str {
+        match self {
+            LoadError::Certificate(e) => e.message(),
+            LoadError::NoValidityBox => "certificate has no validity box",
+            LoadError::TooManyMonomials => "certificate V exceeds the monitor's monomial capacity",
+            LoadError::ErrorBoundOverflow => "rounding-error bound overflows",
+        }
+    }
+}
+
+impl From<CertError> for LoadError {
+    fn from(e: CertError) -> Self {
+        LoadError::Certificate(e)
+    }
+}
+
+/// A loaded certificate, ready to check states.
+#[derive(Clone, Debug)]
+pub struct Monitor {
+    n: usize,
+    monomials: usize,
+    /// `mono[k] = mono[parent[k]] * z[var[k]]` for `k >= 1`; `mono[0] = 1`.
+    parent: [u16; MAX_MONOMIALS],
+    var: [u8; MAX_MONOMIALS],
+    coeff: [f64; MAX_MONOMIALS],
+    coeff32: [f32; MAX_MONOMIALS],
+    trim: [f64; MAX_STATES],
+    trim32: [f32; MAX_STATES],
+    t: [f64; MAX_MATRIX],
+    t32: [f32; MAX_MATRIX],
+    lo: [f64; MAX_STATES],
+    hi: [f64; MAX_STATES],
+    gamma: f64,
+    beta: f64,
+    threshold: f64,
+    threshold32: f32,
+    bound64: f64,
+    bound32: f64,
+    fingerprint: u64,
+}
+
+/// `gamma_k = k u / (1 - k u)` (Higham's constant) for unit roundoff `u`.
+fn gamma_k(k: usize, u: f64) -> f64 {
+    let ku = k as f64 * u;
+    ku / (1.0 - ku)
+}
+
+impl Monitor {
+    /// Loads a certificate from its file bytes.
+    pub fn load(bytes: &[u8]) -> Result<Monitor, LoadError> {
+        let cert = decode(bytes)?;
+        Monitor::from_certificate(&cert)
+    }
+
+    /// Loads a certificate and checks that it was computed for the model with this
+    /// fingerprint.
+    pub fn load_for_model(bytes: &[u8], fingerprint: u64) -> Result<Monitor, LoadError> {
+        let cert = decode(bytes)?;
+        cert.check_model(fingerprint)?;
+        Monitor::from_certificate(&cert)
+    }
+
+    /// Builds a monitor from an already decoded and validated certificate.
+    pub fn from_certificate(c: &Certificate) -> Result<Monitor, LoadError> {
+        c.validate()?;
+        let n = c.dim();
+        if c.validity_lo.len() != n {
+            return Err(LoadError::NoValidityBox);
+        }
+        let hi_deg = c.v_degree_hi as u32;
+        let lo_deg = c.v_degree_lo as u32;
+        let total = monomials::graded_lex_count(n, 0, hi_deg).ok_or(LoadError::TooManyMonomials)?;
+        if total > MAX_MONOMIALS || total > u16::MAX as usize {
+            return Err(LoadError::TooManyMonomials);
+        }
+        let skip = monomials::graded_lex_count(n, 0, lo_deg.saturating_sub(1)).unwrap_or(0);
+        let skip = if lo_deg == 0 { 0 } else { skip };
+        let mut m = Monitor {
+            n,
+            monomials: total,
+            parent: [0; MAX_MONOMIALS],
+            var: [0; MAX_MONOMIALS],
+            coeff: [0.0; MAX_MONOMIALS],
+            coeff32: [0.0; MAX_MONOMIALS],
+            trim: [0.0; MAX_STATES],
+            trim32: [0.0; MAX_STATES],
+            t: [0.0; MAX_MATRIX],
+            t32: [0.0; MAX_MATRIX],
+            lo: [0.0; MAX_STATES],
+            hi: [0.0; MAX_STATES],
+            gamma: c.gamma,
+            beta: c.beta,
+            threshold: 0.0,
+            threshold32: 0.0,
+            bound64: 0.0,
+            bound32: 0.0,
+            fingerprint: c.model_fingerprint,
+        };
+        for (dst, src) in m.coeff.iter_mut().skip(skip).zip(c.v_coeffs.iter()) {
+            *dst = *src;
+        }
+        for (dst, src) in m.coeff32.iter_mut().zip(m.coeff.iter()) {
+            *dst = *src as f32;
+        }
+        for (k, (dst, src)) in m.trim.iter_mut().zip(c.trim.iter()).enumerate() {
+            *dst = *src;
+            if let Some(t32) = m.trim32.get_mut(k) {
+                *t32 = *src as f32;
+            }
+        }
+        for (k, (dst, src)) in m.t.iter_mut().zip(c.transform.iter()).enumerate() {
+            *dst = *src;
+            if let Some(t32) = m.t32.get_mut(k) {
+                *t32 = *src as f32;
+            }
+        }
+        for (dst, src) in m.lo.iter_mut().zip(c.validity_lo.iter()) {
+            *dst = *src;
+        }
+        for (dst, src) in m.hi.iter_mut().zip(c.validity_hi.iter()) {
+            *dst = *src;
+        }
+        // Monomial table: exponents in graded-lex order, each monomial's parent is the one
+        // with the exponent of its last non-zero variable lowered by one.
+        let mut exps = [[0u8; MAX_STATES]; MAX_MONOMIALS];
+        let mut degree = [0u8; MAX_MONOMIALS];
+        let mut cur = [0u8; MAX_STATES];
+        for k in 0..total {
+            if let (Some(e), Some(d)) = (exps.get_mut(k), degree.get_mut(k)) {
+                *e = cur;
+                *d = cur.iter().fold(0u8, |a, b| a.saturating_add(*b));
+            }
+            let active = cur.get_mut(..n).unwrap_or(&mut []);
+            if !monomials::next_graded_lex(active, hi_deg) {
+                break;
+            }
+        }
+        for k in 1..total {
+            let Some(e) = exps.get(k).copied() else { break };
+            let Some(v) = (0..n).rev().find(|&i| e.get(i).copied().unwrap_or(0) > 0) else {
+                continue;
+            };
+            let mut p = e;
+            if let Some(pv) = p.get_mut(v) {
+                *pv -= 1;
+            }
+            let Some(pk) = (0..k).find(|&j| exps.get(j) == Some(&p)) else {
+                continue;
+            };
+            if let (Some(dp), Some(dv)) = (m.parent.get_mut(k), m.var.get_mut(k)) {
+                *dp = pk as u16;
+                *dv = v as u8;
+            }
+        }
+        // Error bounds over the validity box (see the crate docs).
+        let mut zmax = [0.0f64; MAX_STATES];
+        let mut zmax32 = [0.0f64; MAX_STATES];
+        for (i, (z, z32)) in zmax.iter_mut().zip(zmax32.iter_mut()).enumerate().take(n) {
+            for j in 0..n {
+                let tij = m.t.get(i * n + j).copied().unwrap_or(0.0).abs();
+                let w = (m.lo.get(j).copied().unwrap_or(0.0)
+                    - m.trim.get(j).copied().unwrap_or(0.0))
+                .abs()
+                .max(
+                    (m.hi.get(j).copied().unwrap_or(0.0) - m.trim.get(j).copied().unwrap_or(0.0))
+                        .abs(),
+                );
+                *z += tij * w;
+                *z32 += tij * (w + m.trim.get(j).copied().unwrap_or(0.0).abs());
+            }
+        }
+        let u64_ = f64::EPSILON / 2.0;
+        let u32_ = f32::EPSILON as f64 / 2.0;
+        let k_terms = total;
+        let dmax = hi_deg as usize;
+        // z-transform relative error (f64), and for f32 an absolute error relative to zmax
+        // that also covers the rounding of T and the trim to single precision.
+        let rho64 = gamma_k(n + 1, u64_);
+        let mut rho32: f64 = 0.0;
+        for i in 0..n {
+            let z = zmax.get(i).copied().unwrap_or(0.0);
+            let z32 = zmax32.get(i).copied().unwrap_or(0.0);
+            if z > 0.0 {
+                rho32 = rho32.max(2.0 * gamma_k(n + 2, u32_) * z32 / z);
+            }
+        }
+        let mut s64 = 0.0f64;
+        let mut s32 = 0.0f64;
+        let mut mono_bound = [0.0f64; MAX_MONOMIALS];
+        if let Some(b) = mono_bound.get_mut(0) {
+            *b = 1.0;
+        }
+        for k in 0..total {
+            if k > 0 {
+                let p = m.parent.get(k).copied().unwrap_or(0) as usize;
+                let v = m.var.get(k).copied().unwrap_or(0) as usize;
+                let val =
+                    mono_bound.get(p).copied().unwrap_or(0.0) * zmax.get(v).copied().unwrap_or(0.0);
+                if let Some(b) = mono_bound.get_mut(k) {
+                    *b = val;
+                }
+            }
+            let c = m.coeff.get(k).copied().unwrap_or(0.0).abs();
+            let mb = mono_bound.get(k).copied().unwrap_or(0.0);
+            let d = degree.get(k).copied().unwrap_or(0) as i32;
+            let term = c * mb;
+            // ((1+rho)^d - 1) <= d rho (1+rho)^(d-1)
+            s64 += term
+                * (d as f64 * rho64 * powi(1.0 + rho64, (d - 1).max(0))
+                    + gamma_k(k_terms + dmax + 1, u64_) * powi(1.0 + rho64, d));
+            s32 += term
+                * (d as f64 * rho32 * powi(1.0 + rho32, (d - 1).max(0))
+                    + (gamma_k(k_terms + dmax + 1, u32_) + u32_) * powi(1.0 + rho32, d));
+        }
+        m.bound64 = 1.01 * s64 + f64::MIN_POSITIVE;
+        m.bound32 = 1.01 * s32 + f64::MIN_POSITIVE;
+        if !(m.bound64.is_finite() && m.bound32.is_finite()) {
+            return Err(LoadError::ErrorBoundOverflow);
+        }
+        m.threshold = c.gamma - m.bound64;
+        // Round the f32 threshold down so the comparison in f32 is never looser.
+        let t32 = (c.gamma - m.bound32) as f32;
+        m.threshold32 = if (t32 as f64) > c.gamma - m.bound32 {
+            next_down(t32)
+        } else {
+            t32
+        };
+        Ok(m)
+    }
+
+    /// State dimension.
+    pub fn dim(&self) -> usize {
+        self.n
+    }
+
+    /// Certified level of V.
+    pub fn gamma(&self) -> f64 {
+        self.gamma
+    }
+
+    /// Certified level of `x'Nx`.
+    pub fn beta(&self) -> f64 {
+        self.beta
+    }
+
+    /// The model fingerprint the certificate was computed for.
+    pub fn fingerprint(&self) -> u64 {
+        self.fingerprint
+    }
+
+    /// Bound `E` on |computed V - exact V| of the f64 path, for any state in the validity
+    /// box: `1.01 * sum_k |c_k| M_k(Z) (d_k rho (1+rho)^(d_k-1) + gamma_{K+D+1} (1+rho)^d_k)`,
+    /// with `M_k(Z)` the monomial at the largest `|z|` the box allows, `rho = gamma_{n+1}`
+    /// the relative error of `z = T (x - trim)`, `K` the number of monomials and `D` the
+    /// degree (Higham's `gamma_k = k u / (1 - k u)`). No FMA contraction is assumed or
+    /// needed: the bound covers separate multiply and add roundings.
+    pub fn error_bound_f64(&self) -> f64 {
+        self.bound64
+    }
+
+    /// Bound of the f32 path (unit roundoff 2^-24; covers rounding T, the trim and V's
+    /// coefficients to f32).
+    pub fn error_bound_f32(&self) -> f64 {
+        self.bound32
+    }
+
+    fn in_box(&self, x: &[f64]) -> bool {
+        let mut inside = true;
+        for ((xi, lo), hi) in x.iter().zip(self.lo.iter()).zip(self.hi.iter()) {
+            inside &= *xi >= *lo && *xi <= *hi;
+        }
+        inside
+    }
+
+    /// Checks a physical state (model order and units), in double precision.
+    pub fn check(&self, x: &[f64]) -> Check {
+        if x.len() != self.n {
+            return Check {
+                verdict: Verdict::Invalid,
+                v_ratio: f64::NAN,
+                p_ratio: f64::NAN,
+            };
+        }
+        let n = self.n;
+        let mut z = [0.0f64; MAX_STATES];
+        let mut finite = true;
+        for (i, zi) in z.iter_mut().enumerate().take(n) {
+            let mut acc = 0.0;
+            for (j, xj) in x.iter().enumerate() {
+                let d = *xj - self.trim.get(j).copied().unwrap_or(0.0);
+                acc += self.t.get(i * n + j).copied().unwrap_or(0.0) * d;
+            }
+            *zi = acc;
+        }
+        for xi in x {
+            finite &= xi.is_finite();
+        }
+        let mut mono = [0.0f64; MAX_MONOMIALS];
+        let mut v = 0.0f64;
+        if let Some(m0) = mono.get_mut(0) {
+            *m0 = 1.0;
+        }
+        for k in 0..self.monomials {
+            if k > 0 {
+                let p = self.parent.get(k).copied().unwrap_or(0) as usize;
+                let var = self.var.get(k).copied().unwrap_or(0) as usize;
+                let val = mono.get(p).copied().unwrap_or(0.0) * z.get(var).copied().unwrap_or(0.0);
+                if let Some(mk) = mono.get_mut(k) {
+                    *mk = val;
+                }
+            }
+            v += self.coeff.get(k).copied().unwrap_or(0.0) * mono.get(k).copied().unwrap_or(0.0);
+        }
+        let p: f64 = z.iter().take(n).map(|zi| zi * zi).sum();
+        let verdict = if !finite || v.is_nan() {
+            Verdict::Invalid
+        } else if !self.in_box(x) {
+            Verdict::OutOfValidity
+        } else if v <= self.threshold {
+            Verdict::Inside
+        } else {
+            Verdict::Outside
+        };
+        let (v_ratio, p_ratio) = if verdict == Verdict::Invalid {
+            (f64::NAN, f64::NAN)
+        } else {
+            (v / self.gamma, p / self.beta)
+        };
+        Check {
+            verdict,
+            v_ratio,
+            p_ratio,
+        }
+    }
+
+    /// Checks a physical state in single precision (for flight computers with an f32 FPU).
+    pub fn check_f32(&self, x: &[f32]) -> Check {
+        if x.len() != self.n {
+            return Check {
+                verdict: Verdict::Invalid,
+                v_ratio: f64::NAN,
+                p_ratio: f64::NAN,
+            };
+        }
+        let n = self.n;
+        let mut z = [0.0f32; MAX_STATES];
+        let mut finite = true;
+        for (i, zi) in z.iter_mut().enumerate().take(n) {
+            let mut acc = 0.0f32;
+            for (j, xj) in x.iter().enumerate() {
+                let d = *xj - self.trim32.get(j).copied().unwrap_or(0.0);
+                acc += self.t32.get(i * n + j).copied().unwrap_or(0.0) * d;
+            }
+            *zi = acc;
+        }
+        for xi in x {
+            finite &= xi.is_finite();
+        }
+        let mut mono = [0.0f32; MAX_MONOMIALS];
+        let mut v = 0.0f32;
+        if let Some(m0) = mono.get_mut(0) {
+            *m0 = 1.0;
+        }
+        for k in 0..self.monomials {
+            if k > 0 {
+                let p = self.parent.get(k).copied().unwrap_or(0) as usize;
+                let var = self.var.get(k).copied().unwrap_or(0) as usize;
+                let val = mono.get(p).copied().unwrap_or(0.0) * z.get(var).copied().unwrap_or(0.0);
+                if let Some(mk) = mono.get_mut(k) {
+                    *mk = val;
+                }
+            }
+            v += self.coeff32.get(k).copied().unwrap_or(0.0) * mono.get(k).copied().unwrap_or(0.0);
+        }
+        let p: f32 = z.iter().take(n).map(|zi| zi * zi).sum();
+        let mut in_box = true;
+        for ((xi, lo), hi) in x.iter().zip(self.lo.iter()).zip(self.hi.iter()) {
+            let xv = *xi as f64;
+            in_box &= xv >= *lo && xv <= *hi;
+        }
+        let verdict = if !finite || v.is_nan() {
+            Verdict::Invalid
+        } else if !in_box {
+            Verdict::OutOfValidity
+        } else if v <= self.threshold32 {
+            Verdict::Inside
+        } else {
+            Verdict::Outside
+        };
+        let (v_ratio, p_ratio) = if verdict == Verdict::Invalid {
+            (f64::NAN, f64::NAN)
+        } else {
+            (v as f64 / self.gamma, p as f64 / self.beta)
+        };
+        Check {
+            verdict,
+            v_ratio,
+            p_ratio,
+        }
+    }
+}
+
+/// `base^e` for a small non-negative `e` (the degree of V, at most 16), by repeated
+/// multiplication.
+fn powi(base: f64, e: i32) -> f64 {
+    let mut r = 1.0;
+    for _ in 0..e.clamp(0, 64) {
+        r *= base;
+    }
+    r
+}
+
+/// The largest f32 below `x` (for finite positive or negative `x`).
+fn next_down(x: f32) -> f32 {
+    if x.is_nan() || x == f32::NEG_INFINITY {
+        return x;
+    }
+    if x == 0.0 {
+        return -f32::from_bits(1);
+    }
+    let bits = x.to_bits();
+    if x > 0.0 {
+        f32::from_bits(bits - 1)
+    } else {
+        f32::from_bits(bits + 1)
+    }
+}

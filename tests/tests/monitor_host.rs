@@ -1,0 +1,176 @@
+//! Host tests of the monitor with a real certificate of the GTM short period (certified in
+//! the test): agreement with the certifier's own evaluation, invariance in closed loop at
+//! 100 Hz, faults, and corrupted certificates.
+
+use roaguard_certifier::certificate::{build_certificate, certificate_v, to_bytes};
+use roaguard_certifier::roa::{certify, Problem, RoaOptions};
+use roaguard_models::sim::{rk4_step, PolyField};
+use roaguard_monitor::{LoadError, Monitor, Verdict};
+use roaguard_shared::Certificate;
+use std::sync::OnceLock;
+
+struct Fixture {
+    model: roaguard_models::PolyModel,
+    cert: Certificate,
+    bytes: Vec<u8>,
+}
+
+fn fixture() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| {
+        let model = roaguard_models::builtin("gtm-sp-cubic").unwrap();
+        let prob = Problem::new(&model, &model.shape("N1").unwrap().matrix).unwrap();
+        let opt = RoaOptions {
+            degrees: vec![2, 4],
+            max_iterations: 10,
+            ..RoaOptions::default()
+        };
+        let r = certify(&prob, &opt, |_| {});
+        let cert = build_certificate(&model, &prob, r.best.as_ref().unwrap()).unwrap();
+        let bytes = to_bytes(&cert);
+        Fixture { model, cert, bytes }
+    })
+}
+
+fn lcg(state: &mut u64) -> f64 {
+    *state = state
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    (*state >> 11) as f64 / (1u64 << 53) as f64
+}
+
+fn v_exact(c: &Certificate, x: &[f64]) -> f64 {
+    let n = c.dim();
+    let z: Vec<f64> = (0..n)
+        .map(|i| {
+            (0..n)
+                .map(|j| c.transform[i * n + j] * (x[j] - c.trim[j]))
+                .sum()
+        })
+        .collect();
+    certificate_v(c).eval(&z)
+}
+
+#[test]
+fn verdicts_agree_with_the_certifier() {
+    let f = fixture();
+    let m = Monitor::load_for_model(&f.bytes, f.model.fingerprint()).unwrap();
+    assert!(
+        m.error_bound_f64() > 0.0 && m.error_bound_f64() < 1e-9 * m.gamma(),
+        "E64 = {}",
+        m.error_bound_f64()
+    );
+    assert!(
+        m.error_bound_f32() < 1e-3 * m.gamma(),
+        "E32 = {}",
+        m.error_bound_f32()
+    );
+    let mut seed = 1u64;
+    let (mut inside, mut outside) = (0, 0);
+    for _ in 0..20000 {
+        let x = [
+            f.cert.trim[0] + (lcg(&mut seed) - 0.5) * 1.6,
+            f.cert.trim[1] + (lcg(&mut seed) - 0.5) * 3.0,
+        ];
+        let v = v_exact(&f.cert, &x);
+        let in_box = (0..2).all(|i| x[i] >= f.cert.validity_lo[i] && x[i] <= f.cert.validity_hi[i]);
+        let c = m.check(&x);
+        match c.verdict {
+            Verdict::Inside => {
+                inside += 1;
+                assert!(in_box && v <= f.cert.gamma, "Inside at {x:?} with V = {v}");
+            }
+            Verdict::Outside => {
+                outside += 1;
+                assert!(v > f.cert.gamma - 2.0 * m.error_bound_f64());
+            }
+            Verdict::OutOfValidity => assert!(!in_box),
+            Verdict::Invalid => panic!("finite input reported invalid"),
+        }
+        // The f32 path is never more permissive than the f64 one.
+        let c32 = m.check_f32(&[x[0] as f32, x[1] as f32]);
+        if c32.verdict == Verdict::Inside {
+            assert!(v_exact(&f.cert, &[x[0] as f32 as f64, x[1] as f32 as f64]) <= f.cert.gamma);
+        }
+    }
+    assert!(
+        inside > 1000 && outside > 1000,
+        "inside {inside}, outside {outside}"
+    );
+}
+
+#[test]
+fn certified_set_is_invariant_in_closed_loop_at_100_hz() {
+    let f = fixture();
+    let m = Monitor::load(&f.bytes).unwrap();
+    let field = PolyField::new(&f.model.f);
+    let mut seed = 9u64;
+    let mut runs = 0;
+    while runs < 40 {
+        // Rejection-sample an upset inside {V <= 0.98 gamma}.
+        let dx = [(lcg(&mut seed) - 0.5) * 1.2, (lcg(&mut seed) - 0.5) * 3.0];
+        let x = [f.cert.trim[0] + dx[0], f.cert.trim[1] + dx[1]];
+        if m.check(&x).verdict != Verdict::Inside || v_exact(&f.cert, &x) > 0.98 * f.cert.gamma {
+            continue;
+        }
+        runs += 1;
+        let mut s = dx;
+        for frame in 0..1500 {
+            let phys = [s[0] + f.cert.trim[0], s[1] + f.cert.trim[1]];
+            let c = m.check(&phys);
+            assert_ne!(
+                c.verdict,
+                Verdict::Outside,
+                "left the certified set at frame {frame} from {dx:?}"
+            );
+            rk4_step(&field, &mut s, 0.01);
+        }
+        assert!(
+            s[0].abs() < 1e-3 && s[1].abs() < 1e-3,
+            "did not converge from {dx:?}: {s:?}"
+        );
+    }
+}
+
+#[test]
+fn faults_are_never_inside() {
+    let f = fixture();
+    let m = Monitor::load(&f.bytes).unwrap();
+    let t = [f.cert.trim[0], f.cert.trim[1]];
+    assert_eq!(m.check(&t).verdict, Verdict::Inside);
+    assert_eq!(m.check(&[f64::NAN, t[1]]).verdict, Verdict::Invalid);
+    assert_eq!(m.check(&[t[0], f64::INFINITY]).verdict, Verdict::Invalid);
+    assert_eq!(m.check(&[t[0]]).verdict, Verdict::Invalid);
+    assert_eq!(m.check(&[t[0], t[1], 0.0]).verdict, Verdict::Invalid);
+    assert_eq!(m.check_f32(&[f32::NAN, 0.0]).verdict, Verdict::Invalid);
+    assert_eq!(
+        m.check(&[f.cert.validity_hi[0] + 1e-3, t[1]]).verdict,
+        Verdict::OutOfValidity
+    );
+    assert!(m.check(&[f64::NAN, t[1]]).v_ratio.is_nan());
+}
+
+#[test]
+fn corrupted_or_foreign_certificates_are_rejected() {
+    let f = fixture();
+    for i in 0..f.bytes.len() {
+        for bit in 0..8 {
+            let mut b = f.bytes.clone();
+            b[i] ^= 1 << bit;
+            assert!(
+                Monitor::load(&b).is_err(),
+                "bit {bit} of byte {i} flipped and still loaded"
+            );
+        }
+    }
+    for len in 0..f.bytes.len() {
+        assert!(Monitor::load(&f.bytes[..len]).is_err());
+    }
+    let other = roaguard_models::builtin("gtm-sp-linear").unwrap();
+    assert!(matches!(
+        Monitor::load_for_model(&f.bytes, other.fingerprint()),
+        Err(LoadError::Certificate(
+            roaguard_shared::CertError::ModelMismatch
+        ))
+    ));
+}
