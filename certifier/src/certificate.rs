@@ -1,6 +1,6 @@
 //! Turning a certified ROA result into the shared certificate file, and back.
 
-use crate::roa::{Certified, Problem};
+use crate::roa::Certified;
 use roaguard_models::{Mono, Poly, PolyModel};
 use roaguard_shared::{decode, encode, graded_lex_count, CertError, Certificate, MAX_TERMS};
 use std::path::Path;
@@ -35,11 +35,8 @@ pub fn poly_from_dense(n: usize, lo: u32, hi: u32, coeffs: &[f64]) -> Poly {
 }
 
 /// Builds the certificate of `cert` for `model` (checked margins included).
-pub fn build_certificate(
-    model: &PolyModel,
-    prob: &Problem,
-    cert: &Certified,
-) -> Result<Certificate, String> {
+pub fn build_certificate(model: &PolyModel, cert: &Certified) -> Result<Certificate, String> {
+    let prob = &cert.problem;
     let n = model.dim();
     let lo = cert.v.min_degree();
     let hi = cert.v.degree();
@@ -76,7 +73,7 @@ pub fn build_certificate(
         v_coeffs: hvec(&coeffs, "V")?,
         gamma: cert.gamma.gamma,
         shape: hvec(&prob.shape, "shape")?,
-        beta: cert.beta.beta,
+        beta: cert.beta_model(),
         validity_lo: hvec(&vlo, "validity box")?,
         validity_hi: hvec(&vhi, "validity box")?,
         margin_positivity: cert.positivity,

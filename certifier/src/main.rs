@@ -441,7 +441,7 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
     );
     if let (Some(path), Some(best)) = (&a.out, &run.result.best) {
         if rep.verified {
-            let cert = build_certificate(&run.model, &run.problem, best)?;
+            let cert = build_certificate(&run.model, best)?;
             let bytes =
                 write_certificate(path, &cert).map_err(|e| format!("{}: {e}", path.display()))?;
             rep.certificate = Some(path.display().to_string());
@@ -465,7 +465,7 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         let best = run.result.best.as_ref();
         let input = SliceInput {
             model: &run.model,
-            problem: &run.problem,
+            problem: best.map_or(&run.problem, |b| &b.problem),
             v: best.map(|b| (&b.v, b.gamma.gamma)),
             beta: rep.beta,
             beta_upper: rep.paper.beta_mc,

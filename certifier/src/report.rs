@@ -165,7 +165,7 @@ pub fn build_report(
     let n = model.dim();
     let (beta, gamma, degree, margins, v_terms) = match &r.best {
         Some(b) => (
-            b.beta.beta,
+            b.beta_model(),
             b.gamma.gamma,
             b.degree,
             Some(Margins {

@@ -41,27 +41,27 @@ fn quadratic_and_quartic_certificates() {
     let b2 = r2.best.as_ref().expect("degree 2 certified");
     assert!(b2.positivity.passes() && b2.gamma.margin.passes() && b2.beta.margin.passes());
     // Sound: below the Monte Carlo ceiling 1.77; and useful: far above beta_LIN.
-    assert!(b2.beta.beta < 1.77, "beta_2 = {}", b2.beta.beta);
-    assert!(b2.beta.beta > 1.3, "beta_2 = {}", b2.beta.beta);
+    assert!(b2.beta_model() < 1.77, "beta_2 = {}", b2.beta_model());
+    assert!(b2.beta_model() > 1.3, "beta_2 = {}", b2.beta_model());
     assert!(r2.beta_lin.unwrap() < 0.1);
 
     let (_, _, r4) = run(vec![2, 4], 15);
     let b4 = r4.best.as_ref().expect("degree 4 certified");
     assert_eq!(b4.degree, 4);
     assert!(
-        b4.beta.beta > b2.beta.beta,
+        b4.beta_model() > b2.beta_model(),
         "quartic {} should beat quadratic {}",
-        b4.beta.beta,
-        b2.beta.beta
+        b4.beta_model(),
+        b2.beta_model()
     );
     assert!(
-        b4.beta.beta < 1.77,
+        b4.beta_model() < 1.77,
         "beta_4 = {} above the Monte Carlo ceiling",
-        b4.beta.beta
+        b4.beta_model()
     );
 
     // The certificate file round-trips and carries the checked margins.
-    let cert = build_certificate(&model, &prob, b4).unwrap();
+    let cert = build_certificate(&model, b4).unwrap();
     let dir = std::env::temp_dir().join(format!("roaguard-test-{}", std::process::id()));
     let path = dir.join("sp.cert");
     write_certificate(&path, &cert).unwrap();

@@ -106,6 +106,8 @@ pub struct Monitor {
     trim32: [f32; MAX_STATES],
     t: [f64; MAX_MATRIX],
     t32: [f32; MAX_MATRIX],
+    shape: [f64; MAX_MATRIX],
+    shape32: [f32; MAX_MATRIX],
     lo: [f64; MAX_STATES],
     hi: [f64; MAX_STATES],
     gamma: f64,
@@ -164,6 +166,8 @@ impl Monitor {
             trim32: [0.0; MAX_STATES],
             t: [0.0; MAX_MATRIX],
             t32: [0.0; MAX_MATRIX],
+            shape: [0.0; MAX_MATRIX],
+            shape32: [0.0; MAX_MATRIX],
             lo: [0.0; MAX_STATES],
             hi: [0.0; MAX_STATES],
             gamma: c.gamma,
@@ -191,6 +195,10 @@ impl Monitor {
             if let Some(t32) = m.t32.get_mut(k) {
                 *t32 = *src as f32;
             }
+        }
+        for ((dst, d32), src) in m.shape.iter_mut().zip(m.shape32.iter_mut()).zip(c.shape.iter()) {
+            *dst = *src;
+            *d32 = *src as f32;
         }
         for (dst, src) in m.lo.iter_mut().zip(c.validity_lo.iter()) {
             *dst = *src;
@@ -360,13 +368,18 @@ impl Monitor {
             };
         }
         let n = self.n;
+        let mut dx = [0.0f64; MAX_STATES];
+        for ((d, xj), tj) in dx.iter_mut().zip(x.iter()).zip(self.trim.iter()) {
+            *d = *xj - *tj;
+        }
         let mut z = [0.0f64; MAX_STATES];
+        let mut p = 0.0f64;
         let mut finite = true;
         for (i, zi) in z.iter_mut().enumerate().take(n) {
             let mut acc = 0.0;
-            for (j, xj) in x.iter().enumerate() {
-                let d = *xj - self.trim.get(j).copied().unwrap_or(0.0);
+            for (j, d) in dx.iter().enumerate().take(n) {
                 acc += self.t.get(i * n + j).copied().unwrap_or(0.0) * d;
+                p += dx.get(i).copied().unwrap_or(0.0) * self.shape.get(i * n + j).copied().unwrap_or(0.0) * d;
             }
             *zi = acc;
         }
@@ -389,7 +402,6 @@ impl Monitor {
             }
             v += self.coeff.get(k).copied().unwrap_or(0.0) * mono.get(k).copied().unwrap_or(0.0);
         }
-        let p: f64 = z.iter().take(n).map(|zi| zi * zi).sum();
         let verdict = if !finite || v.is_nan() {
             Verdict::Invalid
         } else if !self.in_box(x) {
@@ -421,13 +433,18 @@ impl Monitor {
             };
         }
         let n = self.n;
+        let mut dx = [0.0f32; MAX_STATES];
+        for ((d, xj), tj) in dx.iter_mut().zip(x.iter()).zip(self.trim32.iter()) {
+            *d = *xj - *tj;
+        }
         let mut z = [0.0f32; MAX_STATES];
+        let mut p = 0.0f32;
         let mut finite = true;
         for (i, zi) in z.iter_mut().enumerate().take(n) {
             let mut acc = 0.0f32;
-            for (j, xj) in x.iter().enumerate() {
-                let d = *xj - self.trim32.get(j).copied().unwrap_or(0.0);
+            for (j, d) in dx.iter().enumerate().take(n) {
                 acc += self.t32.get(i * n + j).copied().unwrap_or(0.0) * d;
+                p += dx.get(i).copied().unwrap_or(0.0) * self.shape32.get(i * n + j).copied().unwrap_or(0.0) * d;
             }
             *zi = acc;
         }
@@ -450,7 +467,6 @@ impl Monitor {
             }
             v += self.coeff32.get(k).copied().unwrap_or(0.0) * mono.get(k).copied().unwrap_or(0.0);
         }
-        let p: f32 = z.iter().take(n).map(|zi| zi * zi).sum();
         let mut in_box = true;
         for ((xi, lo), hi) in x.iter().zip(self.lo.iter()).zip(self.hi.iter()) {
             let xv = *xi as f64;

@@ -26,7 +26,7 @@ fn fixture() -> &'static Fixture {
             ..RoaOptions::default()
         };
         let r = certify(&prob, &opt, |_| {});
-        let cert = build_certificate(&model, &prob, r.best.as_ref().unwrap()).unwrap();
+        let cert = build_certificate(&model, r.best.as_ref().unwrap()).unwrap();
         let bytes = to_bytes(&cert);
         Fixture { model, cert, bytes }
     })

@@ -86,6 +86,9 @@ pub struct Problem {
     pub t_inv: Vec<f64>,
     /// The shape matrix `N` in model coordinates.
     pub shape: Vec<f64>,
+    /// `s` in `p(x) = x'Nx = s z'z`: 1 for [`Problem::new`]; the iteration rescales the
+    /// coordinates as beta grows so that the region of interest stays of size ~1.
+    pub scale: f64,
 }
 
 impl Problem {
@@ -131,7 +134,33 @@ impl Problem {
             t,
             t_inv,
             shape: shape.to_vec(),
+            scale: 1.0,
         })
+    }
+
+    /// The same problem in coordinates `w = z / sqrt(k)`: `wdot = f(sqrt(k) w) / sqrt(k)`,
+    /// `p = (s k) w'w`. A V in `z` becomes `V(sqrt(k) w)` ([`Problem::rescale_v`]).
+    pub fn rescaled(&self, k: f64) -> Problem {
+        let r = k.sqrt();
+        let n = self.n;
+        let diag: Vec<f64> = (0..n * n).map(|i| if i % (n + 1) == 0 { r } else { 0.0 }).collect();
+        Problem {
+            n,
+            f: self.f.iter().map(|fi| fi.linear_change(&diag).scale(1.0 / r)).collect(),
+            t: self.t.iter().map(|v| v / r).collect(),
+            t_inv: self.t_inv.iter().map(|v| v * r).collect(),
+            shape: self.shape.clone(),
+            scale: self.scale * k,
+        }
+    }
+
+    /// `V(sqrt(k) w)`: a polynomial in this problem's coordinates moved to
+    /// [`Problem::rescaled`]`(k)`.
+    pub fn rescale_v(v: &Poly, k: f64) -> Poly {
+        let n = v.nvars();
+        let r = k.sqrt();
+        let diag: Vec<f64> = (0..n * n).map(|i| if i % (n + 1) == 0 { r } else { 0.0 }).collect();
+        v.linear_change(&diag)
     }
 
     /// Degree of the vector field.
@@ -139,7 +168,7 @@ impl Problem {
         self.f.iter().map(|p| p.degree()).max().unwrap_or(1)
     }
 
-    /// `p(z) = z'z`.
+    /// `p(z) / s = z'z`.
     pub fn shape_poly(&self) -> Poly {
         steps::eps_norm(self.n, 1.0)
     }
@@ -185,9 +214,11 @@ pub struct IterationRecord {
     pub max_gram: usize,
 }
 
-/// A certified result in scaled coordinates.
+/// A certified result in the scaled coordinates of its own [`Problem`].
 #[derive(Clone, Debug)]
 pub struct Certified {
+    /// The coordinates the certificate is written in (`z = T x`, `p = s z'z`).
+    pub problem: Problem,
     /// Lyapunov degree.
     pub degree: u32,
     /// V in `z`.
@@ -198,6 +229,13 @@ pub struct Certified {
     pub beta: BetaCert,
     /// Check of `V - l1 in SOS`.
     pub positivity: ConstraintMargin,
+}
+
+impl Certified {
+    /// Certified level of `p(x) = x'Nx` in model units (`s * beta_z`).
+    pub fn beta_model(&self) -> f64 {
+        self.beta.beta * self.problem.scale
+    }
 }
 
 /// The result of [`certify`].
@@ -420,8 +458,16 @@ pub fn certify(
         };
     };
 
+    // Work in coordinates where the certified ellipsoid has size ~1 (conditioning).
+    let mut cur_prob = prob.clone();
+    let first_beta = history.iter().map(|h| h.beta).fold(0.0, f64::max);
+    if first_beta > 0.0 && !(0.25..=4.0).contains(&first_beta) {
+        v_start = Problem::rescale_v(&v_start, first_beta);
+        cur_prob = cur_prob.rescaled(first_beta);
+    }
     for &degree in &opt.degrees {
         let mut st = StepStats::default();
+        let prob = &cur_prob.clone();
         // Start from the previous degree's V plus a small positive top-degree term, so that
         // every Gram matrix of this degree can be strictly positive definite; certify it at
         // this degree's multiplier degrees.
@@ -439,6 +485,7 @@ pub fn certify(
             break;
         };
         let mut cur = Certified {
+            problem: prob.clone(),
             degree,
             v: v_start.clone(),
             gamma: gc0,
@@ -447,8 +494,9 @@ pub fn certify(
         };
         normalize(prob, &mut cur, opt, &mut st);
         consider(&mut best, &cur);
-        let mut recent: Vec<f64> = vec![cur.beta.beta];
+        let mut recent: Vec<f64> = vec![cur.beta_model()];
         for it in 1..=opt.max_iterations {
+            let prob = &cur.problem.clone();
             let mut ist = StepStats::default();
             let t0 = Instant::now();
             let vs = steps::v_step(
@@ -492,6 +540,7 @@ pub fn certify(
                 break;
             };
             cur = Certified {
+                problem: prob.clone(),
                 degree,
                 v: vs.v,
                 gamma: g2,
@@ -504,8 +553,8 @@ pub fn certify(
                 degree,
                 iteration: it,
                 gamma: cur.gamma.gamma,
-                beta: cur.beta.beta,
-                best_beta: best.as_ref().map_or(0.0, |b| b.beta.beta),
+                beta: cur.beta_model(),
+                best_beta: best.as_ref().map_or(0.0, |b| b.beta_model()),
                 t_gamma_s: tg,
                 t_beta_s: tb,
                 t_v_s: tv,
@@ -515,17 +564,24 @@ pub fn certify(
             progress(&rec);
             history.push(rec);
             accumulate(&mut st, &ist);
-            recent.push(cur.beta.beta);
+            recent.push(cur.beta_model());
             if recent.len() > opt.stall_window {
                 let old = recent[recent.len() - 1 - opt.stall_window];
-                if cur.beta.beta < old * (1.0 + opt.stall_rel_tol) {
+                if cur.beta_model() < old * (1.0 + opt.stall_rel_tol) {
                     break;
+                }
+            }
+            if !(0.25..=4.0).contains(&cur.beta.beta) {
+                if let Some(moved) = rescale_epoch(&cur, opt, &mut st) {
+                    cur = moved;
+                    cur_prob = cur.problem.clone();
                 }
             }
         }
         accumulate(&mut total, &st);
         if let Some(b) = &best {
             v_start = b.v.clone();
+            cur_prob = b.problem.clone();
         }
     }
     RoaResult {
@@ -541,9 +597,20 @@ pub fn certify(
 
 /// Keeps `cur` if it certifies a larger beta than `best`.
 fn consider(best: &mut Option<Certified>, cur: &Certified) {
-    if best.as_ref().is_none_or(|b| b.beta.beta < cur.beta.beta) {
+    if best.as_ref().is_none_or(|b| b.beta_model() < cur.beta_model()) {
         *best = Some(cur.clone());
     }
+}
+
+/// Moves `cur` to coordinates in which its beta is 1, re-certifying everything there
+/// (`None` if that fails, and the caller keeps the old coordinates).
+fn rescale_epoch(cur: &Certified, opt: &RoaOptions, st: &mut StepStats) -> Option<Certified> {
+    let k = cur.beta.beta;
+    let prob = cur.problem.rescaled(k);
+    let v = Problem::rescale_v(&cur.v, k);
+    let (gc, bc, _, _) = certify_v(&prob, cur.degree, &v, None, None, opt, st)?;
+    let pos = steps::positivity(&prob, &v, opt, st)?;
+    Some(Certified { problem: prob, degree: cur.degree, v, gamma: gc, beta: bc, positivity: pos })
 }
 
 /// Rescales V to level 1 when gamma has drifted outside [0.5, 2] (for conditioning), and
@@ -565,6 +632,7 @@ fn normalize(prob: &Problem, cur: &mut Certified, opt: &RoaOptions, st: &mut Ste
         return;
     };
     *cur = Certified {
+        problem: prob.clone(),
         degree: cur.degree,
         v,
         gamma: gc,
