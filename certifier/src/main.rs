@@ -7,7 +7,7 @@ use roaguard_certifier::certificate::{
 };
 use roaguard_certifier::plot::{default_plane, plot_slice, SliceInput};
 use roaguard_certifier::report::{build_report, markdown};
-use roaguard_certifier::roa::{certify, Problem, RoaOptions};
+use roaguard_certifier::roa::{certify, LevelSearch, Problem, RoaOptions};
 use roaguard_models::modelfile::to_toml;
 use roaguard_models::sim::{simulate, PolyField, SimOptions};
 use roaguard_models::{builtin, load_model, PolyModel, BUILTIN_NAMES};
@@ -102,6 +102,10 @@ struct CertifyArgs {
     /// V-s iterations per degree at most.
     #[arg(long, default_value_t = 30)]
     max_iter: usize,
+    /// Level search in the gamma and beta steps: `linear` (2 SDPs per step) or `bisection`
+    /// (about 8, the seeds' way).
+    #[arg(long, default_value = "linear", value_parser = ["linear", "bisection"])]
+    level_search: String,
     /// Certificate file to write.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -379,12 +383,14 @@ fn run_certify(
     shape: Vec<f64>,
     degrees: Vec<u32>,
     max_iter: usize,
+    search: LevelSearch,
     show: bool,
 ) -> Result<Run, String> {
     let problem = Problem::new(&model, &shape)?;
     let opt = RoaOptions {
         degrees: degrees.clone(),
         max_iterations: max_iter,
+        level_search: search,
         ..RoaOptions::default()
     };
     let pb = if show {
@@ -431,7 +437,12 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         "certifying {} with shape {} at degrees {:?}",
         model.name, shape_name, degrees
     );
-    let run = run_certify(model, shape_name, shape, degrees, a.max_iter, true)?;
+    let search = if a.level_search == "bisection" {
+        LevelSearch::Bisection
+    } else {
+        LevelSearch::Linear
+    };
+    let run = run_certify(model, shape_name, shape, degrees, a.max_iter, search, true)?;
     let mut rep = build_report(
         &run.model,
         &run.shape_name,
@@ -581,10 +592,23 @@ fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
         let model = load(name)?;
         let (sname, smat) = resolve_shape(&model, Some(shape))?;
         let degrees = degrees_up_to(deg)?;
+        let search = if model.dim() > 2 {
+            LevelSearch::Bisection
+        } else {
+            LevelSearch::Linear
+        };
         let mc = model
             .published(&format!("beta_mc_{shape}"))
             .or_else(|| model.published("beta_mc"));
-        let run = run_certify(model, sname, smat, degrees.clone(), a.max_iter, false)?;
+        let run = run_certify(
+            model,
+            sname,
+            smat,
+            degrees.clone(),
+            a.max_iter,
+            search,
+            false,
+        )?;
         let rep = build_report(
             &run.model,
             &run.shape_name,

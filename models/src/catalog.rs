@@ -53,3 +53,33 @@ pub fn load_model(spec: &str) -> Result<PolyModel, ModelFileError> {
     }
     read_model_file(path)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_builtin_is_valid_hurwitz_and_at_equilibrium() {
+        for name in BUILTIN_NAMES {
+            let m = builtin(name).unwrap();
+            m.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(m.name, name);
+            assert!(
+                m.equilibrium_residual() < 1e-9,
+                "{name}: residual {}",
+                m.equilibrium_residual()
+            );
+            assert!(
+                crate::linear::is_hurwitz(&m.linearization(), m.dim()),
+                "{name} is not Hurwitz: {:?}",
+                m.eigenvalues()
+            );
+        }
+    }
+
+    #[test]
+    fn unknown_names_and_missing_files_are_clear_errors() {
+        let e = load_model("no-such-model").unwrap_err();
+        assert!(e.to_string().contains("gtm-sp-cubic"), "{e}");
+    }
+}

@@ -196,7 +196,12 @@ impl Monitor {
                 *t32 = *src as f32;
             }
         }
-        for ((dst, d32), src) in m.shape.iter_mut().zip(m.shape32.iter_mut()).zip(c.shape.iter()) {
+        for ((dst, d32), src) in m
+            .shape
+            .iter_mut()
+            .zip(m.shape32.iter_mut())
+            .zip(c.shape.iter())
+        {
             *dst = *src;
             *d32 = *src as f32;
         }
@@ -350,81 +355,31 @@ impl Monitor {
         self.bound32
     }
 
-    fn in_box(&self, x: &[f64]) -> bool {
-        let mut inside = true;
-        for ((xi, lo), hi) in x.iter().zip(self.lo.iter()).zip(self.hi.iter()) {
-            inside &= *xi >= *lo && *xi <= *hi;
-        }
-        inside
-    }
-
     /// Checks a physical state (model order and units), in double precision.
     pub fn check(&self, x: &[f64]) -> Check {
-        if x.len() != self.n {
-            return Check {
-                verdict: Verdict::Invalid,
-                v_ratio: f64::NAN,
-                p_ratio: f64::NAN,
-            };
-        }
-        let n = self.n;
-        let mut dx = [0.0f64; MAX_STATES];
-        for ((d, xj), tj) in dx.iter_mut().zip(x.iter()).zip(self.trim.iter()) {
-            *d = *xj - *tj;
-        }
-        let mut z = [0.0f64; MAX_STATES];
-        let mut p = 0.0f64;
-        let mut finite = true;
-        for (i, zi) in z.iter_mut().enumerate().take(n) {
-            let mut acc = 0.0;
-            for (j, d) in dx.iter().enumerate().take(n) {
-                acc += self.t.get(i * n + j).copied().unwrap_or(0.0) * d;
-                p += dx.get(i).copied().unwrap_or(0.0) * self.shape.get(i * n + j).copied().unwrap_or(0.0) * d;
-            }
-            *zi = acc;
-        }
-        for xi in x {
-            finite &= xi.is_finite();
-        }
-        let mut mono = [0.0f64; MAX_MONOMIALS];
-        let mut v = 0.0f64;
-        if let Some(m0) = mono.get_mut(0) {
-            *m0 = 1.0;
-        }
-        for k in 0..self.monomials {
-            if k > 0 {
-                let p = self.parent.get(k).copied().unwrap_or(0) as usize;
-                let var = self.var.get(k).copied().unwrap_or(0) as usize;
-                let val = mono.get(p).copied().unwrap_or(0.0) * z.get(var).copied().unwrap_or(0.0);
-                if let Some(mk) = mono.get_mut(k) {
-                    *mk = val;
-                }
-            }
-            v += self.coeff.get(k).copied().unwrap_or(0.0) * mono.get(k).copied().unwrap_or(0.0);
-        }
-        let verdict = if !finite || v.is_nan() {
-            Verdict::Invalid
-        } else if !self.in_box(x) {
-            Verdict::OutOfValidity
-        } else if v <= self.threshold {
-            Verdict::Inside
-        } else {
-            Verdict::Outside
+        let tables = Tables {
+            trim: &self.trim,
+            t: &self.t,
+            shape: &self.shape,
+            coeff: &self.coeff,
         };
-        let (v_ratio, p_ratio) = if verdict == Verdict::Invalid {
-            (f64::NAN, f64::NAN)
-        } else {
-            (v / self.gamma, p / self.beta)
-        };
-        Check {
-            verdict,
-            v_ratio,
-            p_ratio,
-        }
+        self.evaluate(x, &tables, self.threshold)
     }
 
     /// Checks a physical state in single precision (for flight computers with an f32 FPU).
     pub fn check_f32(&self, x: &[f32]) -> Check {
+        let tables = Tables {
+            trim: &self.trim32,
+            t: &self.t32,
+            shape: &self.shape32,
+            coeff: &self.coeff32,
+        };
+        self.evaluate(x, &tables, self.threshold32)
+    }
+
+    /// The one evaluation, in the precision `S`: `z = T (x - trim)`, `p = dx' N dx`, V by the
+    /// monomial table, then the verdict. Every loop runs over the fixed tables.
+    fn evaluate<S: Scalar>(&self, x: &[S], tb: &Tables<'_, S>, threshold: S) -> Check {
         if x.len() != self.n {
             return Check {
                 verdict: Verdict::Invalid,
@@ -433,64 +388,114 @@ impl Monitor {
             };
         }
         let n = self.n;
-        let mut dx = [0.0f32; MAX_STATES];
-        for ((d, xj), tj) in dx.iter_mut().zip(x.iter()).zip(self.trim32.iter()) {
-            *d = *xj - *tj;
-        }
-        let mut z = [0.0f32; MAX_STATES];
-        let mut p = 0.0f32;
+        let mut dx = [S::ZERO; MAX_STATES];
         let mut finite = true;
+        let mut in_box = true;
+        for (((d, xj), tj), (lo, hi)) in dx
+            .iter_mut()
+            .zip(x.iter())
+            .zip(tb.trim.iter())
+            .zip(self.lo.iter().zip(self.hi.iter()))
+        {
+            *d = *xj - *tj;
+            finite &= xj.is_finite();
+            let xv = xj.to_f64();
+            in_box &= xv >= *lo && xv <= *hi;
+        }
+        let mut z = [S::ZERO; MAX_STATES];
+        let mut p = S::ZERO;
         for (i, zi) in z.iter_mut().enumerate().take(n) {
-            let mut acc = 0.0f32;
+            let mut acc = S::ZERO;
+            let di = dx.get(i).copied().unwrap_or(S::ZERO);
             for (j, d) in dx.iter().enumerate().take(n) {
-                acc += self.t32.get(i * n + j).copied().unwrap_or(0.0) * d;
-                p += dx.get(i).copied().unwrap_or(0.0) * self.shape32.get(i * n + j).copied().unwrap_or(0.0) * d;
+                acc = acc + tb.t.get(i * n + j).copied().unwrap_or(S::ZERO) * *d;
+                p = p + di * tb.shape.get(i * n + j).copied().unwrap_or(S::ZERO) * *d;
             }
             *zi = acc;
         }
-        for xi in x {
-            finite &= xi.is_finite();
-        }
-        let mut mono = [0.0f32; MAX_MONOMIALS];
-        let mut v = 0.0f32;
+        let mut mono = [S::ZERO; MAX_MONOMIALS];
+        let mut v = S::ZERO;
         if let Some(m0) = mono.get_mut(0) {
-            *m0 = 1.0;
+            *m0 = S::ONE;
         }
         for k in 0..self.monomials {
             if k > 0 {
-                let p = self.parent.get(k).copied().unwrap_or(0) as usize;
+                let parent = self.parent.get(k).copied().unwrap_or(0) as usize;
                 let var = self.var.get(k).copied().unwrap_or(0) as usize;
-                let val = mono.get(p).copied().unwrap_or(0.0) * z.get(var).copied().unwrap_or(0.0);
+                let val = mono.get(parent).copied().unwrap_or(S::ZERO)
+                    * z.get(var).copied().unwrap_or(S::ZERO);
                 if let Some(mk) = mono.get_mut(k) {
                     *mk = val;
                 }
             }
-            v += self.coeff32.get(k).copied().unwrap_or(0.0) * mono.get(k).copied().unwrap_or(0.0);
+            v = v + tb.coeff.get(k).copied().unwrap_or(S::ZERO)
+                * mono.get(k).copied().unwrap_or(S::ZERO);
         }
-        let mut in_box = true;
-        for ((xi, lo), hi) in x.iter().zip(self.lo.iter()).zip(self.hi.iter()) {
-            let xv = *xi as f64;
-            in_box &= xv >= *lo && xv <= *hi;
-        }
-        let verdict = if !finite || v.is_nan() {
+        let verdict = if !finite || !v.is_finite() {
             Verdict::Invalid
         } else if !in_box {
             Verdict::OutOfValidity
-        } else if v <= self.threshold32 {
+        } else if v <= threshold {
             Verdict::Inside
         } else {
             Verdict::Outside
         };
-        let (v_ratio, p_ratio) = if verdict == Verdict::Invalid {
-            (f64::NAN, f64::NAN)
-        } else {
-            (v as f64 / self.gamma, p as f64 / self.beta)
-        };
+        if verdict == Verdict::Invalid {
+            return Check {
+                verdict,
+                v_ratio: f64::NAN,
+                p_ratio: f64::NAN,
+            };
+        }
         Check {
             verdict,
-            v_ratio,
-            p_ratio,
+            v_ratio: v.to_f64() / self.gamma,
+            p_ratio: p.to_f64() / self.beta,
         }
+    }
+}
+
+/// The per-precision tables of a [`Monitor`].
+struct Tables<'a, S> {
+    trim: &'a [S; MAX_STATES],
+    t: &'a [S; MAX_MATRIX],
+    shape: &'a [S; MAX_MATRIX],
+    coeff: &'a [S; MAX_MONOMIALS],
+}
+
+/// The two precisions the monitor evaluates in.
+trait Scalar:
+    Copy
+    + PartialOrd
+    + core::ops::Add<Output = Self>
+    + core::ops::Sub<Output = Self>
+    + core::ops::Mul<Output = Self>
+{
+    const ZERO: Self;
+    const ONE: Self;
+    fn is_finite(self) -> bool;
+    fn to_f64(self) -> f64;
+}
+
+impl Scalar for f64 {
+    const ZERO: f64 = 0.0;
+    const ONE: f64 = 1.0;
+    fn is_finite(self) -> bool {
+        f64::is_finite(self)
+    }
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+impl Scalar for f32 {
+    const ZERO: f32 = 0.0;
+    const ONE: f32 = 1.0;
+    fn is_finite(self) -> bool {
+        f32::is_finite(self)
+    }
+    fn to_f64(self) -> f64 {
+        self as f64
     }
 }
 

@@ -143,10 +143,16 @@ impl Problem {
     pub fn rescaled(&self, k: f64) -> Problem {
         let r = k.sqrt();
         let n = self.n;
-        let diag: Vec<f64> = (0..n * n).map(|i| if i % (n + 1) == 0 { r } else { 0.0 }).collect();
+        let diag: Vec<f64> = (0..n * n)
+            .map(|i| if i % (n + 1) == 0 { r } else { 0.0 })
+            .collect();
         Problem {
             n,
-            f: self.f.iter().map(|fi| fi.linear_change(&diag).scale(1.0 / r)).collect(),
+            f: self
+                .f
+                .iter()
+                .map(|fi| fi.linear_change(&diag).scale(1.0 / r))
+                .collect(),
             t: self.t.iter().map(|v| v / r).collect(),
             t_inv: self.t_inv.iter().map(|v| v * r).collect(),
             shape: self.shape.clone(),
@@ -159,7 +165,9 @@ impl Problem {
     pub fn rescale_v(v: &Poly, k: f64) -> Poly {
         let n = v.nvars();
         let r = k.sqrt();
-        let diag: Vec<f64> = (0..n * n).map(|i| if i % (n + 1) == 0 { r } else { 0.0 }).collect();
+        let diag: Vec<f64> = (0..n * n)
+            .map(|i| if i % (n + 1) == 0 { r } else { 0.0 })
+            .collect();
         v.linear_change(&diag)
     }
 
@@ -246,7 +254,7 @@ pub struct RoaResult {
     /// beta from the linearisation's Lyapunov function (`A'P + PA = -I` in model
     /// coordinates), if certified.
     pub beta_lin: Option<f64>,
-    /// gamma of V_LIN.
+    /// gamma of V_LIN (scaled to a largest coefficient of 1, in the scaled coordinates).
     pub gamma_lin: Option<f64>,
     /// Iteration history.
     pub history: Vec<IterationRecord>,
@@ -419,6 +427,8 @@ pub fn certify(
     ];
     for (k, cand) in candidates.into_iter().enumerate() {
         let Some(vz) = cand else { continue };
+        // Unit largest coefficient, so the level search starts near the right scale.
+        let vz = vz.scale(1.0 / vz.max_abs_coeff().max(f64::MIN_POSITIVE));
         let mut st = StepStats::default();
         if let Some((gc, bc, tg, tb)) = certify_v(prob, 2, &vz, None, None, opt, &mut st) {
             if k == 0 {
@@ -597,7 +607,10 @@ pub fn certify(
 
 /// Keeps `cur` if it certifies a larger beta than `best`.
 fn consider(best: &mut Option<Certified>, cur: &Certified) {
-    if best.as_ref().is_none_or(|b| b.beta_model() < cur.beta_model()) {
+    if best
+        .as_ref()
+        .is_none_or(|b| b.beta_model() < cur.beta_model())
+    {
         *best = Some(cur.clone());
     }
 }
@@ -608,9 +621,30 @@ fn rescale_epoch(cur: &Certified, opt: &RoaOptions, st: &mut StepStats) -> Optio
     let k = cur.beta.beta;
     let prob = cur.problem.rescaled(k);
     let v = Problem::rescale_v(&cur.v, k);
-    let (gc, bc, _, _) = certify_v(&prob, cur.degree, &v, None, None, opt, st)?;
+    let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
+    let Some((gc, bc, _, _)) = certify_v(&prob, cur.degree, &v, None, None, opt, st) else {
+        if debug {
+            eprintln!("rescale by {k}: re-certification failed");
+        }
+        return None;
+    };
     let pos = steps::positivity(&prob, &v, opt, st)?;
-    Some(Certified { problem: prob, degree: cur.degree, v, gamma: gc, beta: bc, positivity: pos })
+    if debug {
+        eprintln!(
+            "rescale by {k}: gamma {} beta_w {} beta {}",
+            gc.gamma,
+            bc.beta,
+            bc.beta * prob.scale
+        );
+    }
+    Some(Certified {
+        problem: prob,
+        degree: cur.degree,
+        v,
+        gamma: gc,
+        beta: bc,
+        positivity: pos,
+    })
 }
 
 /// Rescales V to level 1 when gamma has drifted outside [0.5, 2] (for conditioning), and
