@@ -37,7 +37,7 @@ fn lcg(state: &mut u64) -> f64 {
 
 #[test]
 fn quadratic_and_quartic_certificates() {
-    let (model, prob, r2) = run(vec![2], 15);
+    let (model, _, r2) = run(vec![2], 15);
     let b2 = r2.best.as_ref().expect("degree 2 certified");
     assert!(b2.positivity.passes() && b2.gamma.margin.passes() && b2.beta.margin.passes());
     // Sound: below the Monte Carlo ceiling 1.77; and useful: far above beta_LIN.
