@@ -43,9 +43,10 @@ pub struct RoaOptions {
     /// When a degree starts from a lower-degree V, `degree_step_seed * (z'z)^(d/2)` is added
     /// to it (default 1e-4).
     pub degree_step_seed: f64,
-    /// Extra degree of the gamma-step multiplier s2 for V of degree > 2 (default 2; see
-    /// [`steps::s2_basis`]). Costly for many states: 0 keeps the seeds' minimal degree.
-    pub s2_extra_degree: u32,
+    /// Extra degree of the gamma-step multiplier s2 for V of degree > 2 (see
+    /// [`steps::s2_basis`]). `None` (default): 2 for models with at most 2 states, else 0
+    /// (the Gram blocks grow too fast with more states).
+    pub s2_extra_degree: Option<u32>,
     /// How the gamma and beta steps search their levels inside the iteration (default
     /// [`LevelSearch::Linear`]; the first certificate of each degree always bisects).
     pub level_search: LevelSearch,
@@ -66,7 +67,7 @@ impl Default for RoaOptions {
             v_step_backoff: 0.25,
             bisect_rel_tol: 2e-3,
             degree_step_seed: 1e-4,
-            s2_extra_degree: 2,
+            s2_extra_degree: None,
             level_search: LevelSearch::Linear,
             solver: SolverSettings::default(),
         }

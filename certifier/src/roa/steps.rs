@@ -129,7 +129,10 @@ pub fn gamma_feasible(
     let n = prob.n;
     let vdot_l2 = &v.lie_derivative(&prob.f) + &eps_norm(n, opt.eps_l2);
     let mut prog = SosProgram::new(n);
-    let basis = s2_basis(prob, degree, opt.s2_extra_degree);
+    let extra = opt
+        .s2_extra_degree
+        .unwrap_or(if prob.n <= 2 { 2 } else { 0 });
+    let basis = s2_basis(prob, degree, extra);
     let (s2, g2) = prog.new_sos_poly(basis, Margin::Fixed(opt.gram_margin));
     let v_minus_g = v.add_const(-gamma);
     let h = s2.mul_poly(&v_minus_g).sub(&AffPoly::from_poly(&vdot_l2));
