@@ -123,7 +123,7 @@ struct BenchArgs {
     #[arg(long)]
     only: Option<String>,
     /// V-s iterations per degree at most.
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, default_value_t = 100)]
     max_iter: usize,
 }
 
