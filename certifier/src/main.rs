@@ -106,6 +106,9 @@ struct CertifyArgs {
     /// (about 8, the seeds' way).
     #[arg(long, default_value = "linear", value_parser = ["linear", "bisection"])]
     level_search: String,
+    /// V step: fix beta at beta* - b (beta* - beta_prev) before maximising the Gram margin.
+    #[arg(long, default_value_t = 0.25)]
+    v_step_backoff: f64,
     /// Certificate file to write.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -381,18 +384,11 @@ fn run_certify(
     model: PolyModel,
     shape_name: String,
     shape: Vec<f64>,
-    degrees: Vec<u32>,
-    max_iter: usize,
-    search: LevelSearch,
+    opt: RoaOptions,
     show: bool,
 ) -> Result<Run, String> {
     let problem = Problem::new(&model, &shape)?;
-    let opt = RoaOptions {
-        degrees: degrees.clone(),
-        max_iterations: max_iter,
-        level_search: search,
-        ..RoaOptions::default()
-    };
+    let degrees = opt.degrees.clone();
     let pb = if show {
         ProgressBar::new_spinner()
     } else {
@@ -442,7 +438,14 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
     } else {
         LevelSearch::Linear
     };
-    let run = run_certify(model, shape_name, shape, degrees, a.max_iter, search, true)?;
+    let opt = RoaOptions {
+        degrees,
+        max_iterations: a.max_iter,
+        level_search: search,
+        v_step_backoff: a.v_step_backoff,
+        ..RoaOptions::default()
+    };
+    let run = run_certify(model, shape_name, shape, opt, true)?;
     let mut rep = build_report(
         &run.model,
         &run.shape_name,
@@ -600,15 +603,13 @@ fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
         let mc = model
             .published(&format!("beta_mc_{shape}"))
             .or_else(|| model.published("beta_mc"));
-        let run = run_certify(
-            model,
-            sname,
-            smat,
-            degrees.clone(),
-            a.max_iter,
-            search,
-            false,
-        )?;
+        let opt = RoaOptions {
+            degrees: degrees.clone(),
+            max_iterations: a.max_iter,
+            level_search: search,
+            ..RoaOptions::default()
+        };
+        let run = run_certify(model, sname, smat, opt, false)?;
         let rep = build_report(
             &run.model,
             &run.shape_name,

@@ -106,6 +106,8 @@ pub struct CertifyReport {
     pub sdp_solves: usize,
     /// Solver panics contained (each counted as a failed step).
     pub solver_panics: usize,
+    /// Largest Gram block of any SDP solved (the size that dominates the cost).
+    pub sdp_max_gram: usize,
     /// The paper's figures.
     pub paper: PaperFigures,
     /// Extents of the certified ellipsoid.
@@ -198,6 +200,7 @@ pub fn build_report(
         history: r.history.clone(),
         sdp_solves: r.solves,
         solver_panics: r.panics,
+        sdp_max_gram: r.history.iter().map(|h| h.max_gram).max().unwrap_or(0),
         paper: paper_figures(model, shape_name, degree.max(*degrees.last().unwrap_or(&2))),
         envelope: envelope(model, shape, beta),
         v_terms,

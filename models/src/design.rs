@@ -8,7 +8,8 @@
 
 use crate::linear::least_squares;
 use crate::model::{
-    drop_trim_residual, newton, HeldInput, Interval, PolyModel, Published, Shape, StateInfo,
+    drop_trim_residual, level_flight_trim, HeldInput, Interval, PolyModel, Published, Shape,
+    StateInfo,
 };
 use crate::poly::Poly;
 use std::f64::consts::PI;
@@ -129,13 +130,7 @@ pub fn open_loop() -> Vec<Poly> {
 
 /// Level-flight trim at `U = u`: `q = 0`, `theta = alpha`, solving for `(alpha, dthr, de)`.
 pub fn level_trim(f: &[Poly], u: f64) -> (Vec<f64>, f64) {
-    let point = |w: &[f64]| vec![u, w[0], 0.0, w[0], w[1], w[2]];
-    let g = |w: &[f64]| {
-        let x = point(w);
-        vec![f[0].eval(&x), f[1].eval(&x), f[2].eval(&x)]
-    };
-    let (w, res) = newton(g, &[0.05, 0.1, 0.05], 1e-13, 60);
-    (point(&w), res)
+    level_flight_trim(f, u, [0.05, 0.1, 0.05])
 }
 
 /// `gtm-design`: the 004 design model, open loop at its 150 ft/s trim, shifted to trim.

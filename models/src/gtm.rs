@@ -11,7 +11,8 @@
 //! are built by substitution, trimmed by a Newton solve for level flight at V = 45 m/s.
 
 use crate::model::{
-    drop_trim_residual, newton, HeldInput, Interval, PolyModel, Published, Shape, StateInfo,
+    drop_trim_residual, level_flight_trim, HeldInput, Interval, PolyModel, Published, Shape,
+    StateInfo,
 };
 use crate::parse::{parse_poly, Scope};
 use crate::poly::Poly;
@@ -103,14 +104,8 @@ pub fn open_loop(damping: Damping) -> Vec<Poly> {
 /// `(alpha, delta_elev, delta_th)` solving `f1 = f2 = f3 = 0`. Returns the full 6-vector
 /// and the residual.
 pub fn level_trim(f: &[Poly], v: f64) -> (Vec<f64>, f64) {
-    let point = |u: &[f64]| vec![v, u[0], 0.0, u[0], u[1], u[2]];
-    let g = |u: &[f64]| {
-        let x = point(u);
-        vec![f[0].eval(&x), f[1].eval(&x), f[2].eval(&x)]
-    };
     // Start from the printed trim of 000 Eq 16 (inputs unswapped, see the seeds README).
-    let (u, res) = newton(g, &[0.04924, 0.04892, 14.33], 1e-13, 50);
-    (point(&u), res)
+    level_flight_trim(f, v, [0.04924, 0.04892, 14.33])
 }
 
 fn radii_to_deg(r: &[(f64, &str)]) -> Vec<f64> {

@@ -271,6 +271,20 @@ pub fn drop_trim_residual(f: Vec<Poly>) -> Vec<Poly> {
         .collect()
 }
 
+/// Level-flight trim of a 4-state longitudinal model over the six variables
+/// `[speed, alpha, q, theta, input_1, input_2]`: `speed` fixed, `q = 0`, `theta = alpha`, and
+/// `(alpha, input_1, input_2)` solving `f1 = f2 = f3 = 0` by Newton from `guess`. Returns the
+/// full 6-vector and the residual (max-abs).
+pub fn level_flight_trim(f: &[Poly], speed: f64, guess: [f64; 3]) -> (Vec<f64>, f64) {
+    let point = |u: &[f64]| vec![speed, u[0], 0.0, u[0], u[1], u[2]];
+    let g = |u: &[f64]| {
+        let x = point(u);
+        vec![f[0].eval(&x), f[1].eval(&x), f[2].eval(&x)]
+    };
+    let (u, res) = newton(g, &guess, 1e-13, 60);
+    (point(&u), res)
+}
+
 /// Solves `g(u) = 0` by Newton's method with a finite-difference Jacobian, from `u0`.
 /// Returns the root and the final residual norm (max-abs).
 pub fn newton(
