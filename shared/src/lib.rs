@@ -61,7 +61,8 @@ impl ConstraintMargin {
 ///
 /// **Coordinates.** `x` is the physical state (model order and units), `z = T (x - trim)`
 /// the certificate's scaled coordinates. `V` is a polynomial in `z`; the shape function is
-/// `p = (x - trim)' N (x - trim)`, and with `T' T = N` also `p = z'z`. Certified claims:
+/// `p = (x - trim)' N (x - trim)`; `T' T = N / s` for a scale `s > 0` the certifier chose for
+/// conditioning, so `p = s z'z`. Certified claims:
 /// `{V <= gamma}` lies in the region of attraction, and `{p <= beta}` lies in `{V <= gamma}`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Certificate {

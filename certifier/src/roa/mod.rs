@@ -2,9 +2,11 @@
 //! warm starts across Lyapunov degrees and a V step that maximises beta.
 //!
 //! **Coordinates.** A [`Problem`] works in scaled coordinates `z = T x`, where `x` is the
-//! model's shifted state and `T'T = N` (upper-triangular Cholesky factor), so the shape
-//! function is `p = x'Nx = z'z` and the seeds' state scaling (000 Sec 4.2, 004 Sec 4) is the
-//! special case of diagonal `N`. beta is invariant under the change; V is reported in `z`.
+//! model's shifted state and `T'T = N / s` (the upper-triangular Cholesky factor of `N`,
+//! divided by `sqrt(s)`), so the shape function is `p = x'Nx = s z'z`. The seeds' state
+//! scaling (000 Sec 4.2, 004 Sec 4) is the case `s = 1` with diagonal `N`; the iteration
+//! changes `s` as beta grows ([`Problem::rescaled`]). V is reported in `z`, beta in model
+//! units ([`Certified::beta_model`]).
 
 pub mod steps;
 
