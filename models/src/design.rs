@@ -165,38 +165,14 @@ pub fn design_model() -> PolyModel {
                 .into(),
         source: "004 Appendix B (gtmpolymod.m), trimmed at U = 150 ft/s".into(),
         states: vec![
-            StateInfo {
-                name: "U".into(),
-                unit: "ft/s".into(),
-                trim: trim[EAS],
-            },
-            StateInfo {
-                name: "alpha".into(),
-                unit: "rad".into(),
-                trim: trim[ALP],
-            },
-            StateInfo {
-                name: "q".into(),
-                unit: "rad/s".into(),
-                trim: trim[Q],
-            },
-            StateInfo {
-                name: "theta".into(),
-                unit: "rad".into(),
-                trim: trim[THETA],
-            },
+            StateInfo::new("U", "ft/s", trim[EAS]),
+            StateInfo::new("alpha", "rad", trim[ALP]),
+            StateInfo::new("q", "rad/s", trim[Q]),
+            StateInfo::new("theta", "rad", trim[THETA]),
         ],
         held_inputs: vec![
-            HeldInput {
-                name: "dthr".into(),
-                unit: "1".into(),
-                trim: trim[DTHR],
-            },
-            HeldInput {
-                name: "de".into(),
-                unit: "rad".into(),
-                trim: trim[DE],
-            },
+            HeldInput::new("dthr", "1", trim[DTHR]),
+            HeldInput::new("de", "rad", trim[DE]),
         ],
         f: fs,
         shapes: vec![Shape::from_radii(

@@ -139,11 +139,7 @@ pub fn f18_model(law: ControlLaw) -> PolyModel {
         .iter()
         .zip(units)
         .zip(trim_deg)
-        .map(|((n, u), t)| StateInfo {
-            name: n.to_string(),
-            unit: u.into(),
-            trim: t * DEG,
-        })
+        .map(|((n, u), t)| StateInfo::new(n, u, t * DEG))
         .collect();
     let radii_deg = [10.0, 25.0, 35.0, 30.0, 15.0, 25.0, 20.0];
     let (name, desc, pubs) = match law {

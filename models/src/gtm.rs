@@ -22,6 +22,8 @@ const DEG: f64 = PI / 180.0;
 
 /// Variables of the open-loop 4-state model, in order.
 const VARS: [&str; 6] = ["V", "alpha", "q", "theta", "delta_elev", "delta_th"];
+/// Units of [`VARS`], in order.
+const UNITS: [&str; 6] = ["m/s", "rad", "rad/s", "rad", "rad", "%"];
 const IV: usize = 0;
 const IALPHA: usize = 1;
 const IQ: usize = 2;
@@ -108,6 +110,16 @@ pub fn level_trim(f: &[Poly], v: f64) -> (Vec<f64>, f64) {
     level_flight_trim(f, v, [0.04924, 0.04892, 14.33])
 }
 
+/// The state `VARS[i]` with its unit and trim.
+fn state(i: usize, trim: &[f64]) -> StateInfo {
+    StateInfo::new(VARS[i], UNITS[i], trim[i])
+}
+
+/// The variable `VARS[i]`, held at its trim.
+fn held(i: usize, trim: &[f64]) -> HeldInput {
+    HeldInput::new(VARS[i], UNITS[i], trim[i])
+}
+
 fn radii_to_deg(r: &[(f64, &str)]) -> Vec<f64> {
     r.iter()
         .map(|(v, unit)| if unit.contains("deg") { v * DEG } else { *v })
@@ -165,39 +177,12 @@ pub fn short_period(damping: Damping) -> PolyModel {
         name: name.into(),
         description: desc.into(),
         source: "000 Appendix A.2 at the trim of Eq 16".into(),
-        states: vec![
-            StateInfo {
-                name: "alpha".into(),
-                unit: "rad".into(),
-                trim: trim[IALPHA],
-            },
-            StateInfo {
-                name: "q".into(),
-                unit: "rad/s".into(),
-                trim: trim[IQ],
-            },
-        ],
+        states: vec![state(IALPHA, &trim), state(IQ, &trim)],
         held_inputs: vec![
-            HeldInput {
-                name: "V".into(),
-                unit: "m/s".into(),
-                trim: trim[IV],
-            },
-            HeldInput {
-                name: "theta".into(),
-                unit: "rad".into(),
-                trim: trim[ITHETA],
-            },
-            HeldInput {
-                name: "delta_elev".into(),
-                unit: "rad".into(),
-                trim: trim[IDE],
-            },
-            HeldInput {
-                name: "delta_th".into(),
-                unit: "%".into(),
-                trim: trim[IDTH],
-            },
+            held(IV, &trim),
+            held(ITHETA, &trim),
+            held(IDE, &trim),
+            held(IDTH, &trim),
         ],
         f: fshift,
         shapes: vec![
@@ -265,40 +250,8 @@ pub fn longitudinal(damping: Damping) -> PolyModel {
         name: name.into(),
         description: desc.into(),
         source: "000 Appendix A.2, Eq 37, Sec 4.2".into(),
-        states: vec![
-            StateInfo {
-                name: "V".into(),
-                unit: "m/s".into(),
-                trim: trim[IV],
-            },
-            StateInfo {
-                name: "alpha".into(),
-                unit: "rad".into(),
-                trim: trim[IALPHA],
-            },
-            StateInfo {
-                name: "q".into(),
-                unit: "rad/s".into(),
-                trim: trim[IQ],
-            },
-            StateInfo {
-                name: "theta".into(),
-                unit: "rad".into(),
-                trim: trim[ITHETA],
-            },
-        ],
-        held_inputs: vec![
-            HeldInput {
-                name: "delta_elev".into(),
-                unit: "rad".into(),
-                trim: trim[IDE],
-            },
-            HeldInput {
-                name: "delta_th".into(),
-                unit: "%".into(),
-                trim: trim[IDTH],
-            },
-        ],
+        states: (IV..=ITHETA).map(|i| state(i, &trim)).collect(),
+        held_inputs: vec![held(IDE, &trim), held(IDTH, &trim)],
         f: fcl,
         shapes: vec![Shape::from_radii(
             "N",

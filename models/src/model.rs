@@ -21,6 +21,17 @@ pub struct StateInfo {
     pub trim: f64,
 }
 
+impl StateInfo {
+    /// A state with its name, unit and trim (physical units).
+    pub fn new(name: &str, unit: &str, trim: f64) -> StateInfo {
+        StateInfo {
+            name: name.into(),
+            unit: unit.into(),
+            trim,
+        }
+    }
+}
+
 /// An input held fixed (at trim, or through a feedback law written into `f`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct HeldInput {
@@ -30,6 +41,17 @@ pub struct HeldInput {
     pub unit: String,
     /// Trim value in physical units.
     pub trim: f64,
+}
+
+impl HeldInput {
+    /// A held input with its name, unit and trim (physical units).
+    pub fn new(name: &str, unit: &str, trim: f64) -> HeldInput {
+        HeldInput {
+            name: name.into(),
+            unit: unit.into(),
+            trim,
+        }
+    }
 }
 
 /// A named shape matrix `N` (row-major, shifted coordinates, model units).

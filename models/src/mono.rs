@@ -80,12 +80,6 @@ impl Mono {
         Mono((self.0 & !(0xffu64 << s)) | ((e as u64) << s))
     }
 
-    /// True when `other` divides `self` exponent-wise... i.e. every exponent of `self` is at
-    /// least the matching exponent of `other`.
-    pub fn is_multiple_of(self, other: Mono) -> bool {
-        (0..MAX_VARS).all(|i| self.exp(i) >= other.exp(i))
-    }
-
     /// True when only variables `0..nvars` appear.
     pub fn fits(self, nvars: usize) -> bool {
         (nvars..MAX_VARS).all(|i| self.exp(i) == 0)

@@ -297,11 +297,6 @@ impl Poly {
         }
     }
 
-    /// Largest absolute coefficient difference to `other`.
-    pub fn max_coeff_diff(&self, other: &Poly) -> f64 {
-        (self - other).max_abs_coeff()
-    }
-
     /// Prints in the papers' style with the given variable names: terms in *descending*
     /// monomial order, coefficients with `sig` significant digits, e.g.
     /// `-1.492*alpha^3 + 4.238*alpha^2 + 0.9228*q`.

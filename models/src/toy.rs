@@ -17,16 +17,8 @@ pub fn van_der_pol() -> PolyModel {
         description: "Time-reversed Van der Pol oscillator (textbook ROA benchmark)".into(),
         source: "textbook (Khalil, Example 8.8 style)".into(),
         states: vec![
-            StateInfo {
-                name: "x1".into(),
-                unit: "1".into(),
-                trim: 0.0,
-            },
-            StateInfo {
-                name: "x2".into(),
-                unit: "1".into(),
-                trim: 0.0,
-            },
+            StateInfo::new("x1", "1", 0.0),
+            StateInfo::new("x2", "1", 0.0),
         ],
         held_inputs: vec![],
         f,

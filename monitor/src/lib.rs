@@ -100,20 +100,14 @@ pub struct Monitor {
     /// `mono[k] = mono[parent[k]] * z[var[k]]` for `k >= 1`; `mono[0] = 1`.
     parent: [u16; MAX_MONOMIALS],
     var: [u8; MAX_MONOMIALS],
-    coeff: [f64; MAX_MONOMIALS],
-    coeff32: [f32; MAX_MONOMIALS],
-    trim: [f64; MAX_STATES],
-    trim32: [f32; MAX_STATES],
-    t: [f64; MAX_MATRIX],
-    t32: [f32; MAX_MATRIX],
-    shape: [f64; MAX_MATRIX],
-    shape32: [f32; MAX_MATRIX],
+    /// The certificate's numbers in double precision.
+    p64: Tables<f64>,
+    /// The same rounded to single precision.
+    p32: Tables<f32>,
     lo: [f64; MAX_STATES],
     hi: [f64; MAX_STATES],
     gamma: f64,
     beta: f64,
-    threshold: f64,
-    threshold32: f32,
     bound64: f64,
     bound32: f64,
     fingerprint: u64,
@@ -160,57 +154,22 @@ impl Monitor {
             monomials: total,
             parent: [0; MAX_MONOMIALS],
             var: [0; MAX_MONOMIALS],
-            coeff: [0.0; MAX_MONOMIALS],
-            coeff32: [0.0; MAX_MONOMIALS],
-            trim: [0.0; MAX_STATES],
-            trim32: [0.0; MAX_STATES],
-            t: [0.0; MAX_MATRIX],
-            t32: [0.0; MAX_MATRIX],
-            shape: [0.0; MAX_MATRIX],
-            shape32: [0.0; MAX_MATRIX],
+            p64: Tables::ZERO,
+            p32: Tables::ZERO,
             lo: [0.0; MAX_STATES],
             hi: [0.0; MAX_STATES],
             gamma: c.gamma,
             beta: c.beta,
-            threshold: 0.0,
-            threshold32: 0.0,
             bound64: 0.0,
             bound32: 0.0,
             fingerprint: c.model_fingerprint,
         };
-        for (dst, src) in m.coeff.iter_mut().skip(skip).zip(c.v_coeffs.iter()) {
-            *dst = *src;
-        }
-        for (dst, src) in m.coeff32.iter_mut().zip(m.coeff.iter()) {
-            *dst = *src as f32;
-        }
-        for (k, (dst, src)) in m.trim.iter_mut().zip(c.trim.iter()).enumerate() {
-            *dst = *src;
-            if let Some(t32) = m.trim32.get_mut(k) {
-                *t32 = *src as f32;
-            }
-        }
-        for (k, (dst, src)) in m.t.iter_mut().zip(c.transform.iter()).enumerate() {
-            *dst = *src;
-            if let Some(t32) = m.t32.get_mut(k) {
-                *t32 = *src as f32;
-            }
-        }
-        for ((dst, d32), src) in m
-            .shape
-            .iter_mut()
-            .zip(m.shape32.iter_mut())
-            .zip(c.shape.iter())
-        {
-            *dst = *src;
-            *d32 = *src as f32;
-        }
-        for (dst, src) in m.lo.iter_mut().zip(c.validity_lo.iter()) {
-            *dst = *src;
-        }
-        for (dst, src) in m.hi.iter_mut().zip(c.validity_hi.iter()) {
-            *dst = *src;
-        }
+        copy_into(m.p64.coeff.iter_mut().skip(skip), &c.v_coeffs);
+        copy_into(m.p64.trim.iter_mut(), &c.trim);
+        copy_into(m.p64.t.iter_mut(), &c.transform);
+        copy_into(m.p64.shape.iter_mut(), &c.shape);
+        copy_into(m.lo.iter_mut(), &c.validity_lo);
+        copy_into(m.hi.iter_mut(), &c.validity_hi);
         // Monomial table: exponents in graded-lex order, each monomial's parent is the one
         // with the exponent of its last non-zero variable lowered by one.
         let mut exps = [[0u8; MAX_STATES]; MAX_MONOMIALS];
@@ -248,16 +207,17 @@ impl Monitor {
         let mut zmax32 = [0.0f64; MAX_STATES];
         for (i, (z, z32)) in zmax.iter_mut().zip(zmax32.iter_mut()).enumerate().take(n) {
             for j in 0..n {
-                let tij = m.t.get(i * n + j).copied().unwrap_or(0.0).abs();
+                let tij = m.p64.t.get(i * n + j).copied().unwrap_or(0.0).abs();
                 let w = (m.lo.get(j).copied().unwrap_or(0.0)
-                    - m.trim.get(j).copied().unwrap_or(0.0))
+                    - m.p64.trim.get(j).copied().unwrap_or(0.0))
                 .abs()
                 .max(
-                    (m.hi.get(j).copied().unwrap_or(0.0) - m.trim.get(j).copied().unwrap_or(0.0))
-                        .abs(),
+                    (m.hi.get(j).copied().unwrap_or(0.0)
+                        - m.p64.trim.get(j).copied().unwrap_or(0.0))
+                    .abs(),
                 );
                 *z += tij * w;
-                *z32 += tij * (w + m.trim.get(j).copied().unwrap_or(0.0).abs());
+                *z32 += tij * (w + m.p64.trim.get(j).copied().unwrap_or(0.0).abs());
             }
         }
         let u64_ = f64::EPSILON / 2.0;
@@ -291,7 +251,7 @@ impl Monitor {
                     *b = val;
                 }
             }
-            let c = m.coeff.get(k).copied().unwrap_or(0.0).abs();
+            let c = m.p64.coeff.get(k).copied().unwrap_or(0.0).abs();
             let mb = mono_bound.get(k).copied().unwrap_or(0.0);
             let d = degree.get(k).copied().unwrap_or(0) as i32;
             let term = c * mb;
@@ -308,10 +268,11 @@ impl Monitor {
         if !(m.bound64.is_finite() && m.bound32.is_finite()) {
             return Err(LoadError::ErrorBoundOverflow);
         }
-        m.threshold = c.gamma - m.bound64;
+        m.p64.threshold = c.gamma - m.bound64;
         // Round the f32 threshold down so the comparison in f32 is never looser.
         let t32 = (c.gamma - m.bound32) as f32;
-        m.threshold32 = if (t32 as f64) > c.gamma - m.bound32 {
+        m.p32 = m.p64.to_f32();
+        m.p32.threshold = if (t32 as f64) > c.gamma - m.bound32 {
             next_down(t32)
         } else {
             t32
@@ -357,29 +318,17 @@ impl Monitor {
 
     /// Checks a physical state (model order and units), in double precision.
     pub fn check(&self, x: &[f64]) -> Check {
-        let tables = Tables {
-            trim: &self.trim,
-            t: &self.t,
-            shape: &self.shape,
-            coeff: &self.coeff,
-        };
-        self.evaluate(x, &tables, self.threshold)
+        self.evaluate(x, &self.p64)
     }
 
     /// Checks a physical state in single precision (for flight computers with an f32 FPU).
     pub fn check_f32(&self, x: &[f32]) -> Check {
-        let tables = Tables {
-            trim: &self.trim32,
-            t: &self.t32,
-            shape: &self.shape32,
-            coeff: &self.coeff32,
-        };
-        self.evaluate(x, &tables, self.threshold32)
+        self.evaluate(x, &self.p32)
     }
 
     /// The one evaluation, in the precision `S`: `z = T (x - trim)`, `p = dx' N dx`, V by the
     /// monomial table, then the verdict. Every loop runs over the fixed tables.
-    fn evaluate<S: Scalar>(&self, x: &[S], tb: &Tables<'_, S>, threshold: S) -> Check {
+    fn evaluate<S: Scalar>(&self, x: &[S], tb: &Tables<S>) -> Check {
         if x.len() != self.n {
             return Check {
                 verdict: Verdict::Invalid,
@@ -435,7 +384,7 @@ impl Monitor {
             Verdict::Invalid
         } else if !in_box {
             Verdict::OutOfValidity
-        } else if v <= threshold {
+        } else if v <= tb.threshold {
             Verdict::Inside
         } else {
             Verdict::Outside
@@ -455,12 +404,51 @@ impl Monitor {
     }
 }
 
-/// The per-precision tables of a [`Monitor`].
-struct Tables<'a, S> {
-    trim: &'a [S; MAX_STATES],
-    t: &'a [S; MAX_MATRIX],
-    shape: &'a [S; MAX_MATRIX],
-    coeff: &'a [S; MAX_MONOMIALS],
+/// The certificate's numbers in one precision, with the Inside threshold `gamma - E`.
+#[derive(Clone, Debug)]
+struct Tables<S> {
+    trim: [S; MAX_STATES],
+    t: [S; MAX_MATRIX],
+    shape: [S; MAX_MATRIX],
+    coeff: [S; MAX_MONOMIALS],
+    threshold: S,
+}
+
+impl<S: Scalar> Tables<S> {
+    const ZERO: Tables<S> = Tables {
+        trim: [S::ZERO; MAX_STATES],
+        t: [S::ZERO; MAX_MATRIX],
+        shape: [S::ZERO; MAX_MATRIX],
+        coeff: [S::ZERO; MAX_MONOMIALS],
+        threshold: S::ZERO,
+    };
+}
+
+impl Tables<f64> {
+    /// Every number rounded to f32 (the threshold is set by the caller, rounded down).
+    fn to_f32(&self) -> Tables<f32> {
+        let mut out = Tables::<f32>::ZERO;
+        for (d, s) in out.trim.iter_mut().zip(self.trim.iter()) {
+            *d = *s as f32;
+        }
+        for (d, s) in out.t.iter_mut().zip(self.t.iter()) {
+            *d = *s as f32;
+        }
+        for (d, s) in out.shape.iter_mut().zip(self.shape.iter()) {
+            *d = *s as f32;
+        }
+        for (d, s) in out.coeff.iter_mut().zip(self.coeff.iter()) {
+            *d = *s as f32;
+        }
+        out
+    }
+}
+
+/// Copies `src` into the slots `dst` yields (as many as both have).
+fn copy_into<'a>(dst: impl Iterator<Item = &'a mut f64>, src: &[f64]) {
+    for (d, s) in dst.zip(src.iter()) {
+        *d = *s;
+    }
 }
 
 /// The two precisions the monitor evaluates in.

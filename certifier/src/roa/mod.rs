@@ -189,11 +189,6 @@ impl Problem {
         v_x.linear_change(&self.t_inv)
     }
 
-    /// A polynomial in `z` rewritten in model coordinates: `v(T x)`.
-    pub fn to_model(&self, v_z: &Poly) -> Poly {
-        v_z.linear_change(&self.t)
-    }
-
     /// Linearisation of the scaled field at the origin.
     pub fn linearization(&self) -> Vec<f64> {
         roaguard_models::poly::jacobian_at(&self.f, &vec![0.0; self.n])
@@ -406,7 +401,6 @@ pub fn certify(
     let eye: Vec<f64> = (0..n * n)
         .map(|k| if k % (n + 1) == 0 { 1.0 } else { 0.0 })
         .collect();
-    let mut best: Option<Certified> = None;
     let (mut beta_lin, mut gamma_lin) = (None, None);
     let mut v0: Option<(Poly, f64)> = None;
     let quad = |p: &[f64]| {
@@ -459,18 +453,35 @@ pub fn certify(
         accumulate(&mut total, &st);
     }
     let v0 = v0.map(|v| v.0);
-    let Some(mut v_start) = v0 else {
-        return RoaResult {
-            best: None,
-            beta_lin,
-            gamma_lin,
-            history,
-            solves: total.solves,
-            panics: total.panics,
-            wall_s: start.elapsed().as_secs_f64(),
-        };
+    let best = match v0 {
+        Some(v_start) => {
+            iterate_degrees(prob, v_start, opt, &mut progress, &mut history, &mut total)
+        }
+        None => None,
     };
+    RoaResult {
+        best,
+        beta_lin,
+        gamma_lin,
+        history,
+        solves: total.solves,
+        panics: total.panics,
+        wall_s: start.elapsed().as_secs_f64(),
+    }
+}
 
+/// The V-s iteration for each degree of `opt.degrees`, starting from `v_start` (in the
+/// coordinates of `prob`) and warm-starting each degree from the previous best V.
+fn iterate_degrees(
+    prob: &Problem,
+    mut v_start: Poly,
+    opt: &RoaOptions,
+    progress: &mut impl FnMut(&IterationRecord),
+    history: &mut Vec<IterationRecord>,
+    total: &mut StepStats,
+) -> Option<Certified> {
+    let n = prob.n;
+    let mut best: Option<Certified> = None;
     // Work in coordinates where the certified ellipsoid has size ~1 (conditioning).
     let mut cur_prob = prob.clone();
     let first_beta = history.iter().map(|h| h.beta).fold(0.0, f64::max);
@@ -490,11 +501,11 @@ pub fn certify(
         }
         let Some((gc0, bc0, _, _)) = certify_v(prob, degree, &v_start, None, None, opt, &mut st)
         else {
-            accumulate(&mut total, &st);
+            accumulate(total, &st);
             break;
         };
         let Some(pos0) = steps::positivity(prob, &v_start, opt, &mut st) else {
-            accumulate(&mut total, &st);
+            accumulate(total, &st);
             break;
         };
         let mut cur = Certified {
@@ -591,21 +602,13 @@ pub fn certify(
                 }
             }
         }
-        accumulate(&mut total, &st);
+        accumulate(total, &st);
         if let Some(b) = &best {
             v_start = b.v.clone();
             cur_prob = b.problem.clone();
         }
     }
-    RoaResult {
-        best,
-        beta_lin,
-        gamma_lin,
-        history,
-        solves: total.solves,
-        panics: total.panics,
-        wall_s: start.elapsed().as_secs_f64(),
-    }
+    best
 }
 
 /// Keeps `cur` if it certifies a larger beta than `best`.

@@ -197,21 +197,16 @@ pub fn gamma_max_fixed(
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<f64> {
-    let n = prob.n;
-    let vdot_l2 = &v.lie_derivative(&prob.f) + &eps_norm(n, opt.eps_l2);
-    let mut prog = SosProgram::new(n);
-    let g = prog.new_scalar();
-    let mut h = AffPoly::from_poly(&(&(s2 * v) - &vdot_l2));
-    for (m, c) in s2.terms() {
-        h.add_term(m, &AffExpr::var(g, -c), 1.0);
-    }
-    prog.require_sos("gamma containment", h, Margin::Fixed(0.0));
-    prog.minimize(AffExpr::var(g, -1.0));
-    let (out, _, secs) = prog.solve(&opt.solver);
-    stats.record(&out, secs, max_gram(&prog));
-    out.solution()
-        .map(|y| y[g])
-        .filter(|g| g.is_finite() && *g > 0.0)
+    // (V - gamma) s2 - Vdot - l2 = [s2 V - Vdot - l2] - gamma s2
+    let vdot_l2 = &v.lie_derivative(&prob.f) + &eps_norm(prob.n, opt.eps_l2);
+    max_level_fixed(
+        prob,
+        &(&(s2 * v) - &vdot_l2),
+        s2,
+        "gamma containment",
+        opt,
+        stats,
+    )
 }
 
 /// Largest beta for which the beta containment holds with `s1` held fixed (one SDP).
@@ -224,20 +219,33 @@ pub fn beta_max_fixed(
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<f64> {
-    let n = prob.n;
-    let mut prog = SosProgram::new(n);
-    let b = prog.new_scalar();
-    let mut h = AffPoly::from_poly(&((-v).add_const(gamma) + &(s1 * &prob.shape_poly())));
-    for (m, c) in s1.terms() {
-        h.add_term(m, &AffExpr::var(b, -c), 1.0);
+    // (gamma - V) + (p - beta) s1 = [(gamma - V) + p s1] - beta s1
+    let base = (-v).add_const(gamma) + &(s1 * &prob.shape_poly());
+    max_level_fixed(prob, &base, s1, "beta containment", opt, stats)
+}
+
+/// Largest `L > 0` with `base - L * multiplier` SOS (one SDP), or `None`.
+fn max_level_fixed(
+    prob: &Problem,
+    base: &Poly,
+    multiplier: &Poly,
+    name: &str,
+    opt: &RoaOptions,
+    stats: &mut StepStats,
+) -> Option<f64> {
+    let mut prog = SosProgram::new(prob.n);
+    let level = prog.new_scalar();
+    let mut h = AffPoly::from_poly(base);
+    for (m, c) in multiplier.terms() {
+        h.add_term(m, &AffExpr::var(level, -c), 1.0);
     }
-    prog.require_sos("beta containment", h, Margin::Fixed(0.0));
-    prog.minimize(AffExpr::var(b, -1.0));
+    prog.require_sos(name, h, Margin::Fixed(0.0));
+    prog.minimize(AffExpr::var(level, -1.0));
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
     out.solution()
-        .map(|y| y[b])
-        .filter(|b| b.is_finite() && *b > 0.0)
+        .map(|y| y[level])
+        .filter(|l| l.is_finite() && *l > 0.0)
 }
 
 /// Positivity: `V - l1` is SOS.

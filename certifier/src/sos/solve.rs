@@ -170,11 +170,6 @@ impl SosProgram {
         (rows, cones, size)
     }
 
-    /// Sizes of the SDP this program compiles to.
-    pub fn size(&self) -> SdpSize {
-        self.compile().2
-    }
-
     /// Compiles and solves with Clarabel. Returns the outcome, the SDP size and the wall
     /// time of the solve (s).
     pub fn solve(&self, settings: &SolverSettings) -> (SolveOutcome, SdpSize, f64) {
