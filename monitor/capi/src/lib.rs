@@ -202,12 +202,17 @@ fn guard_code(s: GuardState) -> i32 {
     }
 }
 
+/// Whether `p` is 8-byte aligned (the storage types' alignment).
+fn aligned<T>(p: *const T) -> bool {
+    p.cast::<u64>().is_aligned()
+}
+
 /// The loaded monitor in `m`, if any.
 ///
 /// # Safety
 /// `m` is NULL or points to a valid, 8-byte aligned [`RoaguardMonitor`].
 unsafe fn loaded<'a>(m: *const RoaguardMonitor) -> Option<&'a Monitor> {
-    if m.is_null() || (m as usize) % 8 != 0 {
+    if m.is_null() || !aligned(m) {
         return None;
     }
     let slot = m as *const Slot;
@@ -237,7 +242,7 @@ pub unsafe extern "C" fn roaguard_monitor_load(
     if m.is_null() || bytes.is_null() {
         return ROAGUARD_E_NULL;
     }
-    if (m as usize) % 8 != 0 {
+    if !aligned(m) {
         return ROAGUARD_E_MISALIGNED;
     }
     let input = core::slice::from_raw_parts(bytes, len);
@@ -265,7 +270,7 @@ pub unsafe extern "C" fn roaguard_monitor_load(
 /// As [`roaguard_monitor_load`].
 #[no_mangle]
 pub unsafe extern "C" fn roaguard_monitor_unload(m: *mut RoaguardMonitor) {
-    if !m.is_null() && (m as usize) % 8 == 0 {
+    if !m.is_null() && aligned(m) {
         core::ptr::write_volatile(m as *mut u64, 0);
     }
 }
@@ -429,7 +434,7 @@ pub unsafe extern "C" fn roaguard_guard_init(
     if g.is_null() {
         return ROAGUARD_E_NULL;
     }
-    if (g as usize) % 8 != 0 {
+    if !aligned(g) {
         return ROAGUARD_E_MISALIGNED;
     }
     (g as *mut MaybeUninit<GuardSlot>).as_mut().map(|s| {
@@ -469,7 +474,7 @@ pub unsafe extern "C" fn roaguard_guard_reset(g: *mut RoaguardGuard) {
 /// # Safety
 /// As [`roaguard_guard_init`].
 unsafe fn guard_slot<'a>(g: *mut RoaguardGuard) -> Option<&'a mut GuardSlot> {
-    if g.is_null() || (g as usize) % 8 != 0 {
+    if g.is_null() || !aligned(g) {
         return None;
     }
     let slot = g as *mut GuardSlot;
