@@ -2,8 +2,11 @@
 //! certificate files and reports.
 #![deny(missing_docs)]
 
+pub mod bound;
 pub mod certificate;
+pub mod exact;
 pub mod plot;
 pub mod report;
 pub mod roa;
 pub mod sos;
+pub mod verify;

@@ -2,12 +2,14 @@
 
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
+use roaguard_certifier::bound::{monte_carlo_bound, BoundOptions};
 use roaguard_certifier::certificate::{
     build_certificate, certificate_v, read_certificate, write_atomic, write_certificate,
 };
 use roaguard_certifier::plot::{default_plane, plot_slice, SliceInput};
 use roaguard_certifier::report::{build_report, markdown};
 use roaguard_certifier::roa::{certify, LevelSearch, Problem, RoaOptions};
+use roaguard_certifier::verify::verify;
 use roaguard_models::modelfile::to_toml;
 use roaguard_models::sim::{simulate, PolyField, SimOptions};
 use roaguard_models::{builtin, load_model, PolyModel, BUILTIN_NAMES};
@@ -39,8 +41,48 @@ enum Command {
         /// Certificate file.
         file: PathBuf,
     },
+    /// Monte Carlo upper bound: search for divergent upsets on shrinking ellipsoids.
+    Bound(BoundArgs),
+    /// Prove a certificate's claims in exact arithmetic (exit code 0 only when verified).
+    Verify(VerifyArgs),
     /// Reproduce the seeds' lower-bound table (our beta beside the paper's).
     Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct VerifyArgs {
+    /// Certificate file.
+    file: PathBuf,
+    /// Built-in model name or model file (default: the built-in model the certificate names).
+    #[arg(long)]
+    model: Option<String>,
+    /// JSON report to write.
+    #[arg(long)]
+    report: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct BoundArgs {
+    /// Built-in model name or model file.
+    model: String,
+    /// Shape, as for `certify`. Default: the paper's shape.
+    #[arg(long)]
+    shape: Option<String>,
+    /// Simulation budget.
+    #[arg(long, default_value_t = 10_000)]
+    sims: usize,
+    /// Seed (the search is deterministic for a given seed).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// First level to try (default: 1, doubled until a divergent run is found).
+    #[arg(long)]
+    beta_start: Option<f64>,
+    /// Final time of each simulation (s).
+    #[arg(long, default_value_t = 30.0)]
+    t_end: f64,
+    /// JSON report to write.
+    #[arg(long)]
+    report: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -138,6 +180,8 @@ fn main() -> ExitCode {
         Command::Certify(a) => cmd_certify(a),
         Command::Inspect { file } => cmd_inspect(&file),
         Command::Bench(a) => cmd_bench(a),
+        Command::Bound(a) => cmd_bound(a),
+        Command::Verify(a) => cmd_verify(a),
     };
     match result {
         Ok(code) => code,
@@ -361,6 +405,146 @@ fn resolve_shape(m: &PolyModel, spec: Option<&str>) -> Result<(String, Vec<f64>)
                 .join(", ")
         )),
     }
+}
+
+fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
+    let cert = read_certificate(&a.file)?;
+    let spec = a
+        .model
+        .clone()
+        .unwrap_or_else(|| cert.model_name.to_string());
+    let model = load(&spec).map_err(|e| {
+        if a.model.is_none() {
+            format!(
+                "{e} (the certificate names model '{spec}'; pass --model FILE for a model file)"
+            )
+        } else {
+            e
+        }
+    })?;
+    let r = verify(&cert, &model)?;
+    println!(
+        "{}: model {} (fingerprint {})",
+        a.file.display(),
+        r.model,
+        if r.fingerprint_matches {
+            "matches"
+        } else {
+            "DOES NOT MATCH"
+        }
+    );
+    for c in &r.conditions {
+        if c.verified {
+            println!(
+                "  {:<18} proved: Gram {} x {}, lambda_min >= {:.3e} (||E||_F = {:.1e}){}",
+                c.name,
+                c.basis_size,
+                c.basis_size,
+                c.min_eig_lower,
+                c.residual_frobenius,
+                if c.name == "positivity" {
+                    ""
+                } else {
+                    ", multiplier SOS"
+                }
+            );
+        } else {
+            println!(
+                "  {:<18} NOT PROVED: {}",
+                c.name,
+                c.failure.as_deref().unwrap_or("unknown")
+            );
+        }
+    }
+    println!(
+        "  {} (gamma = {}, beta = {}) in {:.2} s",
+        if r.verified {
+            "VERIFIED"
+        } else {
+            "NOT VERIFIED"
+        },
+        r.gamma,
+        r.beta,
+        r.wall_s
+    );
+    if let Some(path) = &a.report {
+        let text = serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?;
+        write_atomic(path, text.as_bytes())
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    }
+    Ok(if r.verified {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+fn cmd_bound(a: BoundArgs) -> Result<ExitCode, String> {
+    let model = load(&a.model)?;
+    let (shape_name, shape) = resolve_shape(&model, a.shape.as_deref())?;
+    if let Some(b) = a.beta_start {
+        if !(b.is_finite() && b > 0.0) {
+            return Err(format!("--beta-start must be positive and finite, got {b}"));
+        }
+    }
+    let opt = BoundOptions {
+        sims: a.sims,
+        seed: a.seed,
+        beta_start: a.beta_start,
+        t_end: a.t_end,
+        ..BoundOptions::default()
+    };
+    let pb = ProgressBar::new(a.sims as u64);
+    pb.set_style(
+        ProgressStyle::with_template("[{elapsed_precise}] {bar:30} {pos}/{len} sims {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let r = monte_carlo_bound(&model, &shape, &opt, |sims, beta| {
+        pb.set_position(sims as u64);
+        if let Some(b) = beta {
+            pb.set_message(format!("beta_MC = {b:.5}"));
+        }
+    })?;
+    pb.finish_and_clear();
+    let paper = model
+        .published(&format!("beta_mc_{shape_name}"))
+        .or_else(|| model.published("beta_mc"));
+    match (r.beta_mc, &r.x_div_physical) {
+        (Some(b), Some(x)) => {
+            println!(
+                "{}: beta_MC = {b:.5} (paper {}) with shape {shape_name}",
+                model.name,
+                paper.map_or("-".to_string(), |p| format!("{p}"))
+            );
+            let names = model.state_names();
+            let parts: Vec<String> = names
+                .iter()
+                .zip(x)
+                .zip(&model.states)
+                .map(|((n, v), s)| format!("{n} = {v:.6} {}", s.unit))
+                .collect();
+            println!("  divergent initial condition: {}", parts.join(", "));
+        }
+        _ => println!(
+            "{}: no divergent run found in {} simulations (no upper bound)",
+            model.name, r.sims
+        ),
+    }
+    println!(
+        "  {} sims ({} divergent, {} undecided) in {:.2} s: {:.0} sims/s on {} threads",
+        r.sims, r.divergent_runs, r.undecided_runs, r.wall_s, r.sims_per_s, r.threads
+    );
+    if let Some(path) = &a.report {
+        let mut v = serde_json::to_value(&r).map_err(|e| e.to_string())?;
+        v["model"] = model.name.clone().into();
+        v["shape_name"] = shape_name.into();
+        v["beta_mc_paper"] = paper.into();
+        let text = serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?;
+        write_atomic(path, text.as_bytes())
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        eprintln!("report written: {}", path.display());
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn degrees_up_to(d: u32) -> Result<Vec<u32>, String> {

@@ -70,6 +70,12 @@ fn quadratic_and_quartic_certificates() {
     assert!(back.margin_gamma.passes());
     let v = certificate_v(&back);
     assert_eq!(v, b4.v);
+    // Every certificate the certifier writes passes the exact verifier.
+    for b in [b2, b4] {
+        let c = build_certificate(&model, b).unwrap();
+        let rep = roaguard_certifier::verify::verify(&c, &model).unwrap();
+        assert!(rep.verified, "degree {} not verified: {rep:?}", b.degree);
+    }
 
     // Claim 1: {x'Nx <= beta} inside {V <= gamma}, checked at random points.
     let n = 2;

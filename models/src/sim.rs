@@ -111,11 +111,14 @@ pub struct SimOptions {
     pub converge_radius: Vec<f64>,
     /// Record every accepted step.
     pub record: bool,
+    /// Give up (outcome [`Outcome::Undecided`]) after this many attempted steps: bounds the
+    /// cost of stiff runs that neither converge nor escape.
+    pub max_steps: usize,
 }
 
 impl SimOptions {
     /// Defaults for an `n`-state model: 30 s, rtol 1e-6, atol 1e-9, escape at 1e3,
-    /// convergence at 1e-6 (in the model's own units).
+    /// convergence at 1e-6 (in the model's own units), at most 200,000 steps.
     pub fn new(n: usize) -> SimOptions {
         SimOptions {
             t_end: 30.0,
@@ -125,6 +128,7 @@ impl SimOptions {
             escape_radius: vec![1e3; n],
             converge_radius: vec![1e-6; n],
             record: false,
+            max_steps: 200_000,
         }
     }
 }
@@ -213,6 +217,7 @@ pub fn simulate(f: &dyn Dynamics, x0: &[f64], opt: &SimOptions) -> SimResult {
     let mut k = vec![vec![0.0; n]; 7];
     let mut tmp = vec![0.0; n];
     let mut evaluations = 0;
+    let mut steps = 0usize;
     let mut traj = Vec::new();
     if opt.record {
         traj.push((t, x.clone()));
@@ -229,9 +234,10 @@ pub fn simulate(f: &dyn Dynamics, x0: &[f64], opt: &SimOptions) -> SimResult {
         if scaled_max(&x, &opt.converge_radius) < 1.0 {
             break Outcome::Converged;
         }
-        if t >= opt.t_end {
+        if t >= opt.t_end || steps >= opt.max_steps {
             break Outcome::Undecided;
         }
+        steps += 1;
         h = h.min(opt.t_end - t).min(opt.h_max);
         if h < 1e-12 {
             break Outcome::Blowup;

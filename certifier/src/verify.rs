@@ -1,0 +1,390 @@
+//! The independent verifier: from a certificate file and the model alone, prove the three
+//! claims of a region-of-attraction certificate in exact rational arithmetic.
+//!
+//! In the certificate's coordinates `z = T x` (x the deviation from trim, model units), with
+//! `f_z(z) = T f(T^-1 z)` and `p(z) = z' T^-T N T^-1 z` computed exactly (T^-1 by exact
+//! Gauss-Jordan), and `eps = 1e-6`:
+//! 1. positivity: `V - eps z'z` is SOS;
+//! 2. gamma containment: `(V - gamma) s2 - (grad V . f_z + eps z'z)` is SOS with `s2` SOS,
+//!    so `Vdot <= -eps |z|^2` on `{V <= gamma}`;
+//! 3. beta containment: `(gamma - V) + (p - beta) s1` is SOS with `s1` SOS, so
+//!    `{x'Nx <= beta}` lies in `{V <= gamma}`.
+//!
+//! The multipliers and Gram matrices are not in the file: the verifier finds them again
+//! with floating-point SDPs (V, gamma and beta held fixed), then discards every floating
+//! claim and proves each SOS condition exactly. For `P = m'Qm + R` (R the exact residual of
+//! the float Gram matrix `Q`), R is absorbed into `Q' = Q + E` (every monomial of R must be a
+//! product of two basis monomials), and `Q' >= 0` follows from `Q - cI > 0` (decided exactly
+//! by the leading principal minors) and `||E||_F <= c` (compared exactly). Multipliers are
+//! `m'(S + dI)m` with `S` the PSD projection of the solver's block and `d > 0`, proved
+//! positive definite the same way.
+
+use crate::exact::{gram_qpoly, inverse, positive_definite, rational, to_f64, QPoly, Rational};
+use crate::roa::steps::{s1_basis, s2_basis};
+use crate::roa::{Problem, RoaOptions};
+use crate::sos::check::{clip_psd, gram_poly, min_eigenvalue};
+use crate::sos::{AffPoly, Margin, SosProgram};
+use num_traits::Zero;
+use roaguard_models::{Mono, Poly, PolyModel};
+use roaguard_shared::Certificate;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+/// `eps` of `l1 = eps z'z` and `l2 = eps z'z` (the certifier's defaults).
+pub const EPS: f64 = 1e-6;
+
+/// The verdict on one SOS condition.
+#[derive(Clone, Debug, Serialize)]
+pub struct ConditionCheck {
+    /// `positivity`, `gamma containment` or `beta containment`.
+    pub name: String,
+    /// Proved exactly.
+    pub verified: bool,
+    /// Size of the Gram basis.
+    pub basis_size: usize,
+    /// A rigorous lower bound on the smallest eigenvalue of the exact Gram matrix
+    /// `c - ||E||_F` (rounded to f64 for the report); 0 when not verified.
+    pub min_eig_lower: f64,
+    /// `||E||_F` of the exact residual correction (rounded).
+    pub residual_frobenius: f64,
+    /// Whether the multiplier (if any) was proved SOS.
+    pub multiplier_sos: bool,
+    /// Why it failed, when it did.
+    pub failure: Option<String>,
+}
+
+/// The verifier's report.
+#[derive(Clone, Debug, Serialize)]
+pub struct VerifyReport {
+    /// Model name.
+    pub model: String,
+    /// The certificate's fingerprint matches the model's.
+    pub fingerprint_matches: bool,
+    /// Every condition proved.
+    pub verified: bool,
+    /// The three conditions.
+    pub conditions: Vec<ConditionCheck>,
+    /// Claimed levels.
+    pub gamma: f64,
+    /// Claimed beta (model coordinates).
+    pub beta: f64,
+    /// Wall time (s).
+    pub wall_s: f64,
+}
+
+/// The exact data of a certificate.
+struct ExactProblem {
+    n: usize,
+    v: QPoly,
+    f: Vec<QPoly>,
+    p: QPoly,
+    zz: QPoly,
+}
+
+fn exact_problem(cert: &Certificate, model: &PolyModel) -> Result<ExactProblem, String> {
+    let n = cert.dim();
+    if model.dim() != n {
+        return Err(format!(
+            "the certificate has {n} states, model '{}' has {}",
+            model.name,
+            model.dim()
+        ));
+    }
+    let t: Vec<Rational> = cert.transform.iter().map(|v| rational(*v)).collect();
+    let t_inv = inverse(&t, n).ok_or("the certificate's transform T is singular")?;
+    let fx: Vec<QPoly> = model.f.iter().map(QPoly::from_poly).collect();
+    let fx_z: Vec<QPoly> = fx.iter().map(|fi| fi.linear_change(&t_inv)).collect();
+    let f: Vec<QPoly> = (0..n)
+        .map(|i| {
+            let mut acc = QPoly::zero(n);
+            for (j, fj) in fx_z.iter().enumerate() {
+                acc = acc.add_scaled(fj, &t[i * n + j]);
+            }
+            acc
+        })
+        .collect();
+    let v = QPoly::from_poly(&crate::certificate::certificate_v(cert));
+    // p(z) = x'Nx at x = T^-1 z.
+    let mut px = QPoly::zero(n);
+    for i in 0..n {
+        for j in 0..n {
+            px.add_term(
+                Mono::var(i).mul(Mono::var(j)),
+                &rational(cert.shape[i * n + j]),
+            );
+        }
+    }
+    let p = px.linear_change(&t_inv);
+    let mut zz = QPoly::zero(n);
+    for i in 0..n {
+        zz.add_term(Mono::var(i).mul(Mono::var(i)), &rational(1.0));
+    }
+    Ok(ExactProblem { n, v, f, p, zz })
+}
+
+/// The outcome of the exact check of one SOS condition.
+struct Proof {
+    verified: bool,
+    min_eig_lower: f64,
+    residual_frobenius: f64,
+    failure: Option<String>,
+}
+
+/// Proves `p` SOS exactly from the float Gram matrix `q` over `basis`.
+fn prove_sos(p: &QPoly, basis: &[Mono], q: &[f64]) -> Proof {
+    let k = basis.len();
+    let n = p.nvars();
+    let fail = |msg: String| Proof {
+        verified: false,
+        min_eig_lower: 0.0,
+        residual_frobenius: f64::NAN,
+        failure: Some(msg),
+    };
+    if k == 0 {
+        return if p.terms().next().is_none() {
+            Proof {
+                verified: true,
+                min_eig_lower: f64::INFINITY,
+                residual_frobenius: 0.0,
+                failure: None,
+            }
+        } else {
+            fail("empty Gram basis for a non-zero polynomial".into())
+        };
+    }
+    // Float projection first (shrinks the residual), then everything exact.
+    let proj = project(&p.to_poly(), basis, q);
+    let qq: Vec<Rational> = proj.iter().map(|v| rational(*v)).collect();
+    let residual = p.sub(&gram_qpoly(basis, &qq, n));
+    let mut count: BTreeMap<Mono, usize> = BTreeMap::new();
+    for a in basis {
+        for b in basis {
+            *count.entry(a.mul(*b)).or_default() += 1;
+        }
+    }
+    let mut e_frob2 = Rational::zero();
+    for (m, r) in residual.terms() {
+        let Some(c) = count.get(m) else {
+            return fail(format!(
+                "the residual has a monomial (degree {}) that the Gram basis cannot produce",
+                m.degree()
+            ));
+        };
+        e_frob2 += r * r / Rational::from_integer((*c as i64).into());
+    }
+    let lam = min_eigenvalue(&proj, k);
+    if lam.is_nan() || lam <= 0.0 {
+        return fail(format!(
+            "the Gram matrix is not positive definite (lambda_min ~ {lam:.3e})"
+        ));
+    }
+    let e_frob = to_f64(&e_frob2).sqrt();
+    for frac in [0.5, 0.1, 0.01] {
+        let c = lam * frac;
+        let c_q = rational(c);
+        if e_frob2 > &c_q * &c_q {
+            continue;
+        }
+        let mut shifted = qq.clone();
+        for i in 0..k {
+            shifted[i * k + i] -= &c_q;
+        }
+        if positive_definite(&shifted, k).is_ok() {
+            return Proof {
+                verified: true,
+                min_eig_lower: (c - e_frob) * (1.0 - 1e-12),
+                residual_frobenius: e_frob,
+                failure: None,
+            };
+        }
+    }
+    fail(format!(
+        "no shift c with Q - cI > 0 and ||E||_F <= c (lambda_min ~ {lam:.3e}, ||E||_F ~ {e_frob:.3e})"
+    ))
+}
+
+/// The float projection of `q` onto `{Q : z'Qz = p}` used by the certifier's check.
+fn project(p: &Poly, basis: &[Mono], q: &[f64]) -> Vec<f64> {
+    let k = basis.len();
+    let residual = p - &gram_poly(basis, q, p.nvars());
+    let mut entries: BTreeMap<Mono, Vec<(usize, usize)>> = BTreeMap::new();
+    for i in 0..k {
+        for j in 0..k {
+            entries
+                .entry(basis[i].mul(basis[j]))
+                .or_default()
+                .push((i, j));
+        }
+    }
+    let mut out = q.to_vec();
+    for (m, c) in residual.terms() {
+        if let Some(e) = entries.get(&m) {
+            for (i, j) in e {
+                out[i * k + j] += c / e.len() as f64;
+            }
+        }
+    }
+    out
+}
+
+/// An exact SOS multiplier `m'(S + dI)m` from a solver block, with its PD proof.
+fn exact_multiplier(basis: &[Mono], block: &[f64], n: usize) -> (QPoly, bool) {
+    let k = basis.len();
+    let (s, _) = clip_psd(block, k);
+    let scale = (0..k)
+        .map(|i| s[i * k + i].abs())
+        .fold(0.0, f64::max)
+        .max(1e-300);
+    let d = 1e-12 * scale;
+    let mut sq: Vec<Rational> = s.iter().map(|v| rational(*v)).collect();
+    for i in 0..k {
+        sq[i * k + i] += rational(d);
+    }
+    let mut half = sq.clone();
+    for i in 0..k {
+        half[i * k + i] -= rational(d / 2.0);
+    }
+    let ok = positive_definite(&half, k).is_ok();
+    (gram_qpoly(basis, &sq, n), ok)
+}
+
+fn condition(name: &str, k: usize, proof: Proof, multiplier_sos: bool) -> ConditionCheck {
+    let mut failure = proof.failure;
+    if !multiplier_sos && failure.is_none() {
+        failure = Some("the multiplier is not provably SOS".into());
+    }
+    ConditionCheck {
+        name: name.into(),
+        verified: proof.verified && multiplier_sos,
+        basis_size: k,
+        min_eig_lower: proof.min_eig_lower,
+        residual_frobenius: proof.residual_frobenius,
+        multiplier_sos,
+        failure,
+    }
+}
+
+fn failed(name: &str, why: &str) -> ConditionCheck {
+    ConditionCheck {
+        name: name.into(),
+        verified: false,
+        basis_size: 0,
+        min_eig_lower: 0.0,
+        residual_frobenius: f64::NAN,
+        multiplier_sos: false,
+        failure: Some(why.into()),
+    }
+}
+
+/// Verifies `cert` against `model` (see the module docs).
+pub fn verify(cert: &Certificate, model: &PolyModel) -> Result<VerifyReport, String> {
+    let start = Instant::now();
+    let fingerprint_matches = cert.model_fingerprint == model.fingerprint();
+    let ex = exact_problem(cert, model)?;
+    let n = ex.n;
+    let opt = RoaOptions::default();
+    let v = ex.v.to_poly();
+    let vdeg = v.degree();
+    let gamma = rational(cert.gamma);
+    let beta = rational(cert.beta);
+    let eps_zz = {
+        let mut e = QPoly::zero(n);
+        for (m, c) in ex.zz.terms() {
+            e.add_term(*m, &(c * rational(EPS)));
+        }
+        e
+    };
+    let mut conditions = Vec::new();
+
+    // 1. Positivity.
+    {
+        let target = ex.v.sub(&eps_zz);
+        let mut prog = SosProgram::new(n);
+        let c = prog.require_sos(
+            "positivity",
+            AffPoly::from_poly(&target.to_poly()),
+            Margin::Fixed(0.0),
+        );
+        let (out, _, _) = prog.solve(&opt.solver);
+        conditions.push(match out.solution() {
+            Some(y) => {
+                let g = &prog.grams()[prog.constraints()[c].gram];
+                let proof = prove_sos(&target, &g.basis, &g.value(y));
+                condition("positivity", g.size(), proof, true)
+            }
+            None => failed("positivity", "no Gram matrix found (SDP not solved)"),
+        });
+    }
+
+    // The float problem the multiplier bases are chosen for.
+    let prob = Problem {
+        n,
+        f: ex.f.iter().map(QPoly::to_poly).collect(),
+        t: cert.transform.to_vec(),
+        t_inv: vec![0.0; n * n],
+        shape: cert.shape.to_vec(),
+        scale: 1.0,
+    };
+    let vdot = ex.v.lie_derivative(&ex.f);
+
+    // 2. Gamma containment: try the certifier's multiplier degrees, then 2 more.
+    let mut gamma_check = failed("gamma containment", "no multiplier found (SDP not solved)");
+    for extra in [if n <= 2 { 2 } else { 0 }, 2, 4] {
+        let basis = s2_basis(&prob, vdeg, extra);
+        let mut prog = SosProgram::new(n);
+        let (s2, g2) = prog.new_sos_poly(basis.clone(), Margin::Fixed(0.0));
+        let v_minus_g = v.add_const(-cert.gamma);
+        let vdot_l2 = &vdot.to_poly() + &eps_zz.to_poly();
+        let h = s2.mul_poly(&v_minus_g).sub(&AffPoly::from_poly(&vdot_l2));
+        let c = prog.require_sos("gamma containment", h, Margin::Fixed(0.0));
+        let (out, _, _) = prog.solve(&opt.solver);
+        let Some(y) = out.solution() else { continue };
+        let (s2q, s2_ok) = exact_multiplier(&basis, &prog.grams()[g2].value(y), n);
+        let target = s2q
+            .mul(&ex.v.add_const(&-gamma.clone()))
+            .sub(&vdot.add(&eps_zz));
+        let g = &prog.grams()[prog.constraints()[c].gram];
+        let proof = prove_sos(&target, &g.basis, &g.value(y));
+        gamma_check = condition("gamma containment", g.size(), proof, s2_ok);
+        if gamma_check.verified {
+            break;
+        }
+    }
+    conditions.push(gamma_check);
+
+    // 3. Beta containment.
+    {
+        let basis = s1_basis(&prob, vdeg);
+        let mut prog = SosProgram::new(n);
+        let (s1, g1) = prog.new_sos_poly(basis.clone(), Margin::Fixed(0.0));
+        let g_minus_v = (-&v).add_const(cert.gamma);
+        let p_minus_b = ex.p.to_poly().add_const(-cert.beta);
+        let h = AffPoly::from_poly(&g_minus_v).add(&s1.mul_poly(&p_minus_b));
+        let c = prog.require_sos("beta containment", h, Margin::Fixed(0.0));
+        let (out, _, _) = prog.solve(&opt.solver);
+        conditions.push(match out.solution() {
+            Some(y) => {
+                let (s1q, s1_ok) = exact_multiplier(&basis, &prog.grams()[g1].value(y), n);
+                let target = QPoly::zero(n)
+                    .sub(&ex.v)
+                    .add_const(&gamma)
+                    .add(&s1q.mul(&ex.p.add_const(&-beta.clone())));
+                let g = &prog.grams()[prog.constraints()[c].gram];
+                let proof = prove_sos(&target, &g.basis, &g.value(y));
+                condition("beta containment", g.size(), proof, s1_ok)
+            }
+            None => failed("beta containment", "no multiplier found (SDP not solved)"),
+        });
+    }
+    let verified = fingerprint_matches && conditions.iter().all(|c| c.verified);
+    Ok(VerifyReport {
+        model: model.name.clone(),
+        fingerprint_matches,
+        verified,
+        conditions,
+        gamma: cert.gamma,
+        beta: cert.beta,
+        wall_s: start.elapsed().as_secs_f64(),
+    })
+}

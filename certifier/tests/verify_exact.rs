@@ -1,0 +1,88 @@
+//! The exact verifier on committed certificates (written by `roaguard certify`): they
+//! verify, and tampered ones (re-encoded with a valid CRC) do not.
+
+use roaguard_certifier::certificate::read_certificate;
+use roaguard_certifier::verify::verify;
+use roaguard_shared::Certificate;
+use std::path::Path;
+
+fn fixture(name: &str) -> Certificate {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/fixtures")
+        .join(name);
+    read_certificate(&p).unwrap()
+}
+
+fn verified(c: &Certificate) -> bool {
+    let model = roaguard_models::builtin(&c.model_name).unwrap();
+    verify(c, &model).unwrap().verified
+}
+
+#[test]
+fn committed_certificates_verify() {
+    for f in [
+        "gtm-sp-cubic-N1-deg4.cert",
+        "gtm-sp-cubic-N1-deg6.cert",
+        "gtm-long-deg2.cert",
+        "f18-baseline-deg2.cert",
+    ] {
+        let c = fixture(f);
+        let model = roaguard_models::builtin(&c.model_name).unwrap();
+        let r = verify(&c, &model).unwrap();
+        assert!(r.verified, "{f}: {r:?}");
+        for cond in &r.conditions {
+            assert!(
+                cond.min_eig_lower > 0.0 && cond.residual_frobenius < 1e-12,
+                "{f}: {cond:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn raised_levels_fail() {
+    for f in ["gtm-sp-cubic-N1-deg4.cert", "gtm-long-deg2.cert"] {
+        let c = fixture(f);
+        let mut g = c.clone();
+        g.gamma *= 1.01;
+        assert!(!verified(&g), "{f}: gamma raised by 1% still verified");
+        // Beyond the Monte Carlo bound (1.766 for the short period with N1, 3.749 for
+        // gtm-long): there is a divergent initial condition inside the ellipsoid.
+        let mut b = c.clone();
+        b.beta = if f.starts_with("gtm-sp") { 1.77 } else { 3.76 };
+        assert!(
+            !verified(&b),
+            "{f}: beta above the true bound still verified"
+        );
+    }
+}
+
+#[test]
+fn changed_v_coefficient_fails() {
+    // The short-period quartic: each quadratic coefficient of V raised by 1e-3 relative
+    // (the certified gamma and beta are maximal for V, so either containment breaks).
+    let c = fixture("gtm-sp-cubic-N1-deg4.cert");
+    assert!(verified(&c));
+    let mut failures = 0;
+    for k in 0..3 {
+        let mut t = c.clone();
+        t.v_coeffs[k] *= 1.0 + 1e-3;
+        let ok = verified(&t);
+        eprintln!("coefficient {k} raised by 1e-3: verified = {ok}");
+        if !ok {
+            failures += 1;
+        }
+    }
+    assert_eq!(
+        failures, 3,
+        "a quadratic coefficient change of 1e-3 was not caught"
+    );
+}
+
+#[test]
+fn wrong_model_is_reported() {
+    let c = fixture("gtm-sp-cubic-N1-deg4.cert");
+    let other = roaguard_models::builtin("gtm-sp-linear").unwrap();
+    let r = verify(&c, &other).unwrap();
+    assert!(!r.fingerprint_matches && !r.verified);
+}
