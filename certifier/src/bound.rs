@@ -7,8 +7,11 @@
 //! goes on at `0.995` of it. A confirmed divergent `x_div` proves that no ellipsoid
 //! `{x'Nx <= beta}` with `beta >= p(x_div)` lies in the region of attraction.
 //!
-//! Deterministic for a given seed: sample `i` draws from its own generator seeded by
-//! `(seed, i)`, batches run in parallel (rayon) and are reduced in sample order.
+//! Once a divergent point is known, half of each batch is drawn near its direction (a
+//! local search; every bound is still a confirmed divergent point, so this only changes
+//! how fast the bound tightens). Deterministic for a given seed: sample `i` draws from its
+//! own generator seeded by `(seed, i)`, batches run in parallel (rayon) and are reduced in
+//! sample order.
 
 use nalgebra::DMatrix;
 use rand::{Rng, SeedableRng};
@@ -33,6 +36,12 @@ pub struct BoundOptions {
     pub batch: usize,
     /// Final time of each simulation (s).
     pub t_end: f64,
+    /// Fraction of each batch drawn near the best divergent direction found so far (a
+    /// Gaussian perturbation of it on the unit sphere of the shape, standard deviation
+    /// [`BoundOptions::local_spread`]); the rest is uniform on the boundary.
+    pub local_fraction: f64,
+    /// See `local_fraction`.
+    pub local_spread: f64,
 }
 
 impl Default for BoundOptions {
@@ -43,6 +52,8 @@ impl Default for BoundOptions {
             beta_start: None,
             batch: 256,
             t_end: 30.0,
+            local_fraction: 0.5,
+            local_spread: 0.1,
         }
     }
 }
@@ -140,7 +151,9 @@ pub fn monte_carlo_bound(
     let mut sim_opt = SimOptions::new(n);
     sim_opt.t_end = opt.t_end;
     sim_opt.record = true;
-    sim_opt.max_steps = 20_000;
+    sim_opt.max_steps = 5_000;
+    // Error control alone sets the step (the default 0.1 s cap only slows slow modes).
+    sim_opt.h_max = 1.0;
     let trim = model.trim();
     let run = |x0: &[f64]| -> Run {
         let r = simulate(&field, x0, &sim_opt);
@@ -161,12 +174,24 @@ pub fn monte_carlo_bound(
             lowest,
         }
     };
-    let sample = |i: u64, beta: f64| -> Vec<f64> {
+    let l_t = chol.l().transpose();
+    // Unit direction (in the shape's whitened coordinates) of a deviation x.
+    let direction = |x: &[f64]| -> Vec<f64> {
+        let u = &l_t * nalgebra::DVector::from_column_slice(x);
+        let norm = u.norm().max(1e-300);
+        u.iter().map(|v| v / norm).collect()
+    };
+    let sample = |i: u64, beta: f64, near: Option<&[f64]>| -> Vec<f64> {
         let mut rng = ChaCha8Rng::seed_from_u64(opt.seed);
         rng.set_stream(i);
-        let u: Vec<f64> = (0..n)
+        let mut u: Vec<f64> = (0..n)
             .map(|_| rng.sample::<f64, _>(StandardNormal))
             .collect();
+        if let Some(d) = near {
+            u.iter_mut()
+                .zip(d)
+                .for_each(|(ui, di)| *ui = di + opt.local_spread * *ui);
+        }
         let norm = u.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-300);
         let u = nalgebra::DVector::from_iterator(n, u.iter().map(|v| v / norm));
         (&l_inv_t * u * beta.sqrt()).iter().copied().collect()
@@ -193,7 +218,16 @@ pub fn monte_carlo_bound(
         let count = batch.min(opt.sims - out.sims);
         let idx: Vec<u64> = (next_index..next_index + count as u64).collect();
         next_index += count as u64;
-        let runs: Vec<Run> = idx.par_iter().map(|&i| run(&sample(i, beta_try))).collect();
+        let best_dir = out.x_div_deviation.as_deref().map(direction);
+        let local = (opt.local_fraction.clamp(0.0, 1.0) * count as f64) as usize;
+        let runs: Vec<Run> = idx
+            .par_iter()
+            .enumerate()
+            .map(|(j, &i)| {
+                let near = if j < local { best_dir.as_deref() } else { None };
+                run(&sample(i, beta_try, near))
+            })
+            .collect();
         out.sims += count;
         let mut found_in_batch = false;
         for r in runs {

@@ -56,24 +56,41 @@ impl Dynamics for PolyField {
         self.n
     }
     fn rhs(&self, x: &[f64], dx: &mut [f64]) {
+        // Small tables live on the stack (no allocation per evaluation); large ones fall
+        // back to the heap.
+        const POW_CAP: usize = crate::mono::MAX_VARS * 16;
+        const VAL_CAP: usize = 512;
         let n = self.n;
         let stride = self.max_exp as usize + 1;
-        let mut pow = vec![1.0; n * stride];
+        let mut pow_stack = [0.0f64; POW_CAP];
+        let mut pow_heap = Vec::new();
+        let pow: &mut [f64] = if n * stride <= POW_CAP {
+            &mut pow_stack[..n * stride]
+        } else {
+            pow_heap.resize(n * stride, 0.0);
+            &mut pow_heap
+        };
         for i in 0..n {
+            pow[i * stride] = 1.0;
             for e in 1..stride {
                 pow[i * stride + e] = pow[i * stride + e - 1] * x[i];
             }
         }
-        let vals: Vec<f64> = self
-            .monos
-            .iter()
-            .map(|m| {
-                m.iter()
-                    .enumerate()
-                    .map(|(i, &e)| pow[i * stride + e as usize])
-                    .product()
-            })
-            .collect();
+        let mut val_stack = [0.0f64; VAL_CAP];
+        let mut val_heap = Vec::new();
+        let vals: &mut [f64] = if self.monos.len() <= VAL_CAP {
+            &mut val_stack[..self.monos.len()]
+        } else {
+            val_heap.resize(self.monos.len(), 0.0);
+            &mut val_heap
+        };
+        for (v, m) in vals.iter_mut().zip(&self.monos) {
+            *v = m
+                .iter()
+                .enumerate()
+                .map(|(i, &e)| pow[i * stride + e as usize])
+                .product();
+        }
         dx.iter_mut().for_each(|d| *d = 0.0);
         for &(i, k, c) in &self.terms {
             dx[i] += c * vals[k];
@@ -216,6 +233,7 @@ pub fn simulate(f: &dyn Dynamics, x0: &[f64], opt: &SimOptions) -> SimResult {
     let mut h = 1e-3f64.min(opt.h_max);
     let mut k = vec![vec![0.0; n]; 7];
     let mut tmp = vec![0.0; n];
+    let mut xnew = vec![0.0; n];
     let mut evaluations = 0;
     let mut steps = 0usize;
     let mut traj = Vec::new();
@@ -256,7 +274,6 @@ pub fn simulate(f: &dyn Dynamics, x0: &[f64], opt: &SimOptions) -> SimResult {
         evaluations += 6;
         // 5th-order solution is the last stage point (FSAL); error from B5 - B4.
         let mut err: f64 = 0.0;
-        let mut xnew = vec![0.0; n];
         for i in 0..n {
             let mut y5 = x[i];
             let mut e = 0.0;
@@ -270,7 +287,7 @@ pub fn simulate(f: &dyn Dynamics, x0: &[f64], opt: &SimOptions) -> SimResult {
         }
         if err <= 1.0 {
             t += h;
-            x = xnew;
+            std::mem::swap(&mut x, &mut xnew);
             let (first, rest) = k.split_at_mut(1);
             first[0].copy_from_slice(&rest[5]);
             if opt.record {
