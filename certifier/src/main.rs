@@ -6,7 +6,7 @@ use roaguard_certifier::bound::{monte_carlo_bound, BoundOptions};
 use roaguard_certifier::certificate::{
     build_certificate, certificate_v, read_certificate, write_atomic, write_certificate,
 };
-use roaguard_certifier::plot::{default_plane, plot_slice, SliceInput};
+use roaguard_certifier::plot::{default_plane, plot_history, plot_slice, HistoryPoint, SliceInput};
 use roaguard_certifier::report::{build_report, markdown};
 use roaguard_certifier::roa::{certify, LevelSearch, Problem, RoaOptions};
 use roaguard_certifier::verify::verify;
@@ -45,8 +45,34 @@ enum Command {
     Bound(BoundArgs),
     /// Prove a certificate's claims in exact arithmetic (exit code 0 only when verified).
     Verify(VerifyArgs),
+    /// Draw a certificate: a slice with the Monte Carlo bound, and the convergence history.
+    Plot(PlotArgs),
     /// Reproduce the seeds' lower-bound table (our beta beside the paper's).
     Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct PlotArgs {
+    /// Certificate file.
+    file: PathBuf,
+    /// Built-in model name or model file (default: the built-in model the certificate names).
+    #[arg(long)]
+    model: Option<String>,
+    /// JSON report of `roaguard bound` (Monte Carlo ellipse and divergent point).
+    #[arg(long)]
+    bound: Option<PathBuf>,
+    /// JSON report of `roaguard certify` (for the convergence history).
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// States on the axes, e.g. `alpha,q` (default: alpha-q, or beta-alpha for the F/A-18).
+    #[arg(long, value_delimiter = ',')]
+    plane: Option<Vec<String>>,
+    /// Slice figure (SVG) to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// Convergence-history figure (SVG) to write (needs --report).
+    #[arg(long)]
+    history: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -182,6 +208,7 @@ fn main() -> ExitCode {
         Command::Bench(a) => cmd_bench(a),
         Command::Bound(a) => cmd_bound(a),
         Command::Verify(a) => cmd_verify(a),
+        Command::Plot(a) => cmd_plot(a),
     };
     match result {
         Ok(code) => code,
@@ -405,6 +432,130 @@ fn resolve_shape(m: &PolyModel, spec: Option<&str>) -> Result<(String, Vec<f64>)
                 .join(", ")
         )),
     }
+}
+
+/// The model a certificate names, or the one given with `--model`.
+fn certificate_model(
+    cert: &roaguard_shared::Certificate,
+    given: Option<&str>,
+) -> Result<PolyModel, String> {
+    let spec = given.map_or_else(|| cert.model_name.to_string(), str::to_string);
+    let model = load(&spec).map_err(|e| {
+        if given.is_none() {
+            format!(
+                "{e} (the certificate names model '{spec}'; pass --model FILE for a model file)"
+            )
+        } else {
+            e
+        }
+    })?;
+    if model.fingerprint() != cert.model_fingerprint {
+        eprintln!(
+            "warning: model '{}' has fingerprint {:016x}, the certificate was computed for {:016x}",
+            model.name,
+            model.fingerprint(),
+            cert.model_fingerprint
+        );
+    }
+    Ok(model)
+}
+
+fn read_json(path: &Path) -> Result<serde_json::Value, String> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    serde_json::from_str(&text).map_err(|e| format!("{}: not valid JSON: {e}", path.display()))
+}
+
+fn cmd_plot(a: PlotArgs) -> Result<ExitCode, String> {
+    let cert = read_certificate(&a.file)?;
+    let model = certificate_model(&cert, a.model.as_deref())?;
+    let scale = 1.0;
+    let problem = Problem::with_transform(&model, &cert.transform, &cert.shape, scale)?;
+    let plane = match &a.plane {
+        None => default_plane(&model),
+        Some(names) => {
+            let idx = |s: &str| {
+                model
+                    .states
+                    .iter()
+                    .position(|st| st.name == s)
+                    .ok_or_else(|| {
+                        format!(
+                            "--plane: model '{}' has no state '{s}' (states: {})",
+                            model.name,
+                            model.state_names().join(", ")
+                        )
+                    })
+            };
+            match names.as_slice() {
+                [x, y] if x != y => (idx(x)?, idx(y)?),
+                _ => return Err("--plane needs two different state names, e.g. alpha,q".into()),
+            }
+        }
+    };
+    let (mut beta_upper, mut divergent) = (None, None);
+    if let Some(b) = &a.bound {
+        let j = read_json(b)?;
+        if j["model"].as_str() != Some(model.name.as_str()) {
+            return Err(format!(
+                "{}: a bound for model {}, the certificate is for {}",
+                b.display(),
+                j["model"],
+                model.name
+            ));
+        }
+        beta_upper = j["beta_mc"].as_f64();
+        divergent = j["x_div_deviation"]
+            .as_array()
+            .map(|v| v.iter().filter_map(|x| x.as_f64()).collect::<Vec<f64>>())
+            .filter(|v| v.len() == model.dim());
+    }
+    let v = certificate_v(&cert);
+    let input = SliceInput {
+        model: &model,
+        problem: &problem,
+        v: Some((&v, cert.gamma)),
+        beta: cert.beta,
+        beta_upper,
+        divergent,
+        plane,
+        title: format!(
+            "{}: certified region (degree {}), slice through trim",
+            model.name, cert.v_degree_hi
+        ),
+    };
+    plot_slice(&a.out, &input)?;
+    eprintln!("plot written: {}", a.out.display());
+    if let Some(h) = &a.history {
+        let r = a
+            .report
+            .as_ref()
+            .ok_or("--history needs --report (the JSON report of roaguard certify)")?;
+        let j = read_json(r)?;
+        let points: Vec<HistoryPoint> = j["history"]
+            .as_array()
+            .ok_or_else(|| format!("{}: no 'history' array", r.display()))?
+            .iter()
+            .enumerate()
+            .filter_map(|(k, e)| {
+                Some(HistoryPoint {
+                    step: k + 1,
+                    degree: e["degree"].as_u64()? as u32,
+                    beta: e["best_beta"].as_f64()?,
+                })
+            })
+            .collect();
+        let paper = j["paper"]["beta_lower"].as_f64();
+        plot_history(
+            h,
+            &format!("{}: certified beta over the V-s iterations", model.name),
+            &points,
+            beta_upper,
+            paper,
+        )?;
+        eprintln!("plot written: {}", h.display());
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
@@ -667,6 +818,7 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
             v: best.map(|b| (&b.v, b.gamma.gamma)),
             beta: rep.beta,
             beta_upper: rep.paper.beta_mc,
+            divergent: None,
             plane: default_plane(&run.model),
             title: format!(
                 "{}: certified region (degree {}), slice through trim",

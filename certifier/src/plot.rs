@@ -41,6 +41,9 @@ pub struct SliceInput<'a> {
     pub beta: f64,
     /// A Monte Carlo (or paper) upper bound to draw as a dashed ellipse.
     pub beta_upper: Option<f64>,
+    /// A divergent initial condition (deviation from trim, model units), drawn projected
+    /// onto the plane.
+    pub divergent: Option<Vec<f64>>,
     /// States on the horizontal and vertical axes.
     pub plane: (usize, usize),
     /// Title.
@@ -166,10 +169,12 @@ pub fn plot_slice(path: &Path, inp: &SliceInput) -> Result<(), String> {
             trajectories.push((ok, res.trajectory.iter().map(|(_, x)| to_disp(x)).collect()));
         }
     }
+    let marks: Vec<(f64, f64)> = inp.divergent.iter().map(|d| to_disp(d)).collect();
     let all: Vec<(f64, f64)> = inner
         .iter()
         .chain(outer.iter().flatten())
         .chain(level.iter().flatten())
+        .chain(marks.iter())
         .copied()
         .collect();
     let xmax = all.iter().map(|p| p.0.abs()).fold(0.0, f64::max) * 1.3;
@@ -260,10 +265,135 @@ pub fn plot_slice(path: &Path, inp: &SliceInput) -> Result<(), String> {
             6,
             BLACK.stroke_width(2),
         )))
-        .map_err(|e| err(&e))?;
+        .map_err(|e| err(&e))?
+        .label("trim")
+        .legend(|(x, y)| Cross::new((x + 10, y), 4, BLACK.stroke_width(2)));
+    if let Some(d) = &inp.divergent {
+        let (a, b) = to_disp(d);
+        let what = if n > 2 {
+            "divergent initial condition (projected)"
+        } else {
+            "divergent initial condition"
+        };
+        chart
+            .draw_series(std::iter::once(TriangleMarker::new(
+                (a.clamp(-xmax, xmax), b.clamp(-ymax, ymax)),
+                7,
+                RED.filled(),
+            )))
+            .map_err(|e| err(&e))?
+            .label(what)
+            .legend(|(x, y)| TriangleMarker::new((x + 10, y), 5, RED.filled()));
+    }
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
+
+/// One point of a convergence history: the iteration number counted over all degrees, the
+/// degree, and the certified beta (model coordinates).
+#[derive(Clone, Copy, Debug)]
+pub struct HistoryPoint {
+    /// Iteration, counted over all degrees from 1.
+    pub step: usize,
+    /// Lyapunov degree.
+    pub degree: u32,
+    /// Best certified beta so far.
+    pub beta: f64,
+}
+
+/// Draws the convergence history of the certified beta against the upper bound (as 004
+/// Fig 3): one line per Lyapunov degree, the Monte Carlo bound dashed, the paper's lower
+/// bound dotted.
+pub fn plot_history(
+    path: &Path,
+    title: &str,
+    points: &[HistoryPoint],
+    beta_upper: Option<f64>,
+    beta_paper: Option<f64>,
+) -> Result<(), String> {
+    let err = |e: &dyn std::fmt::Display| format!("{}: cannot draw: {e}", path.display());
+    if points.is_empty() {
+        return Err(format!("{}: no iterations to draw", path.display()));
+    }
+    let last = points.iter().map(|p| p.step).max().unwrap_or(1) as f64;
+    let top = points
+        .iter()
+        .map(|p| p.beta)
+        .chain(beta_upper)
+        .chain(beta_paper)
+        .fold(0.0, f64::max)
+        * 1.1;
+    let root = SVGBackend::new(path, (820, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(20)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..last + 1.0, 0.0..top)
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("V-s iteration (all degrees)")
+        .y_desc("certified beta (x'Nx <= beta)")
+        .draw()
+        .map_err(|e| err(&e))?;
+    let colors = [BLUE, GREEN, MAGENTA, CYAN];
+    let mut degrees: Vec<u32> = points.iter().map(|p| p.degree).collect();
+    degrees.dedup();
+    for (k, d) in degrees.iter().enumerate() {
+        let c = colors[k % colors.len()];
+        let line: Vec<(f64, f64)> = points
+            .iter()
+            .filter(|p| p.degree == *d)
+            .map(|p| (p.step as f64, p.beta))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(line.clone(), c.stroke_width(2)))
+            .map_err(|e| err(&e))?
+            .label(format!("degree {d}"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        chart
+            .draw_series(line.iter().map(|p| Circle::new(*p, 2, c.filled())))
+            .map_err(|e| err(&e))?;
+    }
+    let hline = |y: f64| -> Vec<Vec<(f64, f64)>> {
+        let segs = 60;
+        (0..segs)
+            .step_by(2)
+            .map(|k| {
+                let a = (last + 1.0) * k as f64 / segs as f64;
+                let b = (last + 1.0) * (k + 1) as f64 / segs as f64;
+                vec![(a, y), (b, y)]
+            })
+            .collect()
+    };
+    for (value, color, label) in [
+        (beta_upper, RED, "Monte Carlo upper bound"),
+        (beta_paper, RGBColor(110, 110, 110), "paper's lower bound"),
+    ] {
+        let Some(y) = value else { continue };
+        for (k, seg) in hline(y).into_iter().enumerate() {
+            let s = chart
+                .draw_series(LineSeries::new(seg, color.stroke_width(2)))
+                .map_err(|e| err(&e))?;
+            if k == 0 {
+                s.label(format!("{label} {y:.4}")).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+            }
+        }
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .draw()

@@ -318,14 +318,7 @@ pub fn verify(cert: &Certificate, model: &PolyModel) -> Result<VerifyReport, Str
     }
 
     // The float problem the multiplier bases are chosen for.
-    let prob = Problem {
-        n,
-        f: ex.f.iter().map(QPoly::to_poly).collect(),
-        t: cert.transform.to_vec(),
-        t_inv: vec![0.0; n * n],
-        shape: cert.shape.to_vec(),
-        scale: 1.0,
-    };
+    let prob = Problem::with_transform(model, &cert.transform, &cert.shape, 1.0)?;
     let vdot = ex.v.lie_derivative(&ex.f);
 
     // 2. Gamma containment: try the certifier's multiplier degrees, then 2 more.

@@ -134,3 +134,81 @@ fn export_then_certify_from_file_and_simulate() {
     assert!(text.lines().count() > 10);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn bound_verify_and_plot_a_committed_certificate() {
+    let dir = std::env::temp_dir().join(format!("roaguard-cli-bvp-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let fixture = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/fixtures/gtm-sp-cubic-N1-deg4.cert");
+    let bound = dir.join("bound.json");
+    let out = roaguard()
+        .args([
+            "bound",
+            "gtm-sp-cubic",
+            "--shape",
+            "N1",
+            "--sims",
+            "2000",
+            "--report",
+        ])
+        .arg(&bound)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&std::fs::read(&bound).unwrap()).unwrap();
+    assert!(j["beta_mc"].as_f64().unwrap() > 1.7617);
+    assert_eq!(j["x_div_physical"].as_array().unwrap().len(), 2);
+
+    let out = roaguard().arg("verify").arg(&fixture).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success() && text.contains("VERIFIED"), "{text}");
+
+    // A certificate whose gamma was raised (re-encoded, valid CRC) exits non-zero.
+    let mut c = roaguard_certifier::certificate::read_certificate(&fixture).unwrap();
+    c.gamma *= 1.02;
+    let bad = dir.join("raised.cert");
+    roaguard_certifier::certificate::write_certificate(&bad, &c).unwrap();
+    let out = roaguard().arg("verify").arg(&bad).output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("NOT VERIFIED"));
+
+    let svg = dir.join("slice.svg");
+    let out = roaguard()
+        .arg("plot")
+        .arg(&fixture)
+        .arg("--bound")
+        .arg(&bound)
+        .arg("--out")
+        .arg(&svg)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.contains("divergent initial condition") && text.contains("upper bound"));
+    // A bound for another model is refused with the file named.
+    let out = roaguard()
+        .args(["plot"])
+        .arg(&fixture)
+        .args(["--model", "gtm-sp-linear", "--bound"])
+        .arg(&bound)
+        .arg("--out")
+        .arg(dir.join("x.svg"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    std::fs::remove_dir_all(&dir).ok();
+}

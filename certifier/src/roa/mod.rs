@@ -119,18 +119,7 @@ impl Problem {
         }
         let t = linear::sqrt_factor(shape, n).ok_or("the shape matrix is not positive definite")?;
         let t_inv = linear::inverse(&t, n).ok_or("the shape matrix is singular")?;
-        let fx: Vec<Poly> = model.f.iter().map(|p| p.linear_change(&t_inv)).collect();
-        let f = (0..n)
-            .map(|i| {
-                let mut acc = Poly::zero(n);
-                for (j, fj) in fx.iter().enumerate() {
-                    if t[i * n + j] != 0.0 {
-                        acc = &acc + &fj.scale(t[i * n + j]);
-                    }
-                }
-                acc
-            })
-            .collect();
+        let f = transformed_field(&model.f, &t, &t_inv);
         Ok(Problem {
             n,
             f,
@@ -138,6 +127,30 @@ impl Problem {
             t_inv,
             shape: shape.to_vec(),
             scale: 1.0,
+        })
+    }
+
+    /// The problem in the coordinates `z = T x` of a given transform (for example a
+    /// certificate's), with `p(x) = x'Nx`; `scale` is `s` in `T'T = N / s`.
+    pub fn with_transform(
+        model: &PolyModel,
+        t: &[f64],
+        shape: &[f64],
+        scale: f64,
+    ) -> Result<Problem, String> {
+        let n = model.dim();
+        if t.len() != n * n || shape.len() != n * n {
+            return Err(format!("transform and shape must have {} entries", n * n));
+        }
+        let t_inv = linear::inverse(t, n).ok_or("the transform T is singular")?;
+        let f = transformed_field(&model.f, t, &t_inv);
+        Ok(Problem {
+            n,
+            f,
+            t: t.to_vec(),
+            t_inv,
+            shape: shape.to_vec(),
+            scale,
         })
     }
 
@@ -193,6 +206,23 @@ impl Problem {
     pub fn linearization(&self) -> Vec<f64> {
         roaguard_models::poly::jacobian_at(&self.f, &vec![0.0; self.n])
     }
+}
+
+/// `zdot = T f(T^-1 z)` for the field `f` in `x`.
+fn transformed_field(f: &[Poly], t: &[f64], t_inv: &[f64]) -> Vec<Poly> {
+    let n = f.len();
+    let fx: Vec<Poly> = f.iter().map(|p| p.linear_change(t_inv)).collect();
+    (0..n)
+        .map(|i| {
+            let mut acc = Poly::zero(n);
+            for (j, fj) in fx.iter().enumerate() {
+                if t[i * n + j] != 0.0 {
+                    acc = &acc + &fj.scale(t[i * n + j]);
+                }
+            }
+            acc
+        })
+        .collect()
 }
 
 /// One V-s iteration, for the history.
