@@ -24,9 +24,11 @@
 )]
 
 mod guard;
+mod schedule;
 
 pub use guard::{Guard, GuardState};
 pub use roaguard_shared::CertError;
+pub use schedule::{ScheduleError, ScheduledSet};
 
 use roaguard_shared::{decode, monomials, Certificate, MAX_MATRIX, MAX_STATES, MAX_TERMS};
 

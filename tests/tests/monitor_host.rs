@@ -32,6 +32,25 @@ fn fixture() -> &'static Fixture {
     })
 }
 
+/// A deliberately early quadratic certificate (6 iterations, beta about 1.4 against the
+/// true 1.766): its boundary leaves room to cross it and come back inside the validity box.
+fn early_quadratic() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| {
+        let model = roaguard_models::builtin("gtm-sp-cubic").unwrap();
+        let prob = Problem::new(&model, &model.shape("N1").unwrap().matrix).unwrap();
+        let opt = RoaOptions {
+            degrees: vec![2],
+            max_iterations: 6,
+            ..RoaOptions::default()
+        };
+        let r = certify(&prob, &opt, |_| {});
+        let cert = build_certificate(&model, r.best.as_ref().unwrap()).unwrap();
+        let bytes = to_bytes(&cert);
+        Fixture { model, cert, bytes }
+    })
+}
+
 fn lcg(state: &mut u64) -> f64 {
     *state = state
         .wrapping_mul(6364136223846793005)
@@ -173,4 +192,148 @@ fn corrupted_or_foreign_certificates_are_rejected() {
             roaguard_shared::CertError::ModelMismatch
         ))
     ));
+}
+
+/// Scenario 2: upsets outside the Monte Carlo divergence bound. Every divergent state is
+/// outside the certified (invariant, convergent) set, so the monitor must say so from the
+/// first frame, and at every frame where V > gamma.
+#[test]
+fn divergent_upsets_are_flagged_from_the_first_frame() {
+    use roaguard_certifier::bound::{monte_carlo_bound, BoundOptions};
+    use roaguard_models::sim::{simulate, Outcome, SimOptions};
+    let f = fixture();
+    let m = Monitor::load(&f.bytes).unwrap();
+    let n1 = f.model.shape("N1").unwrap().matrix.clone();
+    let mc = monte_carlo_bound(
+        &f.model,
+        &n1,
+        &BoundOptions {
+            sims: 2000,
+            ..BoundOptions::default()
+        },
+        |_, _| {},
+    )
+    .unwrap();
+    let beta_mc = mc.beta_mc.unwrap();
+    // Divergent upsets: the Monte Carlo point and others on the ellipse 1.3 beta_MC.
+    let field = PolyField::new(&f.model.f);
+    let mut upsets = vec![mc.x_div_deviation.clone().unwrap()];
+    let mut opt = SimOptions::new(2);
+    opt.t_end = 20.0;
+    for k in 0..72 {
+        let th = k as f64 * std::f64::consts::TAU / 72.0;
+        let (a, b) = (th.cos(), th.sin());
+        let p1 = a * a * n1[0] + 2.0 * a * b * n1[1] + b * b * n1[3];
+        let r = (1.3 * beta_mc / p1).sqrt();
+        let x0 = vec![r * a, r * b];
+        if matches!(
+            simulate(&field, &x0, &opt).outcome,
+            Outcome::Diverged | Outcome::Blowup
+        ) {
+            upsets.push(x0);
+        }
+    }
+    assert!(upsets.len() > 5, "only {} divergent upsets", upsets.len());
+    for dx in &upsets {
+        let mut s = [dx[0], dx[1]];
+        for frame in 0..300 {
+            let phys = [s[0] + f.cert.trim[0], s[1] + f.cert.trim[1]];
+            if s.iter().any(|v| !v.is_finite() || v.abs() > 50.0) {
+                break;
+            }
+            let c = m.check(&phys);
+            assert_ne!(
+                c.verdict,
+                Verdict::Inside,
+                "divergent upset {dx:?} reported inside at frame {frame}"
+            );
+            if v_exact(&f.cert, &phys) > f.cert.gamma + m.error_bound_f64() {
+                assert!(matches!(
+                    c.verdict,
+                    Verdict::Outside | Verdict::OutOfValidity
+                ));
+            }
+            rk4_step(&field, &mut s, 0.01);
+        }
+    }
+}
+
+/// Scenario 3: a vertical gust (an angle-of-attack disturbance) pushes the state across the
+/// boundary and back; the debounce guard is checked frame by frame against the rule
+/// "alarm after 3 consecutive frames not inside, clear after 10 consecutive inside".
+#[test]
+fn gusts_across_the_boundary_and_the_debounce() {
+    use roaguard_monitor::{Guard, GuardState};
+    let f = early_quadratic();
+    let m = Monitor::load(&f.bytes).unwrap();
+    let field = PolyField::new(&f.model.f);
+    let (raise, clear) = (3u16, 10u16);
+    let mut guard = Guard::new(raise, clear);
+    let mut s = [0.0f64, 0.0];
+    let (mut bad_run, mut good_run, mut alarm) = (0u16, 0u16, false);
+    let (mut outside_frames, mut alarms, mut clears) = (0, 0, 0);
+    let mut v_above_gamma = 0;
+    for frame in 0..800 {
+        // Gust pulses on alpha: 0.25 s of +1.6 rad/s at t = 1 s; at 4 s a one-frame gust of
+        // +0.46 rad in alpha and +0.6 rad/s in q (across V = gamma inside the validity
+        // box); 0.15 s of -2.5 rad/s at 6 s.
+        let t = frame as f64 * 0.01;
+        let gust = match t {
+            t if (1.0..1.25).contains(&t) => 1.6,
+            t if (4.0..4.01).contains(&t) => 46.0,
+            t if (6.0..6.15).contains(&t) => -2.5,
+            _ => 0.0,
+        };
+        rk4_step(&field, &mut s, 0.01);
+        s[0] += gust * 0.01;
+        if (4.0..4.01).contains(&t) {
+            s[1] += 0.6;
+        }
+        let phys = [s[0] + f.cert.trim[0], s[1] + f.cert.trim[1]];
+        let c = m.check(&phys);
+        let state = guard.update(c.verdict);
+        // The reference rule.
+        if c.verdict == Verdict::Inside {
+            bad_run = 0;
+            good_run += 1;
+            if alarm && good_run >= clear {
+                alarm = false;
+                clears += 1;
+            }
+        } else {
+            outside_frames += 1;
+            if c.verdict == Verdict::Outside {
+                v_above_gamma += 1;
+            }
+            good_run = 0;
+            bad_run += 1;
+            if bad_run >= raise && !alarm {
+                alarm = true;
+                alarms += 1;
+            }
+        }
+        let expect = if alarm {
+            GuardState::Alarm
+        } else if bad_run > 0 {
+            GuardState::Pending
+        } else {
+            GuardState::Nominal
+        };
+        assert_eq!(state, expect, "frame {frame}: {c:?}");
+        assert_ne!(c.verdict, Verdict::Invalid);
+    }
+    // The gusts did cross the boundary, raised the alarm, and the state came back.
+    assert!(outside_frames > 3, "outside for {outside_frames} frames");
+    assert!(
+        v_above_gamma >= 3,
+        "V > gamma inside the box for {v_above_gamma} frames"
+    );
+    assert!(
+        alarms >= 1 && clears >= 1,
+        "alarms {alarms}, clears {clears}"
+    );
+    assert!(
+        s[0].abs() < 1e-3 && s[1].abs() < 1e-3,
+        "did not recover: {s:?}"
+    );
 }
