@@ -4,7 +4,10 @@
 //! `roaguard_shared::decode`) and then, every control frame, tells whether the physical
 //! state is inside the certified invariant set `{V <= gamma}`, with margins. `no_std`, no
 //! allocation, no recursion, no panicking constructs (denied by clippy below), and the same
-//! work for every input: all loops run over the certificate's fixed monomial table.
+//! work for every input: all loops run over the certificate's fixed monomial table. One
+//! `unsafe` read remains (of the per-check monomial buffer, which is not zeroed because
+//! zeroing 4 KiB cost more than the evaluation); its invariant is established at load and
+//! documented where it is used.
 //!
 //! **Soundness.** [`Verdict::Inside`] is returned only when the state is finite, has the
 //! certificate's dimension, lies in the model's validity box, and the *computed* V is at
@@ -20,7 +23,9 @@
     clippy::indexing_slicing,
     clippy::unreachable,
     clippy::todo,
-    clippy::unimplemented
+    clippy::unimplemented,
+    clippy::undocumented_unsafe_blocks,
+    unsafe_op_in_unsafe_fn
 )]
 
 mod guard;
@@ -30,11 +35,28 @@ pub use guard::{Guard, GuardState};
 pub use roaguard_shared::CertError;
 pub use schedule::{ScheduleError, ScheduledSet};
 
+use core::mem::MaybeUninit;
 use roaguard_shared::{decode, monomials, Certificate, MAX_MATRIX, MAX_STATES, MAX_TERMS};
 
-/// Capacity of the monomial table: V's terms plus the lower-degree monomials they are built
-/// from.
-pub const MAX_MONOMIALS: usize = MAX_TERMS + 1 + MAX_STATES;
+/// Capacity of the monomial table: every monomial of degree 0 to deg V (V's terms plus the
+/// lower-degree monomials they are built from). 512 holds a quartic in 8 states (495) or a
+/// sextic in 5 (462); a power of two, so masked indices need no bounds checks.
+pub const MAX_MONOMIALS: usize = 512;
+const _: () =
+    assert!(MAX_MONOMIALS.is_power_of_two() && MAX_MONOMIALS <= MAX_TERMS + 1 + MAX_STATES);
+
+/// Bits of a parent index in the packed monomial table (`MAX_MONOMIALS = 2^9`).
+const PARENT_BITS: usize = 9;
+const PARENT_MASK: usize = (1 << PARENT_BITS) - 1;
+const _: () = assert!(MAX_MONOMIALS == 1 << PARENT_BITS && PARENT_BITS + 3 <= 16);
+
+/// Size of the monomial value buffer of one evaluation ([`MAX_MONOMIALS`], a power of two, so
+/// that masked indices are always in range).
+const MONO_BUF: usize = MAX_MONOMIALS;
+const _: () = assert!(PARENT_MASK < MONO_BUF);
+/// `z` has [`MAX_STATES`] entries, a power of two.
+const STATE_MASK: usize = MAX_STATES - 1;
+const _: () = assert!(MAX_STATES.is_power_of_two());
 
 /// What the monitor says about one state.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -74,6 +96,8 @@ pub enum LoadError {
     TooManyMonomials,
     /// The rounding-error bound is not finite.
     ErrorBoundOverflow,
+    /// The monomial table could not be built (an internal inconsistency; never expected).
+    MonomialTable,
 }
 
 impl LoadError {
@@ -84,6 +108,7 @@ impl LoadError {
             LoadError::NoValidityBox => "certificate has no validity box",
             LoadError::TooManyMonomials => "certificate V exceeds the monitor's monomial capacity",
             LoadError::ErrorBoundOverflow => "rounding-error bound overflows",
+            LoadError::MonomialTable => "internal error: monomial table inconsistent",
         }
     }
 }
@@ -99,9 +124,9 @@ impl From<CertError> for LoadError {
 pub struct Monitor {
     n: usize,
     monomials: usize,
-    /// `mono[k] = mono[parent[k]] * z[var[k]]` for `k >= 1`; `mono[0] = 1`.
-    parent: [u16; MAX_MONOMIALS],
-    var: [u8; MAX_MONOMIALS],
+    /// The monomial table, packed: `step[k] = parent[k] | var[k] << 9` with
+    /// `mono[k] = mono[parent[k]] * z[var[k]]` for `k >= 1` and `mono[0] = 1`.
+    step: [u16; MAX_MONOMIALS],
     /// The certificate's numbers in double precision.
     p64: Tables<f64>,
     /// The same rounded to single precision.
@@ -154,8 +179,7 @@ impl Monitor {
         let mut m = Monitor {
             n,
             monomials: total,
-            parent: [0; MAX_MONOMIALS],
-            var: [0; MAX_MONOMIALS],
+            step: [0; MAX_MONOMIALS],
             p64: Tables::ZERO,
             p32: Tables::ZERO,
             lo: [0.0; MAX_STATES],
@@ -188,20 +212,25 @@ impl Monitor {
             }
         }
         for k in 1..total {
-            let Some(e) = exps.get(k).copied() else { break };
-            let Some(v) = (0..n).rev().find(|&i| e.get(i).copied().unwrap_or(0) > 0) else {
-                continue;
-            };
+            // Every monomial of degree >= 1 has a parent earlier in the order; the
+            // evaluation relies on `parent[k] < k` (see `evaluate`).
+            let e = exps.get(k).copied().ok_or(LoadError::MonomialTable)?;
+            let v = (0..n)
+                .rev()
+                .find(|&i| e.get(i).copied().unwrap_or(0) > 0)
+                .ok_or(LoadError::MonomialTable)?;
             let mut p = e;
             if let Some(pv) = p.get_mut(v) {
                 *pv -= 1;
             }
-            let Some(pk) = (0..k).find(|&j| exps.get(j) == Some(&p)) else {
-                continue;
-            };
-            if let (Some(dp), Some(dv)) = (m.parent.get_mut(k), m.var.get_mut(k)) {
-                *dp = pk as u16;
-                *dv = v as u8;
+            let pk = (0..k)
+                .find(|&j| exps.get(j) == Some(&p))
+                .ok_or(LoadError::MonomialTable)?;
+            match m.step.get_mut(k) {
+                Some(st) if pk < k && pk <= PARENT_MASK && v <= STATE_MASK => {
+                    *st = (pk | v << PARENT_BITS) as u16;
+                }
+                _ => return Err(LoadError::MonomialTable),
             }
         }
         // Error bounds over the validity box (see the crate docs).
@@ -245,8 +274,8 @@ impl Monitor {
         }
         for k in 0..total {
             if k > 0 {
-                let p = m.parent.get(k).copied().unwrap_or(0) as usize;
-                let v = m.var.get(k).copied().unwrap_or(0) as usize;
+                let st = m.step.get(k).copied().unwrap_or(0) as usize;
+                let (p, v) = (st & PARENT_MASK, st >> PARENT_BITS & STATE_MASK);
                 let val =
                     mono_bound.get(p).copied().unwrap_or(0.0) * zmax.get(v).copied().unwrap_or(0.0);
                 if let Some(b) = mono_bound.get_mut(k) {
@@ -364,23 +393,38 @@ impl Monitor {
             }
             *zi = acc;
         }
-        let mut mono = [S::ZERO; MAX_MONOMIALS];
-        let mut v = S::ZERO;
-        if let Some(m0) = mono.get_mut(0) {
-            *m0 = S::ONE;
-        }
-        for k in 0..self.monomials {
-            if k > 0 {
-                let parent = self.parent.get(k).copied().unwrap_or(0) as usize;
-                let var = self.var.get(k).copied().unwrap_or(0) as usize;
-                let val = mono.get(parent).copied().unwrap_or(S::ZERO)
-                    * z.get(var).copied().unwrap_or(S::ZERO);
-                if let Some(mk) = mono.get_mut(k) {
-                    *mk = val;
-                }
+        // mono[k] = mono[parent[k]] * z[var[k]], V = sum_k coeff[k] mono[k]. The buffer is
+        // not zeroed (that would cost more than the evaluation): entry 0 is written first
+        // and entry k at step k, and parent[k] < k (checked when the table was built), so
+        // every read is of a written entry. Indices are masked into the power-of-two
+        // buffer, so no bounds check (and no panic path) remains.
+        let mut mono = [const { MaybeUninit::<S>::uninit() }; MONO_BUF];
+        mono[0].write(S::ONE);
+        let m = self.monomials.min(MAX_MONOMIALS);
+        let mut v = tb.coeff.first().copied().unwrap_or(S::ZERO);
+        let terms = tb
+            .coeff
+            .get(1..m)
+            .unwrap_or(&[])
+            .iter()
+            .zip(self.step.get(1..m).unwrap_or(&[]));
+        for ((c, st), k) in terms.zip(1..m) {
+            let st = *st as usize;
+            let parent = mono.get(st & PARENT_MASK).map_or(S::ZERO, |e| {
+                // SAFETY: the parent index of entry k is below k (Monitor::from_certificate
+                // refuses to build a table without it, and the fields are private), and
+                // entries 0..k were written before this step.
+                unsafe { e.assume_init_read() }
+            });
+            let zi = z
+                .get(st >> PARENT_BITS & STATE_MASK)
+                .copied()
+                .unwrap_or(S::ZERO);
+            let val = parent * zi;
+            if let Some(slot) = mono.get_mut(k) {
+                slot.write(val);
             }
-            v = v + tb.coeff.get(k).copied().unwrap_or(S::ZERO)
-                * mono.get(k).copied().unwrap_or(S::ZERO);
+            v = v + *c * val;
         }
         let verdict = if !finite || !v.is_finite() {
             Verdict::Invalid

@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Monitor benchmark: ns per check (best of 5 runs of 200,000 checks) and, when valgrind is
+# installed, instructions per check from callgrind (difference of two run lengths, so the
+# load and start-up cost cancels). Prints Markdown tables.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo build --release -q -p roaguard-monitor --example bench_table
+exe=target/release/examples/bench_table
+$exe
+if ! command -v valgrind >/dev/null; then
+  echo "valgrind not installed (apt-get install valgrind): no instruction counts"
+  exit 0
+fi
+irs() {
+  valgrind --tool=callgrind --callgrind-out-file=/dev/null "$exe" --count "$1" "$2" "$3" 2>&1 \
+    | sed -n 's/.*Collected : \([0-9]*\).*/\1/p'
+}
+echo
+echo "| certificate | instructions/check f64 | instructions/check f32 |"
+echo "|---|---|---|"
+for name in "gtm-sp-cubic quartic" "gtm-sp-cubic sextic" "gtm-long quadratic" "gtm-long degree 6" "f18 quadratic" "f18 quartic"; do
+  row="| $name |"
+  for prec in f64 f32; do
+    a=$(irs "$name" $prec 1000)
+    b=$(irs "$name" $prec 11000)
+    row="$row $(( (b - a) / 10000 )) |"
+  done
+  echo "$row"
+done
