@@ -131,8 +131,6 @@ pub struct Monitor {
     p64: Tables<f64>,
     /// The same rounded to single precision.
     p32: Tables<f32>,
-    lo: [f64; MAX_STATES],
-    hi: [f64; MAX_STATES],
     gamma: f64,
     beta: f64,
     bound64: f64,
@@ -182,8 +180,6 @@ impl Monitor {
             step: [0; MAX_MONOMIALS],
             p64: Tables::ZERO,
             p32: Tables::ZERO,
-            lo: [0.0; MAX_STATES],
-            hi: [0.0; MAX_STATES],
             gamma: c.gamma,
             beta: c.beta,
             bound64: 0.0,
@@ -194,8 +190,10 @@ impl Monitor {
         copy_into(m.p64.trim.iter_mut(), &c.trim);
         copy_into(m.p64.t.iter_mut(), &c.transform);
         copy_into(m.p64.shape.iter_mut(), &c.shape);
-        copy_into(m.lo.iter_mut(), &c.validity_lo);
-        copy_into(m.hi.iter_mut(), &c.validity_hi);
+        copy_into(m.p64.lo.iter_mut(), &c.validity_lo);
+        copy_into(m.p64.hi.iter_mut(), &c.validity_hi);
+        m.p64.inv_gamma = 1.0 / c.gamma;
+        m.p64.inv_beta = 1.0 / c.beta;
         // Monomial table: exponents in graded-lex order, each monomial's parent is the one
         // with the exponent of its last non-zero variable lowered by one.
         let mut exps = [[0u8; MAX_STATES]; MAX_MONOMIALS];
@@ -239,11 +237,11 @@ impl Monitor {
         for (i, (z, z32)) in zmax.iter_mut().zip(zmax32.iter_mut()).enumerate().take(n) {
             for j in 0..n {
                 let tij = m.p64.t.get(i * n + j).copied().unwrap_or(0.0).abs();
-                let w = (m.lo.get(j).copied().unwrap_or(0.0)
+                let w = (m.p64.lo.get(j).copied().unwrap_or(0.0)
                     - m.p64.trim.get(j).copied().unwrap_or(0.0))
                 .abs()
                 .max(
-                    (m.hi.get(j).copied().unwrap_or(0.0)
+                    (m.p64.hi.get(j).copied().unwrap_or(0.0)
                         - m.p64.trim.get(j).copied().unwrap_or(0.0))
                     .abs(),
                 );
@@ -375,23 +373,29 @@ impl Monitor {
             .iter_mut()
             .zip(x.iter())
             .zip(tb.trim.iter())
-            .zip(self.lo.iter().zip(self.hi.iter()))
+            .zip(tb.lo.iter().zip(tb.hi.iter()))
         {
             *d = *xj - *tj;
             finite &= xj.is_finite();
-            let xv = xj.to_f64();
-            in_box &= xv >= *lo && xv <= *hi;
+            in_box &= *xj >= *lo && *xj <= *hi;
         }
+        // z = T dx and p = dx' N dx (row by row; T and N are row-major n x n).
         let mut z = [S::ZERO; MAX_STATES];
         let mut p = S::ZERO;
-        for (i, zi) in z.iter_mut().enumerate().take(n) {
+        let dxn = dx.get(..n).unwrap_or(&[]);
+        let rows =
+            tb.t.chunks_exact(n.max(1))
+                .zip(tb.shape.chunks_exact(n.max(1)))
+                .take(n);
+        for ((zi, di), (t_row, n_row)) in z.iter_mut().zip(dxn).zip(rows) {
             let mut acc = S::ZERO;
-            let di = dx.get(i).copied().unwrap_or(S::ZERO);
-            for (j, d) in dx.iter().enumerate().take(n) {
-                acc = acc + tb.t.get(i * n + j).copied().unwrap_or(S::ZERO) * *d;
-                p = p + di * tb.shape.get(i * n + j).copied().unwrap_or(S::ZERO) * *d;
+            let mut nd = S::ZERO;
+            for ((t, nij), d) in t_row.iter().zip(n_row).zip(dxn) {
+                acc = acc + *t * *d;
+                nd = nd + *nij * *d;
             }
             *zi = acc;
+            p = p + *di * nd;
         }
         // mono[k] = mono[parent[k]] * z[var[k]], V = sum_k coeff[k] mono[k]. The buffer is
         // not zeroed (that would cost more than the evaluation): entry 0 is written first
@@ -421,7 +425,7 @@ impl Monitor {
                 .copied()
                 .unwrap_or(S::ZERO);
             let val = parent * zi;
-            if let Some(slot) = mono.get_mut(k) {
+            if let Some(slot) = mono.get_mut(k & PARENT_MASK) {
                 slot.write(val);
             }
             v = v + *c * val;
@@ -444,8 +448,8 @@ impl Monitor {
         }
         Check {
             verdict,
-            v_ratio: v.to_f64() / self.gamma,
-            p_ratio: p.to_f64() / self.beta,
+            v_ratio: (v * tb.inv_gamma).to_f64(),
+            p_ratio: (p * tb.inv_beta).to_f64(),
         }
     }
 }
@@ -453,6 +457,13 @@ impl Monitor {
 /// The certificate's numbers in one precision, with the Inside threshold `gamma - E`.
 #[derive(Clone, Debug)]
 struct Tables<S> {
+    /// The validity box; in f32 rounded inwards, so a state inside the rounded box is
+    /// inside the true box.
+    lo: [S; MAX_STATES],
+    hi: [S; MAX_STATES],
+    /// `1 / gamma` and `1 / beta`, for the reported margins only.
+    inv_gamma: S,
+    inv_beta: S,
     trim: [S; MAX_STATES],
     t: [S; MAX_MATRIX],
     shape: [S; MAX_MATRIX],
@@ -462,6 +473,10 @@ struct Tables<S> {
 
 impl<S: Scalar> Tables<S> {
     const ZERO: Tables<S> = Tables {
+        lo: [S::ZERO; MAX_STATES],
+        hi: [S::ZERO; MAX_STATES],
+        inv_gamma: S::ZERO,
+        inv_beta: S::ZERO,
         trim: [S::ZERO; MAX_STATES],
         t: [S::ZERO; MAX_MATRIX],
         shape: [S::ZERO; MAX_MATRIX],
@@ -474,6 +489,16 @@ impl Tables<f64> {
     /// Every number rounded to f32 (the threshold is set by the caller, rounded down).
     fn to_f32(&self) -> Tables<f32> {
         let mut out = Tables::<f32>::ZERO;
+        for (d, s) in out.lo.iter_mut().zip(self.lo.iter()) {
+            let r = *s as f32;
+            *d = if (r as f64) < *s { next_up(r) } else { r };
+        }
+        for (d, s) in out.hi.iter_mut().zip(self.hi.iter()) {
+            let r = *s as f32;
+            *d = if (r as f64) > *s { next_down(r) } else { r };
+        }
+        out.inv_gamma = self.inv_gamma as f32;
+        out.inv_beta = self.inv_beta as f32;
         for (d, s) in out.trim.iter_mut().zip(self.trim.iter()) {
             *d = *s as f32;
         }
@@ -541,6 +566,11 @@ fn powi(base: f64, e: i32) -> f64 {
         r *= base;
     }
     r
+}
+
+/// The smallest f32 above `x` (for finite `x`).
+fn next_up(x: f32) -> f32 {
+    -next_down(-x)
 }
 
 /// The largest f32 below `x` (for finite positive or negative `x`).

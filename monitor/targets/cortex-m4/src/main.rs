@@ -1,0 +1,325 @@
+//! The roaguard monitor on an emulated flight computer: a Cortex-M4F (QEMU `mps2-an386`,
+//! single-precision FPU, no operating system).
+//!
+//! 1. Replays the recorded trajectories of the host (`tests/fixtures/replay-*.bin`, made by
+//!    the `replay_fixtures` host test from the HIL scenarios) through certificates made by
+//!    `roaguard certify`, and requires every f64 and f32 verdict to equal the host's.
+//! 2. Measures instructions per check (f32 on the FPU, f64 in software) with SysTick under
+//!    `-icount shift=0`, calibrated against a block of a known number of instructions.
+//! 3. Reports the stack high-water mark (the stack is painted at start).
+//!
+//! Exits through semihosting: code 0 when every verdict matched, 1 otherwise.
+#![no_std]
+#![no_main]
+// Test firmware: index loops over small fixed arrays read more plainly here.
+#![allow(clippy::needless_range_loop)]
+
+use core::panic::PanicInfo;
+use cortex_m::peripheral::{syst::SystClkSource, SYST};
+use cortex_m_rt::{entry, exception, ExceptionFrame};
+use cortex_m_semihosting::{debug, hprintln};
+use roaguard_monitor::{Monitor, Verdict};
+use roaguard_shared::{decode, graded_lex_count};
+
+const SP4: &[u8] = include_bytes!("../../../../tests/fixtures/gtm-sp-cubic-N1-deg4.cert");
+const SP6: &[u8] = include_bytes!("../../../../tests/fixtures/gtm-sp-cubic-N1-deg6.cert");
+const LONG2: &[u8] = include_bytes!("../../../../tests/fixtures/gtm-long-deg2.cert");
+const F18_2: &[u8] = include_bytes!("../../../../tests/fixtures/f18-baseline-deg2.cert");
+const R_SP4: &[u8] = include_bytes!("../../../../tests/fixtures/replay-gtm-sp-cubic-deg4.bin");
+const R_LONG2: &[u8] = include_bytes!("../../../../tests/fixtures/replay-gtm-long-deg2.bin");
+const R_F18_2: &[u8] = include_bytes!("../../../../tests/fixtures/replay-f18-baseline-deg2.bin");
+
+const STACK_PAINT: u32 = 0xC0FF_EE00;
+
+extern "C" {
+    static mut __sheap: u32;
+    static _stack_start: u32;
+}
+
+#[panic_handler]
+fn panic(info: &PanicInfo) -> ! {
+    hprintln!("PANIC: {}", info);
+    debug::exit(debug::EXIT_FAILURE);
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+#[exception]
+unsafe fn HardFault(_frame: &ExceptionFrame) -> ! {
+    hprintln!("HARD FAULT");
+    debug::exit(debug::EXIT_FAILURE);
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+fn code(v: Verdict) -> u8 {
+    match v {
+        Verdict::Invalid => 0,
+        Verdict::Inside => 1,
+        Verdict::Outside => 2,
+        Verdict::OutOfValidity => 3,
+    }
+}
+
+fn u32_at(b: &[u8], at: usize) -> Option<u32> {
+    Some(u32::from_le_bytes(b.get(at..at + 4)?.try_into().ok()?))
+}
+
+/// Replays one recorded file; returns (frames, mismatches).
+fn replay(name: &str, cert: &[u8], data: &[u8]) -> (usize, usize) {
+    let Ok(m) = Monitor::load(cert) else {
+        hprintln!("{}: certificate does not load", name);
+        return (0, 1);
+    };
+    let (Some(n), Some(frames)) = (u32_at(data, 4), u32_at(data, 8)) else {
+        return (0, 1);
+    };
+    let (n, frames) = (n as usize, frames as usize);
+    if data.get(0..4) != Some(b"RPLY") || n != m.dim() || n > 8 {
+        hprintln!("{}: replay header does not match the certificate", name);
+        return (0, 1);
+    }
+    let mut bad = 0;
+    let rec = 8 * n + 2;
+    for f in 0..frames {
+        let Some(r) = data.get(12 + f * rec..12 + (f + 1) * rec) else {
+            return (f, bad + 1);
+        };
+        let mut x = [0.0f64; 8];
+        let mut x32 = [0.0f32; 8];
+        for i in 0..n {
+            x[i] = f64::from_le_bytes(r[8 * i..8 * i + 8].try_into().unwrap_or([0; 8]));
+            x32[i] = x[i] as f32;
+        }
+        let v64 = code(m.check(&x[..n]).verdict);
+        let v32 = code(m.check_f32(&x32[..n]).verdict);
+        if v64 != r[8 * n] || v32 != r[8 * n + 1] {
+            if bad < 5 {
+                hprintln!(
+                    "{}: frame {} verdicts f64 {} f32 {} (host {} {})",
+                    name,
+                    f,
+                    v64,
+                    v32,
+                    r[8 * n],
+                    r[8 * n + 1]
+                );
+            }
+            bad += 1;
+        }
+    }
+    (frames, bad)
+}
+
+/// A monitor for `base` with V extended to `degree` by small terms (timing only, as the
+/// host bench: the cost of a check does not depend on the coefficient values).
+fn extended(base: &[u8], degree: u8) -> Option<Monitor> {
+    let mut c = decode(base).ok()?;
+    let total = graded_lex_count(c.dim(), c.v_degree_lo as u32, degree as u32)?;
+    let mut k = 0u32;
+    while c.v_coeffs.len() < total {
+        k = k.wrapping_mul(1103515245).wrapping_add(12345);
+        c.v_coeffs
+            .push(1e-6 * ((k >> 16) as f64 / 65536.0 - 0.5))
+            .ok()?;
+    }
+    c.v_degree_hi = degree;
+    Monitor::from_certificate(&c).ok()
+}
+
+/// Exactly 2000 `nop` instructions (out of line, so no literal pool is pushed out of range).
+#[inline(never)]
+fn nops_2000() {
+    // SAFETY: `nop` has no effect.
+    unsafe { core::arch::asm!(".rept 2000", "nop", ".endr", options(nomem, nostack)) };
+}
+
+/// SysTick ticks taken by `f` (SysTick counts down from its reload value).
+fn ticks(syst: &mut SYST, mut f: impl FnMut()) -> u32 {
+    syst.clear_current();
+    let start = SYST::get_current();
+    f();
+    let end = SYST::get_current();
+    start.wrapping_sub(end) & 0x00FF_FFFF
+}
+
+/// Emulated instructions per SysTick tick, from a block of 4000 `nop`s (plus the loop's
+/// few instructions, which the 4000 dwarf).
+fn instructions_per_tick(syst: &mut SYST) -> f32 {
+    let t = ticks(syst, nops_2000);
+    2000.0 / t.max(1) as f32
+}
+
+fn state_in_box(m: &Monitor, c: &roaguard_shared::Certificate) -> [f64; 8] {
+    let mut x = [0.0; 8];
+    for i in 0..m.dim() {
+        x[i] = c.trim[i] + 0.1 * (c.validity_hi[i] - c.trim[i]);
+    }
+    x
+}
+
+fn measure(syst: &mut SYST, ipt: f32, name: &str, m: &Monitor, base: &[u8]) {
+    let Ok(c) = decode(base) else { return };
+    let x = state_in_box(m, &c);
+    let n = m.dim();
+    let mut x32 = [0.0f32; 8];
+    for i in 0..n {
+        x32[i] = x[i] as f32;
+    }
+    const K: u32 = 200;
+    let mut sink = 0.0;
+    let empty = ticks(syst, || {
+        for _ in 0..K {
+            sink += core::hint::black_box(0.0);
+        }
+    });
+    let t64 = ticks(syst, || {
+        for _ in 0..K {
+            sink += m.check(core::hint::black_box(&x[..n])).v_ratio;
+        }
+    });
+    let t32 = ticks(syst, || {
+        for _ in 0..K {
+            sink += m.check_f32(core::hint::black_box(&x32[..n])).v_ratio;
+        }
+    });
+    let per = |t: u32| (t.saturating_sub(empty)) as f32 * ipt / K as f32;
+    hprintln!(
+        "| {} | {} | {:.0} | {:.0} |",
+        name,
+        graded_lex_count(n, 0, m_degree(base, name)).unwrap_or(0),
+        per(t32),
+        per(t64)
+    );
+    core::hint::black_box(sink);
+}
+
+fn m_degree(base: &[u8], name: &str) -> u32 {
+    if name.contains("degree 6") {
+        6
+    } else if name.contains("quartic (synthetic)") {
+        4
+    } else {
+        decode(base).map(|c| c.v_degree_hi as u32).unwrap_or(0)
+    }
+}
+
+fn paint_stack() {
+    let sp = cortex_m::register::msp::read() as usize;
+    let bottom = core::ptr::addr_of_mut!(__sheap) as usize;
+    let mut p = bottom;
+    while p + 512 < sp {
+        unsafe { core::ptr::write_volatile(p as *mut u32, STACK_PAINT) };
+        p += 4;
+    }
+}
+
+fn stack_high_water() -> usize {
+    let bottom = core::ptr::addr_of_mut!(__sheap) as usize;
+    let top = core::ptr::addr_of!(_stack_start) as usize;
+    let mut p = bottom;
+    while p < top && unsafe { core::ptr::read_volatile(p as *const u32) } == STACK_PAINT {
+        p += 4;
+    }
+    top - p
+}
+
+/// Peak stack of `f` alone (the stack below the caller is painted first).
+#[inline(never)]
+fn stack_of(f: impl FnOnce()) -> usize {
+    paint_stack();
+    let before = stack_high_water();
+    f();
+    stack_high_water().saturating_sub(before)
+}
+
+#[entry]
+fn main() -> ! {
+    // Stack of one load and of one check of the largest real certificate, each alone.
+    let load_stack = stack_of(|| {
+        core::hint::black_box(Monitor::load(core::hint::black_box(F18_2)).is_ok());
+    });
+    let decode_stack = stack_of(|| {
+        core::hint::black_box(decode(core::hint::black_box(F18_2)).is_ok());
+    });
+    let m = Monitor::load(F18_2).ok();
+    let x = [0.0f32; 7];
+    let check_stack = stack_of(|| {
+        if let Some(m) = &m {
+            core::hint::black_box(m.check_f32(core::hint::black_box(&x)));
+        }
+    });
+    let check64_stack = stack_of(|| {
+        if let Some(m) = &m {
+            core::hint::black_box(m.check(core::hint::black_box(&[0.0f64; 7])));
+        }
+    });
+    paint_stack();
+    let mut cp = cortex_m::Peripherals::take().unwrap();
+    cp.SYST.set_clock_source(SystClkSource::Core);
+    cp.SYST.set_reload(0x00FF_FFFF);
+    cp.SYST.clear_current();
+    cp.SYST.enable_counter();
+
+    let mut total = 0;
+    let mut bad = 0;
+    for (name, cert, data) in [
+        ("gtm-sp-cubic quartic", SP4, R_SP4),
+        ("gtm-long quadratic", LONG2, R_LONG2),
+        ("f18 quadratic", F18_2, R_F18_2),
+    ] {
+        let (f, b) = replay(name, cert, data);
+        hprintln!(
+            "replay {}: {} frames, {} mismatches (f64 and f32)",
+            name,
+            f,
+            b
+        );
+        total += f;
+        bad += b;
+    }
+
+    let ipt = instructions_per_tick(&mut cp.SYST);
+    hprintln!("SysTick calibration: {:.2} instructions per tick", ipt);
+    hprintln!("| certificate | monomials | instructions/check f32 | instructions/check f64 |");
+    hprintln!("|---|---|---|---|");
+    for (name, base) in [
+        ("gtm-sp-cubic quartic", SP4),
+        ("gtm-sp-cubic sextic", SP6),
+        ("gtm-long quadratic", LONG2),
+        ("f18 quadratic", F18_2),
+    ] {
+        if let Ok(m) = Monitor::load(base) {
+            measure(&mut cp.SYST, ipt, name, &m, base);
+        }
+    }
+    for (name, base, degree) in [
+        ("gtm-long degree 6 (synthetic)", LONG2, 6),
+        ("f18 quartic (synthetic)", F18_2, 4),
+    ] {
+        if let Some(m) = extended(base, degree) {
+            measure(&mut cp.SYST, ipt, name, &m, base);
+        }
+    }
+    hprintln!(
+        "size_of::<Monitor>() = {} bytes; stack touched (f18 quadratic): decode {} bytes, load {} bytes, check f32 {} bytes, check f64 {} bytes; whole firmware high-water {} bytes",
+        core::mem::size_of::<Monitor>(),
+        decode_stack,
+        load_stack,
+        check_stack,
+        check64_stack,
+        stack_high_water()
+    );
+    if bad == 0 && total > 0 {
+        hprintln!("PASS: {} frames, every verdict equals the host's", total);
+        debug::exit(debug::EXIT_SUCCESS);
+    } else {
+        hprintln!("FAIL: {} of {} frames differ", bad, total);
+        debug::exit(debug::EXIT_FAILURE);
+    }
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
