@@ -36,12 +36,68 @@ fn sind(x: f64) -> f64 {
     (x * D2R).sin()
 }
 
-/// The open-loop state derivatives over `[eas, alp, q, theta, dthr, de]`, truncated to
-/// degree 5 as `cleanpoly(xdot, [], 0:5)` does.
-pub fn open_loop() -> Vec<Poly> {
-    let v = |i| Poly::var(N, i);
-    let c = |x| Poly::constant(N, x);
-    let (eas, alp, q, theta, dthr, de) = (v(EAS), v(ALP), v(Q), v(THETA), v(DTHR), v(DE));
+/// The arithmetic the model's equations are written in once: polynomials (the design
+/// model) or numbers (the exact model of scenario 5).
+trait Ring: Clone {
+    fn add(&self, o: &Self) -> Self;
+    fn sub(&self, o: &Self) -> Self;
+    fn mul(&self, o: &Self) -> Self;
+    fn scale(&self, c: f64) -> Self;
+    /// The constant `c` in the same space as `self`.
+    fn constant_like(&self, c: f64) -> Self;
+}
+
+impl Ring for Poly {
+    fn add(&self, o: &Self) -> Self {
+        self + o
+    }
+    fn sub(&self, o: &Self) -> Self {
+        self - o
+    }
+    fn mul(&self, o: &Self) -> Self {
+        self * o
+    }
+    fn scale(&self, c: f64) -> Self {
+        Poly::scale(self, c)
+    }
+    fn constant_like(&self, c: f64) -> Self {
+        Poly::constant(self.nvars(), c)
+    }
+}
+
+impl Ring for f64 {
+    fn add(&self, o: &Self) -> Self {
+        self + o
+    }
+    fn sub(&self, o: &Self) -> Self {
+        self - o
+    }
+    fn mul(&self, o: &Self) -> Self {
+        self * o
+    }
+    fn scale(&self, c: f64) -> Self {
+        self * c
+    }
+    fn constant_like(&self, c: f64) -> Self {
+        c
+    }
+}
+
+/// The non-polynomial functions of the equations: `sin theta, cos theta, sin alpha,
+/// cos alpha, 1/U`, approximated (design model) or exact.
+struct Elementary<T> {
+    sinth: T,
+    costh: T,
+    sinalp: T,
+    cosalp: T,
+    eas_inv: T,
+}
+
+/// 004 Appendix B's equations: `[Udot, alphadot, qdot, thetadot]` at
+/// `x = [eas, alp, q, theta, dthr, de]`.
+fn derivatives<T: Ring>(x: &[T; N], el: &Elementary<T>) -> [T; 4] {
+    let [eas, alp, q, _theta, dthr, de] = x;
+    let c = |v: f64| eas.constant_like(v);
 
     // ----- Constants
     let g = 32.17405; // ft/s^2
@@ -50,22 +106,6 @@ pub fn open_loop() -> Vec<Poly> {
     let mass = 1.5416; // slugs
     let cbar = 0.9153; // ft
     let iyy = 4.2540; // slug ft^2
-
-    // ----- Trig approximations
-    let sinth = &theta - &theta.pow(3).scale(1.0 / 6.0);
-    let costh = c(1.0) - theta.pow(2).scale(0.5);
-    let sinalp = &alp - &alp.pow(3).scale(1.0 / 6.0);
-    let cosalp = c(1.0) - alp.pow(2).scale(0.5);
-
-    // ----- Second-order least-squares fit of 1/eas over [100, 200] ft/s, 100 points.
-    let (umin, umax, npts) = (100.0, 200.0, 100usize);
-    let urange: Vec<f64> = (0..npts)
-        .map(|k| umin + (umax - umin) * k as f64 / (npts - 1) as f64)
-        .collect();
-    let aa: Vec<f64> = urange.iter().flat_map(|u| [1.0, *u, u * u]).collect();
-    let bb: Vec<f64> = urange.iter().map(|u| 1.0 / u).collect();
-    let cc = least_squares(&aa, npts, 3, &bb);
-    let eas_inv = c(cc[0]) + eas.scale(cc[1]) + eas.pow(2).scale(cc[2]);
 
     // ----- Engine model: direction cosines from engine to body axes (left engine).
     let engl_ang = [0.0, 2.1460, 1.6830];
@@ -76,15 +116,20 @@ pub fn open_loop() -> Vec<Poly> {
         sind(engl_ang[1]) * cosd(engl_ang[2]),
     ];
     let (b2, b1, b0) = (8.871, 9.151, 1.04);
-    let tdthr = c(b0) + dthr.scale(b1) + dthr.pow(2).scale(b2);
+    let tdthr = c(b0).add(&dthr.scale(b1)).add(&dthr.mul(dthr).scale(b2));
     let tx = tdthr.scale(dcv_leng[0]);
     let tz = tdthr.scale(dcv_leng[2]);
 
     // ----- Aero coefficient models (constant eas in the denominators of Czq, Cmq).
-    let qbar = eas.pow(2).scale(0.5 * rho0);
+    let qbar = eas.mul(eas).scale(0.5 * rho0);
     let eas_nom = 152.0;
+    let alp2 = alp.mul(alp);
+    let alp3 = alp2.mul(alp);
     let cubic = |a3: f64, a2: f64, a1: f64, a0: f64| {
-        alp.pow(3).scale(a3) + alp.pow(2).scale(a2) + alp.scale(a1) + c(a0)
+        alp3.scale(a3)
+            .add(&alp2.scale(a2))
+            .add(&alp.scale(a1))
+            .add(&c(a0))
     };
     let cxa = cubic(
         -1.0667e-005 * R2D.powi(3),
@@ -101,7 +146,7 @@ pub fn open_loop() -> Vec<Poly> {
     );
     let czde = -0.0083 * R2D;
     let czq = -24.0 * (0.5 * cbar / eas_nom);
-    let cz = cza + de.scale(czde) + q.scale(czq);
+    let cz = cza.add(&de.scale(czde)).add(&q.scale(czq));
     let cma = cubic(
         -1.0904e-004 * R2D.powi(3),
         0.0022 * R2D.powi(2),
@@ -110,22 +155,113 @@ pub fn open_loop() -> Vec<Poly> {
     );
     let cmde = -0.032 * R2D;
     let cmq = -45.0 * (0.5 * cbar / eas_nom);
-    let cm = cma + de.scale(cmde) + q.scale(cmq);
+    let cm = cma.add(&de.scale(cmde)).add(&q.scale(cmq));
 
     // ----- Forces / moments
     let neng = 2.0;
-    let fx = (&qbar * &cx).scale(sref) + tx.scale(neng) - sinth.scale(mass * g);
-    let fz = (&qbar * &cz).scale(sref) + tz.scale(neng) + costh.scale(mass * g);
-    let my = (&qbar * &cm).scale(sref * cbar) + tx.scale(neng * delta_l_eng[2]);
+    let fx = qbar
+        .mul(&cx)
+        .scale(sref)
+        .add(&tx.scale(neng))
+        .sub(&el.sinth.scale(mass * g));
+    let fz = qbar
+        .mul(&cz)
+        .scale(sref)
+        .add(&tz.scale(neng))
+        .add(&el.costh.scale(mass * g));
+    let my = qbar
+        .mul(&cm)
+        .scale(sref * cbar)
+        .add(&tx.scale(neng * delta_l_eng[2]));
 
     // ----- State derivatives
-    let xdot = [
-        (&fx * &cosalp + &fz * &sinalp).scale(1.0 / mass),
-        (&eas_inv * &(&fz * &cosalp - &fx * &sinalp)).scale(1.0 / mass) + q.clone(),
+    [
+        fx.mul(&el.cosalp)
+            .add(&fz.mul(&el.sinalp))
+            .scale(1.0 / mass),
+        el.eas_inv
+            .mul(&fz.mul(&el.cosalp).sub(&fx.mul(&el.sinalp)))
+            .scale(1.0 / mass)
+            .add(q),
         my.scale(1.0 / iyy),
-        q,
-    ];
-    xdot.iter().map(|p| p.truncate_degree(5)).collect()
+        q.clone(),
+    ]
+}
+
+/// The open-loop state derivatives over `[eas, alp, q, theta, dthr, de]` with 004's
+/// approximations (Taylor trigonometry, the quadratic least-squares fit of `1/U` over
+/// 100-200 ft/s), truncated to degree 5 as `cleanpoly(xdot, [], 0:5)` does.
+pub fn open_loop() -> Vec<Poly> {
+    let v = |i| Poly::var(N, i);
+    let c = |x| Poly::constant(N, x);
+    let x = [v(EAS), v(ALP), v(Q), v(THETA), v(DTHR), v(DE)];
+    let (eas, alp, theta) = (&x[EAS], &x[ALP], &x[THETA]);
+    // Second-order least-squares fit of 1/eas over [100, 200] ft/s, 100 points.
+    let (umin, umax, npts) = (100.0, 200.0, 100usize);
+    let urange: Vec<f64> = (0..npts)
+        .map(|k| umin + (umax - umin) * k as f64 / (npts - 1) as f64)
+        .collect();
+    let aa: Vec<f64> = urange.iter().flat_map(|u| [1.0, *u, u * u]).collect();
+    let bb: Vec<f64> = urange.iter().map(|u| 1.0 / u).collect();
+    let cc = least_squares(&aa, npts, 3, &bb);
+    let el = Elementary {
+        sinth: theta - &theta.pow(3).scale(1.0 / 6.0),
+        costh: c(1.0) - theta.pow(2).scale(0.5),
+        sinalp: alp - &alp.pow(3).scale(1.0 / 6.0),
+        cosalp: c(1.0) - alp.pow(2).scale(0.5),
+        eas_inv: c(cc[0]) + eas.scale(cc[1]) + eas.pow(2).scale(cc[2]),
+    };
+    derivatives(&x, &el)
+        .iter()
+        .map(|p| p.truncate_degree(5))
+        .collect()
+}
+
+/// The same aircraft without 004's approximations: exact trigonometry and `1/U`, no
+/// truncation, with the inputs held at the design model's trim. States are deviations from
+/// the design model's trim point (as in [`design_model`]); this model's own equilibrium is
+/// near, not at, the origin.
+#[derive(Clone, Debug)]
+pub struct ExactDesignModel {
+    /// Trim state `[U, alpha, q, theta]` of the polynomial model (the origin of `x`).
+    pub trim: [f64; 4],
+    /// Held inputs `[dthr, de]`.
+    pub inputs: [f64; 2],
+}
+
+impl ExactDesignModel {
+    /// The exact model at the design model's 150 ft/s trim.
+    pub fn at_design_trim() -> ExactDesignModel {
+        let (t, _) = level_trim(&open_loop(), U_TRIM);
+        ExactDesignModel {
+            trim: [t[EAS], t[ALP], t[Q], t[THETA]],
+            inputs: [t[DTHR], t[DE]],
+        }
+    }
+}
+
+impl crate::sim::Dynamics for ExactDesignModel {
+    fn dim(&self) -> usize {
+        4
+    }
+    fn rhs(&self, x: &[f64], dx: &mut [f64]) {
+        let s = [
+            self.trim[0] + x[0],
+            self.trim[1] + x[1],
+            self.trim[2] + x[2],
+            self.trim[3] + x[3],
+            self.inputs[0],
+            self.inputs[1],
+        ];
+        let el = Elementary {
+            sinth: s[THETA].sin(),
+            costh: s[THETA].cos(),
+            sinalp: s[ALP].sin(),
+            cosalp: s[ALP].cos(),
+            eas_inv: 1.0 / s[EAS],
+        };
+        dx.copy_from_slice(&derivatives(&s, &el));
+    }
 }
 
 /// Level-flight trim at `U = u`: `q = 0`, `theta = alpha`, solving for `(alpha, dthr, de)`.
@@ -213,6 +349,20 @@ pub fn design_model() -> PolyModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sim::Dynamics;
+
+    #[test]
+    fn exact_model_is_near_equilibrium_at_the_design_trim() {
+        // The degree-5 truncation of 004 (in unshifted U, where U ~ 150 ft/s is not small)
+        // changes the field by a few hundredths of a rad/s away from trim, so the two
+        // models differ; at the trim point both are nearly at rest.
+        let e = ExactDesignModel::at_design_trim();
+        let mut b = [0.0; 4];
+        e.rhs(&[0.0; 4], &mut b);
+        eprintln!("exact field at the design trim: {b:?}");
+        assert!(b.iter().all(|v| v.abs() < 0.05), "{b:?}");
+        assert_eq!(b[3], 0.0);
+    }
 
     #[test]
     fn trim_matches_004() {

@@ -36,7 +36,7 @@ pub use roaguard_shared::CertError;
 pub use schedule::{ScheduleError, ScheduledSet};
 
 use core::mem::MaybeUninit;
-use roaguard_shared::{decode, monomials, Certificate, MAX_MATRIX, MAX_STATES, MAX_TERMS};
+use roaguard_shared::{decode_into, monomials, Certificate, MAX_MATRIX, MAX_STATES, MAX_TERMS};
 
 /// Capacity of the monomial table: every monomial of degree 0 to deg V (V's terms plus the
 /// lower-degree monomials they are built from). 512 holds a quartic in 8 states (495) or a
@@ -147,14 +147,16 @@ fn gamma_k(k: usize, u: f64) -> f64 {
 impl Monitor {
     /// Loads a certificate from its file bytes.
     pub fn load(bytes: &[u8]) -> Result<Monitor, LoadError> {
-        let cert = decode(bytes)?;
+        let mut cert = Certificate::empty();
+        decode_into(bytes, &mut cert)?;
         Monitor::from_certificate(&cert)
     }
 
     /// Loads a certificate and checks that it was computed for the model with this
     /// fingerprint.
     pub fn load_for_model(bytes: &[u8], fingerprint: u64) -> Result<Monitor, LoadError> {
-        let cert = decode(bytes)?;
+        let mut cert = Certificate::empty();
+        decode_into(bytes, &mut cert)?;
         cert.check_model(fingerprint)?;
         Monitor::from_certificate(&cert)
     }

@@ -210,6 +210,23 @@ fn read_u32(b: &[u8], at: usize) -> Option<u32> {
 /// Decodes and validates a certificate from `bytes` (magic, version, length, CRC, payload,
 /// then [`Certificate::validate`]).
 pub fn decode(bytes: &[u8]) -> Result<Certificate, CertError> {
+    let mut c = Certificate::empty();
+    decode_into(bytes, &mut c)?;
+    Ok(c)
+}
+
+/// As [`decode`], writing into `out` (no certificate-sized temporaries on the stack: the
+/// fields are deserialised in place). On error `out` holds an unspecified, possibly partly
+/// written certificate that must not be used.
+pub fn decode_into(bytes: &[u8], out: &mut Certificate) -> Result<(), CertError> {
+    let payload = framed_payload(bytes)?;
+    let mut de = postcard::Deserializer::from_bytes(payload);
+    Certificate::deserialize_in_place(&mut de, out).map_err(|_| CertError::Malformed)?;
+    out.validate()
+}
+
+/// Checks magic, version, length and CRC; returns the payload.
+fn framed_payload(bytes: &[u8]) -> Result<&[u8], CertError> {
     if bytes.len() < HEADER_LEN + TRAILER_LEN {
         return Err(CertError::Truncated);
     }
@@ -234,15 +251,39 @@ pub fn decode(bytes: &[u8]) -> Result<Certificate, CertError> {
     if crc32(bytes.get(..body_end).ok_or(CertError::Truncated)?) != stored {
         return Err(CertError::CrcMismatch);
     }
-    let payload = bytes
-        .get(HEADER_LEN..body_end)
-        .ok_or(CertError::Truncated)?;
-    let cert: Certificate = postcard::from_bytes(payload).map_err(|_| CertError::Malformed)?;
-    cert.validate()?;
-    Ok(cert)
+    bytes.get(HEADER_LEN..body_end).ok_or(CertError::Truncated)
 }
 
 impl Certificate {
+    /// An empty certificate (no states; does not validate), to decode into.
+    pub const fn empty() -> Certificate {
+        const NO_MARGIN: ConstraintMargin = ConstraintMargin {
+            min_eig: 0.0,
+            max_residual: 0.0,
+            basis_size: 0,
+        };
+        Certificate {
+            model_name: String::new(),
+            model_fingerprint: 0,
+            state_names: Vec::new(),
+            state_units: Vec::new(),
+            trim: Vec::new(),
+            transform: Vec::new(),
+            v_degree_lo: 0,
+            v_degree_hi: 0,
+            v_coeffs: Vec::new(),
+            gamma: 0.0,
+            shape: Vec::new(),
+            beta: 0.0,
+            validity_lo: Vec::new(),
+            validity_hi: Vec::new(),
+            margin_positivity: NO_MARGIN,
+            margin_gamma: NO_MARGIN,
+            margin_beta: NO_MARGIN,
+            certifier_version: String::new(),
+        }
+    }
+
     /// State dimension.
     pub fn dim(&self) -> usize {
         self.trim.len()

@@ -19,7 +19,7 @@ use cortex_m::peripheral::{syst::SystClkSource, SYST};
 use cortex_m_rt::{entry, exception, ExceptionFrame};
 use cortex_m_semihosting::{debug, hprintln};
 use roaguard_monitor::{Monitor, Verdict};
-use roaguard_shared::{decode, graded_lex_count};
+use roaguard_shared::{decode, decode_into, graded_lex_count, Certificate};
 
 const SP4: &[u8] = include_bytes!("../../../../tests/fixtures/gtm-sp-cubic-N1-deg4.cert");
 const SP6: &[u8] = include_bytes!("../../../../tests/fixtures/gtm-sp-cubic-N1-deg6.cert");
@@ -241,8 +241,9 @@ fn main() -> ! {
     let load_stack = stack_of(|| {
         core::hint::black_box(Monitor::load(core::hint::black_box(F18_2)).is_ok());
     });
+    let mut cert = Certificate::empty();
     let decode_stack = stack_of(|| {
-        core::hint::black_box(decode(core::hint::black_box(F18_2)).is_ok());
+        core::hint::black_box(decode_into(core::hint::black_box(F18_2), &mut cert).is_ok());
     });
     let m = Monitor::load(F18_2).ok();
     let x = [0.0f32; 7];
