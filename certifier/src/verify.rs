@@ -22,10 +22,10 @@
 use crate::exact::{gram_qpoly, inverse, positive_definite, rational, to_f64, QPoly, Rational};
 use crate::roa::steps::{s1_basis, s2_basis};
 use crate::roa::{Problem, RoaOptions};
-use crate::sos::check::{clip_psd, gram_poly, min_eigenvalue};
+use crate::sos::check::{clip_psd, min_eigenvalue, project_onto_coefficients};
 use crate::sos::{AffPoly, Margin, SosProgram};
 use num_traits::Zero;
-use roaguard_models::{Mono, Poly, PolyModel};
+use roaguard_models::{Mono, PolyModel};
 use roaguard_shared::Certificate;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -154,7 +154,7 @@ fn prove_sos(p: &QPoly, basis: &[Mono], q: &[f64]) -> Proof {
         };
     }
     // Float projection first (shrinks the residual), then everything exact.
-    let proj = project(&p.to_poly(), basis, q);
+    let proj = project_onto_coefficients(&p.to_poly(), basis, q).unwrap_or_else(|| q.to_vec());
     let qq: Vec<Rational> = proj.iter().map(|v| rational(*v)).collect();
     let residual = p.sub(&gram_qpoly(basis, &qq, n));
     let mut count: BTreeMap<Mono, usize> = BTreeMap::new();
@@ -202,30 +202,6 @@ fn prove_sos(p: &QPoly, basis: &[Mono], q: &[f64]) -> Proof {
     fail(format!(
         "no shift c with Q - cI > 0 and ||E||_F <= c (lambda_min ~ {lam:.3e}, ||E||_F ~ {e_frob:.3e})"
     ))
-}
-
-/// The float projection of `q` onto `{Q : z'Qz = p}` used by the certifier's check.
-fn project(p: &Poly, basis: &[Mono], q: &[f64]) -> Vec<f64> {
-    let k = basis.len();
-    let residual = p - &gram_poly(basis, q, p.nvars());
-    let mut entries: BTreeMap<Mono, Vec<(usize, usize)>> = BTreeMap::new();
-    for i in 0..k {
-        for j in 0..k {
-            entries
-                .entry(basis[i].mul(basis[j]))
-                .or_default()
-                .push((i, j));
-        }
-    }
-    let mut out = q.to_vec();
-    for (m, c) in residual.terms() {
-        if let Some(e) = entries.get(&m) {
-            for (i, j) in e {
-                out[i * k + j] += c / e.len() as f64;
-            }
-        }
-    }
-    out
 }
 
 /// An exact SOS multiplier `m'(S + dI)m` from a solver block, with its PD proof.

@@ -25,6 +25,7 @@ fn committed_certificates_verify() {
         "gtm-sp-cubic-N1-deg6.cert",
         "gtm-long-deg2.cert",
         "f18-baseline-deg2.cert",
+        "gtm-design-deg2.cert",
     ] {
         let c = fixture(f);
         let model = roaguard_models::builtin(&c.model_name).unwrap();

@@ -15,40 +15,32 @@ struct Fixture {
     bytes: Vec<u8>,
 }
 
+/// A certificate of the short period with shape N1, certified in the test.
+fn certified(degrees: Vec<u32>, max_iterations: usize) -> Fixture {
+    let model = roaguard_models::builtin("gtm-sp-cubic").unwrap();
+    let prob = Problem::new(&model, &model.shape("N1").unwrap().matrix).unwrap();
+    let opt = RoaOptions {
+        degrees,
+        max_iterations,
+        ..RoaOptions::default()
+    };
+    let r = certify(&prob, &opt, |_| {});
+    let cert = build_certificate(&model, r.best.as_ref().unwrap()).unwrap();
+    let bytes = to_bytes(&cert);
+    Fixture { model, cert, bytes }
+}
+
+/// The quartic certificate the tests share.
 fn fixture() -> &'static Fixture {
     static F: OnceLock<Fixture> = OnceLock::new();
-    F.get_or_init(|| {
-        let model = roaguard_models::builtin("gtm-sp-cubic").unwrap();
-        let prob = Problem::new(&model, &model.shape("N1").unwrap().matrix).unwrap();
-        let opt = RoaOptions {
-            degrees: vec![2, 4],
-            max_iterations: 10,
-            ..RoaOptions::default()
-        };
-        let r = certify(&prob, &opt, |_| {});
-        let cert = build_certificate(&model, r.best.as_ref().unwrap()).unwrap();
-        let bytes = to_bytes(&cert);
-        Fixture { model, cert, bytes }
-    })
+    F.get_or_init(|| certified(vec![2, 4], 10))
 }
 
 /// A deliberately early quadratic certificate (6 iterations, beta about 1.4 against the
 /// true 1.766): its boundary leaves room to cross it and come back inside the validity box.
 fn early_quadratic() -> &'static Fixture {
     static F: OnceLock<Fixture> = OnceLock::new();
-    F.get_or_init(|| {
-        let model = roaguard_models::builtin("gtm-sp-cubic").unwrap();
-        let prob = Problem::new(&model, &model.shape("N1").unwrap().matrix).unwrap();
-        let opt = RoaOptions {
-            degrees: vec![2],
-            max_iterations: 6,
-            ..RoaOptions::default()
-        };
-        let r = certify(&prob, &opt, |_| {});
-        let cert = build_certificate(&model, r.best.as_ref().unwrap()).unwrap();
-        let bytes = to_bytes(&cert);
-        Fixture { model, cert, bytes }
-    })
+    F.get_or_init(|| certified(vec![2], 6))
 }
 
 fn lcg(state: &mut u64) -> f64 {

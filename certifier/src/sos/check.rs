@@ -78,8 +78,28 @@ pub fn clip_psd(q: &[f64], k: usize) -> (Vec<f64>, f64) {
 /// as infinite.
 pub fn check_gram(p: &Poly, basis: &[Mono], q: &[f64]) -> ConstraintMargin {
     let k = basis.len();
-    let nvars = p.nvars();
-    let residual = p - &gram_poly(basis, q, nvars);
+    let Some(projected) = project_onto_coefficients(p, basis, q) else {
+        return ConstraintMargin {
+            min_eig: min_eigenvalue(q, k),
+            max_residual: f64::INFINITY,
+            basis_size: k as u32,
+        };
+    };
+    let max_res = (p - &gram_poly(basis, &projected, p.nvars())).max_abs_coeff();
+    ConstraintMargin {
+        min_eig: min_eigenvalue(&projected, k),
+        max_residual: max_res,
+        basis_size: k as u32,
+    }
+}
+
+/// `Q` projected onto the affine set `{Q : z'Qz = p}` (least squares in the Frobenius
+/// norm): the residual of each monomial is spread evenly over the Gram entries that
+/// produce it. `None` when the residual has a monomial that no pair of basis monomials
+/// produces.
+pub fn project_onto_coefficients(p: &Poly, basis: &[Mono], q: &[f64]) -> Option<Vec<f64>> {
+    let k = basis.len();
+    let residual = p - &gram_poly(basis, q, p.nvars());
     let mut entries: BTreeMap<Mono, Vec<(usize, usize)>> = BTreeMap::new();
     for i in 0..k {
         for j in 0..k {
@@ -89,29 +109,15 @@ pub fn check_gram(p: &Poly, basis: &[Mono], q: &[f64]) -> ConstraintMargin {
                 .push((i, j));
         }
     }
-    for (m, _) in residual.terms() {
-        if !entries.contains_key(&m) {
-            return ConstraintMargin {
-                min_eig: min_eigenvalue(q, k),
-                max_residual: f64::INFINITY,
-                basis_size: k as u32,
-            };
-        }
-    }
     let mut projected = q.to_vec();
     for (m, c) in residual.terms() {
-        let e = &entries[&m];
+        let e = entries.get(&m)?;
         let share = c / e.len() as f64;
         for (i, j) in e {
             projected[i * k + j] += share;
         }
     }
-    let max_res = (p - &gram_poly(basis, &projected, nvars)).max_abs_coeff();
-    ConstraintMargin {
-        min_eig: min_eigenvalue(&projected, k),
-        max_residual: max_res,
-        basis_size: k as u32,
-    }
+    Some(projected)
 }
 
 #[cfg(test)]
