@@ -4,6 +4,7 @@
 
 pub mod bound;
 pub mod certificate;
+pub mod coverage;
 pub mod exact;
 pub mod plot;
 pub mod report;

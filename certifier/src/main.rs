@@ -6,6 +6,7 @@ use roaguard_certifier::bound::{monte_carlo_bound, BoundOptions};
 use roaguard_certifier::certificate::{
     build_certificate, certificate_v, read_certificate, write_atomic, write_certificate,
 };
+use roaguard_certifier::coverage::coverage;
 use roaguard_certifier::plot::{default_plane, plot_history, plot_slice, HistoryPoint, SliceInput};
 use roaguard_certifier::report::{build_report, markdown};
 use roaguard_certifier::roa::{certify, LevelSearch, Problem, RoaOptions};
@@ -47,8 +48,28 @@ enum Command {
     Verify(VerifyArgs),
     /// Draw a certificate: a slice with the Monte Carlo bound, and the convergence history.
     Plot(PlotArgs),
+    /// Coverage: the share of the stable grid points of the validity box that are certified.
+    Coverage(CoverageArgs),
     /// Reproduce the seeds' lower-bound table (our beta beside the paper's).
     Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct CoverageArgs {
+    /// Certificate file.
+    file: PathBuf,
+    /// Built-in model name or model file (default: the built-in model the certificate names).
+    #[arg(long)]
+    model: Option<String>,
+    /// States on the grid axes, e.g. `alpha,q` (default as for `plot`).
+    #[arg(long, value_delimiter = ',')]
+    plane: Option<Vec<String>>,
+    /// Points per axis.
+    #[arg(long, default_value_t = 200)]
+    grid: usize,
+    /// JSON report to write.
+    #[arg(long)]
+    report: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -209,6 +230,7 @@ fn main() -> ExitCode {
         Command::Bound(a) => cmd_bound(a),
         Command::Verify(a) => cmd_verify(a),
         Command::Plot(a) => cmd_plot(a),
+        Command::Coverage(a) => cmd_coverage(a),
     };
     match result {
         Ok(code) => code,
@@ -460,6 +482,58 @@ fn certificate_model(
     Ok(model)
 }
 
+/// `--plane a,q` as state indices (default: [`default_plane`]).
+fn parse_plane(model: &PolyModel, names: Option<&[String]>) -> Result<(usize, usize), String> {
+    let Some(names) = names else {
+        return Ok(default_plane(model));
+    };
+    let idx = |s: &str| {
+        model
+            .states
+            .iter()
+            .position(|st| st.name == s)
+            .ok_or_else(|| {
+                format!(
+                    "--plane: model '{}' has no state '{s}' (states: {})",
+                    model.name,
+                    model.state_names().join(", ")
+                )
+            })
+    };
+    match names {
+        [x, y] if x != y => Ok((idx(x)?, idx(y)?)),
+        _ => Err("--plane needs two different state names, e.g. alpha,q".into()),
+    }
+}
+
+fn cmd_coverage(a: CoverageArgs) -> Result<ExitCode, String> {
+    let cert = read_certificate(&a.file)?;
+    let model = certificate_model(&cert, a.model.as_deref())?;
+    let plane = parse_plane(&model, a.plane.as_deref())?;
+    let c = coverage(&model, &cert, plane, a.grid)?;
+    println!(
+        "{}: coverage {:.1}% in the {}-{} plane of the validity box ({}x{} grid): {} stable points, {} of them certified; {} unstable, {} undecided; {} certified points not stable; {:.1} s",
+        model.name,
+        100.0 * c.coverage,
+        model.states[plane.0].name,
+        model.states[plane.1].name,
+        c.grid,
+        c.grid,
+        c.stable,
+        c.certified_stable,
+        c.unstable,
+        c.undecided,
+        c.certified_not_stable,
+        c.wall_s
+    );
+    if let Some(path) = &a.report {
+        let text = serde_json::to_string_pretty(&c).map_err(|e| e.to_string())?;
+        write_atomic(path, text.as_bytes())
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 fn read_json(path: &Path) -> Result<serde_json::Value, String> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
@@ -471,28 +545,7 @@ fn cmd_plot(a: PlotArgs) -> Result<ExitCode, String> {
     let model = certificate_model(&cert, a.model.as_deref())?;
     let scale = 1.0;
     let problem = Problem::with_transform(&model, &cert.transform, &cert.shape, scale)?;
-    let plane = match &a.plane {
-        None => default_plane(&model),
-        Some(names) => {
-            let idx = |s: &str| {
-                model
-                    .states
-                    .iter()
-                    .position(|st| st.name == s)
-                    .ok_or_else(|| {
-                        format!(
-                            "--plane: model '{}' has no state '{s}' (states: {})",
-                            model.name,
-                            model.state_names().join(", ")
-                        )
-                    })
-            };
-            match names.as_slice() {
-                [x, y] if x != y => (idx(x)?, idx(y)?),
-                _ => return Err("--plane needs two different state names, e.g. alpha,q".into()),
-            }
-        }
-    };
+    let plane = parse_plane(&model, a.plane.as_deref())?;
     let (mut beta_upper, mut divergent) = (None, None);
     if let Some(b) = &a.bound {
         let j = read_json(b)?;
