@@ -196,35 +196,32 @@ impl Monitor {
         copy_into(m.p64.hi.iter_mut(), &c.validity_hi);
         m.p64.inv_gamma = 1.0 / c.gamma;
         m.p64.inv_beta = 1.0 / c.beta;
-        // Monomial table: exponents in graded-lex order, each monomial's parent is the one
-        // with the exponent of its last non-zero variable lowered by one.
-        let mut exps = [[0u8; MAX_STATES]; MAX_MONOMIALS];
+        // Monomial table, in graded-lex order: each monomial's parent is the one with the
+        // exponent of its last non-zero variable lowered by one (found by its rank).
         let mut degree = [0u8; MAX_MONOMIALS];
         let mut cur = [0u8; MAX_STATES];
         for k in 0..total {
-            if let (Some(e), Some(d)) = (exps.get_mut(k), degree.get_mut(k)) {
-                *e = cur;
+            let active = cur.get_mut(..n).unwrap_or(&mut []);
+            if k > 0 && !monomials::next_graded_lex(active, hi_deg) {
+                return Err(LoadError::MonomialTable);
+            }
+            if let Some(d) = degree.get_mut(k) {
                 *d = cur.iter().fold(0u8, |a, b| a.saturating_add(*b));
             }
-            let active = cur.get_mut(..n).unwrap_or(&mut []);
-            if !monomials::next_graded_lex(active, hi_deg) {
-                break;
+            if k == 0 {
+                continue;
             }
-        }
-        for k in 1..total {
             // Every monomial of degree >= 1 has a parent earlier in the order; the
             // evaluation relies on `parent[k] < k` (see `evaluate`).
-            let e = exps.get(k).copied().ok_or(LoadError::MonomialTable)?;
             let v = (0..n)
                 .rev()
-                .find(|&i| e.get(i).copied().unwrap_or(0) > 0)
+                .find(|&i| cur.get(i).copied().unwrap_or(0) > 0)
                 .ok_or(LoadError::MonomialTable)?;
-            let mut p = e;
+            let mut p = cur;
             if let Some(pv) = p.get_mut(v) {
                 *pv -= 1;
             }
-            let pk = (0..k)
-                .find(|&j| exps.get(j) == Some(&p))
+            let pk = monomials::graded_lex_rank(p.get(..n).unwrap_or(&[]))
                 .ok_or(LoadError::MonomialTable)?;
             match m.step.get_mut(k) {
                 Some(st) if pk < k && pk <= PARENT_MASK && v <= STATE_MASK => {

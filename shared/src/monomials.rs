@@ -72,6 +72,31 @@ pub fn graded_lex_count(n: usize, lo: u32, hi: u32) -> Option<usize> {
     Some(total)
 }
 
+/// Position of the monomial with exponents `exps` in the graded-lex order (0 for the
+/// constant), or `None` on overflow. The inverse of [`next_graded_lex`].
+pub fn graded_lex_rank(exps: &[u8]) -> Option<usize> {
+    let n = exps.len();
+    let d: u32 = exps.iter().map(|e| *e as u32).sum();
+    let mut rank = if d == 0 {
+        0
+    } else {
+        graded_lex_count(n, 0, d - 1)?
+    };
+    // Monomials of degree d before this one: those lexicographically greater. At position
+    // i they agree on 0..i and have a larger exponent f there; the n - i - 1 variables
+    // after it share the remaining degree.
+    let mut remaining = d;
+    for (i, e) in exps.iter().enumerate().take(n.saturating_sub(1)) {
+        let e = *e as u32;
+        let vars_after = n - i - 1;
+        for f in e + 1..=remaining {
+            rank = rank.checked_add(graded_lex_count(vars_after, remaining - f, remaining - f)?)?;
+        }
+        remaining = remaining.checked_sub(e)?;
+    }
+    Some(rank)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -103,6 +128,23 @@ mod tests {
         );
         assert_eq!(graded_lex_count(2, 0, 3), Some(10));
         assert_eq!(graded_lex_count(7, 1, 4), Some(329));
+    }
+
+    #[test]
+    fn rank_inverts_the_enumeration() {
+        for n in 1..=5usize {
+            let mut e = [0u8; 5];
+            let e = &mut e[..n];
+            let mut k = 0;
+            loop {
+                assert_eq!(graded_lex_rank(e), Some(k), "{e:?}");
+                k += 1;
+                if !next_graded_lex(e, 5) {
+                    break;
+                }
+            }
+            assert_eq!(Some(k), graded_lex_count(n, 0, 5));
+        }
     }
 
     #[test]
