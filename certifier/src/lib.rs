@@ -10,4 +10,5 @@ pub mod plot;
 pub mod report;
 pub mod roa;
 pub mod sos;
+pub mod sweep;
 pub mod verify;

@@ -7,7 +7,9 @@ use roaguard_certifier::certificate::{
     build_certificate, certificate_v, read_certificate, write_atomic, write_certificate,
 };
 use roaguard_certifier::coverage::coverage;
-use roaguard_certifier::plot::{default_plane, plot_history, plot_slice, HistoryPoint, SliceInput};
+use roaguard_certifier::plot::{
+    default_plane, plot_history, plot_slice, plot_sweep, HistoryPoint, SliceInput,
+};
 use roaguard_certifier::report::{build_report, markdown};
 use roaguard_certifier::roa::{certify, LevelSearch, Problem, RoaOptions};
 use roaguard_certifier::verify::verify;
@@ -50,8 +52,37 @@ enum Command {
     Plot(PlotArgs),
     /// Coverage: the share of the stable grid points of the validity box that are certified.
     Coverage(CoverageArgs),
+    /// Envelope sweep: certify a GTM model at many trim speeds and write a certificate set.
+    Sweep(SweepArgs),
     /// Reproduce the seeds' lower-bound table (our beta beside the paper's).
     Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct SweepArgs {
+    /// A GTM built-in model (gtm-sp-cubic, gtm-sp-linear, gtm-long, gtm-long-cubic, gtm-design).
+    model: String,
+    /// Trim speeds in the model's speed unit: `a:b:step` or `v1,v2,...`.
+    #[arg(long)]
+    speeds: String,
+    /// Shape, as for `certify` (a shape name or diag:/radii:).
+    #[arg(long)]
+    shape: Option<String>,
+    /// Highest Lyapunov degree.
+    #[arg(long, default_value_t = 4)]
+    degree: u32,
+    /// V-s iterations per degree at most.
+    #[arg(long, default_value_t = 30)]
+    max_iter: usize,
+    /// Run only shard K of N (1-based), e.g. for Slurm or Kubernetes array jobs.
+    #[arg(long)]
+    shard: Option<String>,
+    /// Only assemble the set file and plot from certificates already in --out-dir.
+    #[arg(long)]
+    assemble: bool,
+    /// Output folder (certificates, reports, the set file and the plot).
+    #[arg(long)]
+    out_dir: PathBuf,
 }
 
 #[derive(Args)]
@@ -231,6 +262,7 @@ fn main() -> ExitCode {
         Command::Verify(a) => cmd_verify(a),
         Command::Plot(a) => cmd_plot(a),
         Command::Coverage(a) => cmd_coverage(a),
+        Command::Sweep(a) => cmd_sweep(a),
     };
     match result {
         Ok(code) => code,
@@ -504,6 +536,153 @@ fn parse_plane(model: &PolyModel, names: Option<&[String]>) -> Result<(usize, us
         [x, y] if x != y => Ok((idx(x)?, idx(y)?)),
         _ => Err("--plane needs two different state names, e.g. alpha,q".into()),
     }
+}
+
+fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
+    use rayon::prelude::*;
+    use roaguard_certifier::sweep::{
+        bands, parse_shard, parse_speeds, point_file, point_model, shard_indices,
+    };
+    let speeds = parse_speeds(&a.speeds)?;
+    let degrees = degrees_up_to(a.degree)?;
+    for v in &speeds {
+        if roaguard_models::builtin(&point_model(&a.model, *v)).is_none() {
+            return Err(format!(
+                "'{}' at trim speed {v}: not a GTM built-in model, or no level trim there",
+                a.model
+            ));
+        }
+    }
+    std::fs::create_dir_all(&a.out_dir)
+        .map_err(|e| format!("{}: cannot create: {e}", a.out_dir.display()))?;
+    if !a.assemble {
+        let shard = a
+            .shard
+            .as_deref()
+            .map(parse_shard)
+            .transpose()?
+            .unwrap_or((0, 1));
+        let mine = shard_indices(speeds.len(), shard);
+        eprintln!(
+            "sweep {}: {} of {} trim speeds in this shard, degrees {:?}",
+            a.model,
+            mine.len(),
+            speeds.len(),
+            degrees
+        );
+        let results: Vec<Result<String, String>> = mine
+            .par_iter()
+            .map(|&i| {
+                let v = speeds[i];
+                let model = roaguard_models::builtin(&point_model(&a.model, v))
+                    .ok_or_else(|| format!("no model at {v}"))?;
+                let (shape_name, shape) = resolve_shape(&model, a.shape.as_deref())?;
+                let opt = RoaOptions {
+                    degrees: degrees.clone(),
+                    max_iterations: a.max_iter,
+                    ..RoaOptions::default()
+                };
+                let run = run_certify(model, shape_name, shape, opt, false)?;
+                let mut rep = build_report(
+                    &run.model,
+                    &run.shape_name,
+                    &run.problem.shape,
+                    &run.degrees,
+                    &run.result,
+                );
+                let line = match (&run.result.best, rep.verified) {
+                    (Some(best), true) => {
+                        let cert = build_certificate(&run.model, best)?;
+                        let path = point_file(&a.out_dir, &a.model, v, "cert");
+                        let bytes = write_certificate(&path, &cert)
+                            .map_err(|e| format!("{}: {e}", path.display()))?;
+                        rep.certificate = Some(path.display().to_string());
+                        rep.certificate_bytes = Some(bytes);
+                        format!(
+                            "  {v}: beta = {:.5}, gamma = {:.5} -> {}",
+                            rep.beta,
+                            rep.gamma,
+                            path.display()
+                        )
+                    }
+                    _ => format!("  {v}: NOT CERTIFIED (no result passed the post-solve check)"),
+                };
+                let json = serde_json::to_string_pretty(&rep).map_err(|e| e.to_string())?;
+                let jp = point_file(&a.out_dir, &a.model, v, "json");
+                write_atomic(&jp, json.as_bytes()).map_err(|e| format!("{}: {e}", jp.display()))?;
+                eprintln!("{line}");
+                Ok(line)
+            })
+            .collect();
+        for r in &results {
+            if let Err(e) = r {
+                return Err(e.clone());
+            }
+        }
+    }
+    // Assemble when every point's certificate is there (from this run or other shards).
+    let files: Vec<PathBuf> = speeds
+        .iter()
+        .map(|v| point_file(&a.out_dir, &a.model, *v, "cert"))
+        .collect();
+    let missing: Vec<&PathBuf> = files.iter().filter(|f| !f.exists()).collect();
+    if !missing.is_empty() {
+        eprintln!(
+            "{} of {} certificates missing (other shards, or points that did not certify): {}; rerun with --assemble when they are there",
+            missing.len(),
+            files.len(),
+            missing.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+        );
+        return Ok(ExitCode::from(if a.shard.is_some() { 0 } else { 1 }));
+    }
+    let certs: Vec<Vec<u8>> = files
+        .iter()
+        .map(|f| std::fs::read(f).map_err(|e| format!("{}: {e}", f.display())))
+        .collect::<Result<_, _>>()?;
+    let band = bands(&speeds);
+    let entries: Vec<(f64, f64, &[u8])> = band
+        .iter()
+        .zip(&certs)
+        .map(|((lo, hi), c)| (*lo, *hi, c.as_slice()))
+        .collect();
+    let mut buf = vec![0u8; certs.iter().map(|c| c.len() + 20).sum::<usize>() + 64];
+    let len = roaguard_shared::set::encode_set(&entries, &mut buf).map_err(|e| e.to_string())?;
+    let set_path = a.out_dir.join(format!("{}.set", a.model));
+    write_atomic(&set_path, &buf[..len]).map_err(|e| format!("{}: {e}", set_path.display()))?;
+    let mut points = Vec::new();
+    for (v, f) in speeds.iter().zip(&files) {
+        let c = read_certificate(f)?;
+        points.push((*v, c.beta));
+    }
+    let unit = roaguard_models::builtin(&point_model(&a.model, speeds[0]))
+        .and_then(|m| {
+            let speed = |n: &str| n == "V" || n == "U";
+            m.states
+                .iter()
+                .find(|s| speed(&s.name))
+                .map(|s| s.unit.clone())
+                .or_else(|| {
+                    m.held_inputs
+                        .iter()
+                        .find(|h| speed(&h.name))
+                        .map(|h| h.unit.clone())
+                })
+        })
+        .unwrap_or_default();
+    let plot_path = a.out_dir.join(format!("{}-sweep.svg", a.model));
+    plot_sweep(
+        &plot_path,
+        &format!("{}: certified beta against trim speed", a.model),
+        &format!("trim speed ({unit})"),
+        &points,
+    )?;
+    println!(
+        "set written: {} ({} certificates, {len} bytes); plot: {}",
+        set_path.display(),
+        certs.len(),
+        plot_path.display()
+    );
+    Ok(ExitCode::SUCCESS)
 }
 
 fn cmd_coverage(a: CoverageArgs) -> Result<ExitCode, String> {

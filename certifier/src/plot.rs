@@ -401,3 +401,46 @@ pub fn plot_history(
     root.present().map_err(|e| err(&e))?;
     Ok(())
 }
+
+/// Draws the certified beta of a sweep against the scheduling variable (trim speed).
+pub fn plot_sweep(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    points: &[(f64, f64)],
+) -> Result<(), String> {
+    let err = |e: &dyn std::fmt::Display| format!("{}: cannot draw: {e}", path.display());
+    if points.is_empty() {
+        return Err(format!("{}: no points to draw", path.display()));
+    }
+    let (xmin, xmax) = points
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.0), b.max(p.0))
+        });
+    let pad = ((xmax - xmin) * 0.05).max(0.5);
+    let top = points.iter().map(|p| p.1).fold(0.0, f64::max) * 1.15;
+    let root = SVGBackend::new(path, (820, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(20)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(xmin - pad..xmax + pad, 0.0..top.max(1e-9))
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc("certified beta (x'Nx <= beta)")
+        .draw()
+        .map_err(|e| err(&e))?;
+    chart
+        .draw_series(LineSeries::new(points.to_vec(), BLUE.stroke_width(2)))
+        .map_err(|e| err(&e))?;
+    chart
+        .draw_series(points.iter().map(|p| Circle::new(*p, 4, BLUE.filled())))
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}

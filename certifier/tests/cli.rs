@@ -212,3 +212,55 @@ fn bound_verify_and_plot_a_committed_certificate() {
     assert!(!out.status.success());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn sweep_in_two_shards_assembles_a_certificate_set() {
+    let dir = std::env::temp_dir().join(format!("roaguard-cli-sweep-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |extra: &[&str]| {
+        let out = roaguard()
+            .args([
+                "sweep",
+                "gtm-sp-cubic",
+                "--speeds",
+                "40,50",
+                "--degree",
+                "2",
+                "--max-iter",
+                "4",
+                "--out-dir",
+            ])
+            .arg(&dir)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stderr).to_string() + &String::from_utf8_lossy(&out.stdout)
+    };
+    let first = run(&["--shard", "1/2"]);
+    assert!(first.contains("1 of 2 certificates missing"), "{first}");
+    assert!(!dir.join("gtm-sp-cubic.set").exists());
+    let second = run(&["--shard", "2/2"]);
+    assert!(second.contains("set written"), "{second}");
+    let set = std::fs::read(dir.join("gtm-sp-cubic.set")).unwrap();
+    let entries: Vec<_> = roaguard_shared::set::decode_set(&set).unwrap().collect();
+    assert_eq!(entries.len(), 2);
+    assert_eq!((entries[0].0, entries[0].1), (35.0, 45.0));
+    assert_eq!((entries[1].0, entries[1].1), (45.0, 55.0));
+    let c40 = roaguard_shared::decode(entries[0].2).unwrap();
+    assert_eq!(c40.model_name.as_str(), "gtm-sp-cubic@40");
+    assert!(dir.join("gtm-sp-cubic-sweep.svg").exists());
+    // Bad shard and speed specifications are clear errors.
+    let out = roaguard()
+        .args(["sweep", "gtm-sp-cubic", "--speeds", "40:30:5", "--out-dir"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--speeds"));
+    std::fs::remove_dir_all(&dir).ok();
+}

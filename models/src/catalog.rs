@@ -1,8 +1,8 @@
 //! The built-in models, by name, and loading a model from a name or a file.
 
-use crate::design::design_model;
+use crate::design::{design_model, design_model_at};
 use crate::f18::{f18_model, ControlLaw};
-use crate::gtm::{longitudinal, short_period, Damping};
+use crate::gtm::{longitudinal, longitudinal_at, short_period, short_period_at, Damping};
 use crate::model::PolyModel;
 use crate::modelfile::{read_model_file, ModelFileError};
 use std::path::Path;
@@ -19,8 +19,27 @@ pub const BUILTIN_NAMES: [&str; 8] = [
     "toy-2d",
 ];
 
-/// The built-in model `name`, or `None`.
+/// The built-in model `name`, or `None`. The GTM models also take a trim speed,
+/// `NAME@SPEED` in the model's speed unit (`gtm-sp-cubic@40` is trimmed at 40 m/s,
+/// `gtm-design@140` at 140 ft/s), for envelope sweeps.
 pub fn builtin(name: &str) -> Option<PolyModel> {
+    if let Some((base, speed)) = name.split_once('@') {
+        let v: f64 = speed
+            .parse()
+            .ok()
+            .filter(|v: &f64| v.is_finite() && *v > 0.0)?;
+        let m = match base {
+            "gtm-sp-cubic" => short_period_at(Damping::Cubic, v),
+            "gtm-sp-linear" => short_period_at(Damping::Linear, v),
+            "gtm-long" => longitudinal_at(Damping::Linear, v),
+            "gtm-long-cubic" => longitudinal_at(Damping::Cubic, v),
+            "gtm-design" => design_model_at(v),
+            _ => return None,
+        };
+        // A trim that does not converge, or a trim point that is not stable, is no model
+        // to certify.
+        return (m.equilibrium_residual() < 1e-9).then_some(m);
+    }
     Some(match name {
         "gtm-sp-cubic" => short_period(Damping::Cubic),
         "gtm-sp-linear" => short_period(Damping::Linear),
@@ -46,7 +65,7 @@ pub fn load_model(spec: &str) -> Result<PolyModel, ModelFileError> {
             line: None,
             field: "(model)".into(),
             message: format!(
-                "neither a built-in model ({}) nor an existing file",
+                "neither a built-in model ({}; the GTM models also as NAME@SPEED, e.g. gtm-sp-cubic@40) nor an existing file",
                 BUILTIN_NAMES.join(", ")
             ),
         });
@@ -75,6 +94,23 @@ mod tests {
                 m.eigenvalues()
             );
         }
+    }
+
+    #[test]
+    fn trim_speed_variants() {
+        let a = builtin("gtm-sp-cubic@45").unwrap();
+        let b = builtin("gtm-sp-cubic").unwrap();
+        assert_eq!(a.f, b.f);
+        assert_eq!(a.name, "gtm-sp-cubic");
+        let c = builtin("gtm-sp-cubic@40").unwrap();
+        assert_eq!(c.name, "gtm-sp-cubic@40");
+        assert!(c.published.is_empty());
+        assert!((c.held_inputs[0].trim - 40.0).abs() < 1e-12);
+        assert_ne!(c.fingerprint(), b.fingerprint());
+        assert!(crate::linear::is_hurwitz(&c.linearization(), 2));
+        assert!(builtin("gtm-sp-cubic@x").is_none());
+        assert!(builtin("f18-baseline@40").is_none());
+        assert_eq!(builtin("gtm-design@140").unwrap().states[0].trim, 140.0);
     }
 
     #[test]

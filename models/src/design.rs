@@ -273,8 +273,14 @@ pub fn level_trim(f: &[Poly], u: f64) -> (Vec<f64>, f64) {
 /// Default shape `N = D^-2`, `D = diag(50 ft/s, 20 deg, 50 deg/s, 20 deg)`, so that the
 /// paper's `p(z) = z'z` with `z = D^-1 (x - x_trim)` is `x' N x`.
 pub fn design_model() -> PolyModel {
+    design_model_at(U_TRIM)
+}
+
+/// The design model trimmed at `u` ft/s instead of 150 (for envelope sweeps), named
+/// `gtm-design@<u>` unless `u` is 150; 004's figures are attached only at 150 ft/s.
+pub fn design_model_at(u: f64) -> PolyModel {
     let f = open_loop();
-    let (trim, _) = level_trim(&f, U_TRIM);
+    let (trim, _) = level_trim(&f, u);
     let subs: Vec<Poly> = (0..N)
         .map(|i| match i {
             DTHR | DE => Poly::constant(N, trim[i]),
@@ -295,7 +301,7 @@ pub fn design_model() -> PolyModel {
         ("beta_mc", 3.13, "004 Sec 4"),
     ];
     PolyModel {
-        name: "gtm-design".into(),
+        name: crate::gtm::trimmed_name("gtm-design", u, U_TRIM),
         description:
             "GTM design model, English units, open loop at 150 ft/s level flight (004 Appendix B)"
                 .into(),
@@ -337,6 +343,7 @@ pub fn design_model() -> PolyModel {
         ]),
         published: pubs
             .iter()
+            .filter(|_| u == U_TRIM)
             .map(|(k, v, s)| Published {
                 key: k.to_string(),
                 value: *v,

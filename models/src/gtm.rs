@@ -120,6 +120,15 @@ fn held(i: usize, trim: &[f64]) -> HeldInput {
     HeldInput::new(VARS[i], UNITS[i], trim[i])
 }
 
+/// `name` at the default trim speed, else `name@<speed>`.
+pub(crate) fn trimmed_name(name: &str, speed: f64, default: f64) -> String {
+    if speed == default {
+        name.to_string()
+    } else {
+        format!("{name}@{speed}")
+    }
+}
+
 fn radii_to_deg(r: &[(f64, &str)]) -> Vec<f64> {
     r.iter()
         .map(|(v, unit)| if unit.contains("deg") { v * DEG } else { *v })
@@ -138,8 +147,15 @@ fn published(key: &str, value: f64, source: &str) -> Published {
 /// Eqs 17-20, with V, theta, delta_elev and delta_th held at the level trim at 45 m/s,
 /// shifted to trim. Shapes N1 = diag(20 deg, 50 deg/s)^-2 and N2 = diag(10 deg, 50 deg/s)^-2.
 pub fn short_period(damping: Damping) -> PolyModel {
+    short_period_at(damping, V_TRIM)
+}
+
+/// The short-period model trimmed at airspeed `v` (m/s) instead of 45 m/s (for envelope
+/// sweeps). Named `gtm-sp-cubic@<v>` (or `-linear`) unless `v` is 45 m/s; the papers'
+/// figures are attached only at 45 m/s.
+pub fn short_period_at(damping: Damping, v: f64) -> PolyModel {
     let f = open_loop(damping);
-    let (trim, _) = level_trim(&f, V_TRIM);
+    let (trim, _) = level_trim(&f, v);
     // Hold V, theta and both inputs: substitute constants, keep (alpha, q).
     let n6 = 6;
     let subs: Vec<Poly> = (0..n6)
@@ -174,7 +190,7 @@ pub fn short_period(damping: Damping) -> PolyModel {
         ),
     };
     PolyModel {
-        name: name.into(),
+        name: trimmed_name(name, v, V_TRIM),
         description: desc.into(),
         source: "000 Appendix A.2 at the trim of Eq 16".into(),
         states: vec![state(IALPHA, &trim), state(IQ, &trim)],
@@ -199,7 +215,7 @@ pub fn short_period(damping: Damping) -> PolyModel {
                 hi: 70.0 * DEG,
             },
         ]),
-        published: pubs,
+        published: if v == V_TRIM { pubs } else { Vec::new() },
     }
 }
 
@@ -207,8 +223,13 @@ pub fn short_period(damping: Damping) -> PolyModel {
 /// 0.0698 q + delta_elev_t`, thrust at trim, shifted to trim, terms of degree > 5 or
 /// |coefficient| < 1e-6 removed. Shape N of 000 Eq 38.
 pub fn longitudinal(damping: Damping) -> PolyModel {
+    longitudinal_at(damping, V_TRIM)
+}
+
+/// The 4-state closed loop trimmed at airspeed `v` (m/s); named as [`short_period_at`].
+pub fn longitudinal_at(damping: Damping, v: f64) -> PolyModel {
     let f = open_loop(damping);
-    let (trim, _) = level_trim(&f, V_TRIM);
+    let (trim, _) = level_trim(&f, v);
     let n6 = 6;
     let subs: Vec<Poly> = (0..n6)
         .map(|i| match i {
@@ -247,7 +268,7 @@ pub fn longitudinal(damping: Damping) -> PolyModel {
         ),
     };
     PolyModel {
-        name: name.into(),
+        name: trimmed_name(name, v, V_TRIM),
         description: desc.into(),
         source: "000 Appendix A.2, Eq 37, Sec 4.2".into(),
         states: (IV..=ITHETA).map(|i| state(i, &trim)).collect(),
@@ -272,7 +293,7 @@ pub fn longitudinal(damping: Damping) -> PolyModel {
                 hi: 50.0 * DEG,
             },
         ]),
-        published: pubs,
+        published: if v == V_TRIM { pubs } else { Vec::new() },
     }
 }
 

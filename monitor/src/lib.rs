@@ -33,7 +33,7 @@ mod schedule;
 
 pub use guard::{Guard, GuardState};
 pub use roaguard_shared::CertError;
-pub use schedule::{ScheduleError, ScheduledSet};
+pub use schedule::{ScheduleError, ScheduledSet, SetLoadError};
 
 use core::mem::MaybeUninit;
 use roaguard_shared::{decode_into, monomials, Certificate, MAX_MATRIX, MAX_STATES, MAX_TERMS};

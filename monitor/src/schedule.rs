@@ -2,7 +2,9 @@
 //! envelopes: each certificate covers a band `[lo, hi)` of the variable, bands never
 //! overlap, and a check uses the certificate of the band the variable is in.
 
-use crate::{Check, Monitor, Verdict};
+use crate::{Check, LoadError, Monitor, Verdict};
+use roaguard_shared::set::decode_set;
+use roaguard_shared::CertError;
 
 /// Why a certificate could not be added to a [`ScheduledSet`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -118,5 +120,41 @@ impl<const K: usize> ScheduledSet<K> {
             return Err(none(Verdict::Invalid));
         }
         self.select(s).ok_or(none(Verdict::OutOfValidity))
+    }
+}
+
+/// Why a certificate set file could not be loaded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SetLoadError {
+    /// The set file itself is damaged or of another format.
+    File(CertError),
+    /// Entry `index` does not load.
+    Entry {
+        /// Entry number, from 0.
+        index: usize,
+        /// Why.
+        error: LoadError,
+    },
+    /// Entry `index` cannot be scheduled (bad or overlapping band, too many entries).
+    Band {
+        /// Entry number, from 0.
+        index: usize,
+        /// Why.
+        error: ScheduleError,
+    },
+}
+
+impl<const K: usize> ScheduledSet<K> {
+    /// Loads a certificate set file (`roaguard sweep` writes them; layout in FORMAT.md).
+    /// Every entry must load and every band must be valid and disjoint, or nothing loads.
+    pub fn load(bytes: &[u8]) -> Result<Self, SetLoadError> {
+        let entries = decode_set(bytes).map_err(SetLoadError::File)?;
+        let mut set = ScheduledSet::new();
+        for (index, (lo, hi, cert)) in entries.enumerate() {
+            let m = Monitor::load(cert).map_err(|error| SetLoadError::Entry { index, error })?;
+            set.insert(lo, hi, m)
+                .map_err(|error| SetLoadError::Band { index, error })?;
+        }
+        Ok(set)
     }
 }

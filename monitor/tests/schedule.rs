@@ -57,3 +57,40 @@ fn selects_by_band_and_refuses_what_no_band_covers() {
     assert_eq!(set.check_f32(f32::NAN, &x32).verdict, Verdict::Invalid);
     assert!(set.check(42.0, &trim).v_ratio < 1e-12);
 }
+
+#[test]
+fn loads_a_set_file_and_refuses_damaged_ones() {
+    use roaguard_monitor::SetLoadError;
+    use roaguard_shared::set::encode_set;
+    let mut buf = [0u8; 4096];
+    let len = encode_set(&[(40.0, 45.0, DEG4), (45.0, 50.0, DEG6)], &mut buf).unwrap();
+    let bytes = &buf[..len];
+    let set: ScheduledSet<4> = ScheduledSet::load(bytes).unwrap();
+    assert_eq!(set.len(), 2);
+    let trim = [0.0492662, 0.0];
+    assert_eq!(set.check(42.0, &trim).verdict, Verdict::Inside);
+    assert_eq!(set.check(51.0, &trim).verdict, Verdict::OutOfValidity);
+    // Every single-bit flip is refused (the set's CRC, or the entry's own).
+    for i in 0..len {
+        let mut b = bytes.to_vec();
+        b[i] ^= 0x04;
+        assert!(ScheduledSet::<4>::load(&b).is_err(), "flip at {i} loaded");
+    }
+    // Too many entries for the capacity, and overlapping bands.
+    assert!(matches!(
+        ScheduledSet::<1>::load(bytes),
+        Err(SetLoadError::Band { index: 1, .. })
+    ));
+    let len2 = encode_set(&[(40.0, 46.0, DEG4), (45.0, 50.0, DEG6)], &mut buf).unwrap();
+    assert!(matches!(
+        ScheduledSet::<4>::load(&buf[..len2]),
+        Err(SetLoadError::Band {
+            index: 1,
+            error: ScheduleError::Overlap
+        })
+    ));
+    assert!(matches!(
+        ScheduledSet::<4>::load(DEG4),
+        Err(SetLoadError::File(roaguard_shared::CertError::BadMagic))
+    ));
+}

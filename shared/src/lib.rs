@@ -15,6 +15,7 @@
 )]
 
 pub mod monomials;
+pub mod set;
 
 pub use monomials::{graded_lex_count, next_graded_lex};
 

@@ -133,8 +133,8 @@ mod tests {
     #[test]
     fn rank_inverts_the_enumeration() {
         for n in 1..=5usize {
-            let mut e = [0u8; 5];
-            let e = &mut e[..n];
+            let mut buf = [0u8; 5];
+            let e = buf.get_mut(..n).unwrap_or(&mut []);
             let mut k = 0;
             loop {
                 assert_eq!(graded_lex_rank(e), Some(k), "{e:?}");

@@ -1,0 +1,95 @@
+//! Envelope sweeps: one certificate per trim speed, assembled into a certificate set file
+//! the monitor's [`ScheduledSet`](../../roaguard_monitor/struct.ScheduledSet.html) loads.
+//!
+//! Each trim point is an independent job, so a sweep can be split into shards (`K/N`: the
+//! points whose index is `K-1` modulo `N`) and run by a batch scheduler's array jobs; the
+//! set file is assembled once every point's certificate is in the output folder.
+//!
+//! **What a band means.** Each certificate is a proof about the model trimmed at exactly
+//! its speed. The set gives it the band of speeds nearer to it than to its neighbours
+//! (half a step beyond the ends): a scheduling choice, as in any gain-scheduled design, not
+//! part of the proof.
+
+use std::path::{Path, PathBuf};
+
+/// Trim speeds from `a:b:step` (inclusive) or a comma-separated list; sorted, distinct.
+pub fn parse_speeds(spec: &str) -> Result<Vec<f64>, String> {
+    let bad = |why: &str| format!("--speeds '{spec}': {why} (expected a:b:step or v1,v2,...)");
+    let mut v: Vec<f64> = if let Some((a, rest)) = spec.split_once(':') {
+        let (b, step) = rest.split_once(':').ok_or_else(|| bad("missing step"))?;
+        let parse = |s: &str| s.trim().parse::<f64>().map_err(|e| bad(&e.to_string()));
+        let (a, b, step) = (parse(a)?, parse(b)?, parse(step)?);
+        if !(step > 0.0 && b >= a && ((b - a) / step) < 1000.0) {
+            return Err(bad("need a <= b, step > 0 and at most 1000 points"));
+        }
+        let n = ((b - a) / step + 1e-9).floor() as usize;
+        (0..=n).map(|k| a + step * k as f64).collect()
+    } else {
+        spec.split(',')
+            .map(|s| s.trim().parse::<f64>().map_err(|e| bad(&e.to_string())))
+            .collect::<Result<_, _>>()?
+    };
+    if v.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+        return Err(bad("speeds must be positive"));
+    }
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    if v.is_empty() {
+        return Err(bad("no speeds"));
+    }
+    Ok(v)
+}
+
+/// `K/N` (1-based) as `(K - 1, N)`.
+pub fn parse_shard(spec: &str) -> Result<(usize, usize), String> {
+    let bad = || format!("--shard '{spec}': expected K/N with 1 <= K <= N");
+    let (k, n) = spec.split_once('/').ok_or_else(bad)?;
+    let (k, n): (usize, usize) = (
+        k.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if k == 0 || k > n {
+        return Err(bad());
+    }
+    Ok((k - 1, n))
+}
+
+/// The indices of `count` points that shard `(k, n)` runs.
+pub fn shard_indices(count: usize, shard: (usize, usize)) -> Vec<usize> {
+    (0..count).filter(|i| i % shard.1 == shard.0).collect()
+}
+
+/// The band `[lo, hi)` of each speed: up to the midpoints with its neighbours, and half a
+/// step (or half the speed's distance to its only neighbour) beyond the ends. A single
+/// speed gets `[0.99 v, 1.01 v)`.
+pub fn bands(speeds: &[f64]) -> Vec<(f64, f64)> {
+    let n = speeds.len();
+    if n == 1 {
+        return vec![(0.99 * speeds[0], 1.01 * speeds[0])];
+    }
+    (0..n)
+        .map(|i| {
+            let lo = if i == 0 {
+                speeds[0] - 0.5 * (speeds[1] - speeds[0])
+            } else {
+                0.5 * (speeds[i - 1] + speeds[i])
+            };
+            let hi = if i == n - 1 {
+                speeds[n - 1] + 0.5 * (speeds[n - 1] - speeds[n - 2])
+            } else {
+                0.5 * (speeds[i] + speeds[i + 1])
+            };
+            (lo, hi)
+        })
+        .collect()
+}
+
+/// The model name of the sweep point at `speed`, as the catalog spells it.
+pub fn point_model(base: &str, speed: f64) -> String {
+    format!("{base}@{speed}")
+}
+
+/// The certificate file of a point in the output folder.
+pub fn point_file(dir: &Path, base: &str, speed: f64, ext: &str) -> PathBuf {
+    dir.join(format!("{}.{ext}", point_model(base, speed)))
+}
