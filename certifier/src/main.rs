@@ -222,9 +222,9 @@ struct CertifyArgs {
     /// V-s iterations per degree at most.
     #[arg(long, default_value_t = 30)]
     max_iter: usize,
-    /// Level search in the gamma and beta steps: `linear` (2 SDPs per step) or `bisection`
-    /// (about 8, the seeds' way).
-    #[arg(long, default_value = "linear", value_parser = ["linear", "bisection"])]
+    /// Level search in the gamma and beta steps: `linear` (2 SDPs per step), `bisection`
+    /// (about 8, the seeds' way), or `auto` (linear up to 2 states, bisection above).
+    #[arg(long, default_value = "auto", value_parser = ["auto", "linear", "bisection"])]
     level_search: String,
     /// V step: fix beta at beta* - b (beta* - beta_prev) before maximising the Gram margin.
     #[arg(long, default_value_t = 0.25)]
@@ -580,6 +580,7 @@ fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
                 let opt = RoaOptions {
                     degrees: degrees.clone(),
                     max_iterations: a.max_iter,
+                    level_search: LevelSearch::for_states(model.dim()),
                     ..RoaOptions::default()
                 };
                 let run = run_certify(model, shape_name, shape, opt, false)?;
@@ -1000,10 +1001,10 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         "certifying {} with shape {} at degrees {:?}",
         model.name, shape_name, degrees
     );
-    let search = if a.level_search == "bisection" {
-        LevelSearch::Bisection
-    } else {
-        LevelSearch::Linear
+    let search = match a.level_search.as_str() {
+        "bisection" => LevelSearch::Bisection,
+        "linear" => LevelSearch::Linear,
+        _ => LevelSearch::for_states(model.dim()),
     };
     let opt = RoaOptions {
         degrees,
@@ -1163,11 +1164,7 @@ fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
         let model = load(name)?;
         let (sname, smat) = resolve_shape(&model, Some(shape))?;
         let degrees = degrees_up_to(deg)?;
-        let search = if model.dim() > 2 {
-            LevelSearch::Bisection
-        } else {
-            LevelSearch::Linear
-        };
+        let search = LevelSearch::for_states(model.dim());
         let mc = model
             .published(&format!("beta_mc_{shape}"))
             .or_else(|| model.published("beta_mc"));

@@ -305,6 +305,19 @@ pub enum LevelSearch {
     Linear,
 }
 
+impl LevelSearch {
+    /// The search the command line uses when none is given: linear up to 2 states (fast,
+    /// and as good there), bisection above (measured to reach higher beta on the 4- and
+    /// 7-state models, where the linear search stalls early).
+    pub fn for_states(n: usize) -> LevelSearch {
+        if n > 2 {
+            LevelSearch::Bisection
+        } else {
+            LevelSearch::Linear
+        }
+    }
+}
+
 /// Moves from a known certificate towards a larger level: `max_fixed` gives the largest
 /// level with the known multiplier, `feasible` certifies a level with a fresh multiplier.
 fn linear_step<T>(
