@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # The main job end to end on a built-in seed model, the GTM short period with cubic pitch
-# damping (seed 000, shape N1): certify with Lyapunov degrees 2, 4, 6; bound the region from
-# outside by Monte Carlo; prove the certificate in exact arithmetic; draw it. Writes into
-# out/: gtm-sp-cubic.cert, .json and .md (report), -bound.json, -verify.json, .svg (slice)
-# and -history.svg (convergence against the Monte Carlo bound).
+# damping (seed 000, shape N1): certify with Lyapunov degrees 2, 4, 6, bound the region from
+# outside by Monte Carlo, prove the certificate in exact arithmetic, and draw it. Writes into
+# out/: gtm-sp-cubic.cert, .json and .md (report with both bounds and the proof), .svg
+# (slice with the Monte Carlo ellipse and divergent point) and -history.svg (convergence).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
@@ -11,10 +11,8 @@ export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"
 mkdir -p out
 cargo build --release -q -p roaguard-certifier --bin roaguard
 rg=target/release/roaguard
-$rg certify gtm-sp-cubic --shape N1 --degree 6 \
-  --out out/gtm-sp-cubic.cert --report out/gtm-sp-cubic.json
-$rg bound gtm-sp-cubic --shape N1 --sims 20000 --report out/gtm-sp-cubic-bound.json
-$rg verify out/gtm-sp-cubic.cert --report out/gtm-sp-cubic-verify.json
-$rg plot out/gtm-sp-cubic.cert --bound out/gtm-sp-cubic-bound.json \
-  --report out/gtm-sp-cubic.json --out out/gtm-sp-cubic.svg --history out/gtm-sp-cubic-history.svg
+$rg certify gtm-sp-cubic --shape N1 --degree 6 --bound-sims 20000 --verify \
+  --out out/gtm-sp-cubic.cert --report out/gtm-sp-cubic.json --plot out/gtm-sp-cubic.svg
+$rg plot out/gtm-sp-cubic.cert --report out/gtm-sp-cubic.json \
+  --out out/gtm-sp-cubic.svg --history out/gtm-sp-cubic-history.svg
 $rg inspect out/gtm-sp-cubic.cert

@@ -113,7 +113,8 @@ struct PlotArgs {
     /// JSON report of `roaguard bound` (Monte Carlo ellipse and divergent point).
     #[arg(long)]
     bound: Option<PathBuf>,
-    /// JSON report of `roaguard certify` (for the convergence history).
+    /// JSON report of `roaguard certify` (the convergence history, and the Monte Carlo bound
+    /// when certify ran with --bound-sims and no --bound is given).
     #[arg(long)]
     report: Option<PathBuf>,
     /// States on the axes, e.g. `alpha,q` (default: alpha-q, or beta-alpha for the F/A-18).
@@ -238,6 +239,14 @@ struct CertifyArgs {
     /// SVG slice figure to write.
     #[arg(long)]
     plot: Option<PathBuf>,
+    /// Also run the Monte Carlo upper bound with this many simulations (0: none); the
+    /// report and the plot then show our bound instead of the paper's.
+    #[arg(long, default_value_t = 0)]
+    bound_sims: usize,
+    /// Also prove the written certificate in exact arithmetic (`roaguard verify`); the exit
+    /// code is then 0 only if that proof succeeds too.
+    #[arg(long)]
+    verify: bool,
 }
 
 #[derive(Args)]
@@ -727,6 +736,15 @@ fn cmd_plot(a: PlotArgs) -> Result<ExitCode, String> {
     let problem = Problem::with_transform(&model, &cert.transform, &cert.shape, scale)?;
     let plane = parse_plane(&model, a.plane.as_deref())?;
     let (mut beta_upper, mut divergent) = (None, None);
+    // A certify report made with --bound-sims carries the Monte Carlo bound too.
+    if let (None, Some(r)) = (&a.bound, &a.report) {
+        let j = read_json(r)?;
+        beta_upper = j["monte_carlo"]["beta_mc"].as_f64();
+        divergent = j["monte_carlo"]["x_div_deviation"]
+            .as_array()
+            .map(|v| v.iter().filter_map(|x| x.as_f64()).collect::<Vec<f64>>())
+            .filter(|v| v.len() == model.dim());
+    }
     if let Some(b) = &a.bound {
         let j = read_json(b)?;
         if j["model"].as_str() != Some(model.name.as_str()) {
@@ -1021,6 +1039,7 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         &run.degrees,
         &run.result,
     );
+    let mut written: Option<roaguard_shared::Certificate> = None;
     if let (Some(path), Some(best)) = (&a.out, &run.result.best) {
         if rep.verified {
             let cert = build_certificate(&run.model, best)?;
@@ -1033,6 +1052,35 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
                 path.display(),
                 cert.v_coeffs.len()
             );
+            written = Some(cert);
+        }
+    }
+    if a.bound_sims > 0 {
+        let opt = BoundOptions {
+            sims: a.bound_sims,
+            ..BoundOptions::default()
+        };
+        let mc = monte_carlo_bound(&run.model, &run.problem.shape, &opt, |_, _| {})?;
+        eprintln!(
+            "Monte Carlo: beta_MC = {} after {} simulations ({:.0}/s)",
+            mc.beta_mc
+                .map_or("none found".into(), |b| format!("{b:.5}")),
+            mc.sims,
+            mc.sims_per_s
+        );
+        rep.monte_carlo = Some(mc);
+    }
+    if a.verify {
+        match &written {
+            Some(cert) => {
+                let v = verify(cert, &run.model)?;
+                eprintln!(
+                    "exact verification: {}",
+                    if v.verified { "proved" } else { "NOT PROVED" }
+                );
+                rep.exact_verification = Some(v);
+            }
+            None => eprintln!("--verify: no certificate was written (needs --out and a result)"),
         }
     }
     if let Some(path) = &a.report {
@@ -1050,8 +1098,15 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
             problem: best.map_or(&run.problem, |b| &b.problem),
             v: best.map(|b| (&b.v, b.gamma.gamma)),
             beta: rep.beta,
-            beta_upper: rep.paper.beta_mc,
-            divergent: None,
+            beta_upper: rep
+                .monte_carlo
+                .as_ref()
+                .and_then(|m| m.beta_mc)
+                .or(rep.paper.beta_mc),
+            divergent: rep
+                .monte_carlo
+                .as_ref()
+                .and_then(|m| m.x_div_deviation.clone()),
             plane: default_plane(&run.model),
             title: format!(
                 "{}: certified region (degree {}), slice through trim",
@@ -1062,11 +1117,18 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         eprintln!("plot written: {}", path.display());
     }
     print_summary(&rep);
-    if rep.verified {
-        Ok(ExitCode::SUCCESS)
-    } else {
+    let proved = match (&rep.exact_verification, a.verify) {
+        (Some(v), _) => v.verified,
+        (None, asked) => !asked,
+    };
+    if !rep.verified {
         eprintln!("NOT VERIFIED: no result passed the post-solve check; no certificate written");
         Ok(ExitCode::from(1))
+    } else if !proved {
+        eprintln!("NOT PROVED: the exact verification of the certificate failed (see the report)");
+        Ok(ExitCode::from(1))
+    } else {
+        Ok(ExitCode::SUCCESS)
     }
 }
 

@@ -118,6 +118,10 @@ pub struct CertifyReport {
     pub certificate: Option<String>,
     /// Certificate size (bytes).
     pub certificate_bytes: Option<usize>,
+    /// Our Monte Carlo upper bound, when `--bound-sims` asked for one.
+    pub monte_carlo: Option<crate::bound::MonteCarloBound>,
+    /// The exact verification of the written certificate, when `--verify` asked for it.
+    pub exact_verification: Option<crate::verify::VerifyReport>,
 }
 
 /// Looks up the paper's figures for `model` with shape `shape` at `degree`.
@@ -206,6 +210,8 @@ pub fn build_report(
         v_terms,
         certificate: None,
         certificate_bytes: None,
+        monte_carlo: None,
+        exact_verification: None,
     }
 }
 
@@ -227,6 +233,35 @@ pub fn markdown(rep: &CertifyReport) -> String {
     }
     if let Some(b) = rep.paper.beta_mc {
         s.push_str(&format!("- paper's Monte Carlo upper bound: {b}\n"));
+    }
+    if let Some(mc) = &rep.monte_carlo {
+        match mc.beta_mc {
+            Some(b) => s.push_str(&format!(
+                "- our Monte Carlo upper bound: {b:.5} ({} simulations, {:.0}/s; divergent initial condition {:?})\n",
+                mc.sims,
+                mc.sims_per_s,
+                mc.x_div_physical.as_deref().unwrap_or(&[])
+            )),
+            None => s.push_str(&format!(
+                "- our Monte Carlo search: no divergent run in {} simulations\n",
+                mc.sims
+            )),
+        }
+    }
+    if let Some(v) = &rep.exact_verification {
+        s.push_str(&format!(
+            "- exact verification (rational arithmetic): **{}**",
+            if v.verified { "proved" } else { "NOT PROVED" }
+        ));
+        for c in &v.conditions {
+            s.push_str(&format!(
+                "; {} lambda_min >= {:.3e}{}",
+                c.name,
+                c.min_eig_lower,
+                if c.verified { "" } else { " (failed)" }
+            ));
+        }
+        s.push('\n');
     }
     if let Some(b) = rep.beta_lin {
         s.push_str(&format!(

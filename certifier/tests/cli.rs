@@ -26,6 +26,7 @@ fn certify_writes_certificate_report_and_plot() {
         .arg(&rep)
         .arg("--plot")
         .arg(&plot)
+        .args(["--bound-sims", "1000", "--verify"])
         .output()
         .unwrap();
     assert!(
@@ -34,6 +35,13 @@ fn certify_writes_certificate_report_and_plot() {
         String::from_utf8_lossy(&out.stderr)
     );
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
+    // Both bounds and the exact proof are in the report, and the plot shows our bound.
+    let mc = json["monte_carlo"]["beta_mc"].as_f64().unwrap();
+    assert!(mc > json["beta"].as_f64().unwrap());
+    assert_eq!(json["exact_verification"]["verified"], true);
+    assert!(std::fs::read_to_string(&plot)
+        .unwrap()
+        .contains("divergent initial condition"));
     for key in [
         "model",
         "degree",
@@ -55,9 +63,9 @@ fn certify_writes_certificate_report_and_plot() {
     assert!(beta > 1.0 && beta < 1.77, "beta {beta}");
     assert!(std::fs::metadata(&cert).unwrap().len() > 50);
     assert!(std::fs::read_to_string(&plot).unwrap().contains("<svg"));
-    assert!(std::fs::read_to_string(dir.join("sp.md"))
-        .unwrap()
-        .contains("certified beta"));
+    let md = std::fs::read_to_string(dir.join("sp.md")).unwrap();
+    assert!(md.contains("certified beta") && md.contains("our Monte Carlo upper bound"));
+    assert!(md.contains("exact verification (rational arithmetic): **proved**"));
     let inspect = roaguard().arg("inspect").arg(&cert).output().unwrap();
     assert!(inspect.status.success());
     assert!(String::from_utf8_lossy(&inspect.stdout).contains("gtm-sp-cubic"));
