@@ -592,32 +592,19 @@ fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
                     level_search: LevelSearch::for_states(model.dim()),
                     ..RoaOptions::default()
                 };
-                let run = run_certify(model, shape_name, shape, opt, false)?;
-                let mut rep = build_report(
-                    &run.model,
-                    &run.shape_name,
-                    &run.problem.shape,
-                    &run.degrees,
-                    &run.result,
-                );
-                let line = match (&run.result.best, rep.verified) {
-                    (Some(best), true) => {
-                        let cert = build_certificate(&run.model, best)?;
-                        let path = point_file(&a.out_dir, &a.model, v, "cert");
-                        let bytes = write_certificate(&path, &cert)
-                            .map_err(|e| format!("{}: {e}", path.display()))?;
-                        rep.certificate = Some(path.display().to_string());
-                        rep.certificate_bytes = Some(bytes);
-                        format!(
-                            "  {v}: beta = {:.5}, gamma = {:.5} -> {}",
-                            rep.beta,
-                            rep.gamma,
-                            path.display()
-                        )
-                    }
-                    _ => format!("  {v}: NOT CERTIFIED (no result passed the post-solve check)"),
+                let mut run = run_certify(model, shape_name, shape, opt, false)?;
+                let path = point_file(&a.out_dir, &a.model, v, "cert");
+                let line = match run.write_certificate(&path)? {
+                    Some(_) => format!(
+                        "  {v}: beta = {:.5}, gamma = {:.5} -> {}",
+                        run.report.beta,
+                        run.report.gamma,
+                        path.display()
+                    ),
+                    None => format!("  {v}: NOT CERTIFIED (no result passed the post-solve check)"),
                 };
-                let json = serde_json::to_string_pretty(&rep).map_err(|e| e.to_string())?;
+                let rep = &run.report;
+                let json = serde_json::to_string_pretty(rep).map_err(|e| e.to_string())?;
                 let jp = point_file(&a.out_dir, &a.model, v, "json");
                 write_atomic(&jp, json.as_bytes()).map_err(|e| format!("{}: {e}", jp.display()))?;
                 eprintln!("{line}");
@@ -960,10 +947,28 @@ fn degrees_up_to(d: u32) -> Result<Vec<u32>, String> {
 
 struct Run {
     model: PolyModel,
-    shape_name: String,
     problem: Problem,
     result: roaguard_certifier::roa::RoaResult,
-    degrees: Vec<u32>,
+    report: roaguard_certifier::report::CertifyReport,
+}
+
+impl Run {
+    /// Writes the best result's certificate to `path` when it passed the post-solve check,
+    /// and records the file in the report. Returns the certificate written.
+    fn write_certificate(
+        &mut self,
+        path: &Path,
+    ) -> Result<Option<roaguard_shared::Certificate>, String> {
+        let (Some(best), true) = (&self.result.best, self.report.verified) else {
+            return Ok(None);
+        };
+        let cert = build_certificate(&self.model, best)?;
+        let bytes =
+            write_certificate(path, &cert).map_err(|e| format!("{}: {e}", path.display()))?;
+        self.report.certificate = Some(path.display().to_string());
+        self.report.certificate_bytes = Some(bytes);
+        Ok(Some(cert))
+    }
 }
 
 fn run_certify(
@@ -1002,12 +1007,12 @@ fn run_certify(
         }
     });
     pb.finish_and_clear();
+    let report = build_report(&model, &shape_name, &problem.shape, &degrees, &result);
     Ok(Run {
         model,
-        shape_name,
         problem,
         result,
-        degrees,
+        report,
     })
 }
 
@@ -1031,30 +1036,20 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         v_step_backoff: a.v_step_backoff,
         ..RoaOptions::default()
     };
-    let run = run_certify(model, shape_name, shape, opt, true)?;
-    let mut rep = build_report(
-        &run.model,
-        &run.shape_name,
-        &run.problem.shape,
-        &run.degrees,
-        &run.result,
-    );
+    let mut run = run_certify(model, shape_name, shape, opt, true)?;
     let mut written: Option<roaguard_shared::Certificate> = None;
-    if let (Some(path), Some(best)) = (&a.out, &run.result.best) {
-        if rep.verified {
-            let cert = build_certificate(&run.model, best)?;
-            let bytes =
-                write_certificate(path, &cert).map_err(|e| format!("{}: {e}", path.display()))?;
-            rep.certificate = Some(path.display().to_string());
-            rep.certificate_bytes = Some(bytes);
+    if let Some(path) = &a.out {
+        written = run.write_certificate(path)?;
+        if let Some(cert) = &written {
             eprintln!(
-                "certificate written: {} ({bytes} bytes, {} terms of V)",
+                "certificate written: {} ({} bytes, {} terms of V)",
                 path.display(),
+                run.report.certificate_bytes.unwrap_or(0),
                 cert.v_coeffs.len()
             );
-            written = Some(cert);
         }
     }
+    let mut rep = run.report.clone();
     if a.bound_sims > 0 {
         let opt = BoundOptions {
             sims: a.bound_sims,
@@ -1237,13 +1232,7 @@ fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
             ..RoaOptions::default()
         };
         let run = run_certify(model, sname, smat, opt, false)?;
-        let rep = build_report(
-            &run.model,
-            &run.shape_name,
-            &run.problem.shape,
-            &run.degrees,
-            &run.result,
-        );
+        let rep = &run.report;
         println!(
             "| {name} | {shape} | {} | {:.4} | {paper} | {} | {} | {:.1} | {ptime} | {} |",
             degrees
