@@ -26,6 +26,8 @@ fn committed_certificates_verify() {
         "gtm-long-deg2.cert",
         "f18-baseline-deg2.cert",
         "gtm-design-deg2.cert",
+        "gtm-long-deg4.cert",
+        "gtm-design-deg4.cert",
     ] {
         let c = fixture(f);
         let model = roaguard_models::builtin(&c.model_name).unwrap();
