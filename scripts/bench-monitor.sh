@@ -18,7 +18,7 @@ irs() {
 echo
 echo "| certificate | instructions/check f64 | instructions/check f32 |"
 echo "|---|---|---|"
-for name in "gtm-sp-cubic quartic" "gtm-sp-cubic sextic" "gtm-long quadratic" "gtm-long degree 6" "f18 quadratic" "f18 quartic"; do
+for name in "gtm-sp-cubic quartic" "gtm-sp-cubic sextic" "gtm-long quadratic" "gtm-long quartic" "gtm-long degree 6" "f18 quadratic" "f18 quartic"; do
   row="| $name |"
   for prec in f64 f32; do
     a=$(irs "$name" $prec 1000)

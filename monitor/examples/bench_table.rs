@@ -21,6 +21,7 @@ use std::time::Instant;
 const SP4: &[u8] = include_bytes!("../../tests/fixtures/gtm-sp-cubic-N1-deg4.cert");
 const SP6: &[u8] = include_bytes!("../../tests/fixtures/gtm-sp-cubic-N1-deg6.cert");
 const LONG2: &[u8] = include_bytes!("../../tests/fixtures/gtm-long-deg2.cert");
+const LONG4: &[u8] = include_bytes!("../../tests/fixtures/gtm-long-deg4.cert");
 const F18_2: &[u8] = include_bytes!("../../tests/fixtures/f18-baseline-deg2.cert");
 
 /// `base` with V extended to `degree` by terms of size 1e-6 (timing only).
@@ -59,6 +60,10 @@ fn cases() -> Vec<Case> {
         Case {
             name: "gtm-long quadratic",
             bytes: LONG2.to_vec(),
+        },
+        Case {
+            name: "gtm-long quartic",
+            bytes: LONG4.to_vec(),
         },
         Case {
             name: "gtm-long degree 6 (synthetic)",

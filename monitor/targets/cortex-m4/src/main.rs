@@ -24,6 +24,7 @@ use roaguard_shared::{decode, decode_into, graded_lex_count, Certificate};
 const SP4: &[u8] = include_bytes!("../../../../tests/fixtures/gtm-sp-cubic-N1-deg4.cert");
 const SP6: &[u8] = include_bytes!("../../../../tests/fixtures/gtm-sp-cubic-N1-deg6.cert");
 const LONG2: &[u8] = include_bytes!("../../../../tests/fixtures/gtm-long-deg2.cert");
+const LONG4: &[u8] = include_bytes!("../../../../tests/fixtures/gtm-long-deg4.cert");
 const F18_2: &[u8] = include_bytes!("../../../../tests/fixtures/f18-baseline-deg2.cert");
 const R_SP4: &[u8] = include_bytes!("../../../../tests/fixtures/replay-gtm-sp-cubic-deg4.bin");
 const R_LONG2: &[u8] = include_bytes!("../../../../tests/fixtures/replay-gtm-long-deg2.bin");
@@ -290,6 +291,7 @@ fn main() -> ! {
         ("gtm-sp-cubic quartic", SP4),
         ("gtm-sp-cubic sextic", SP6),
         ("gtm-long quadratic", LONG2),
+        ("gtm-long quartic", LONG4),
         ("f18 quadratic", F18_2),
     ] {
         if let Ok(m) = Monitor::load(base) {
