@@ -11,7 +11,7 @@ use roaguard_certifier::plot::{
     default_plane, plot_history, plot_slice, plot_sweep, HistoryPoint, SliceInput,
 };
 use roaguard_certifier::report::{build_report, markdown};
-use roaguard_certifier::roa::{certify, LevelSearch, Problem, RoaOptions};
+use roaguard_certifier::roa::{certify, certify_from, LevelSearch, Problem, RoaOptions};
 use roaguard_certifier::verify::verify;
 use roaguard_models::modelfile::to_toml;
 use roaguard_models::sim::{simulate, PolyField, SimOptions};
@@ -247,6 +247,10 @@ struct CertifyArgs {
     /// code is then 0 only if that proof succeeds too.
     #[arg(long)]
     verify: bool,
+    /// Resume from a certificate of this model (its V, coordinates and shape), for example
+    /// one written by an earlier, interrupted run; degrees below its degree are skipped.
+    #[arg(long)]
+    start: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -945,6 +949,17 @@ fn degrees_up_to(d: u32) -> Result<Vec<u32>, String> {
     Ok((1..=d / 2).map(|k| 2 * k).collect())
 }
 
+/// `s` in `T'T = N / s` for a certificate's transform and shape (from the largest diagonal
+/// entry of `N`).
+fn transform_scale(c: &roaguard_shared::Certificate) -> f64 {
+    let n = c.dim();
+    let k = (0..n)
+        .max_by(|&a, &b| c.shape[a * n + a].total_cmp(&c.shape[b * n + b]))
+        .unwrap_or(0);
+    let ttk: f64 = (0..n).map(|r| c.transform[r * n + k].powi(2)).sum();
+    c.shape[k * n + k] / ttk
+}
+
 struct Run {
     model: PolyModel,
     problem: Problem,
@@ -978,7 +993,23 @@ fn run_certify(
     opt: RoaOptions,
     show: bool,
 ) -> Result<Run, String> {
-    let problem = Problem::new(&model, &shape)?;
+    run_certify_from(model, shape_name, shape, opt, show, None)
+}
+
+/// As [`run_certify`]; with `start`, the iteration continues from that certificate's V in
+/// its own coordinates.
+fn run_certify_from(
+    model: PolyModel,
+    shape_name: String,
+    shape: Vec<f64>,
+    opt: RoaOptions,
+    show: bool,
+    start: Option<&roaguard_shared::Certificate>,
+) -> Result<Run, String> {
+    let problem = match start {
+        Some(c) => Problem::with_transform(&model, &c.transform, &c.shape, transform_scale(c))?,
+        None => Problem::new(&model, &shape)?,
+    };
     let degrees = opt.degrees.clone();
     let pb = if show {
         ProgressBar::new_spinner()
@@ -991,7 +1022,7 @@ fn run_certify(
     );
     pb.enable_steady_tick(Duration::from_millis(120));
     let interactive = show && !pb.is_hidden();
-    let result = certify(&problem, &opt, |rec| {
+    let on_iteration = |rec: &roaguard_certifier::roa::IterationRecord| {
         let line = format!(
             "degree {} iteration {:>2}: beta = {:.5} (best {:.5}), gamma step {:.2}s, beta step {:.2}s, V step {:.2}s, {} SDPs, Gram <= {}",
             rec.degree, rec.iteration, rec.beta, rec.best_beta, rec.t_gamma_s, rec.t_beta_s, rec.t_v_s, rec.solves, rec.max_gram
@@ -1005,7 +1036,11 @@ fn run_certify(
         } else if show {
             eprintln!("{line}");
         }
-    });
+    };
+    let result = match start {
+        Some(c) => certify_from(&problem, &certificate_v(c), &opt, on_iteration),
+        None => certify(&problem, &opt, on_iteration),
+    };
     pb.finish_and_clear();
     let report = build_report(&model, &shape_name, &problem.shape, &degrees, &result);
     Ok(Run {
@@ -1018,8 +1053,49 @@ fn run_certify(
 
 fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
     let model = load(&a.model)?;
-    let (shape_name, shape) = resolve_shape(&model, a.shape.as_deref())?;
-    let degrees = degrees_up_to(a.degree)?;
+    let (mut shape_name, mut shape) = resolve_shape(&model, a.shape.as_deref())?;
+    let mut degrees = degrees_up_to(a.degree)?;
+    let start = match &a.start {
+        None => None,
+        Some(path) => {
+            let c = read_certificate(path)?;
+            if c.model_fingerprint != model.fingerprint() {
+                return Err(format!(
+                    "--start {}: the certificate is for model '{}' (fingerprint {:016x}), not '{}' ({:016x})",
+                    path.display(),
+                    c.model_name,
+                    c.model_fingerprint,
+                    model.name,
+                    model.fingerprint()
+                ));
+            }
+            if a.shape.is_some() && shape != c.shape.as_slice() {
+                return Err(format!(
+                    "--start {}: the certificate's shape differs from --shape {}",
+                    path.display(),
+                    shape_name
+                ));
+            }
+            shape = c.shape.to_vec();
+            if let Some(s) = model.shapes.iter().find(|s| s.matrix == shape) {
+                shape_name = s.name.clone();
+            }
+            let d0 = c.v_degree_hi as u32;
+            degrees.retain(|d| *d >= d0);
+            if degrees.is_empty() {
+                return Err(format!(
+                    "--start {}: its V has degree {d0}; --degree must be at least that",
+                    path.display()
+                ));
+            }
+            eprintln!(
+                "resuming from {} (degree {d0}, beta {:.5})",
+                path.display(),
+                c.beta
+            );
+            Some(c)
+        }
+    };
     eprintln!(
         "certifying {} with shape {} at degrees {:?}",
         model.name, shape_name, degrees
@@ -1036,7 +1112,7 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         v_step_backoff: a.v_step_backoff,
         ..RoaOptions::default()
     };
-    let mut run = run_certify(model, shape_name, shape, opt, true)?;
+    let mut run = run_certify_from(model, shape_name, shape, opt, true, start.as_ref())?;
     let mut written: Option<roaguard_shared::Certificate> = None;
     if let Some(path) = &a.out {
         written = run.write_certificate(path)?;

@@ -272,3 +272,53 @@ fn sweep_in_two_shards_assembles_a_certificate_set() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--speeds"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn certify_resumes_from_a_certificate() {
+    let dir = std::env::temp_dir().join(format!("roaguard-cli-start-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let fixture = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/fixtures/gtm-sp-cubic-N1-deg4.cert");
+    let out_cert = dir.join("resumed.cert");
+    let out = roaguard()
+        .args([
+            "certify",
+            "gtm-sp-cubic",
+            "--degree",
+            "4",
+            "--max-iter",
+            "3",
+            "--start",
+        ])
+        .arg(&fixture)
+        .arg("--out")
+        .arg(&out_cert)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("resuming from") && err.contains("degrees [4]"),
+        "{err}"
+    );
+    // Starting from a certified V can only keep or improve beta.
+    let before = roaguard_certifier::certificate::read_certificate(&fixture).unwrap();
+    let after = roaguard_certifier::certificate::read_certificate(&out_cert).unwrap();
+    assert!(
+        after.beta >= 0.99 * before.beta,
+        "{} -> {}",
+        before.beta,
+        after.beta
+    );
+    // A certificate of another model, or a degree below the start's, is refused.
+    for (model, degree) in [("gtm-sp-linear", "4"), ("gtm-sp-cubic", "2")] {
+        let out = roaguard()
+            .args(["certify", model, "--degree", degree, "--start"])
+            .arg(&fixture)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{model} {degree}");
+        assert!(String::from_utf8_lossy(&out.stderr).contains("--start"));
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

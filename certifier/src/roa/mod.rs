@@ -515,6 +515,37 @@ pub fn certify(
 
 /// The V-s iteration for each degree of `opt.degrees`, starting from `v_start` (in the
 /// coordinates of `prob`) and warm-starting each degree from the previous best V.
+/// Continues the V-s iteration from `v_start` (in `prob`'s coordinates, for example the V of
+/// a certificate with `prob` built from its transform): each degree of `opt.degrees` in turn,
+/// as [`certify`] does after its linear start. `beta_lin` is not computed.
+pub fn certify_from(
+    prob: &Problem,
+    v_start: &Poly,
+    opt: &RoaOptions,
+    mut progress: impl FnMut(&IterationRecord),
+) -> RoaResult {
+    let start = Instant::now();
+    let mut total = StepStats::default();
+    let mut history = Vec::new();
+    let best = iterate_degrees(
+        prob,
+        v_start.clone(),
+        opt,
+        &mut progress,
+        &mut history,
+        &mut total,
+    );
+    RoaResult {
+        best,
+        beta_lin: None,
+        gamma_lin: None,
+        history,
+        solves: total.solves,
+        panics: total.panics,
+        wall_s: start.elapsed().as_secs_f64(),
+    }
+}
+
 fn iterate_degrees(
     prob: &Problem,
     mut v_start: Poly,
