@@ -723,29 +723,28 @@ fn read_json(path: &Path) -> Result<serde_json::Value, String> {
 fn cmd_plot(a: PlotArgs) -> Result<ExitCode, String> {
     let cert = read_certificate(&a.file)?;
     let model = certificate_model(&cert, a.model.as_deref())?;
-    let scale = 1.0;
-    let problem = Problem::with_transform(&model, &cert.transform, &cert.shape, scale)?;
+    let problem = Problem::with_transform(&model, &cert.transform, &cert.shape, 1.0)?;
     let plane = parse_plane(&model, a.plane.as_deref())?;
+    // The Monte Carlo bound comes from --bound, or else from a certify report made with
+    // --bound-sims (its `monte_carlo` object has the same fields).
     let (mut beta_upper, mut divergent) = (None, None);
-    // A certify report made with --bound-sims carries the Monte Carlo bound too.
-    if let (None, Some(r)) = (&a.bound, &a.report) {
-        let j = read_json(r)?;
-        beta_upper = j["monte_carlo"]["beta_mc"].as_f64();
-        divergent = j["monte_carlo"]["x_div_deviation"]
-            .as_array()
-            .map(|v| v.iter().filter_map(|x| x.as_f64()).collect::<Vec<f64>>())
-            .filter(|v| v.len() == model.dim());
-    }
-    if let Some(b) = &a.bound {
-        let j = read_json(b)?;
-        if j["model"].as_str() != Some(model.name.as_str()) {
-            return Err(format!(
-                "{}: a bound for model {}, the certificate is for {}",
-                b.display(),
-                j["model"],
-                model.name
-            ));
+    let mc = match (&a.bound, &a.report) {
+        (Some(b), _) => {
+            let j = read_json(b)?;
+            if j["model"].as_str() != Some(model.name.as_str()) {
+                return Err(format!(
+                    "{}: a bound for model {}, the certificate is for {}",
+                    b.display(),
+                    j["model"],
+                    model.name
+                ));
+            }
+            Some(j)
         }
+        (None, Some(r)) => Some(read_json(r)?["monte_carlo"].take()),
+        (None, None) => None,
+    };
+    if let Some(j) = mc {
         beta_upper = j["beta_mc"].as_f64();
         divergent = j["x_div_deviation"]
             .as_array()

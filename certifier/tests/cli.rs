@@ -6,6 +6,19 @@ fn roaguard() -> Command {
     Command::new(env!("CARGO_BIN_EXE_roaguard"))
 }
 
+/// A fresh scratch folder for one test.
+fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("roaguard-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// The committed quartic short-period certificate.
+fn sp_quartic_fixture() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/fixtures/gtm-sp-cubic-N1-deg4.cert")
+}
+
 #[test]
 fn certify_writes_certificate_report_and_plot() {
     let dir = std::env::temp_dir().join(format!("roaguard-cli-{}", std::process::id()));
@@ -145,10 +158,8 @@ fn export_then_certify_from_file_and_simulate() {
 
 #[test]
 fn bound_verify_and_plot_a_committed_certificate() {
-    let dir = std::env::temp_dir().join(format!("roaguard-cli-bvp-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let fixture = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../tests/fixtures/gtm-sp-cubic-N1-deg4.cert");
+    let dir = scratch("cli-bvp");
+    let fixture = sp_quartic_fixture();
     let bound = dir.join("bound.json");
     let out = roaguard()
         .args([
@@ -223,8 +234,7 @@ fn bound_verify_and_plot_a_committed_certificate() {
 
 #[test]
 fn sweep_in_two_shards_assembles_a_certificate_set() {
-    let dir = std::env::temp_dir().join(format!("roaguard-cli-sweep-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("cli-sweep");
     let run = |extra: &[&str]| {
         let out = roaguard()
             .args([
@@ -275,10 +285,8 @@ fn sweep_in_two_shards_assembles_a_certificate_set() {
 
 #[test]
 fn certify_resumes_from_a_certificate() {
-    let dir = std::env::temp_dir().join(format!("roaguard-cli-start-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let fixture = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../tests/fixtures/gtm-sp-cubic-N1-deg4.cert");
+    let dir = scratch("cli-start");
+    let fixture = sp_quartic_fixture();
     let out_cert = dir.join("resumed.cert");
     let out = roaguard()
         .args([

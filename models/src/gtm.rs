@@ -129,6 +129,19 @@ pub(crate) fn trimmed_name(name: &str, speed: f64, default: f64) -> String {
     }
 }
 
+/// The box of alpha (-5 to 50 deg) and q (+-70 deg/s) in which 000's polynomial fit holds,
+/// shared by the short-period and longitudinal models.
+const ALPHA_Q_VALIDITY: [Interval; 2] = [
+    Interval {
+        lo: -5.0 * DEG,
+        hi: 50.0 * DEG,
+    },
+    Interval {
+        lo: -70.0 * DEG,
+        hi: 70.0 * DEG,
+    },
+];
+
 fn radii_to_deg(r: &[(f64, &str)]) -> Vec<f64> {
     r.iter()
         .map(|(v, unit)| if unit.contains("deg") { v * DEG } else { *v })
@@ -205,16 +218,7 @@ pub fn short_period_at(damping: Damping, v: f64) -> PolyModel {
             Shape::from_radii("N1", &radii_to_deg(&[(20.0, "deg"), (50.0, "deg/s")])),
             Shape::from_radii("N2", &radii_to_deg(&[(10.0, "deg"), (50.0, "deg/s")])),
         ],
-        validity: Some(vec![
-            Interval {
-                lo: -5.0 * DEG,
-                hi: 50.0 * DEG,
-            },
-            Interval {
-                lo: -70.0 * DEG,
-                hi: 70.0 * DEG,
-            },
-        ]),
+        validity: Some(ALPHA_Q_VALIDITY.to_vec()),
         published: if v == V_TRIM { pubs } else { Vec::new() },
     }
 }
@@ -278,21 +282,16 @@ pub fn longitudinal_at(damping: Damping, v: f64) -> PolyModel {
             "N",
             &radii_to_deg(&[(20.0, "m/s"), (20.0, "deg"), (50.0, "deg/s"), (20.0, "deg")]),
         )],
-        validity: Some(vec![
-            Interval { lo: 30.0, hi: 60.0 },
-            Interval {
-                lo: -5.0 * DEG,
-                hi: 50.0 * DEG,
-            },
-            Interval {
-                lo: -70.0 * DEG,
-                hi: 70.0 * DEG,
-            },
-            Interval {
-                lo: -50.0 * DEG,
-                hi: 50.0 * DEG,
-            },
-        ]),
+        // V from 30 to 60 m/s, alpha and q as for the short period, theta within +-50 deg.
+        validity: Some(
+            std::iter::once(Interval { lo: 30.0, hi: 60.0 })
+                .chain(ALPHA_Q_VALIDITY)
+                .chain(std::iter::once(Interval {
+                    lo: -50.0 * DEG,
+                    hi: 50.0 * DEG,
+                }))
+                .collect(),
+        ),
         published: if v == V_TRIM { pubs } else { Vec::new() },
     }
 }

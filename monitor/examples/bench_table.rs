@@ -97,18 +97,24 @@ fn states(m: &Monitor, c: &Certificate, k: usize) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// The monitor of a case, its certificate, and 64 test states in f64 and f32.
+fn prepare(case: &Case) -> (Monitor, Certificate, Vec<Vec<f64>>, Vec<Vec<f32>>) {
+    let m = Monitor::load(&case.bytes).expect("loads");
+    let c = roaguard_shared::decode(&case.bytes).unwrap();
+    let xs = states(&m, &c, 64);
+    let xs32 = xs
+        .iter()
+        .map(|x| x.iter().map(|v| *v as f32).collect())
+        .collect();
+    (m, c, xs, xs32)
+}
+
 fn count(name: &str, prec: &str, n: usize) {
     let case = cases()
         .into_iter()
         .find(|c| c.name.starts_with(name))
         .expect("case name");
-    let m = Monitor::load(&case.bytes).expect("loads");
-    let c = roaguard_shared::decode(&case.bytes).unwrap();
-    let xs = states(&m, &c, 64);
-    let xs32: Vec<Vec<f32>> = xs
-        .iter()
-        .map(|x| x.iter().map(|v| *v as f32).collect())
-        .collect();
+    let (m, _, xs, xs32) = prepare(&case);
     let mut acc = 0.0;
     for i in 0..n {
         acc += if prec == "f32" {
@@ -134,13 +140,7 @@ fn main() {
     println!("| certificate | V terms | monomials evaluated | file bytes | bytes/term | ns/check f64 | ns/check f32 |");
     println!("|---|---|---|---|---|---|---|");
     for case in cases() {
-        let m = Monitor::load(&case.bytes).expect("loads");
-        let c = roaguard_shared::decode(&case.bytes).unwrap();
-        let xs = states(&m, &c, 64);
-        let xs32: Vec<Vec<f32>> = xs
-            .iter()
-            .map(|x| x.iter().map(|v| *v as f32).collect())
-            .collect();
+        let (m, c, xs, xs32) = prepare(&case);
         let reps = 200_000;
         let mut best64 = f64::INFINITY;
         let mut best32 = f64::INFINITY;
