@@ -54,6 +54,15 @@ enum Command {
     Coverage(CoverageArgs),
     /// Envelope sweep: certify a GTM model at many trim speeds and write a certificate set.
     Sweep(SweepArgs),
+    /// Generate straight-line Rust for a certificate's V and p, for
+    /// `Monitor::with_compiled` (bit-identical to the monitor's own evaluation).
+    Codegen {
+        /// Certificate file.
+        file: PathBuf,
+        /// Rust file to write (default: standard output).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Reproduce the seeds' lower-bound table (our beta beside the paper's).
     Bench(BenchArgs),
 }
@@ -276,6 +285,7 @@ fn main() -> ExitCode {
         Command::Plot(a) => cmd_plot(a),
         Command::Coverage(a) => cmd_coverage(a),
         Command::Sweep(a) => cmd_sweep(a),
+        Command::Codegen { file, out } => cmd_codegen(&file, out.as_deref()),
     };
     match result {
         Ok(code) => code,
@@ -1228,6 +1238,20 @@ fn print_summary(rep: &roaguard_certifier::report::CertifyReport) {
             m.beta_containment.basis_size
         );
     }
+}
+
+fn cmd_codegen(file: &Path, out: Option<&Path>) -> Result<ExitCode, String> {
+    let bytes = std::fs::read(file).map_err(|e| format!("{}: {e}", file.display()))?;
+    let code = roaguard_monitor_codegen::rust_source(&bytes)
+        .map_err(|e| format!("{}: {e}", file.display()))?;
+    match out {
+        Some(p) => {
+            write_atomic(p, code.as_bytes()).map_err(|e| format!("{}: {e}", p.display()))?;
+            eprintln!("wrote {} (V and p of {})", p.display(), file.display());
+        }
+        None => print!("{code}"),
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn cmd_inspect(file: &Path) -> Result<ExitCode, String> {

@@ -45,15 +45,14 @@ pub const MAX_MONOMIALS: usize = 512;
 const _: () =
     assert!(MAX_MONOMIALS.is_power_of_two() && MAX_MONOMIALS <= MAX_TERMS + 1 + MAX_STATES);
 
-/// Bits of a parent index in the packed monomial table (`MAX_MONOMIALS = 2^9`).
-const PARENT_BITS: usize = 9;
-const PARENT_MASK: usize = (1 << PARENT_BITS) - 1;
-const _: () = assert!(MAX_MONOMIALS == 1 << PARENT_BITS && PARENT_BITS + 3 <= 16);
+/// Capacity of the block table of the layered evaluation (see [`Block`]): one block per
+/// degree 2..=deg V and state, so 64 holds every V that fits [`MAX_MONOMIALS`] in two or
+/// more states (a quartic in 8 states needs 24, a degree-30 V in 2 states 58).
+const MAX_BLOCKS: usize = 64;
 
-/// Size of the monomial value buffer of one evaluation ([`MAX_MONOMIALS`], a power of two, so
-/// that masked indices are always in range).
+/// Size of the monomial value buffer of one evaluation: the monomials of degree 1 to
+/// deg V - 1 (the top degree is never stored).
 const MONO_BUF: usize = MAX_MONOMIALS;
-const _: () = assert!(PARENT_MASK < MONO_BUF);
 /// `z` has [`MAX_STATES`] entries, a power of two.
 const STATE_MASK: usize = MAX_STATES - 1;
 const _: () = assert!(MAX_STATES.is_power_of_two());
@@ -83,6 +82,15 @@ pub struct Check {
     pub p_ratio: f64,
 }
 
+impl Check {
+    /// The answer for input the monitor cannot vouch for.
+    const INVALID: Check = Check {
+        verdict: Verdict::Invalid,
+        v_ratio: f64::NAN,
+        p_ratio: f64::NAN,
+    };
+}
+
 /// Why a certificate could not be loaded.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[non_exhaustive]
@@ -98,6 +106,10 @@ pub enum LoadError {
     ErrorBoundOverflow,
     /// The monomial table could not be built (an internal inconsistency; never expected).
     MonomialTable,
+    /// Generated code offered to [`Monitor::with_compiled`] was made for another V.
+    CompiledMismatch,
+    /// The coordinate transform `T` is singular (not a change of coordinates).
+    SingularTransform,
 }
 
 impl LoadError {
@@ -109,6 +121,8 @@ impl LoadError {
             LoadError::TooManyMonomials => "certificate V exceeds the monitor's monomial capacity",
             LoadError::ErrorBoundOverflow => "rounding-error bound overflows",
             LoadError::MonomialTable => "internal error: monomial table inconsistent",
+            LoadError::CompiledMismatch => "generated code is for a different certificate",
+            LoadError::SingularTransform => "certificate transform is singular",
         }
     }
 }
@@ -123,10 +137,15 @@ impl From<CertError> for LoadError {
 #[derive(Clone, Debug)]
 pub struct Monitor {
     n: usize,
-    monomials: usize,
-    /// The monomial table, packed: `step[k] = parent[k] | var[k] << 9` with
-    /// `mono[k] = mono[parent[k]] * z[var[k]]` for `k >= 1` and `mono[0] = 1`.
-    step: [u16; MAX_MONOMIALS],
+    /// The layered evaluation of V, degree by degree (see [`Block`]).
+    blocks: [Block; MAX_BLOCKS],
+    block_count: usize,
+    /// `blocks[..stored_count]` are the stored ones (degrees below deg V), in order.
+    stored_count: usize,
+    /// Row `i` of `T` is zero outside the `t_band[i].1` columns from `t_band[i].0` on.
+    t_band: [(u8, u8); MAX_STATES],
+    /// The same for `Q` (the shape in certificate coordinates, see [`Tables`]).
+    q_band: [(u8, u8); MAX_STATES],
     /// The certificate's numbers in double precision.
     p64: Tables<f64>,
     /// The same rounded to single precision.
@@ -136,6 +155,99 @@ pub struct Monitor {
     bound64: f64,
     bound32: f64,
     fingerprint: u64,
+    /// `Certificate::v_digest` of the loaded certificate.
+    v_digest: u64,
+    /// Number of monomials of degree 0 to deg V.
+    monomials: usize,
+    /// Generated code for V, if attached ([`Monitor::with_compiled`]).
+    compiled: Option<CompiledV>,
+}
+
+/// One step of the layered evaluation of V.
+///
+/// In graded-lex order the monomials of degree `k` whose first variable is `z_j` are
+/// exactly `z_j` times the monomials of degree `k - 1` whose variables are all `z_j` or
+/// later, in the same order, and the latter are a contiguous run (the tail of degree
+/// `k - 1`). So degree `k` is `n` blocks, each a run of degree `k - 1` values scaled by one
+/// `z_j`. Positions are in the value buffer, which holds the monomial of graded-lex rank
+/// `r` at `r - 1` (degree 1, that is `z`, first); V's coefficient of that monomial is
+/// `coeff[r]`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Block {
+    /// Buffer position of the first degree `k - 1` monomial of the run.
+    pub src: u16,
+    /// Buffer position of the first degree `k` monomial the block produces.
+    pub dst: u16,
+    /// Length of the run.
+    pub len: u16,
+    /// The state `j` that scales the run.
+    pub var: u8,
+}
+
+/// The monitor's evaluation of V and p from `dx = x - trim`, step by step, for code
+/// generators (see [`CompiledV`]). Every sum starts from `0` and adds its terms in order.
+///
+/// 0. For `i` from `n - 1` down to 0, with `(lo, len) = t_band[i]`:
+///    `z[i] = sum_e t[k + e] * dx[lo + e]` (`k` counts the entries of `t` used so far),
+///    then with `(lo, len) = q_band[i]`: `p = p + z[i] * sum_e q[k' + e] * z[lo + e]`.
+/// 1. `buf[i] = z[i]` for `i < n`; `v = coeff[0]`, then `v = v + coeff[1 + i] * z[i]` in
+///    order.
+/// 2. For each stored block in order, with `w` the number of entries written so far:
+///    `d = 0`, then for `e` in `0..len`: `buf[w + e] = z[var] * buf[src + e]` and
+///    `d = d + coeff[w + 1 + e] * buf[w + e]`; then `v = v + d`.
+/// 3. For each top block: `d = 0`, then `d = d + coeff[dst + 1 + e] * buf[src + e]`; then
+///    `v = v + z[var] * d`.
+///
+/// Separate roundings throughout (no fused multiply-add).
+#[derive(Clone, Copy, Debug)]
+pub struct Plan<'a> {
+    /// State dimension.
+    pub n: usize,
+    /// `T`'s row bands `(first column, length)` and their packed entries (last row first).
+    pub t_band: &'a [(u8, u8)],
+    /// See `t_band`.
+    pub t: &'a [f64],
+    /// The same for `Q`, the shape in certificate coordinates (upper triangle, doubled
+    /// off-diagonals).
+    pub q_band: &'a [(u8, u8)],
+    /// See `q_band`.
+    pub q: &'a [f64],
+    /// V's coefficients by graded-lex rank (zero below V's lowest degree), f64.
+    pub coeff: &'a [f64],
+    /// Blocks whose products are stored (degrees below deg V), in order.
+    pub stored: &'a [Block],
+    /// Top-degree blocks, in order.
+    pub top: &'a [Block],
+}
+
+/// V of one certificate as generated code (`roaguard codegen`), used instead of the
+/// monitor's own loop once attached with [`Monitor::with_compiled`]. The generated
+/// functions perform the operations of [`Plan`] in the same order, so they return the
+/// same values bit for bit, and the monitor's error bounds hold for them unchanged.
+#[derive(Clone, Copy, Debug)]
+pub struct CompiledV {
+    /// `Certificate::v_digest` of the certificate the code was generated from.
+    pub v_digest: u64,
+    /// `(V, p)` at `dx = x - trim` (model units; entries past the dimension are not
+    /// read), f64.
+    pub v_f64: fn(&[f64; MAX_STATES]) -> (f64, f64),
+    /// The same in f32.
+    pub v_f32: fn(&[f32; MAX_STATES]) -> (f32, f32),
+}
+
+/// Includes generated code written by a build script into `OUT_DIR`: for each `name`, a
+/// module `name` with the contents of `name.rs` (from `roaguard codegen`, so it holds
+/// `COMPILED`, `v_f64` and `v_f32`) and `CERT`, the bytes of `name.cert`.
+#[macro_export]
+macro_rules! include_compiled {
+    ($($name:ident),* $(,)?) => {
+        $(pub mod $name {
+            include!(concat!(env!("OUT_DIR"), "/", stringify!($name), ".rs"));
+            /// The certificate the code was generated from.
+            pub const CERT: &[u8] =
+                include_bytes!(concat!(env!("OUT_DIR"), "/", stringify!($name), ".cert"));
+        })*
+    };
 }
 
 /// `gamma_k = k u / (1 - k u)` (Higham's constant) for unit roundoff `u`.
@@ -178,8 +290,11 @@ impl Monitor {
         let skip = if lo_deg == 0 { 0 } else { skip };
         let mut m = Monitor {
             n,
-            monomials: total,
-            step: [0; MAX_MONOMIALS],
+            blocks: [Block::default(); MAX_BLOCKS],
+            block_count: 0,
+            stored_count: 0,
+            t_band: [(0, 0); MAX_STATES],
+            q_band: [(0, 0); MAX_STATES],
             p64: Tables::ZERO,
             p32: Tables::ZERO,
             gamma: c.gamma,
@@ -187,55 +302,29 @@ impl Monitor {
             bound64: 0.0,
             bound32: 0.0,
             fingerprint: c.model_fingerprint,
+            v_digest: c.v_digest(),
+            monomials: total,
+            compiled: None,
         };
         copy_into(m.p64.coeff.iter_mut().skip(skip), &c.v_coeffs);
         copy_into(m.p64.trim.iter_mut(), &c.trim);
-        copy_into(m.p64.t.iter_mut(), &c.transform);
-        copy_into(m.p64.shape.iter_mut(), &c.shape);
+        let mut q = [0.0f64; MAX_MATRIX];
+        shape_in_certificate_coordinates(&c.transform, &c.shape, n, &mut q)?;
+        band_structure(&c.transform, n, false, &mut m.t_band);
+        band_structure(&q, n, true, &mut m.q_band);
+        pack_bands(&c.transform, n, &m.t_band, &mut m.p64.t);
+        pack_bands(&q, n, &m.q_band, &mut m.p64.q);
         copy_into(m.p64.lo.iter_mut(), &c.validity_lo);
         copy_into(m.p64.hi.iter_mut(), &c.validity_hi);
         m.p64.inv_gamma = 1.0 / c.gamma;
         m.p64.inv_beta = 1.0 / c.beta;
-        // Monomial table, in graded-lex order: each monomial's parent is the one with the
-        // exponent of its last non-zero variable lowered by one (found by its rank).
-        let mut degree = [0u8; MAX_MONOMIALS];
-        let mut cur = [0u8; MAX_STATES];
-        for k in 0..total {
-            let active = cur.get_mut(..n).unwrap_or(&mut []);
-            if k > 0 && !monomials::next_graded_lex(active, hi_deg) {
-                return Err(LoadError::MonomialTable);
-            }
-            if let Some(d) = degree.get_mut(k) {
-                *d = cur.iter().fold(0u8, |a, b| a.saturating_add(*b));
-            }
-            if k == 0 {
-                continue;
-            }
-            // Every monomial of degree >= 1 has a parent earlier in the order; the
-            // evaluation relies on `parent[k] < k` (see `evaluate`).
-            let v = (0..n)
-                .rev()
-                .find(|&i| cur.get(i).copied().unwrap_or(0) > 0)
-                .ok_or(LoadError::MonomialTable)?;
-            let mut p = cur;
-            if let Some(pv) = p.get_mut(v) {
-                *pv -= 1;
-            }
-            let pk = monomials::graded_lex_rank(p.get(..n).unwrap_or(&[]))
-                .ok_or(LoadError::MonomialTable)?;
-            match m.step.get_mut(k) {
-                Some(st) if pk < k && pk <= PARENT_MASK && v <= STATE_MASK => {
-                    *st = (pk | v << PARENT_BITS) as u16;
-                }
-                _ => return Err(LoadError::MonomialTable),
-            }
-        }
+        m.build_blocks(hi_deg, total)?;
         // Error bounds over the validity box (see the crate docs).
         let mut zmax = [0.0f64; MAX_STATES];
         let mut zmax32 = [0.0f64; MAX_STATES];
         for (i, (z, z32)) in zmax.iter_mut().zip(zmax32.iter_mut()).enumerate().take(n) {
             for j in 0..n {
-                let tij = m.p64.t.get(i * n + j).copied().unwrap_or(0.0).abs();
+                let tij = c.transform.get(i * n + j).copied().unwrap_or(0.0).abs();
                 let w = (m.p64.lo.get(j).copied().unwrap_or(0.0)
                     - m.p64.trim.get(j).copied().unwrap_or(0.0))
                 .abs()
@@ -265,23 +354,20 @@ impl Monitor {
         }
         let mut s64 = 0.0f64;
         let mut s32 = 0.0f64;
-        let mut mono_bound = [0.0f64; MAX_MONOMIALS];
-        if let Some(b) = mono_bound.get_mut(0) {
-            *b = 1.0;
-        }
+        let mut exps = [0u8; MAX_STATES];
         for k in 0..total {
-            if k > 0 {
-                let st = m.step.get(k).copied().unwrap_or(0) as usize;
-                let (p, v) = (st & PARENT_MASK, st >> PARENT_BITS & STATE_MASK);
-                let val =
-                    mono_bound.get(p).copied().unwrap_or(0.0) * zmax.get(v).copied().unwrap_or(0.0);
-                if let Some(b) = mono_bound.get_mut(k) {
-                    *b = val;
-                }
+            let active = exps.get_mut(..n).unwrap_or(&mut []);
+            if k > 0 && !monomials::next_graded_lex(active, hi_deg) {
+                return Err(LoadError::MonomialTable);
+            }
+            // The monomial at the largest |z| the box allows, and its degree.
+            let mut mb = 1.0f64;
+            let mut d = 0i32;
+            for (e, zm) in exps.iter().zip(zmax.iter()) {
+                mb *= powi(*zm, *e as i32);
+                d += *e as i32;
             }
             let c = m.p64.coeff.get(k).copied().unwrap_or(0.0).abs();
-            let mb = mono_bound.get(k).copied().unwrap_or(0.0);
-            let d = degree.get(k).copied().unwrap_or(0) as i32;
             let term = c * mb;
             // ((1+rho)^d - 1) <= d rho (1+rho)^(d-1)
             s64 += term
@@ -306,6 +392,88 @@ impl Monitor {
             t32
         };
         Ok(m)
+    }
+
+    /// Builds the block table of the layered evaluation for V of degree `hi_deg` in `n`
+    /// states with `total` monomials of degree 0..=hi_deg (see [`Block`]), and checks the
+    /// invariants `evaluate` relies on: every run lies in the values already written, and
+    /// the stored blocks tile the buffer in order.
+    fn build_blocks(&mut self, hi_deg: u32, total: usize) -> Result<(), LoadError> {
+        let n = self.n;
+        let count = |vars: usize, k: u32| monomials::graded_lex_count(vars, k, k);
+        // Buffer position of the first monomial of degree k (its rank minus 1).
+        let first = |k: u32| monomials::graded_lex_count(n, 0, k.saturating_sub(1));
+        let bad = LoadError::MonomialTable;
+        let mut written = n;
+        let mut b = 0;
+        for k in 2..=hi_deg {
+            let (src0, dst0) = (first(k - 1).ok_or(bad)?, first(k).ok_or(bad)?);
+            let (all_src, all_dst) = (count(n, k - 1).ok_or(bad)?, count(n, k).ok_or(bad)?);
+            for j in 0..n {
+                let len = count(n - j, k - 1).ok_or(bad)?;
+                let src = (src0 + all_src).checked_sub(len + 1).ok_or(bad)?;
+                let dst = (dst0 + all_dst)
+                    .checked_sub(count(n - j, k).ok_or(bad)? + 1)
+                    .ok_or(bad)?;
+                let stored = k < hi_deg;
+                let fits = src + len <= written
+                    && dst + 1 + len <= total
+                    && dst + len <= MONO_BUF
+                    && (!stored || dst == written);
+                let slot = self.blocks.get_mut(b).ok_or(LoadError::TooManyMonomials)?;
+                if !fits {
+                    return Err(bad);
+                }
+                *slot = Block {
+                    src: u16::try_from(src).map_err(|_| bad)?,
+                    dst: u16::try_from(dst).map_err(|_| bad)?,
+                    len: u16::try_from(len).map_err(|_| bad)?,
+                    var: j as u8,
+                };
+                if stored {
+                    written += len;
+                    self.stored_count = b + 1;
+                }
+                b += 1;
+            }
+        }
+        self.block_count = b;
+        Ok(())
+    }
+
+    /// Uses generated code for V from now on (see [`CompiledV`]); refused unless it was
+    /// generated from this certificate.
+    pub fn with_compiled(mut self, compiled: CompiledV) -> Result<Monitor, LoadError> {
+        if compiled.v_digest != self.v_digest {
+            return Err(LoadError::CompiledMismatch);
+        }
+        self.compiled = Some(compiled);
+        Ok(self)
+    }
+
+    /// Whether generated code evaluates V.
+    pub fn is_compiled(&self) -> bool {
+        self.compiled.is_some()
+    }
+
+    /// The evaluation plan of V (for code generators).
+    pub fn plan(&self) -> Plan<'_> {
+        let used = |bands: &[(u8, u8)]| bands.iter().map(|b| b.1 as usize).sum::<usize>();
+        let t_band = self.t_band.get(..self.n).unwrap_or(&[]);
+        let q_band = self.q_band.get(..self.n).unwrap_or(&[]);
+        Plan {
+            n: self.n,
+            t_band,
+            t: self.p64.t.get(..used(t_band)).unwrap_or(&[]),
+            q_band,
+            q: self.p64.q.get(..used(q_band)).unwrap_or(&[]),
+            coeff: self.p64.coeff.get(..self.monomials).unwrap_or(&[]),
+            stored: self.blocks.get(..self.stored_count).unwrap_or(&[]),
+            top: self
+                .blocks
+                .get(self.stored_count..self.block_count)
+                .unwrap_or(&[]),
+        }
     }
 
     /// State dimension.
@@ -354,19 +522,17 @@ impl Monitor {
         self.evaluate(x, &self.p32)
     }
 
-    /// The one evaluation, in the precision `S`: `z = T (x - trim)`, `p = dx' N dx`, V by the
-    /// monomial table, then the verdict. Every loop runs over the fixed tables.
+    /// The one evaluation, in the precision `S`: `dx = x - trim`, the box and finiteness,
+    /// then `(V, p)` (the monitor's loops or generated code), then the verdict. Every loop
+    /// runs over the fixed tables.
     fn evaluate<S: Scalar>(&self, x: &[S], tb: &Tables<S>) -> Check {
         if x.len() != self.n {
-            return Check {
-                verdict: Verdict::Invalid,
-                v_ratio: f64::NAN,
-                p_ratio: f64::NAN,
-            };
+            return Check::INVALID;
         }
-        let n = self.n;
         let mut dx = [S::ZERO; MAX_STATES];
-        let mut finite = true;
+        // `probe` stays zero unless some x is NaN or infinite (0 * inf and 0 * NaN are NaN);
+        // a NaN also fails both box comparisons. The same work for every input.
+        let mut probe = S::ZERO;
         let mut in_box = true;
         for (((d, xj), tj), (lo, hi)) in dx
             .iter_mut()
@@ -375,60 +541,17 @@ impl Monitor {
             .zip(tb.lo.iter().zip(tb.hi.iter()))
         {
             *d = *xj - *tj;
-            finite &= xj.is_finite();
-            in_box &= *xj >= *lo && *xj <= *hi;
+            probe = probe + *d * S::ZERO;
+            in_box &= (*xj >= *lo) & (*xj <= *hi);
         }
-        // z = T dx and p = dx' N dx (row by row; T and N are row-major n x n).
-        let mut z = [S::ZERO; MAX_STATES];
-        let mut p = S::ZERO;
-        let dxn = dx.get(..n).unwrap_or(&[]);
-        let rows =
-            tb.t.chunks_exact(n.max(1))
-                .zip(tb.shape.chunks_exact(n.max(1)))
-                .take(n);
-        for ((zi, di), (t_row, n_row)) in z.iter_mut().zip(dxn).zip(rows) {
-            let mut acc = S::ZERO;
-            let mut nd = S::ZERO;
-            for ((t, nij), d) in t_row.iter().zip(n_row).zip(dxn) {
-                acc = acc + *t * *d;
-                nd = nd + *nij * *d;
-            }
-            *zi = acc;
-            p = p + *di * nd;
-        }
-        // mono[k] = mono[parent[k]] * z[var[k]], V = sum_k coeff[k] mono[k]. The buffer is
-        // not zeroed (that would cost more than the evaluation): entry 0 is written first
-        // and entry k at step k, and parent[k] < k (checked when the table was built), so
-        // every read is of a written entry. Indices are masked into the power-of-two
-        // buffer, so no bounds check (and no panic path) remains.
-        let mut mono = [const { MaybeUninit::<S>::uninit() }; MONO_BUF];
-        mono[0].write(S::ONE);
-        let m = self.monomials.min(MAX_MONOMIALS);
-        let mut v = tb.coeff.first().copied().unwrap_or(S::ZERO);
-        let terms = tb
-            .coeff
-            .get(1..m)
-            .unwrap_or(&[])
-            .iter()
-            .zip(self.step.get(1..m).unwrap_or(&[]));
-        for ((c, st), k) in terms.zip(1..m) {
-            let st = *st as usize;
-            let parent = mono.get(st & PARENT_MASK).map_or(S::ZERO, |e| {
-                // SAFETY: the parent index of entry k is below k (Monitor::from_certificate
-                // refuses to build a table without it, and the fields are private), and
-                // entries 0..k were written before this step.
-                unsafe { e.assume_init_read() }
-            });
-            let zi = z
-                .get(st >> PARENT_BITS & STATE_MASK)
-                .copied()
-                .unwrap_or(S::ZERO);
-            let val = parent * zi;
-            if let Some(slot) = mono.get_mut(k & PARENT_MASK) {
-                slot.write(val);
-            }
-            v = v + *c * val;
-        }
+        let finite = probe == S::ZERO;
+        let (v, p) = match &self.compiled {
+            Some(c) => S::compiled(c)(&dx),
+            None => match self.v_and_p(&dx, tb) {
+                Some(vp) => vp,
+                None => return Check::INVALID,
+            },
+        };
         let verdict = if !finite || !v.is_finite() {
             Verdict::Invalid
         } else if !in_box {
@@ -451,6 +574,95 @@ impl Monitor {
             p_ratio: (p * tb.inv_beta).to_f64(),
         }
     }
+    /// `(V, p)` at `dx = x - trim` by the monitor's own loops (the steps of [`Plan`]);
+    /// `None` only on an internal inconsistency of the tables (never expected).
+    fn v_and_p<S: Scalar>(&self, dx: &[S; MAX_STATES], tb: &Tables<S>) -> Option<(S, S)> {
+        let n = self.n;
+        // z = T dx, row by row over each row's band of columns, and p = x'Nx = z' Q z with
+        // Q upper triangular (off-diagonals doubled). Rows go in reverse, so row i of Q only
+        // needs the z_j, j >= i, already computed; `Tables` packs the bands in that order.
+        let mut z = [S::ZERO; MAX_STATES];
+        let mut p = S::ZERO;
+        let (mut t_vals, mut q_vals) = (tb.t.iter(), tb.q.iter());
+        let t_bands = self.t_band.get(..n).unwrap_or(&[]);
+        let q_bands = self.q_band.get(..n).unwrap_or(&[]);
+        for (i, (t_band, q_band)) in t_bands.iter().zip(q_bands).enumerate().rev() {
+            let (d, zi) = (band_of(dx, *t_band)?, z.get_mut(i)?);
+            *zi = dot(t_vals.by_ref().take(d.len()), d);
+            let zi = *zi;
+            let zs = band_of(&z, *q_band)?;
+            p = p + zi * dot(q_vals.by_ref().take(zs.len()), zs);
+        }
+        // V degree by degree (see `Block`): `buf` holds the monomial values of degree 1 to
+        // deg V - 1, `written` counts its entries written so far, in order from the start.
+        // The buffer is not zeroed (that would cost a third of the evaluation); only the
+        // written prefix is read.
+        let mut buf = [const { MaybeUninit::<S>::uninit() }; MONO_BUF];
+        let mut written = 0;
+        let mut v = tb.coeff.first().copied().unwrap_or(S::ZERO);
+        let linear = tb.coeff.get(1..).unwrap_or(&[]);
+        for ((slot, zi), c) in buf.iter_mut().zip(z.iter()).zip(linear).take(n) {
+            slot.write(*zi);
+            v = v + *c * *zi;
+            written += 1;
+        }
+        if written != n {
+            return None;
+        }
+        let stored = self.blocks.get(..self.stored_count).unwrap_or(&[]);
+        let top = self
+            .blocks
+            .get(self.stored_count..self.block_count)
+            .unwrap_or(&[]);
+        // The table was checked at load, so the `get`s below never fail; if one did, no
+        // verdict is given.
+        for blk in stored {
+            let (src, len) = (blk.src as usize, blk.len as usize);
+            let zj = z
+                .get(blk.var as usize & STATE_MASK)
+                .copied()
+                .unwrap_or(S::ZERO);
+            let (head, tail) = buf.split_at_mut(written.min(MONO_BUF));
+            // SAFETY: `head` is `buf[..written]`, all written (z above, then each stored
+            // block into the entries right after it). MaybeUninit<S> has the layout of S,
+            // so the cast only asserts initialisation.
+            let head: &[S] = unsafe { &*(head as *const [MaybeUninit<S>] as *const [S]) };
+            // A stored block produces the monomials right after those written so far.
+            let (Some(run), Some(coeffs), Some(out)) = (
+                head.get(src..src + len),
+                tb.coeff.get(written + 1..written + 1 + len),
+                tail.get_mut(..len),
+            ) else {
+                return None;
+            };
+            let mut dot = S::ZERO;
+            for ((o, r), c) in out.iter_mut().zip(run).zip(coeffs) {
+                let mono = zj * *r;
+                o.write(mono);
+                dot = dot + *c * mono;
+            }
+            v = v + dot;
+            written += len;
+        }
+        let values = buf.get(..written).unwrap_or(&[]);
+        // SAFETY: as above, `buf[..written]` is all written.
+        let values: &[S] = unsafe { &*(values as *const [MaybeUninit<S>] as *const [S]) };
+        for blk in top {
+            let (src, dst, len) = (blk.src as usize, blk.dst as usize, blk.len as usize);
+            let zj = z
+                .get(blk.var as usize & STATE_MASK)
+                .copied()
+                .unwrap_or(S::ZERO);
+            let (Some(run), Some(coeffs)) = (
+                values.get(src..src + len),
+                tb.coeff.get(dst + 1..dst + 1 + len),
+            ) else {
+                return None;
+            };
+            v = v + zj * dot(coeffs.iter(), run);
+        }
+        Some((v, p))
+    }
 }
 
 /// The certificate's numbers in one precision, with the Inside threshold `gamma - E`.
@@ -464,8 +676,14 @@ struct Tables<S> {
     inv_gamma: S,
     inv_beta: S,
     trim: [S; MAX_STATES],
+    /// The transform `T` (`z = T (x - trim)`), each row's band (`Monitor::t_band`) packed,
+    /// last row first.
     t: [S; MAX_MATRIX],
-    shape: [S; MAX_MATRIX],
+    /// The shape `N` in certificate coordinates, `Q = T^-T N T^-1`, as the upper triangle
+    /// with doubled off-diagonals (`p = sum_{i<=j} Q_ij z_i z_j`), packed as `t`. Entries
+    /// below `1e-12 max|Q_ii|` are dropped: `p` is a reported margin, never part of the
+    /// verdict.
+    q: [S; MAX_MATRIX],
     coeff: [S; MAX_MONOMIALS],
     threshold: S,
 }
@@ -478,7 +696,7 @@ impl<S: Scalar> Tables<S> {
         inv_beta: S::ZERO,
         trim: [S::ZERO; MAX_STATES],
         t: [S::ZERO; MAX_MATRIX],
-        shape: [S::ZERO; MAX_MATRIX],
+        q: [S::ZERO; MAX_MATRIX],
         coeff: [S::ZERO; MAX_MONOMIALS],
         threshold: S::ZERO,
     };
@@ -504,13 +722,152 @@ impl Tables<f64> {
         for (d, s) in out.t.iter_mut().zip(self.t.iter()) {
             *d = *s as f32;
         }
-        for (d, s) in out.shape.iter_mut().zip(self.shape.iter()) {
+        for (d, s) in out.q.iter_mut().zip(self.q.iter()) {
             *d = *s as f32;
         }
         for (d, s) in out.coeff.iter_mut().zip(self.coeff.iter()) {
             *d = *s as f32;
         }
         out
+    }
+}
+
+/// The entries of `v` a band `(first, len)` covers.
+#[inline(always)]
+fn band_of<S>(v: &[S], band: (u8, u8)) -> Option<&[S]> {
+    let (lo, len) = (band.0 as usize, band.1 as usize);
+    v.get(lo..lo + len)
+}
+
+/// `sum_i a_i b_i` over the common length, in order.
+#[inline(always)]
+fn dot<'a, S: Scalar + 'a>(a: impl Iterator<Item = &'a S>, b: &[S]) -> S {
+    let mut acc = S::ZERO;
+    for (x, y) in a.zip(b) {
+        acc = acc + *x * *y;
+    }
+    acc
+}
+
+/// Packs the bands of the row-major `n x n` matrix `m` into `out`, last row first (the
+/// order `evaluate` reads them in).
+fn pack_bands(m: &[f64], n: usize, bands: &[(u8, u8); MAX_STATES], out: &mut [f64; MAX_MATRIX]) {
+    let mut slots = out.iter_mut();
+    for (i, band) in bands.iter().enumerate().take(n).rev() {
+        let (lo, len) = (band.0 as usize, band.1 as usize);
+        let row = m.get(i * n + lo..i * n + lo + len).unwrap_or(&[]);
+        // `row` first: zip stops on it without taking a slot too many.
+        for (v, slot) in row.iter().zip(slots.by_ref()) {
+            *slot = *v;
+        }
+    }
+}
+
+/// The band `(first, len)` of each row of the row-major `n x n` matrix `m`: from the first
+/// to the last non-zero column (for `upper`, from the diagonal on). An all-zero row gets an
+/// empty band.
+fn band_structure(m: &[f64], n: usize, upper: bool, bands: &mut [(u8, u8); MAX_STATES]) {
+    for (i, band) in bands.iter_mut().enumerate().take(n) {
+        let start = if upper { i } else { 0 };
+        let nonzero = |j: &usize| m.get(i * n + j).is_some_and(|v| *v != 0.0);
+        let lo = (start..n).find(nonzero);
+        let hi = (start..n).rev().find(nonzero);
+        *band = match (lo, hi) {
+            (Some(lo), Some(hi)) => (lo as u8, (hi + 1 - lo) as u8),
+            _ => (i as u8, 0),
+        };
+    }
+}
+
+/// `Q = T^-T N T^-1` for the row-major `t` and `shape`, stored as [`Tables::q`] says.
+/// `T^-1` by Gauss-Jordan elimination with partial pivoting.
+fn shape_in_certificate_coordinates(
+    t: &[f64],
+    shape: &[f64],
+    n: usize,
+    q: &mut [f64; MAX_MATRIX],
+) -> Result<(), LoadError> {
+    let at = |m: &[f64], i: usize, j: usize| m.get(i * n + j).copied().unwrap_or(0.0);
+    let mut a = [0.0f64; MAX_MATRIX];
+    let mut inv = [0.0f64; MAX_MATRIX];
+    copy_into(a.iter_mut(), t.get(..n * n).unwrap_or(&[]));
+    for i in 0..n {
+        if let Some(e) = inv.get_mut(i * n + i) {
+            *e = 1.0;
+        }
+    }
+    let scale = t.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    for col in 0..n {
+        let pivot = (col..n)
+            .max_by(|&r, &s| at(&a, r, col).abs().total_cmp(&at(&a, s, col).abs()))
+            .unwrap_or(col);
+        let pv = at(&a, pivot, col);
+        if pv.is_nan() || pv.abs() <= 1e-12 * scale {
+            return Err(LoadError::SingularTransform);
+        }
+        swap_rows(&mut a, n, col, pivot);
+        swap_rows(&mut inv, n, col, pivot);
+        for j in 0..n {
+            if let (Some(x), Some(y)) = (a.get_mut(col * n + j), inv.get_mut(col * n + j)) {
+                *x /= pv;
+                *y /= pv;
+            }
+        }
+        for r in (0..n).filter(|&r| r != col) {
+            let f = at(&a, r, col);
+            for j in 0..n {
+                let (ac, ic) = (at(&a, col, j), at(&inv, col, j));
+                if let (Some(x), Some(y)) = (a.get_mut(r * n + j), inv.get_mut(r * n + j)) {
+                    *x -= f * ac;
+                    *y -= f * ic;
+                }
+            }
+        }
+    }
+    // Q_full = inv' N inv, then the upper triangle with doubled off-diagonals.
+    let mut ni = [0.0f64; MAX_MATRIX];
+    for i in 0..n {
+        for j in 0..n {
+            if let Some(e) = ni.get_mut(i * n + j) {
+                *e = (0..n).map(|k| at(shape, i, k) * at(&inv, k, j)).sum();
+            }
+        }
+    }
+    let mut diag_max = 0.0f64;
+    for i in 0..n {
+        for j in i..n {
+            let v: f64 = (0..n).map(|k| at(&inv, k, i) * at(&ni, k, j)).sum();
+            let w: f64 = (0..n).map(|k| at(&inv, k, j) * at(&ni, k, i)).sum();
+            let sym = 0.5 * (v + w);
+            if i == j {
+                diag_max = diag_max.max(sym.abs());
+            }
+            if let Some(e) = q.get_mut(i * n + j) {
+                *e = if i == j { sym } else { 2.0 * sym };
+            }
+        }
+    }
+    for e in q.iter_mut() {
+        if e.abs() <= 1e-12 * diag_max {
+            *e = 0.0;
+        }
+    }
+    Ok(())
+}
+
+/// Swaps rows `r` and `s` of the row-major `n x n` matrix `m` (nothing if either is out of
+/// range).
+fn swap_rows(m: &mut [f64; MAX_MATRIX], n: usize, r: usize, s: usize) {
+    for j in 0..n {
+        let (a, b) = (m.get(r * n + j).copied(), m.get(s * n + j).copied());
+        if let (Some(a), Some(b)) = (a, b) {
+            if let Some(e) = m.get_mut(r * n + j) {
+                *e = b;
+            }
+            if let Some(e) = m.get_mut(s * n + j) {
+                *e = a;
+            }
+        }
     }
 }
 
@@ -530,14 +887,17 @@ trait Scalar:
     + core::ops::Mul<Output = Self>
 {
     const ZERO: Self;
-    const ONE: Self;
+    /// The generated V of this precision.
+    fn compiled(c: &CompiledV) -> fn(&[Self; MAX_STATES]) -> (Self, Self);
     fn is_finite(self) -> bool;
     fn to_f64(self) -> f64;
 }
 
 impl Scalar for f64 {
     const ZERO: f64 = 0.0;
-    const ONE: f64 = 1.0;
+    fn compiled(c: &CompiledV) -> fn(&[f64; MAX_STATES]) -> (f64, f64) {
+        c.v_f64
+    }
     fn is_finite(self) -> bool {
         f64::is_finite(self)
     }
@@ -548,7 +908,9 @@ impl Scalar for f64 {
 
 impl Scalar for f32 {
     const ZERO: f32 = 0.0;
-    const ONE: f32 = 1.0;
+    fn compiled(c: &CompiledV) -> fn(&[f32; MAX_STATES]) -> (f32, f32) {
+        c.v_f32
+    }
     fn is_finite(self) -> bool {
         f32::is_finite(self)
     }

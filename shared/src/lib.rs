@@ -346,6 +346,19 @@ impl Certificate {
         Ok(())
     }
 
+    /// FNV-1a digest of what V is: the dimension, the degree range and the bits of every
+    /// coefficient. Code generated for a certificate's V carries it, so the monitor can
+    /// refuse generated code for another V.
+    pub fn v_digest(&self) -> u64 {
+        let mut h = Fnv1a::new();
+        h.write(&(self.dim() as u64).to_le_bytes());
+        h.write(&[self.v_degree_lo, self.v_degree_hi]);
+        for c in self.v_coeffs.iter() {
+            h.write(&c.to_bits().to_le_bytes());
+        }
+        h.finish()
+    }
+
     /// Checks the fingerprint against the model the caller expects.
     pub fn check_model(&self, fingerprint: u64) -> Result<(), CertError> {
         if self.model_fingerprint == fingerprint {

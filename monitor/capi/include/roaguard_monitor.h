@@ -77,6 +77,7 @@ typedef struct {
 #define ROAGUARD_E_TOO_MANY_MONOMIALS (-14)
 #define ROAGUARD_E_ERROR_BOUND_OVERFLOW (-15)
 #define ROAGUARD_E_MISALIGNED (-16)
+#define ROAGUARD_E_SINGULAR_TRANSFORM (-17)
 #define ROAGUARD_E_OTHER (-99)
 
 /* Guard state codes. */

@@ -139,6 +139,8 @@ pub const ROAGUARD_E_TOO_MANY_MONOMIALS: i32 = -14;
 pub const ROAGUARD_E_ERROR_BOUND_OVERFLOW: i32 = -15;
 /// The storage pointer is not 8-byte aligned.
 pub const ROAGUARD_E_MISALIGNED: i32 = -16;
+/// See [`LoadError::SingularTransform`].
+pub const ROAGUARD_E_SINGULAR_TRANSFORM: i32 = -17;
 /// An error this version of the ABI has no code for.
 pub const ROAGUARD_E_OTHER: i32 = -99;
 
@@ -161,6 +163,7 @@ fn error_code(e: LoadError) -> i32 {
         LoadError::NoValidityBox => ROAGUARD_E_NO_VALIDITY_BOX,
         LoadError::TooManyMonomials => ROAGUARD_E_TOO_MANY_MONOMIALS,
         LoadError::ErrorBoundOverflow => ROAGUARD_E_ERROR_BOUND_OVERFLOW,
+        LoadError::SingularTransform => ROAGUARD_E_SINGULAR_TRANSFORM,
         _ => ROAGUARD_E_OTHER,
     }
 }
@@ -402,6 +405,7 @@ pub extern "C" fn roaguard_error_message(code: i32) -> *const u8 {
         ROAGUARD_E_TOO_MANY_MONOMIALS => b"certificate V exceeds the monitor's monomial capacity\0",
         ROAGUARD_E_ERROR_BOUND_OVERFLOW => b"rounding-error bound overflows\0",
         ROAGUARD_E_MISALIGNED => b"storage is not 8-byte aligned\0",
+        ROAGUARD_E_SINGULAR_TRANSFORM => b"certificate transform is singular\0",
         _ => b"unknown error code\0",
     };
     msg.as_ptr()

@@ -4,8 +4,11 @@
 //! 1. Replays the recorded trajectories of the host (`tests/fixtures/replay-*.bin`, made by
 //!    the `replay_fixtures` host test from the HIL scenarios) through certificates made by
 //!    `roaguard certify`, and requires every f64 and f32 verdict to equal the host's.
-//! 2. Measures instructions per check (f32 on the FPU, f64 in software) with SysTick under
-//!    `-icount shift=0`, calibrated against a block of a known number of instructions.
+//!    The same replays run again with V as generated code (`roaguard codegen`, made by
+//!    build.rs), which must give the same verdicts.
+//! 2. Measures instructions per check (f32 on the FPU, f64 in software), with the monitor's
+//!    own loop and with generated code, with SysTick under `-icount shift=0`, calibrated
+//!    against a block of a known number of instructions.
 //! 3. Reports the stack high-water mark (the stack is painted at start).
 //!
 //! Exits through semihosting: code 0 when every verdict matched, 1 otherwise.
@@ -18,14 +21,21 @@ use core::panic::PanicInfo;
 use cortex_m::peripheral::{syst::SystClkSource, SYST};
 use cortex_m_rt::{entry, exception, ExceptionFrame};
 use cortex_m_semihosting::{debug, hprintln};
-use roaguard_monitor::{Monitor, Verdict};
+use roaguard_monitor::{CompiledV, Monitor, Verdict};
 use roaguard_shared::{decode, decode_into, graded_lex_count, Certificate};
 
-const SP4: &[u8] = include_bytes!("../../../../tests/fixtures/gtm-sp-cubic-N1-deg4.cert");
-const SP6: &[u8] = include_bytes!("../../../../tests/fixtures/gtm-sp-cubic-N1-deg6.cert");
-const LONG2: &[u8] = include_bytes!("../../../../tests/fixtures/gtm-long-deg2.cert");
-const LONG4: &[u8] = include_bytes!("../../../../tests/fixtures/gtm-long-deg4.cert");
-const F18_2: &[u8] = include_bytes!("../../../../tests/fixtures/f18-baseline-deg2.cert");
+// Each certificate (bytes written by build.rs: a committed fixture or a timing-only
+// extension) with its V as generated code.
+roaguard_monitor::include_compiled!(
+    sp_quartic,
+    sp_sextic,
+    long_quadratic,
+    long_quartic,
+    f18_quadratic,
+    long_degree6_synthetic,
+    f18_quartic_synthetic
+);
+const F18_2: &[u8] = f18_quadratic::CERT;
 const R_SP4: &[u8] = include_bytes!("../../../../tests/fixtures/replay-gtm-sp-cubic-deg4.bin");
 const R_LONG2: &[u8] = include_bytes!("../../../../tests/fixtures/replay-gtm-long-deg2.bin");
 const R_F18_2: &[u8] = include_bytes!("../../../../tests/fixtures/replay-f18-baseline-deg2.bin");
@@ -68,9 +78,16 @@ fn u32_at(b: &[u8], at: usize) -> Option<u32> {
     Some(u32::from_le_bytes(b.get(at..at + 4)?.try_into().ok()?))
 }
 
-/// Replays one recorded file; returns (frames, mismatches).
-fn replay(name: &str, cert: &[u8], data: &[u8]) -> (usize, usize) {
-    let Ok(m) = Monitor::load(cert) else {
+/// Replays one recorded file through the monitor, with V as generated code when
+/// `compiled` is given; returns (frames, mismatches).
+fn replay(name: &str, cert: &[u8], data: &[u8], compiled: Option<CompiledV>) -> (usize, usize) {
+    let loaded = Monitor::load(cert)
+        .map_err(|_| ())
+        .and_then(|m| match compiled {
+            Some(c) => m.with_compiled(c).map_err(|_| ()),
+            None => Ok(m),
+        });
+    let Ok(m) = loaded else {
         hprintln!("{}: certificate does not load", name);
         return (0, 1);
     };
@@ -114,22 +131,6 @@ fn replay(name: &str, cert: &[u8], data: &[u8]) -> (usize, usize) {
     (frames, bad)
 }
 
-/// A monitor for `base` with V extended to `degree` by small terms (timing only, as the
-/// host bench: the cost of a check does not depend on the coefficient values).
-fn extended(base: &[u8], degree: u8) -> Option<Monitor> {
-    let mut c = decode(base).ok()?;
-    let total = graded_lex_count(c.dim(), c.v_degree_lo as u32, degree as u32)?;
-    let mut k = 0u32;
-    while c.v_coeffs.len() < total {
-        k = k.wrapping_mul(1103515245).wrapping_add(12345);
-        c.v_coeffs
-            .push(1e-6 * ((k >> 16) as f64 / 65536.0 - 0.5))
-            .ok()?;
-    }
-    c.v_degree_hi = degree;
-    Monitor::from_certificate(&c).ok()
-}
-
 /// Exactly 2000 `nop` instructions (out of line, so no literal pool is pushed out of range).
 #[inline(never)]
 fn nops_2000() {
@@ -161,9 +162,9 @@ fn state_in_box(m: &Monitor, c: &roaguard_shared::Certificate) -> [f64; 8] {
     x
 }
 
-fn measure(syst: &mut SYST, ipt: f32, name: &str, m: &Monitor, base: &[u8]) {
-    let Ok(c) = decode(base) else { return };
-    let x = state_in_box(m, &c);
+/// Instructions of one check (f32, f64) of `m` at a state inside the box.
+fn instructions(syst: &mut SYST, ipt: f32, m: &Monitor, c: &Certificate) -> (f32, f32) {
+    let x = state_in_box(m, c);
     let n = m.dim();
     let mut x32 = [0.0f32; 8];
     for i in 0..n {
@@ -186,25 +187,32 @@ fn measure(syst: &mut SYST, ipt: f32, name: &str, m: &Monitor, base: &[u8]) {
             sink += m.check_f32(core::hint::black_box(&x32[..n])).v_ratio;
         }
     });
-    let per = |t: u32| (t.saturating_sub(empty)) as f32 * ipt / K as f32;
-    hprintln!(
-        "| {} | {} | {:.0} | {:.0} |",
-        name,
-        graded_lex_count(n, 0, m_degree(base, name)).unwrap_or(0),
-        per(t32),
-        per(t64)
-    );
     core::hint::black_box(sink);
+    let per = |t: u32| (t.saturating_sub(empty)) as f32 * ipt / K as f32;
+    (per(t32), per(t64))
 }
 
-fn m_degree(base: &[u8], name: &str) -> u32 {
-    if name.contains("degree 6") {
-        6
-    } else if name.contains("quartic (synthetic)") {
-        4
-    } else {
-        decode(base).map(|c| c.v_degree_hi as u32).unwrap_or(0)
-    }
+/// One row of the table: the monitor's loop and generated code, f32 and f64.
+fn measure(syst: &mut SYST, ipt: f32, name: &str, cert: &[u8], compiled: CompiledV) {
+    let (Ok(c), Ok(m)) = (decode(cert), Monitor::load(cert)) else {
+        hprintln!("{}: certificate does not load", name);
+        return;
+    };
+    let (loop32, loop64) = instructions(syst, ipt, &m, &c);
+    let Ok(fast) = m.with_compiled(compiled) else {
+        hprintln!("{}: generated code refused", name);
+        return;
+    };
+    let (gen32, gen64) = instructions(syst, ipt, &fast, &c);
+    hprintln!(
+        "| {} | {} | {:.0} | {:.0} | {:.0} | {:.0} |",
+        name,
+        graded_lex_count(c.dim(), 0, c.v_degree_hi as u32).unwrap_or(0),
+        loop32,
+        gen32,
+        loop64,
+        gen64
+    );
 }
 
 fn paint_stack() {
@@ -267,44 +275,71 @@ fn main() -> ! {
 
     let mut total = 0;
     let mut bad = 0;
-    for (name, cert, data) in [
-        ("gtm-sp-cubic quartic", SP4, R_SP4),
-        ("gtm-long quadratic", LONG2, R_LONG2),
-        ("f18 quadratic", F18_2, R_F18_2),
-    ] {
-        let (f, b) = replay(name, cert, data);
-        hprintln!(
-            "replay {}: {} frames, {} mismatches (f64 and f32)",
-            name,
-            f,
-            b
-        );
-        total += f;
-        bad += b;
+    let replays = [
+        (
+            "gtm-sp-cubic quartic",
+            sp_quartic::CERT,
+            R_SP4,
+            sp_quartic::COMPILED,
+        ),
+        (
+            "gtm-long quadratic",
+            long_quadratic::CERT,
+            R_LONG2,
+            long_quadratic::COMPILED,
+        ),
+        ("f18 quadratic", F18_2, R_F18_2, f18_quadratic::COMPILED),
+    ];
+    for (name, cert, data, compiled) in replays {
+        for (how, c) in [("monitor loop", None), ("generated V", Some(compiled))] {
+            let (f, b) = replay(name, cert, data, c);
+            hprintln!(
+                "replay {} ({}): {} frames, {} mismatches (f64 and f32)",
+                name,
+                how,
+                f,
+                b
+            );
+            total += f;
+            bad += b;
+        }
     }
 
     let ipt = instructions_per_tick(&mut cp.SYST);
     hprintln!("SysTick calibration: {:.2} instructions per tick", ipt);
-    hprintln!("| certificate | monomials | instructions/check f32 | instructions/check f64 |");
-    hprintln!("|---|---|---|---|");
-    for (name, base) in [
-        ("gtm-sp-cubic quartic", SP4),
-        ("gtm-sp-cubic sextic", SP6),
-        ("gtm-long quadratic", LONG2),
-        ("gtm-long quartic", LONG4),
-        ("f18 quadratic", F18_2),
-    ] {
-        if let Ok(m) = Monitor::load(base) {
-            measure(&mut cp.SYST, ipt, name, &m, base);
-        }
-    }
-    for (name, base, degree) in [
-        ("gtm-long degree 6 (synthetic)", LONG2, 6),
-        ("f18 quartic (synthetic)", F18_2, 4),
-    ] {
-        if let Some(m) = extended(base, degree) {
-            measure(&mut cp.SYST, ipt, name, &m, base);
-        }
+    hprintln!("| certificate | monomials | f32 loop | f32 generated | f64 loop | f64 generated |");
+    hprintln!("|---|---|---|---|---|---|");
+    let rows = [
+        (
+            "gtm-sp-cubic quartic",
+            sp_quartic::CERT,
+            sp_quartic::COMPILED,
+        ),
+        ("gtm-sp-cubic sextic", sp_sextic::CERT, sp_sextic::COMPILED),
+        (
+            "gtm-long quadratic",
+            long_quadratic::CERT,
+            long_quadratic::COMPILED,
+        ),
+        (
+            "gtm-long quartic",
+            long_quartic::CERT,
+            long_quartic::COMPILED,
+        ),
+        ("f18 quadratic", F18_2, f18_quadratic::COMPILED),
+        (
+            "gtm-long degree 6 (synthetic)",
+            long_degree6_synthetic::CERT,
+            long_degree6_synthetic::COMPILED,
+        ),
+        (
+            "f18 quartic (synthetic)",
+            f18_quartic_synthetic::CERT,
+            f18_quartic_synthetic::COMPILED,
+        ),
+    ];
+    for (name, cert, compiled) in rows {
+        measure(&mut cp.SYST, ipt, name, cert, compiled);
     }
     hprintln!(
         "size_of::<Monitor>() = {} bytes; stack touched (f18 quadratic): decode {} bytes, load {} bytes, check f32 {} bytes, check f64 {} bytes; whole firmware high-water {} bytes",
