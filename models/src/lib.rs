@@ -9,6 +9,7 @@
 pub mod catalog;
 pub mod design;
 pub mod f18;
+pub mod f18_full;
 pub mod gtm;
 pub mod linear;
 pub mod model;

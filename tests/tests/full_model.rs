@@ -1,18 +1,25 @@
-//! Scenario 5: the certificate of the polynomial GTM design model (004, degree-5 Taylor and
-//! least-squares approximations) against the same aircraft without the approximations
-//! (exact trigonometry and 1/U, `ExactDesignModel`), in closed loop at 100 Hz.
+//! Scenario 5: certificates of polynomial models against the same aircraft without the
+//! polynomial approximations, in closed loop at 100 Hz:
+//! - the GTM design model (004, degree-5 Taylor and least-squares approximations) against
+//!   exact trigonometry and 1/U (`ExactDesignModel`);
+//! - the F/A-18 baseline (003 Appendix B, 7-state cubic fit) against the 9-state
+//!   six-degree-of-freedom model of 003 Sec III with its aero model and control law
+//!   (`F18FullModel`; V and theta free, thrust at trim).
 //!
-//! The certificate is a proof about the polynomial model only. This test measures how far
+//! The certificate is a proof about the polynomial model only. These tests measure how far
 //! its verdicts carry over to the full model: of the upsets the monitor calls inside, how
 //! many stay bounded in the full model, and of the upsets beyond the Monte Carlo bound of
 //! the polynomial model, how many also diverge in the full model. The rates are printed
 //! (`--nocapture`) and recorded in the README.
 
 use roaguard_models::design::ExactDesignModel;
+use roaguard_models::f18::ControlLaw;
+use roaguard_models::f18_full::F18FullModel;
 use roaguard_models::sim::{rk4_step, Dynamics, PolyField};
 use roaguard_monitor::{Monitor, Verdict};
 
 const CERT: &[u8] = include_bytes!("../fixtures/gtm-design-deg2.cert");
+const F18_CERT: &[u8] = include_bytes!("../fixtures/f18-baseline-deg2.cert");
 
 fn lcg(state: &mut u64) -> f64 {
     *state = state
@@ -21,9 +28,36 @@ fn lcg(state: &mut u64) -> f64 {
     (*state >> 11) as f64 / (1u64 << 53) as f64
 }
 
-/// Runs `f` from the deviation `dx` for `seconds` at 100 Hz; returns whether it stayed
-/// bounded (|U - U_trim| < 500 ft/s, angles and rate below 10 rad(/s)) and the monitor's
-/// verdicts.
+/// Runs `f` from the deviation `dx` (padded with zeros to `f`'s dimension) for `seconds` at
+/// 100 Hz, the monitor reading the first `trim.len()` states; returns whether it stayed
+/// `bounded`, and the monitor's verdicts.
+fn run_with(
+    f: &dyn Dynamics,
+    m: &Monitor,
+    trim: &[f64],
+    dx: &[f64],
+    seconds: f64,
+    bounded: fn(&[f64]) -> bool,
+) -> (bool, Vec<Verdict>) {
+    let mut s = dx.to_vec();
+    s.resize(f.dim(), 0.0);
+    let mut verdicts = Vec::new();
+    for _ in 0..(seconds * 100.0) as usize {
+        let phys: Vec<f64> = s.iter().zip(trim).map(|(d, t)| d + t).collect();
+        verdicts.push(m.check(&phys).verdict);
+        rk4_step(f, &mut s, 0.01);
+        if !(s.iter().all(|v| v.is_finite()) && bounded(&s)) {
+            return (false, verdicts);
+        }
+    }
+    (true, verdicts)
+}
+
+/// GTM bounds: |U - U_trim| < 500 ft/s, angles and rate below 10 rad(/s).
+fn gtm_bounded(s: &[f64]) -> bool {
+    s[0].abs() < 500.0 && s[1..].iter().all(|v| v.abs() < 10.0)
+}
+
 fn run(
     f: &dyn Dynamics,
     m: &Monitor,
@@ -31,20 +65,16 @@ fn run(
     dx: &[f64],
     seconds: f64,
 ) -> (bool, Vec<Verdict>) {
-    let mut s = dx.to_vec();
-    let mut verdicts = Vec::new();
-    for _ in 0..(seconds * 100.0) as usize {
-        let phys: Vec<f64> = s.iter().zip(trim).map(|(d, t)| d + t).collect();
-        verdicts.push(m.check(&phys).verdict);
-        rk4_step(f, &mut s, 0.01);
-        let bounded = s.iter().all(|v| v.is_finite())
-            && s[0].abs() < 500.0
-            && s[1..].iter().all(|v| v.abs() < 10.0);
-        if !bounded {
-            return (false, verdicts);
-        }
-    }
-    (true, verdicts)
+    run_with(f, m, trim, dx, seconds, gtm_bounded)
+}
+
+/// F/A-18 bounds (deviations `[beta, alpha, p, q, r, phi, x_c, V, theta]`): angles below
+/// 90 deg, rates below 10 rad/s, the controller state below 10 rad, |dV| < 300 ft/s.
+fn f18_bounded(s: &[f64]) -> bool {
+    let angles = [s[0], s[1], s[5]].iter().all(|v| v.abs() < 1.5)
+        && s.get(8).map_or(true, |t| t.abs() < 1.5);
+    let rates = s[2..5].iter().all(|v| v.abs() < 10.0) && s[6].abs() < 10.0;
+    angles && rates && s.get(7).map_or(true, |v| v.abs() < 300.0)
 }
 
 #[test]
@@ -115,6 +145,96 @@ fn polynomial_certificate_against_the_full_model() {
     println!(
         "scenario 5 (gtm-design): {exact_bounded}/{inside_runs} certified upsets stay bounded in the full model; \
          {exact_divergent}/{divergent_runs} polynomial-divergent upsets also diverge in the full model"
+    );
+    assert!(
+        divergent_runs >= 5,
+        "only {divergent_runs} divergent upsets found"
+    );
+}
+
+#[test]
+fn f18_polynomial_certificate_against_the_full_model() {
+    let model = roaguard_models::builtin("f18-baseline").unwrap();
+    let m = Monitor::load_for_model(F18_CERT, model.fingerprint()).unwrap();
+    let cert = roaguard_shared::decode(F18_CERT).unwrap();
+    let trim = cert.trim.to_vec();
+    let poly = PolyField::new(&model.f);
+    let full = F18FullModel::new(ControlLaw::Baseline);
+    // The shape N of 003 Eq 25 is diag(radii)^-2.
+    let radii: Vec<f64> = [10.0f64, 25.0, 35.0, 30.0, 15.0, 25.0, 20.0]
+        .iter()
+        .map(|r| r.to_radians())
+        .collect();
+    let p_of = |dx: &[f64]| {
+        dx.iter()
+            .zip(&radii)
+            .map(|(d, r)| (d / r).powi(2))
+            .sum::<f64>()
+    };
+
+    // Upsets the monitor calls inside, from random deviations in the N-ball.
+    let mut seed = 11u64;
+    let (mut inside_runs, mut full_bounded, mut full_converged, mut full_flagged) = (0, 0, 0, 0);
+    while inside_runs < 30 {
+        let dx: Vec<f64> = (0..7)
+            .map(|i| (lcg(&mut seed) - 0.5) * 2.0 * radii[i])
+            .collect();
+        let phys: Vec<f64> = dx.iter().zip(&trim).map(|(d, t)| d + t).collect();
+        if m.check(&phys).verdict != Verdict::Inside {
+            continue;
+        }
+        inside_runs += 1;
+        let (ok, verdicts) = run_with(&poly, &m, &trim, &dx, 30.0, f18_bounded);
+        assert!(ok, "polynomial model left the bounds from certified {dx:?}");
+        assert!(
+            !verdicts.contains(&Verdict::Outside),
+            "polynomial model left the certified set from {dx:?}"
+        );
+        // The full model: measured, not required.
+        let mut s = dx.clone();
+        s.resize(9, 0.0);
+        let (ok, verdicts) = run_with(&full, &m, &trim, &dx, 30.0, f18_bounded);
+        if ok {
+            full_bounded += 1;
+            for _ in 0..6000 {
+                rk4_step(&full, &mut s, 0.01);
+            }
+            if p_of(&s[..7]) < 1e-2 * p_of(&dx) {
+                full_converged += 1;
+            }
+        }
+        if verdicts.iter().any(|v| *v != Verdict::Inside) {
+            full_flagged += 1;
+        }
+    }
+
+    // Upsets beyond the polynomial model's Monte Carlo bound (2.23 in p = x'Nx, README):
+    // on p = 4 along random directions, kept when the polynomial model diverges.
+    let (mut divergent_runs, mut full_divergent) = (0, 0);
+    let mut tries = 0;
+    while divergent_runs < 20 && tries < 3000 {
+        tries += 1;
+        let u: Vec<f64> = (0..7).map(|_| lcg(&mut seed) - 0.5).collect();
+        let norm = u.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let dx: Vec<f64> = (0..7).map(|i| 2.0 * radii[i] * u[i] / norm).collect();
+        let (ok, verdicts) = run_with(&poly, &m, &trim, &dx, 30.0, f18_bounded);
+        if ok {
+            continue;
+        }
+        divergent_runs += 1;
+        assert!(
+            !verdicts.contains(&Verdict::Inside),
+            "divergent {dx:?} reported inside"
+        );
+        if !run_with(&full, &m, &trim, &dx, 30.0, f18_bounded).0 {
+            full_divergent += 1;
+        }
+    }
+    println!(
+        "scenario 5 (f18-baseline): {full_bounded}/{inside_runs} certified upsets stay bounded in the full model \
+         ({full_converged} back within 10% of their distance to trim in N after 60 s; the monitor left Inside on \
+         {full_flagged}); {full_divergent}/{divergent_runs} polynomial-divergent upsets also diverge in the full model \
+         ({tries} directions tried)"
     );
     assert!(
         divergent_runs >= 5,
