@@ -394,7 +394,7 @@ pub fn reduced_linearization(m: &F18FullModel) -> Vec<f64> {
     let h = 1e-6;
     let mut jac = vec![0.0; 49];
     for j in 0..7 {
-        let mut eval = |sign: f64| {
+        let eval = |sign: f64| {
             let mut x = [0.0; 9];
             x[j] = sign * h;
             let mut dx = [0.0; 9];
