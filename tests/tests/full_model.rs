@@ -71,8 +71,8 @@ fn run(
 /// F/A-18 bounds (deviations `[beta, alpha, p, q, r, phi, x_c, V, theta]`): angles below
 /// 90 deg, rates below 10 rad/s, the controller state below 10 rad, |dV| < 300 ft/s.
 fn f18_bounded(s: &[f64]) -> bool {
-    let angles = [s[0], s[1], s[5]].iter().all(|v| v.abs() < 1.5)
-        && (s.len() < 9 || s[8].abs() < 1.5);
+    let angles =
+        [s[0], s[1], s[5]].iter().all(|v| v.abs() < 1.5) && (s.len() < 9 || s[8].abs() < 1.5);
     let rates = s[2..5].iter().all(|v| v.abs() < 10.0) && s[6].abs() < 10.0;
     angles && rates && (s.len() < 8 || s[7].abs() < 300.0)
 }
