@@ -11,6 +11,7 @@ use roaguard_certifier::plot::{
     default_plane, plot_history, plot_slice, plot_sweep, HistoryPoint, SliceInput,
 };
 use roaguard_certifier::report::{build_report, markdown};
+use roaguard_certifier::roa::union::{rounds_002, rounds_auto, union_rounds};
 use roaguard_certifier::roa::{certify, certify_from, LevelSearch, Problem, RoaOptions};
 use roaguard_certifier::verify::verify;
 use roaguard_models::modelfile::to_toml;
@@ -260,6 +261,11 @@ struct CertifyArgs {
     /// one written by an earlier, interrupted run; degrees below its degree are skipped.
     #[arg(long)]
     start: Option<PathBuf>,
+    /// After the iteration (002's first round), run the union method's further rounds:
+    /// `002` (002 Table 1, gtm-sp-cubic only) or `auto` (shapes placed on rays through the
+    /// shape's principal directions and diagonals, no hand tuning).
+    #[arg(long)]
+    union: Option<String>,
 }
 
 #[derive(Args)]
@@ -1060,6 +1066,57 @@ fn run_certify_from(
     })
 }
 
+/// The union method's rounds after the first (`certify --union`): replaces the run's best
+/// result by the re-certified union V, and rebuilds its report.
+fn run_union(run: &mut Run, which: &str, opt: &RoaOptions) -> Result<(), String> {
+    let start = run
+        .result
+        .best
+        .clone()
+        .ok_or("--union: the first round certified nothing")?;
+    let rounds = match which {
+        "002" => rounds_002(&run.model)?,
+        "auto" => rounds_auto(&run.problem.shape, run.model.dim(), 2),
+        other => return Err(format!("--union {other}: expected `002` or `auto`")),
+    };
+    eprintln!(
+        "union method: {} more round(s) from beta {:.5}",
+        rounds.len(),
+        start.beta_model()
+    );
+    let (best, records) = union_rounds(&start, &rounds, opt, |r| {
+        eprintln!(
+            "round {}: {} shapes, {} iterations, betas {:?}, {} SDPs, {:.1} s",
+            r.round,
+            r.shapes.len(),
+            r.iterations,
+            r.betas
+                .iter()
+                .map(|b| format!("{b:.4}"))
+                .collect::<Vec<_>>(),
+            r.solves,
+            r.wall_s
+        )
+    })
+    .ok_or("--union: the final V could not be certified")?;
+    eprintln!(
+        "union V certified: beta (own shape) {:.5}, gamma {:.5}",
+        best.beta_model(),
+        best.gamma.gamma
+    );
+    run.result.best = Some(best);
+    let degrees = run.report.degrees_run.clone();
+    run.report = build_report(
+        &run.model,
+        &run.report.shape_name,
+        &run.problem.shape,
+        &degrees,
+        &run.result,
+    );
+    run.report.union_rounds = Some(records);
+    Ok(())
+}
+
 fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
     let model = load(&a.model)?;
     let (mut shape_name, mut shape) = resolve_shape(&model, a.shape.as_deref())?;
@@ -1121,7 +1178,10 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         v_step_backoff: a.v_step_backoff,
         ..RoaOptions::default()
     };
-    let mut run = run_certify_from(model, shape_name, shape, opt, true, start.as_ref())?;
+    let mut run = run_certify_from(model, shape_name, shape, opt.clone(), true, start.as_ref())?;
+    if let Some(which) = &a.union {
+        run_union(&mut run, which, &opt)?;
+    }
     let mut written: Option<roaguard_shared::Certificate> = None;
     if let Some(path) = &a.out {
         written = run.write_certificate(path)?;

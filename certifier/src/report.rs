@@ -122,6 +122,8 @@ pub struct CertifyReport {
     pub monte_carlo: Option<crate::bound::MonteCarloBound>,
     /// The exact verification of the written certificate, when `--verify` asked for it.
     pub exact_verification: Option<crate::verify::VerifyReport>,
+    /// The union method's rounds after the first, when `--union` asked for them (seed 002).
+    pub union_rounds: Option<Vec<crate::roa::union::RoundRecord>>,
 }
 
 /// Looks up the paper's figures for `model` with shape `shape` at `degree`.
@@ -212,6 +214,7 @@ pub fn build_report(
         certificate_bytes: None,
         monte_carlo: None,
         exact_verification: None,
+        union_rounds: None,
     }
 }
 

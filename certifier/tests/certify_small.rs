@@ -122,7 +122,17 @@ fn infeasible_levels_are_not_certified() {
     // Far above the certified gamma the containment cannot hold.
     assert!(steps::gamma_feasible(&prob, 2, &b.v, 5.0 * b.gamma.gamma, &opt, &mut st).is_none());
     // A beta above the Monte Carlo ceiling cannot be certified for any V.
-    assert!(steps::beta_feasible(&prob, 2, &b.v, b.gamma.gamma, 1.9, &opt, &mut st).is_none());
+    assert!(steps::beta_feasible(
+        &prob,
+        2,
+        &b.v,
+        &prob.shape_poly(),
+        b.gamma.gamma,
+        1.9,
+        &opt,
+        &mut st
+    )
+    .is_none());
     // The certified levels themselves do pass when re-solved.
     assert!(steps::gamma_feasible(&prob, 2, &b.v, b.gamma.gamma, &opt, &mut st).is_some());
 }
@@ -133,4 +143,54 @@ fn non_equilibrium_origin_is_rejected() {
     model.f[0] = model.f[0].add_const(1e-3);
     let e = Problem::new(&model, &model.shapes[0].matrix).unwrap_err();
     assert!(e.contains("not an exact equilibrium"), "{e}");
+}
+
+/// The union method (002) on the short period: two rounds of 002 Table 1 from a quartic
+/// first round. Every shape's certified sublevel set of the last round lies in the final,
+/// re-certified `{V <= gamma}` (sampled), and the final V passes every post-solve check.
+#[test]
+fn union_rounds_keep_every_shape_inside_the_certified_set() {
+    use roaguard_certifier::roa::union::{rounds_002, union_rounds};
+    let (model, _, r) = run(vec![2, 4], 10);
+    let first = r.best.unwrap();
+    let opt = RoaOptions {
+        max_iterations: 6,
+        ..RoaOptions::default()
+    };
+    let rounds = rounds_002(&model).unwrap();
+    let (best, records) = union_rounds(&first, &rounds, &opt, |_| {}).unwrap();
+    assert!(best.positivity.passes() && best.gamma.margin.passes() && best.beta.margin.passes());
+    assert_eq!(records.len(), 2);
+    let prob = &best.problem;
+    let last = records.last().unwrap();
+    assert!(last.shapes.len() >= 2 && last.iterations >= 1);
+    let mut seed = 9u64;
+    let mut tested = 0;
+    for (sf, beta) in last.shapes.iter().zip(&last.betas) {
+        if *beta <= 0.0 {
+            continue;
+        }
+        // Points of {p <= beta}: centre + random direction scaled into the ellipse.
+        let p = sf.in_z(prob);
+        for _ in 0..200 {
+            let x = [
+                sf.center[0] + (lcg(&mut seed) - 0.5) * 0.6,
+                sf.center[1] + (lcg(&mut seed) - 0.5) * 1.6,
+            ];
+            let z: Vec<f64> = (0..2)
+                .map(|i| (0..2).map(|j| prob.t[i * 2 + j] * x[j]).sum())
+                .collect();
+            if p.eval(&z) <= *beta {
+                tested += 1;
+                assert!(
+                    best.v.eval(&z) <= best.gamma.gamma * (1.0 + 1e-9),
+                    "point {x:?} of a shape lies outside the certified set"
+                );
+            }
+        }
+    }
+    assert!(
+        tested > 50,
+        "only {tested} points sampled inside the shapes"
+    );
 }

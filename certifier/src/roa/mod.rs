@@ -9,6 +9,7 @@
 //! units ([`Certified::beta_model`]).
 
 pub mod steps;
+pub mod union;
 
 use crate::sos::SolverSettings;
 use roaguard_models::{linear, Poly, PolyModel};
@@ -380,6 +381,7 @@ fn certify_v(
     let tg = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     let gamma = gc.gamma;
+    let shape = prob.shape_poly();
     // A known beta certificate is reused only if it was checked at this very gamma, so that
     // the recorded margins are always those of the recorded polynomials; otherwise its beta
     // is where the search starts.
@@ -387,9 +389,9 @@ fn certify_v(
     let known_b = known_b.filter(|c| c.gamma == gamma);
     let bc = match (known_b, opt.level_search) {
         (Some(k), LevelSearch::Linear) => {
-            let top = steps::beta_max_fixed(prob, v, gamma, &k.s1, opt, st);
+            let top = steps::beta_max_fixed(prob, v, &shape, gamma, &k.s1, opt, st);
             linear_step(k.beta, k, top, opt.v_step_backoff, |b| {
-                steps::beta_feasible(prob, degree, v, gamma, b, opt, st)
+                steps::beta_feasible(prob, degree, v, &shape, gamma, b, opt, st)
             })
             .1
         }
@@ -397,11 +399,12 @@ fn certify_v(
             let known = known.map(|c| {
                 (
                     c.beta,
-                    steps::beta_feasible(prob, degree, v, gamma, c.beta, opt, st).unwrap_or(c),
+                    steps::beta_feasible(prob, degree, v, &shape, gamma, c.beta, opt, st)
+                        .unwrap_or(c),
                 )
             });
             maximize_level(
-                |b| steps::beta_feasible(prob, degree, v, gamma, b, opt, st),
+                |b| steps::beta_feasible(prob, degree, v, &shape, gamma, b, opt, st),
                 known,
                 start,
                 opt.bisect_rel_tol,
@@ -597,10 +600,16 @@ fn iterate_degrees(
             let prob = &cur.problem.clone();
             let mut ist = StepStats::default();
             let t0 = Instant::now();
+            let shape = prob.shape_poly();
+            let contain = [steps::Containment {
+                p: &shape,
+                s1: &cur.beta.s1,
+                scale: 1.0,
+            }];
             let vs = steps::v_step(
                 prob,
                 degree,
-                &cur.beta.s1,
+                &contain,
                 &cur.gamma.s2,
                 cur.gamma.gamma,
                 cur.beta.beta,
@@ -623,7 +632,7 @@ fn iterate_degrees(
                 beta: vs.beta,
                 gamma: cur.gamma.gamma,
                 s1: cur.beta.s1.clone(),
-                margin: vs.beta_margin,
+                margin: vs.beta_margins[0],
             };
             let Some((g2, b2, tg, tb)) = certify_v(
                 prob,
@@ -742,7 +751,9 @@ fn normalize(prob: &Problem, cur: &mut Certified, opt: &RoaOptions, st: &mut Ste
     let Some(gc) = steps::gamma_feasible(prob, cur.degree, &v, 1.0, opt, st) else {
         return;
     };
-    let Some(bc) = steps::beta_feasible(prob, cur.degree, &v, 1.0, cur.beta.beta, opt, st) else {
+    let shape = prob.shape_poly();
+    let Some(bc) = steps::beta_feasible(prob, cur.degree, &v, &shape, 1.0, cur.beta.beta, opt, st)
+    else {
         return;
     };
     *cur = Certified {

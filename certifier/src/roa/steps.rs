@@ -156,11 +156,14 @@ pub fn gamma_feasible(
     })
 }
 
-/// Beta step at a fixed level: is `{p <= beta}` inside `{V <= gamma}`?
+/// Beta step at a fixed level: is `{p <= beta}` inside `{V <= gamma}`? `p` is the shape
+/// function in `z` (usually [`Problem::shape_poly`]; a shifted one for the union method).
+#[allow(clippy::too_many_arguments)]
 pub fn beta_feasible(
     prob: &Problem,
     degree: u32,
     v: &Poly,
+    p: &Poly,
     gamma: f64,
     beta: f64,
     opt: &RoaOptions,
@@ -170,7 +173,7 @@ pub fn beta_feasible(
     let mut prog = SosProgram::new(n);
     let (s1, g1) = prog.new_sos_poly(s1_basis(prob, degree), Margin::Fixed(opt.gram_margin));
     let g_minus_v = (-v).add_const(gamma);
-    let p_minus_b = prob.shape_poly().add_const(-beta);
+    let p_minus_b = p.add_const(-beta);
     let h = AffPoly::from_poly(&g_minus_v).add(&s1.mul_poly(&p_minus_b));
     let c = prog.require_sos("beta containment", h, Margin::Fixed(opt.gram_margin));
     let (out, _, secs) = prog.solve(&opt.solver);
@@ -209,18 +212,19 @@ pub fn gamma_max_fixed(
     )
 }
 
-/// Largest beta for which the beta containment holds with `s1` held fixed (one SDP).
+/// Largest beta for which the beta containment of `p` holds with `s1` held fixed (one SDP).
 /// A search target, like [`gamma_max_fixed`].
 pub fn beta_max_fixed(
     prob: &Problem,
     v: &Poly,
+    p: &Poly,
     gamma: f64,
     s1: &Poly,
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<f64> {
     // (gamma - V) + (p - beta) s1 = [(gamma - V) + p s1] - beta s1
-    let base = (-v).add_const(gamma) + &(s1 * &prob.shape_poly());
+    let base = (-v).add_const(gamma) + &(s1 * p);
     max_level_fixed(prob, &base, s1, "beta containment", opt, stats)
 }
 
@@ -269,32 +273,46 @@ pub fn positivity(
     m.passes().then_some(m)
 }
 
+/// A containment the V step keeps: `{p <= beta * scale} ⊂ {V <= gamma}`, proved with the
+/// multiplier `s1` held. `beta` is the V step's common level; a single shape has `scale =
+/// 1`, the union method (seed 002) one containment per shape function with `scale` its
+/// last certified level, so that `beta` is their common growth factor.
+#[derive(Clone, Copy, Debug)]
+pub struct Containment<'a> {
+    /// The shape function, in `z`.
+    pub p: &'a Poly,
+    /// Its beta-step multiplier.
+    pub s1: &'a Poly,
+    /// Its level per unit of `beta`.
+    pub scale: f64,
+}
+
 /// A checked V-step solution: the new V certifies `beta` with the old multipliers.
 #[derive(Clone, Debug)]
 pub struct VStep {
     /// The new V.
     pub v: Poly,
-    /// The beta it certifies with the old s1.
+    /// The beta it certifies with the old s1 (the common factor for several containments).
     pub beta: f64,
     /// Check of `V - l1 in SOS`.
     pub positivity: ConstraintMargin,
     /// Check of the gamma containment with the old s2.
     pub gamma_margin: ConstraintMargin,
-    /// Check of the beta containment with the old s1.
-    pub beta_margin: ConstraintMargin,
+    /// Check of each beta containment with its old s1, in the order given.
+    pub beta_margins: Vec<ConstraintMargin>,
 }
 
-/// The V step: with the multipliers `s1`, `s2` and the level `gamma` held, find a new V
-/// (degree `degree`, no constant or linear part) that **maximises beta** subject to all three
-/// SOS conditions. Two SDPs: the first finds the largest beta*, the second fixes beta
-/// between the previous beta and beta* and maximises the common Gram margin `t`
-/// (`Q >= t I` for all three Gram matrices, `t <= 1`), so that the new V is strictly inside
-/// every constraint and passes the post-solve check. Returns the new V and its beta.
+/// The V step: with the multipliers `s1` (of each containment), `s2` and the level `gamma`
+/// held, find a new V (degree `degree`, no constant or linear part) that **maximises beta**
+/// subject to all the SOS conditions. Two SDPs: the first finds the largest beta*, the
+/// second fixes beta between the previous beta and beta* and maximises the common Gram
+/// margin `t` (`Q >= t I` for every Gram matrix, `t <= 1`), so that the new V is strictly
+/// inside every constraint and passes the post-solve check. Returns the new V and its beta.
 #[allow(clippy::too_many_arguments)]
 pub fn v_step(
     prob: &Problem,
     degree: u32,
-    s1: &Poly,
+    contain: &[Containment<'_>],
     s2: &Poly,
     gamma: f64,
     beta_prev: f64,
@@ -303,7 +321,7 @@ pub fn v_step(
 ) -> Option<VStep> {
     let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
     // Phase 1: beta* with plain PSD Gram matrices.
-    let (prog, v, beta, _, cons) = v_step_program(prob, degree, s1, s2, gamma, opt, None);
+    let (prog, v, beta, _, cons) = v_step_program(prob, degree, contain, s2, gamma, opt, None);
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
     if debug && out.solution().is_none() {
@@ -320,7 +338,7 @@ pub fn v_step(
     } else {
         beta_prev
     };
-    let (prog, v, _, t, cons) = v_step_program(prob, degree, s1, s2, gamma, opt, Some(b));
+    let (prog, v, _, t, cons) = v_step_program(prob, degree, contain, s2, gamma, opt, Some(b));
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
     if debug && out.solution().is_none() {
@@ -333,11 +351,17 @@ pub fn v_step(
     let p1 = &vn - &eps_norm(n, opt.eps_l1);
     let p2 = &(&(&(&vn * s2) - &s2.scale(gamma)) - &vn.lie_derivative(&prob.f))
         - &eps_norm(n, opt.eps_l2);
-    let p3 = (-&vn).add_const(gamma) + &(s1 * &prob.shape_poly().add_const(-b));
     let m1 = check_constraint(&prog, cons[0], &p1, y);
     let m2 = check_constraint(&prog, cons[1], &p2, y);
-    let m3 = check_constraint(&prog, cons[2], &p3, y);
-    let ok = m1.passes() && m2.passes() && m3.passes();
+    let m3: Vec<ConstraintMargin> = contain
+        .iter()
+        .zip(&cons[2..])
+        .map(|(c, con)| {
+            let p3 = (-&vn).add_const(gamma) + &(c.s1 * &c.p.add_const(-b * c.scale));
+            check_constraint(&prog, *con, &p3, y)
+        })
+        .collect();
+    let ok = m1.passes() && m2.passes() && m3.iter().all(|m| m.passes());
     if debug {
         eprintln!(
             "v_step beta* {b_star} t {} checks {m1:?} {m2:?} {m3:?}",
@@ -349,7 +373,7 @@ pub fn v_step(
         beta: b,
         positivity: m1,
         gamma_margin: m2,
-        beta_margin: m3,
+        beta_margins: m3,
     })
 }
 
@@ -359,12 +383,12 @@ pub fn v_step(
 fn v_step_program(
     prob: &Problem,
     degree: u32,
-    s1: &Poly,
+    contain: &[Containment<'_>],
     s2: &Poly,
     gamma: f64,
     opt: &RoaOptions,
     fixed_beta: Option<f64>,
-) -> (SosProgram, AffPoly, usize, Option<usize>, [usize; 3]) {
+) -> (SosProgram, AffPoly, usize, Option<usize>, Vec<usize>) {
     let n = prob.n;
     let mut prog = SosProgram::new(n);
     let v = prog.new_free_poly(&Mono::all_up_to(n, 2, degree));
@@ -399,18 +423,21 @@ fn v_step_program(
         .sub(&vdot)
         .sub(&AffPoly::from_poly(&eps_norm(n, opt.eps_l2)));
     let c2 = prog.require_sos("gamma containment", h2, margin);
-    // (gamma - V) + (p - beta) s1 in SOS
-    let mut h3 = v.scale(-1.0).add(&AffPoly::from_poly(
-        &(s1 * &prob.shape_poly()).add_const(gamma),
-    ));
-    for (m, c) in s1.terms() {
-        h3.add_term(m, &AffExpr::var(beta, -c), 1.0);
+    // (gamma - V) + (p - beta scale) s1 in SOS, for each containment
+    let mut cons = vec![c1, c2];
+    for c in contain {
+        let mut h3 = v
+            .scale(-1.0)
+            .add(&AffPoly::from_poly(&(c.s1 * c.p).add_const(gamma)));
+        for (m, k) in c.s1.terms() {
+            h3.add_term(m, &AffExpr::var(beta, -k * c.scale), 1.0);
+        }
+        cons.push(prog.require_sos("beta containment", h3, margin));
     }
-    let c3 = prog.require_sos("beta containment", h3, margin);
     if fixed_beta.is_none() {
         prog.minimize(AffExpr::var(beta, -1.0));
     }
-    (prog, v, beta, t, [c1, c2, c3])
+    (prog, v, beta, t, cons)
 }
 
 /// Maximises a level by bisection. `feasible(level)` returns a certificate or `None`.
