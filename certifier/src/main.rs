@@ -240,7 +240,9 @@ struct CertifyArgs {
     /// V step: fix beta at beta* - b (beta* - beta_prev) before maximising the Gram margin.
     #[arg(long, default_value_t = 0.25)]
     v_step_backoff: f64,
-    /// Certificate file to write.
+    /// Certificate file to write. During the run it holds the best result so far (replaced
+    /// atomically after each improving iteration), so an interrupted run can go on with
+    /// `--start`.
     #[arg(long)]
     out: Option<PathBuf>,
     /// JSON report to write (a Markdown summary is written beside it).
@@ -1008,7 +1010,7 @@ fn run_certify(
     opt: RoaOptions,
     show: bool,
 ) -> Result<Run, String> {
-    run_certify_from(model, shape_name, shape, opt, show, None)
+    run_certify_from(model, shape_name, shape, opt, show, None, None)
 }
 
 /// As [`run_certify`]; with `start`, the iteration continues from that certificate's V in
@@ -1020,6 +1022,7 @@ fn run_certify_from(
     opt: RoaOptions,
     show: bool,
     start: Option<&roaguard_shared::Certificate>,
+    checkpoint: Option<&Path>,
 ) -> Result<Run, String> {
     let problem = match start {
         Some(c) => Problem::with_transform(&model, &c.transform, &c.shape, transform_scale(c))?,
@@ -1037,21 +1040,47 @@ fn run_certify_from(
     );
     pb.enable_steady_tick(Duration::from_millis(120));
     let interactive = show && !pb.is_hidden();
-    let on_iteration = |rec: &roaguard_certifier::roa::IterationRecord| {
-        let line = format!(
+    let on_iteration =
+        |rec: &roaguard_certifier::roa::IterationRecord,
+         improved: Option<&roaguard_certifier::roa::Certified>| {
+            let line = format!(
             "degree {} iteration {:>2}: beta = {:.5} (best {:.5}), gamma step {:.2}s, beta step {:.2}s, V step {:.2}s, {} SDPs, Gram <= {}",
             rec.degree, rec.iteration, rec.beta, rec.best_beta, rec.t_gamma_s, rec.t_beta_s, rec.t_v_s, rec.solves, rec.max_gram
         );
-        if interactive {
-            pb.println(&line);
-            pb.set_message(format!(
-                "degree {} best beta {:.5}",
-                rec.degree, rec.best_beta
-            ));
-        } else if show {
-            eprintln!("{line}");
-        }
-    };
+            if interactive {
+                pb.println(&line);
+                pb.set_message(format!(
+                    "degree {} best beta {:.5}",
+                    rec.degree, rec.best_beta
+                ));
+            } else if show {
+                eprintln!("{line}");
+            }
+            // A long run keeps its best certificate on disk as it goes (atomically replaced),
+            // so an interrupted run loses nothing and can go on with `--start`.
+            if let (Some(path), Some(best)) = (checkpoint, improved) {
+                let checked = best.positivity.passes()
+                    && best.gamma.margin.passes()
+                    && best.beta.margin.passes();
+                let written = checked
+                    && build_certificate(&model, best)
+                        .ok()
+                        .and_then(|c| write_certificate(path, &c).ok())
+                        .is_some();
+                if written {
+                    let msg = format!(
+                        "checkpoint: {} (beta {:.5})",
+                        path.display(),
+                        best.beta_model()
+                    );
+                    if interactive {
+                        pb.println(&msg);
+                    } else if show {
+                        eprintln!("{msg}");
+                    }
+                }
+            }
+        };
     let result = match start {
         Some(c) => certify_from(&problem, &certificate_v(c), &opt, on_iteration),
         None => certify(&problem, &opt, on_iteration),
@@ -1178,7 +1207,15 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         v_step_backoff: a.v_step_backoff,
         ..RoaOptions::default()
     };
-    let mut run = run_certify_from(model, shape_name, shape, opt.clone(), true, start.as_ref())?;
+    let mut run = run_certify_from(
+        model,
+        shape_name,
+        shape,
+        opt.clone(),
+        true,
+        start.as_ref(),
+        a.out.as_deref(),
+    )?;
     if let Some(which) = &a.union {
         run_union(&mut run, which, &opt)?;
     }

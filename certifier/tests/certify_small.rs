@@ -23,7 +23,7 @@ fn run(
         max_iterations,
         ..RoaOptions::default()
     };
-    let r = certify(&prob, &opt, |_| {});
+    let r = certify(&prob, &opt, |_, _| {});
     (model, prob, r)
 }
 

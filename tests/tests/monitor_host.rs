@@ -24,7 +24,7 @@ fn certified(degrees: Vec<u32>, max_iterations: usize) -> Fixture {
         max_iterations,
         ..RoaOptions::default()
     };
-    let r = certify(&prob, &opt, |_| {});
+    let r = certify(&prob, &opt, |_, _| {});
     let cert = build_certificate(&model, r.best.as_ref().unwrap()).unwrap();
     let bytes = to_bytes(&cert);
     Fixture { model, cert, bytes }

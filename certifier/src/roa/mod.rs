@@ -416,11 +416,12 @@ fn certify_v(
 }
 
 /// Runs beta_LIN and then the V-s iteration for each degree of `opt.degrees`, warm-starting
-/// each degree from the previous best V. `progress` is called after every iteration.
+/// each degree from the previous best V. `progress` is called after every iteration, with
+/// the new best result when that iteration improved it (for checkpoints).
 pub fn certify(
     prob: &Problem,
     opt: &RoaOptions,
-    mut progress: impl FnMut(&IterationRecord),
+    mut progress: impl FnMut(&IterationRecord, Option<&Certified>),
 ) -> RoaResult {
     let start = Instant::now();
     let n = prob.n;
@@ -490,7 +491,7 @@ pub fn certify(
                 solves: st.solves,
                 max_gram: st.max_gram,
             };
-            progress(&rec);
+            progress(&rec, None);
             history.push(rec);
             if v0.as_ref().is_none_or(|v| v.1 < bc.beta) {
                 v0 = Some((vz.scale(1.0 / gc.gamma), bc.beta));
@@ -525,7 +526,7 @@ pub fn certify_from(
     prob: &Problem,
     v_start: &Poly,
     opt: &RoaOptions,
-    mut progress: impl FnMut(&IterationRecord),
+    mut progress: impl FnMut(&IterationRecord, Option<&Certified>),
 ) -> RoaResult {
     let start = Instant::now();
     let mut total = StepStats::default();
@@ -553,7 +554,7 @@ fn iterate_degrees(
     prob: &Problem,
     mut v_start: Poly,
     opt: &RoaOptions,
-    progress: &mut impl FnMut(&IterationRecord),
+    progress: &mut impl FnMut(&IterationRecord, Option<&Certified>),
     history: &mut Vec<IterationRecord>,
     total: &mut StepStats,
 ) -> Option<Certified> {
@@ -655,7 +656,7 @@ fn iterate_degrees(
                 positivity: vs.positivity,
             };
             normalize(prob, &mut cur, opt, &mut ist);
-            consider(&mut best, &cur);
+            let improved = consider(&mut best, &cur);
             let rec = IterationRecord {
                 degree,
                 iteration: it,
@@ -668,7 +669,7 @@ fn iterate_degrees(
                 solves: ist.solves,
                 max_gram: ist.max_gram,
             };
-            progress(&rec);
+            progress(&rec, best.as_ref().filter(|_| improved));
             history.push(rec);
             accumulate(&mut st, &ist);
             recent.push(cur.beta_model());
@@ -695,13 +696,15 @@ fn iterate_degrees(
 }
 
 /// Keeps `cur` if it certifies a larger beta than `best`.
-fn consider(best: &mut Option<Certified>, cur: &Certified) {
-    if best
+/// Keeps `cur` if it beats `best`; returns whether it did.
+fn consider(best: &mut Option<Certified>, cur: &Certified) -> bool {
+    let better = best
         .as_ref()
-        .is_none_or(|b| b.beta_model() < cur.beta_model())
-    {
+        .is_none_or(|b| b.beta_model() < cur.beta_model());
+    if better {
         *best = Some(cur.clone());
     }
+    better
 }
 
 /// Moves `cur` to coordinates in which its beta is 1, re-certifying everything there
