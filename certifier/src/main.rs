@@ -260,7 +260,9 @@ struct CertifyArgs {
     #[arg(long)]
     verify: bool,
     /// Resume from a certificate of this model (its V, coordinates and shape), for example
-    /// one written by an earlier, interrupted run; degrees below its degree are skipped.
+    /// one written by an earlier, interrupted run: with `--degree` equal to its degree the
+    /// iteration continues at that degree, with a higher `--degree` it goes on from the
+    /// next degree up.
     #[arg(long)]
     start: Option<PathBuf>,
     /// After the iteration (002's first round), run the union method's further rounds:
@@ -1176,7 +1178,9 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
                 shape_name = s.name.clone();
             }
             let d0 = c.v_degree_hi as u32;
-            degrees.retain(|d| *d >= d0);
+            // Continue the certificate's degree when --degree is that degree; otherwise go
+            // straight on to the next degree up, warm-started from its V.
+            degrees.retain(|d| *d > d0 || (*d == d0 && a.degree == d0));
             if degrees.is_empty() {
                 return Err(format!(
                     "--start {}: its V has degree {d0}; --degree must be at least that",

@@ -318,6 +318,22 @@ fn certify_resumes_from_a_certificate() {
         before.beta,
         after.beta
     );
+    // A higher --degree goes straight on to the next degree up.
+    let out = roaguard()
+        .args([
+            "certify",
+            "gtm-sp-cubic",
+            "--degree",
+            "6",
+            "--max-iter",
+            "1",
+            "--start",
+        ])
+        .arg(&fixture)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && err.contains("degrees [6]"), "{err}");
     // A certificate of another model, or a degree below the start's, is refused.
     for (model, degree) in [("gtm-sp-linear", "4"), ("gtm-sp-cubic", "2")] {
         let out = roaguard()
