@@ -4,10 +4,12 @@
 //! `roaguard_shared::decode`) and then, every control frame, tells whether the physical
 //! state is inside the certified invariant set `{V <= gamma}`, with margins. `no_std`, no
 //! allocation, no recursion, no panicking constructs (denied by clippy below), and the same
-//! work for every input: all loops run over the certificate's fixed monomial table. One
-//! `unsafe` read remains (of the per-check monomial buffer, which is not zeroed because
-//! zeroing 4 KiB cost more than the evaluation); its invariant is established at load and
-//! documented where it is used.
+//! work for every input: all loops run over the certificate's fixed block table ([`Block`],
+//! [`Plan`]). V can also be evaluated by generated straight-line code ([`CompiledV`],
+//! `roaguard codegen`), which returns the same values bit for bit. Two `unsafe` casts
+//! remain, both of the written prefix of the per-check monomial buffer (not zeroed, because
+//! zeroing it cost a third of the evaluation); the loop itself tracks what it has written,
+//! and the invariant is documented where it is used.
 //!
 //! **Soundness.** [`Verdict::Inside`] is returned only when the state is finite, has the
 //! certificate's dimension, lies in the model's validity box, and the *computed* V is at
@@ -38,7 +40,7 @@ pub use schedule::{ScheduleError, ScheduledSet, SetLoadError};
 use core::mem::MaybeUninit;
 use roaguard_shared::{decode_into, monomials, Certificate, MAX_MATRIX, MAX_STATES, MAX_TERMS};
 
-/// Capacity of the monomial table: every monomial of degree 0 to deg V (V's terms plus the
+/// Capacity of V's monomials: every monomial of degree 0 to deg V (V's terms plus the
 /// lower-degree monomials they are built from). 512 holds a quartic in 8 states (495) or a
 /// sextic in 5 (462); a power of two, so masked indices need no bounds checks.
 pub const MAX_MONOMIALS: usize = 512;
@@ -104,7 +106,7 @@ pub enum LoadError {
     TooManyMonomials,
     /// The rounding-error bound is not finite.
     ErrorBoundOverflow,
-    /// The monomial table could not be built (an internal inconsistency; never expected).
+    /// The block table could not be built (an internal inconsistency; never expected).
     MonomialTable,
     /// Generated code offered to [`Monitor::with_compiled`] was made for another V.
     CompiledMismatch,
@@ -120,7 +122,7 @@ impl LoadError {
             LoadError::NoValidityBox => "certificate has no validity box",
             LoadError::TooManyMonomials => "certificate V exceeds the monitor's monomial capacity",
             LoadError::ErrorBoundOverflow => "rounding-error bound overflows",
-            LoadError::MonomialTable => "internal error: monomial table inconsistent",
+            LoadError::MonomialTable => "internal error: block table inconsistent",
             LoadError::CompiledMismatch => "generated code is for a different certificate",
             LoadError::SingularTransform => "certificate transform is singular",
         }
