@@ -784,6 +784,7 @@ fn cmd_plot(a: PlotArgs) -> Result<ExitCode, String> {
             "{}: certified region (degree {}), slice through trim",
             model.name, cert.v_degree_hi
         ),
+        union_shapes: Vec::new(),
     };
     plot_slice(&a.out, &input)?;
     eprintln!("plot written: {}", a.out.display());
@@ -1293,6 +1294,18 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
                 "{}: certified region (degree {}), slice through trim",
                 run.model.name, rep.degree
             ),
+            union_shapes: rep
+                .union_rounds
+                .as_ref()
+                .and_then(|r| r.last())
+                .map(|r| {
+                    r.shapes
+                        .iter()
+                        .cloned()
+                        .zip(r.betas.iter().copied())
+                        .collect()
+                })
+                .unwrap_or_default(),
         };
         plot_slice(path, &input)?;
         eprintln!("plot written: {}", path.display());

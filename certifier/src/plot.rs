@@ -48,6 +48,9 @@ pub struct SliceInput<'a> {
     pub plane: (usize, usize),
     /// Title.
     pub title: String,
+    /// Shape functions of the union method with their certified levels, drawn as thin
+    /// ellipses (their slice through the centre, in the plane).
+    pub union_shapes: Vec<(crate::roa::union::ShapeFunction, f64)>,
 }
 
 fn ray_point(n: usize, plane: (usize, usize), theta: f64, r: f64) -> Vec<f64> {
@@ -170,6 +173,26 @@ pub fn plot_slice(path: &Path, inp: &SliceInput) -> Result<(), String> {
         }
     }
     let marks: Vec<(f64, f64)> = inp.divergent.iter().map(|d| to_disp(d)).collect();
+    // Union shapes: {(x - c)'N(x - c) = beta} around c in the plane.
+    let shape_rings: Vec<Vec<(f64, f64)>> = inp
+        .union_shapes
+        .iter()
+        .filter(|(_, b)| *b > 0.0)
+        .map(|(sf, b)| {
+            (0..=120)
+                .map(|k| {
+                    let th = k as f64 * std::f64::consts::PI / 60.0;
+                    let u = ray_point(n, (i, j), th, 1.0);
+                    let r = ellipse_radius(&sf.n, n, &u, *b);
+                    let mut x = ray_point(n, (i, j), th, r);
+                    for (xk, ck) in x.iter_mut().zip(&sf.center) {
+                        *xk += ck;
+                    }
+                    to_disp(&x)
+                })
+                .collect()
+        })
+        .collect();
     let all: Vec<(f64, f64)> = inner
         .iter()
         .chain(outer.iter().flatten())
@@ -231,6 +254,16 @@ pub fn plot_slice(path: &Path, inp: &SliceInput) -> Result<(), String> {
             .map_err(|e| err(&e))?
             .label("validity box")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.4)));
+    }
+    for (k, r) in shape_rings.iter().enumerate() {
+        let orange = RGBColor(230, 140, 20);
+        let s = chart
+            .draw_series(LineSeries::new(clip(r), orange.stroke_width(1)))
+            .map_err(|e| err(&e))?;
+        if k == 0 {
+            s.label("union shape functions (certified levels)")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], orange));
+        }
     }
     if let Some(l) = &level {
         chart
