@@ -1062,10 +1062,7 @@ fn run_certify_from(
             // A long run keeps its best certificate on disk as it goes (atomically replaced),
             // so an interrupted run loses nothing and can go on with `--start`.
             if let (Some(path), Some(best)) = (checkpoint, improved) {
-                let checked = best.positivity.passes()
-                    && best.gamma.margin.passes()
-                    && best.beta.margin.passes();
-                let written = checked
+                let written = best.passes_checks()
                     && build_certificate(&model, best)
                         .ok()
                         .and_then(|c| write_certificate(path, &c).ok())

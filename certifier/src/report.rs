@@ -185,9 +185,7 @@ pub fn build_report(
         ),
         None => (0.0, 0.0, 0, None, 0),
     };
-    let verified = r.best.as_ref().is_some_and(|b| {
-        b.positivity.passes() && b.gamma.margin.passes() && b.beta.margin.passes()
-    });
+    let verified = r.best.as_ref().is_some_and(|b| b.passes_checks());
     CertifyReport {
         model: model.name.clone(),
         model_fingerprint: format!("{:016x}", model.fingerprint()),

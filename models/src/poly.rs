@@ -235,6 +235,17 @@ impl Poly {
         self.compose(&subs)
     }
 
+    /// The quadratic form `x'Mx` for an `nvars x nvars` row-major matrix `M`.
+    pub fn quadratic_form(m: &[f64], nvars: usize) -> Poly {
+        let mut v = Poly::zero(nvars);
+        for i in 0..nvars {
+            for j in 0..nvars {
+                v.add_term(Mono::var(i).mul(Mono::var(j)), m[i * nvars + j]);
+            }
+        }
+        v
+    }
+
     /// Linear change of variables: returns `q(z) = self(M z)` for an `nvars x nvars` row-major
     /// matrix `M` (diagonal scaling is the special case `M = diag(d)`).
     pub fn linear_change(&self, m: &[f64]) -> Poly {

@@ -564,11 +564,7 @@ impl Monitor {
             Verdict::Outside
         };
         if verdict == Verdict::Invalid {
-            return Check {
-                verdict,
-                v_ratio: f64::NAN,
-                p_ratio: f64::NAN,
-            };
+            return Check::INVALID;
         }
         Check {
             verdict,

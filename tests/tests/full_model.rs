@@ -28,17 +28,24 @@ fn lcg(state: &mut u64) -> f64 {
     (*state >> 11) as f64 / (1u64 << 53) as f64
 }
 
+/// One closed-loop run: whether it stayed bounded, the monitor's verdict at every frame,
+/// and the last state (deviation).
+struct Run {
+    bounded: bool,
+    verdicts: Vec<Verdict>,
+    end: Vec<f64>,
+}
+
 /// Runs `f` from the deviation `dx` (padded with zeros to `f`'s dimension) for `seconds` at
-/// 100 Hz, the monitor reading the first `trim.len()` states; returns whether it stayed
-/// `bounded`, and the monitor's verdicts.
-fn run_with(
+/// 100 Hz, the monitor reading the first `trim.len()` states, until it leaves `bounded`.
+fn run(
     f: &dyn Dynamics,
     m: &Monitor,
     trim: &[f64],
     dx: &[f64],
     seconds: f64,
     bounded: fn(&[f64]) -> bool,
-) -> (bool, Vec<Verdict>) {
+) -> Run {
     let mut s = dx.to_vec();
     s.resize(f.dim(), 0.0);
     let mut verdicts = Vec::new();
@@ -47,25 +54,63 @@ fn run_with(
         verdicts.push(m.check(&phys).verdict);
         rk4_step(f, &mut s, 0.01);
         if !(s.iter().all(|v| v.is_finite()) && bounded(&s)) {
-            return (false, verdicts);
+            return Run {
+                bounded: false,
+                verdicts,
+                end: s,
+            };
         }
     }
-    (true, verdicts)
+    Run {
+        bounded: true,
+        verdicts,
+        end: s,
+    }
+}
+
+/// Upsets beyond the polynomial model's Monte Carlo bound: on the ellipsoid p = 4 (twice
+/// the radii) along random directions, kept when the polynomial model diverges (the
+/// monitor must then never have said Inside), at most 20 of them in `max_tries`
+/// directions. Returns (divergent upsets found, of them also divergent in the full model,
+/// directions tried).
+#[allow(clippy::too_many_arguments)]
+fn divergent_upsets(
+    poly: &dyn Dynamics,
+    full: &dyn Dynamics,
+    m: &Monitor,
+    trim: &[f64],
+    radii: &[f64],
+    bounded: fn(&[f64]) -> bool,
+    seed: &mut u64,
+    max_tries: usize,
+) -> (usize, usize, usize) {
+    let n = radii.len();
+    let (mut divergent_runs, mut full_divergent, mut tries) = (0, 0, 0);
+    while divergent_runs < 20 && tries < max_tries {
+        tries += 1;
+        let u: Vec<f64> = (0..n).map(|_| lcg(seed) - 0.5).collect();
+        let norm = u.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let dx: Vec<f64> = (0..n).map(|i| 2.0 * radii[i] * u[i] / norm).collect();
+        let r = run(poly, m, trim, &dx, 30.0, bounded);
+        if r.bounded {
+            continue;
+        }
+        divergent_runs += 1;
+        // Exit detection on the polynomial model: never Inside along a divergent run.
+        assert!(
+            !r.verdicts.contains(&Verdict::Inside),
+            "divergent {dx:?} reported inside"
+        );
+        if !run(full, m, trim, &dx, 30.0, bounded).bounded {
+            full_divergent += 1;
+        }
+    }
+    (divergent_runs, full_divergent, tries)
 }
 
 /// GTM bounds: |U - U_trim| < 500 ft/s, angles and rate below 10 rad(/s).
 fn gtm_bounded(s: &[f64]) -> bool {
     s[0].abs() < 500.0 && s[1..].iter().all(|v| v.abs() < 10.0)
-}
-
-fn run(
-    f: &dyn Dynamics,
-    m: &Monitor,
-    trim: &[f64],
-    dx: &[f64],
-    seconds: f64,
-) -> (bool, Vec<Verdict>) {
-    run_with(f, m, trim, dx, seconds, gtm_bounded)
 }
 
 /// F/A-18 bounds (deviations `[beta, alpha, p, q, r, phi, x_c, V, theta]`): angles below
@@ -106,42 +151,33 @@ fn polynomial_certificate_against_the_full_model() {
         }
         inside_runs += 1;
         // The polynomial model: the certified set is invariant (scenario 1 on this model).
-        let (ok, verdicts) = run(&poly, &m, &trim, &dx, 30.0);
-        assert!(ok, "polynomial model left the bounds from certified {dx:?}");
+        let r = run(&poly, &m, &trim, &dx, 30.0, gtm_bounded);
         assert!(
-            !verdicts.contains(&Verdict::Outside),
+            r.bounded,
+            "polynomial model left the bounds from certified {dx:?}"
+        );
+        assert!(
+            !r.verdicts.contains(&Verdict::Outside),
             "polynomial model left the certified set from {dx:?}"
         );
         // The full model: measured, not required.
-        if run(&exact, &m, &trim, &dx, 30.0).0 {
+        if run(&exact, &m, &trim, &dx, 30.0, gtm_bounded).bounded {
             exact_bounded += 1;
         }
     }
 
     // Upsets beyond the polynomial model's Monte Carlo bound (beta_MC = 3.10 in p = x'Nx,
-    // README): on the ellipsoid p = 4 along random directions, kept when the polynomial
-    // model diverges.
-    let (mut divergent_runs, mut exact_divergent) = (0, 0);
-    let mut tries = 0;
-    while divergent_runs < 20 && tries < 2000 {
-        tries += 1;
-        let u: Vec<f64> = (0..4).map(|_| lcg(&mut seed) - 0.5).collect();
-        let norm = u.iter().map(|v| v * v).sum::<f64>().sqrt();
-        let dx: Vec<f64> = (0..4).map(|i| 2.0 * radii[i] * u[i] / norm).collect();
-        let (ok, verdicts) = run(&poly, &m, &trim, &dx, 30.0);
-        if ok {
-            continue;
-        }
-        divergent_runs += 1;
-        // Exit detection on the polynomial model: never Inside along a divergent run.
-        assert!(
-            !verdicts.contains(&Verdict::Inside),
-            "divergent {dx:?} reported inside"
-        );
-        if !run(&exact, &m, &trim, &dx, 30.0).0 {
-            exact_divergent += 1;
-        }
-    }
+    // README).
+    let (divergent_runs, exact_divergent, _) = divergent_upsets(
+        &poly,
+        &exact,
+        &m,
+        &trim,
+        &radii,
+        gtm_bounded,
+        &mut seed,
+        2000,
+    );
     println!(
         "scenario 5 (gtm-design): {exact_bounded}/{inside_runs} certified upsets stay bounded in the full model; \
          {exact_divergent}/{divergent_runs} polynomial-divergent upsets also diverge in the full model"
@@ -184,52 +220,44 @@ fn f18_polynomial_certificate_against_the_full_model() {
             continue;
         }
         inside_runs += 1;
-        let (ok, verdicts) = run_with(&poly, &m, &trim, &dx, 30.0, f18_bounded);
-        assert!(ok, "polynomial model left the bounds from certified {dx:?}");
+        let r = run(&poly, &m, &trim, &dx, 30.0, f18_bounded);
         assert!(
-            !verdicts.contains(&Verdict::Outside),
+            r.bounded,
+            "polynomial model left the bounds from certified {dx:?}"
+        );
+        assert!(
+            !r.verdicts.contains(&Verdict::Outside),
             "polynomial model left the certified set from {dx:?}"
         );
-        // The full model: measured, not required.
-        let mut s = dx.clone();
-        s.resize(9, 0.0);
-        let (ok, verdicts) = run_with(&full, &m, &trim, &dx, 30.0, f18_bounded);
-        if ok {
+        // The full model: measured, not required. A bounded run goes on for another 30 s
+        // (60 s from the upset) before its distance to trim is measured.
+        let r = run(&full, &m, &trim, &dx, 30.0, f18_bounded);
+        if r.bounded {
             full_bounded += 1;
-            for _ in 0..6000 {
+            let mut s = r.end.clone();
+            for _ in 0..3000 {
                 rk4_step(&full, &mut s, 0.01);
             }
             if p_of(&s[..7]) < 1e-2 * p_of(&dx) {
                 full_converged += 1;
             }
         }
-        if verdicts.iter().any(|v| *v != Verdict::Inside) {
+        if r.verdicts.iter().any(|v| *v != Verdict::Inside) {
             full_flagged += 1;
         }
     }
 
-    // Upsets beyond the polynomial model's Monte Carlo bound (2.23 in p = x'Nx, README):
-    // on p = 4 along random directions, kept when the polynomial model diverges.
-    let (mut divergent_runs, mut full_divergent) = (0, 0);
-    let mut tries = 0;
-    while divergent_runs < 20 && tries < 3000 {
-        tries += 1;
-        let u: Vec<f64> = (0..7).map(|_| lcg(&mut seed) - 0.5).collect();
-        let norm = u.iter().map(|v| v * v).sum::<f64>().sqrt();
-        let dx: Vec<f64> = (0..7).map(|i| 2.0 * radii[i] * u[i] / norm).collect();
-        let (ok, verdicts) = run_with(&poly, &m, &trim, &dx, 30.0, f18_bounded);
-        if ok {
-            continue;
-        }
-        divergent_runs += 1;
-        assert!(
-            !verdicts.contains(&Verdict::Inside),
-            "divergent {dx:?} reported inside"
-        );
-        if !run_with(&full, &m, &trim, &dx, 30.0, f18_bounded).0 {
-            full_divergent += 1;
-        }
-    }
+    // Upsets beyond the polynomial model's Monte Carlo bound (2.23 in p = x'Nx, README).
+    let (divergent_runs, full_divergent, tries) = divergent_upsets(
+        &poly,
+        &full,
+        &m,
+        &trim,
+        &radii,
+        f18_bounded,
+        &mut seed,
+        3000,
+    );
     println!(
         "scenario 5 (f18-baseline): {full_bounded}/{inside_runs} certified upsets stay bounded in the full model \
          ({full_converged} back within 10% of their distance to trim in N after 60 s; the monitor left Inside on \

@@ -269,6 +269,12 @@ pub struct Certified {
 }
 
 impl Certified {
+    /// Whether every SOS condition passed its post-solve check (positivity, gamma and beta
+    /// containment).
+    pub fn passes_checks(&self) -> bool {
+        self.positivity.passes() && self.gamma.margin.passes() && self.beta.margin.passes()
+    }
+
     /// Certified level of `p(x) = x'Nx` in model units (`s * beta_z`).
     pub fn beta_model(&self) -> f64 {
         self.beta.beta * self.problem.scale
@@ -450,18 +456,7 @@ pub fn certify(
         .collect();
     let (mut beta_lin, mut gamma_lin) = (None, None);
     let mut v0: Option<(Poly, f64)> = None;
-    let quad = |p: &[f64]| {
-        let mut v = Poly::zero(n);
-        for i in 0..n {
-            for j in 0..n {
-                v.add_term(
-                    roaguard_models::Mono::var(i).mul(roaguard_models::Mono::var(j)),
-                    p[i * n + j],
-                );
-            }
-        }
-        v
-    };
+    let quad = |p: &[f64]| Poly::quadratic_form(p, n);
     // beta_LIN as the papers define it: A'P + PA = -I in model coordinates. The iteration
     // then starts from the better of that V and the same construction in the scaled
     // coordinates (better conditioned when the states have very different units).

@@ -17,7 +17,7 @@
 
 use super::steps::{self, BetaCert, Containment, StepStats};
 use super::{certify_v, maximize_level, Certified, Problem, RoaOptions};
-use roaguard_models::{linear, Mono, Poly, PolyModel};
+use roaguard_models::{linear, Poly, PolyModel};
 
 /// A shape function `p(x) = (x - c)' N (x - c)` in model coordinates (deviation from trim,
 /// model units).
@@ -32,27 +32,8 @@ pub struct ShapeFunction {
 impl ShapeFunction {
     /// `p` in the problem's scaled coordinates `z = T x`.
     pub fn in_z(&self, prob: &Problem) -> Poly {
-        let dim = prob.n;
-        let mut p = Poly::zero(dim);
-        // (x - c)' N (x - c) = x'Nx - 2 c'N x + c'Nc
-        for i in 0..dim {
-            for j in 0..dim {
-                let mut e = vec![0u32; dim];
-                e[i] += 1;
-                e[j] += 1;
-                p.add_term(Mono::from_exponents(&e), self.n[i * dim + j]);
-            }
-        }
-        let nc: Vec<f64> = (0..dim)
-            .map(|i| (0..dim).map(|j| self.n[i * dim + j] * self.center[j]).sum())
-            .collect();
-        for (i, v) in nc.iter().enumerate() {
-            let mut e = vec![0u32; dim];
-            e[i] = 1;
-            p.add_term(Mono::from_exponents(&e), -2.0 * v);
-        }
-        let cnc: f64 = nc.iter().zip(&self.center).map(|(a, b)| a * b).sum();
-        prob.to_scaled(&p.add_const(cnc))
+        let minus_c: Vec<f64> = self.center.iter().map(|c| -c).collect();
+        prob.to_scaled(&Poly::quadratic_form(&self.n, prob.n).shift(&minus_c))
     }
 }
 
