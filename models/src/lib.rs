@@ -15,6 +15,7 @@ pub mod linear;
 pub mod model;
 pub mod modelfile;
 pub mod mono;
+pub mod parametric;
 pub mod parse;
 pub mod poly;
 pub mod sim;
@@ -22,5 +23,6 @@ pub mod toy;
 
 pub use catalog::{builtin, load_model, BUILTIN_NAMES};
 pub use model::PolyModel;
+pub use parametric::ParametricModel;
 pub use mono::Mono;
 pub use poly::Poly;

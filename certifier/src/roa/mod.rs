@@ -12,7 +12,7 @@ pub mod steps;
 pub mod union;
 
 use crate::sos::SolverSettings;
-use roaguard_models::{linear, Poly, PolyModel};
+use roaguard_models::{linear, ParametricModel, Poly, PolyModel};
 use roaguard_shared::ConstraintMargin;
 use serde::Serialize;
 use std::time::Instant;
@@ -78,13 +78,20 @@ impl Default for RoaOptions {
 }
 
 /// A model and a shape, in the scaled coordinates `z = T x` with `p = z'z`.
+///
+/// A robust problem (built by [`Problem::parametric`]) also has `n_params` normalised
+/// uncertain parameters `u` in `[-1, 1]`: its polynomials live in `n + n_params` variables,
+/// `(z, u)`, and its field has `n_params` trailing zero entries (`udot = 0`), so that Lie
+/// derivatives and changes of the state coordinates leave `u` alone.
 #[derive(Clone, Debug)]
 pub struct Problem {
     /// State dimension.
     pub n: usize,
-    /// Vector field in `z`: `zdot = T f(T^-1 z)`.
+    /// Number of uncertain parameters (0 for an ordinary model).
+    pub n_params: usize,
+    /// Vector field in `z`: `zdot = T f(T^-1 z)` (then `n_params` zeros).
     pub f: Vec<Poly>,
-    /// `T`, row-major, `z = T x`.
+    /// `T`, row-major `n x n`, `z = T x`.
     pub t: Vec<f64>,
     /// `T^-1`, row-major.
     pub t_inv: Vec<f64>,
@@ -111,24 +118,16 @@ impl Problem {
                 model.states[i].name
             ));
         }
-        if shape.len() != n * n {
-            return Err(format!(
-                "the shape matrix has {} entries, expected {}",
-                shape.len(),
-                n * n
-            ));
-        }
-        let t = linear::sqrt_factor(shape, n).ok_or("the shape matrix is not positive definite")?;
-        let t_inv = linear::inverse(&t, n).ok_or("the shape matrix is singular")?;
-        let f = transformed_field(&model.f, &t, &t_inv);
-        Ok(Problem {
-            n,
-            f,
-            t,
-            t_inv,
-            shape: shape.to_vec(),
-            scale: 1.0,
-        })
+        let (t, t_inv) = shape_transform(shape, n)?;
+        Problem::from_parts(&model.f, 0, t, t_inv, shape, 1.0)
+    }
+
+    /// The robust problem of a parametric model: every condition must hold for all
+    /// normalised parameters `u` in `[-1, 1]^m` (see [`roaguard_models::parametric`]).
+    pub fn parametric(model: &ParametricModel, shape: &[f64]) -> Result<Problem, String> {
+        model.validate()?;
+        let (t, t_inv) = shape_transform(shape, model.dim())?;
+        Problem::from_parts(&model.f, model.n_params(), t, t_inv, shape, 1.0)
     }
 
     /// The problem in the coordinates `z = T x` of a given transform (for example a
@@ -144,27 +143,56 @@ impl Problem {
             return Err(format!("transform and shape must have {} entries", n * n));
         }
         let t_inv = linear::inverse(t, n).ok_or("the transform T is singular")?;
-        let f = transformed_field(&model.f, t, &t_inv);
+        Problem::from_parts(&model.f, 0, t.to_vec(), t_inv, shape, scale)
+    }
+
+    fn from_parts(
+        f_x: &[Poly],
+        n_params: usize,
+        t: Vec<f64>,
+        t_inv: Vec<f64>,
+        shape: &[f64],
+        scale: f64,
+    ) -> Result<Problem, String> {
+        let n = f_x.len();
+        let nv = n + n_params;
+        if let Some(p) = f_x.iter().find(|p| p.nvars() != nv) {
+            return Err(format!(
+                "the field has {} variables, expected {nv}",
+                p.nvars()
+            ));
+        }
+        let mut f_full = f_x.to_vec();
+        f_full.extend((0..n_params).map(|_| Poly::zero(nv)));
+        let f = transformed_field(
+            &f_full,
+            &extend_identity(&t, n, nv),
+            &extend_identity(&t_inv, n, nv),
+        );
         Ok(Problem {
             n,
+            n_params,
             f,
-            t: t.to_vec(),
+            t,
             t_inv,
             shape: shape.to_vec(),
             scale,
         })
     }
 
+    /// Number of polynomial variables: states, then parameters.
+    pub fn nvars(&self) -> usize {
+        self.n + self.n_params
+    }
+
     /// The same problem in coordinates `w = z / sqrt(k)`: `wdot = f(sqrt(k) w) / sqrt(k)`,
     /// `p = (s k) w'w`. A V in `z` becomes `V(sqrt(k) w)` ([`Problem::rescale_v`]).
     pub fn rescaled(&self, k: f64) -> Problem {
         let r = k.sqrt();
-        let n = self.n;
-        let diag: Vec<f64> = (0..n * n)
-            .map(|i| if i % (n + 1) == 0 { r } else { 0.0 })
-            .collect();
+        let diag = self.state_scaling(r);
         Problem {
-            n,
+            n: self.n,
+            n_params: self.n_params,
             f: self
                 .f
                 .iter()
@@ -178,35 +206,109 @@ impl Problem {
     }
 
     /// `V(sqrt(k) w)`: a polynomial in this problem's coordinates moved to
-    /// [`Problem::rescaled`]`(k)`.
-    pub fn rescale_v(v: &Poly, k: f64) -> Poly {
-        let n = v.nvars();
-        let r = k.sqrt();
-        let diag: Vec<f64> = (0..n * n)
-            .map(|i| if i % (n + 1) == 0 { r } else { 0.0 })
-            .collect();
-        v.linear_change(&diag)
+    /// [`Problem::rescaled`]`(k)` (parameters untouched).
+    pub fn rescale_v(&self, v: &Poly, k: f64) -> Poly {
+        v.linear_change(&self.state_scaling(k.sqrt()))
     }
 
-    /// Degree of the vector field.
+    /// `diag(r, ..., r, 1, ..., 1)`: the states scaled by `r`, the parameters kept.
+    fn state_scaling(&self, r: f64) -> Vec<f64> {
+        let nv = self.nvars();
+        (0..nv * nv)
+            .map(|i| {
+                if i % (nv + 1) != 0 {
+                    0.0
+                } else if i / nv < self.n {
+                    r
+                } else {
+                    1.0
+                }
+            })
+            .collect()
+    }
+
+    /// Degree of the vector field (in states and parameters together).
     pub fn field_degree(&self) -> u32 {
         self.f.iter().map(|p| p.degree()).max().unwrap_or(1)
     }
 
     /// `p(z) / s = z'z`.
     pub fn shape_poly(&self) -> Poly {
-        steps::eps_norm(self.n, 1.0)
+        self.norm_squared(1.0)
+    }
+
+    /// `eps * z'z` (states only) in this problem's variables.
+    pub fn norm_squared(&self, eps: f64) -> Poly {
+        let mut p = Poly::zero(self.nvars());
+        for i in 0..self.n {
+            p.add_term(roaguard_models::Mono::var(i).mul(roaguard_models::Mono::var(i)), eps);
+        }
+        p
+    }
+
+    /// `x' M x` for an `n x n` row-major `M`, in this problem's variables.
+    pub fn quadratic(&self, m: &[f64]) -> Poly {
+        Poly::quadratic_form(&extend_zero(m, self.n, self.nvars()), self.nvars())
     }
 
     /// A polynomial in model coordinates `x` rewritten in `z`: `q(z) = v(T^-1 z)`.
     pub fn to_scaled(&self, v_x: &Poly) -> Poly {
-        v_x.linear_change(&self.t_inv)
+        v_x.linear_change(&extend_identity(&self.t_inv, self.n, v_x.nvars()))
     }
 
-    /// Linearisation of the scaled field at the origin.
+    /// Linearisation of the scaled field at the origin (`n x n`, states only, at the centre
+    /// of the parameter box).
     pub fn linearization(&self) -> Vec<f64> {
-        roaguard_models::poly::jacobian_at(&self.f, &vec![0.0; self.n])
+        let (n, nv) = (self.n, self.nvars());
+        let full = roaguard_models::poly::jacobian_at(&self.f, &vec![0.0; nv]);
+        (0..n * n).map(|k| full[(k / n) * nv + k % n]).collect()
     }
+
+    /// The parameter box as S-procedure polynomials `1 - u_k^2 >= 0`.
+    pub fn parameter_box(&self) -> Vec<Poly> {
+        let nv = self.nvars();
+        (self.n..nv)
+            .map(|k| {
+                let mut h = Poly::constant(nv, 1.0);
+                h.add_term(roaguard_models::Mono::var(k).mul(roaguard_models::Mono::var(k)), -1.0);
+                h
+            })
+            .collect()
+    }
+}
+
+/// `T` (the upper-triangular factor with `T'T = N`) and `T^-1` of a shape matrix.
+fn shape_transform(shape: &[f64], n: usize) -> Result<(Vec<f64>, Vec<f64>), String> {
+    if shape.len() != n * n {
+        return Err(format!(
+            "the shape matrix has {} entries, expected {}",
+            shape.len(),
+            n * n
+        ));
+    }
+    let t = linear::sqrt_factor(shape, n).ok_or("the shape matrix is not positive definite")?;
+    let t_inv = linear::inverse(&t, n).ok_or("the shape matrix is singular")?;
+    Ok((t, t_inv))
+}
+
+/// `blockdiag(M, I)` of size `nv` for an `n x n` row-major `M`.
+fn extend_identity(m: &[f64], n: usize, nv: usize) -> Vec<f64> {
+    let mut out = extend_zero(m, n, nv);
+    for k in n..nv {
+        out[k * nv + k] = 1.0;
+    }
+    out
+}
+
+/// `blockdiag(M, 0)` of size `nv` for an `n x n` row-major `M`.
+fn extend_zero(m: &[f64], n: usize, nv: usize) -> Vec<f64> {
+    let mut out = vec![0.0; nv * nv];
+    for i in 0..n {
+        for j in 0..n {
+            out[i * nv + j] = m[i * n + j];
+        }
+    }
+    out
 }
 
 /// `zdot = T f(T^-1 z)` for the field `f` in `x`.
@@ -456,7 +558,7 @@ pub fn certify(
         .collect();
     let (mut beta_lin, mut gamma_lin) = (None, None);
     let mut v0: Option<(Poly, f64)> = None;
-    let quad = |p: &[f64]| Poly::quadratic_form(p, n);
+    let quad = |p: &[f64]| prob.quadratic(p);
     // beta_LIN as the papers define it: A'P + PA = -I in model coordinates. The iteration
     // then starts from the better of that V and the same construction in the scaled
     // coordinates (better conditioned when the states have very different units).
@@ -553,13 +655,12 @@ fn iterate_degrees(
     history: &mut Vec<IterationRecord>,
     total: &mut StepStats,
 ) -> Option<Certified> {
-    let n = prob.n;
     let mut best: Option<Certified> = None;
     // Work in coordinates where the certified ellipsoid has size ~1 (conditioning).
     let mut cur_prob = prob.clone();
     let first_beta = history.iter().map(|h| h.beta).fold(0.0, f64::max);
     if first_beta > 0.0 && !(0.25..=4.0).contains(&first_beta) {
-        v_start = Problem::rescale_v(&v_start, first_beta);
+        v_start = cur_prob.rescale_v(&v_start, first_beta);
         cur_prob = cur_prob.rescaled(first_beta);
     }
     for &degree in &opt.degrees {
@@ -569,7 +670,7 @@ fn iterate_degrees(
         // every Gram matrix of this degree can be strictly positive definite; certify it at
         // this degree's multiplier degrees.
         if v_start.degree() < degree {
-            let top = steps::eps_norm(n, 1.0).pow(degree / 2);
+            let top = prob.norm_squared(1.0).pow(degree / 2);
             v_start = &v_start + &top.scale(opt.degree_step_seed);
         }
         let Some((gc0, bc0, _, _)) = certify_v(prob, degree, &v_start, None, None, opt, &mut st)
@@ -707,7 +808,7 @@ fn consider(best: &mut Option<Certified>, cur: &Certified) -> bool {
 fn rescale_epoch(cur: &Certified, opt: &RoaOptions, st: &mut StepStats) -> Option<Certified> {
     let k = cur.beta.beta;
     let prob = cur.problem.rescaled(k);
-    let v = Problem::rescale_v(&cur.v, k);
+    let v = cur.problem.rescale_v(&cur.v, k);
     let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
     let Some((gc, bc, _, _)) = certify_v(&prob, cur.degree, &v, None, None, opt, st) else {
         if debug {

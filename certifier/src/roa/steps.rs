@@ -74,7 +74,68 @@ fn even_ceil(d: i64) -> u32 {
 pub fn s2_basis(prob: &Problem, v_degree: u32, extra: u32) -> Vec<Mono> {
     let vdot_deg = v_degree as i64 - 1 + prob.field_degree() as i64;
     let d = even_ceil(vdot_deg - v_degree as i64).max(2) + if v_degree > 2 { extra } else { 0 };
-    Mono::all_up_to(prob.n, 1, d / 2)
+    vanishing_basis(prob, d / 2)
+}
+
+/// Monomials in the problem's variables (states and parameters) of degree `1..=half` with
+/// state degree at least 1: the Gram basis of a multiplier that must vanish at `z = 0` for
+/// every parameter value.
+fn vanishing_basis(prob: &Problem, half: u32) -> Vec<Mono> {
+    Mono::all_up_to(prob.nvars(), 1, half)
+        .into_iter()
+        .filter(|m| roaguard_models::parametric::state_degree(*m, prob.n) >= 1)
+        .collect()
+}
+
+/// An empty SOS program over the problem's variables.
+fn program(prob: &Problem) -> SosProgram {
+    SosProgram::with_parameters(prob.nvars(), prob.n)
+}
+
+/// Requires `h >= 0` for every parameter in the box: `h - sum_k s_k (1 - u_k^2)` SOS, with a
+/// fresh SOS multiplier `s_k` per parameter whose degree matches `h` (none when `h` does not
+/// involve the parameters). `vanishing`: `h` vanishes to second order at `z = 0` for every
+/// `u`, so the `s_k` must vanish there too. Returns the constraint and the multipliers'
+/// Gram blocks, for [`box_terms`].
+fn require_on_box(
+    prob: &Problem,
+    prog: &mut SosProgram,
+    name: &str,
+    h: AffPoly,
+    margin: Margin,
+    vanishing: bool,
+    opt: &RoaOptions,
+) -> (usize, Vec<usize>) {
+    let support = h.support();
+    let uses_params = support
+        .iter()
+        .any(|m| (prob.n..prob.nvars()).any(|k| m.exp(k) > 0));
+    let mut h = h;
+    let mut grams = Vec::new();
+    if uses_params {
+        let deg = support.iter().map(|m| m.degree()).max().unwrap_or(2).max(2);
+        let half = (deg - 1) / 2;
+        for hk in prob.parameter_box() {
+            let basis = if vanishing {
+                vanishing_basis(prob, half)
+            } else {
+                Mono::all_up_to(prob.nvars(), 0, half)
+            };
+            let (sk, g) = prog.new_sos_poly(basis, Margin::Fixed(opt.gram_margin));
+            h = h.sub(&sk.mul_poly(&hk));
+            grams.push(g);
+        }
+    }
+    (prog.require_sos(name, h, margin), grams)
+}
+
+/// `sum_k s_k (1 - u_k^2)` with the solved (PSD-projected) multipliers of [`require_on_box`].
+fn box_terms(prob: &Problem, prog: &SosProgram, grams: &[usize], y: &[f64]) -> Poly {
+    let mut acc = Poly::zero(prob.nvars());
+    for (g, hk) in grams.iter().zip(prob.parameter_box()) {
+        acc = &acc + &(&multiplier(prog, *g, y) * &hk);
+    }
+    acc
 }
 
 /// Monomial basis of the beta-step multiplier s1: degrees 0..=(deg V - 2)/2.
@@ -126,9 +187,8 @@ pub fn gamma_feasible(
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<GammaCert> {
-    let n = prob.n;
-    let vdot_l2 = &v.lie_derivative(&prob.f) + &eps_norm(n, opt.eps_l2);
-    let mut prog = SosProgram::new(n);
+    let vdot_l2 = &v.lie_derivative(&prob.f) + &prob.norm_squared(opt.eps_l2);
+    let mut prog = program(prob);
     let extra = opt
         .s2_extra_degree
         .unwrap_or(if prob.n <= 2 { 2 } else { 0 });
@@ -136,7 +196,15 @@ pub fn gamma_feasible(
     let (s2, g2) = prog.new_sos_poly(basis, Margin::Fixed(opt.gram_margin));
     let v_minus_g = v.add_const(-gamma);
     let h = s2.mul_poly(&v_minus_g).sub(&AffPoly::from_poly(&vdot_l2));
-    let c = prog.require_sos("gamma containment", h, Margin::Fixed(opt.gram_margin));
+    let (c, boxg) = require_on_box(
+        prob,
+        &mut prog,
+        "gamma containment",
+        h,
+        Margin::Fixed(opt.gram_margin),
+        true,
+        opt,
+    );
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
     if std::env::var("ROAGUARD_DEBUG").is_ok() && out.solution().is_none() {
@@ -144,7 +212,7 @@ pub fn gamma_feasible(
     }
     let y = out.solution()?;
     let s2n = multiplier(&prog, g2, y);
-    let hn = &(&s2n * &v_minus_g) - &vdot_l2;
+    let hn = &(&(&s2n * &v_minus_g) - &vdot_l2) - &box_terms(prob, &prog, &boxg, y);
     let margin = check_constraint(&prog, c, &hn, y);
     if std::env::var("ROAGUARD_DEBUG").is_ok() {
         eprintln!("gamma {gamma} check {margin:?}");
@@ -169,18 +237,25 @@ pub fn beta_feasible(
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<BetaCert> {
-    let n = prob.n;
-    let mut prog = SosProgram::new(n);
+    let mut prog = program(prob);
     let (s1, g1) = prog.new_sos_poly(s1_basis(prob, degree), Margin::Fixed(opt.gram_margin));
     let g_minus_v = (-v).add_const(gamma);
     let p_minus_b = p.add_const(-beta);
     let h = AffPoly::from_poly(&g_minus_v).add(&s1.mul_poly(&p_minus_b));
-    let c = prog.require_sos("beta containment", h, Margin::Fixed(opt.gram_margin));
+    let (c, boxg) = require_on_box(
+        prob,
+        &mut prog,
+        "beta containment",
+        h,
+        Margin::Fixed(opt.gram_margin),
+        false,
+        opt,
+    );
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
     let y = out.solution()?;
     let s1n = multiplier(&prog, g1, y);
-    let hn = &g_minus_v + &(&s1n * &p_minus_b);
+    let hn = &(&g_minus_v + &(&s1n * &p_minus_b)) - &box_terms(prob, &prog, &boxg, y);
     let margin = check_constraint(&prog, c, &hn, y);
     margin.passes().then_some(BetaCert {
         beta,
@@ -201,12 +276,12 @@ pub fn gamma_max_fixed(
     stats: &mut StepStats,
 ) -> Option<f64> {
     // (V - gamma) s2 - Vdot - l2 = [s2 V - Vdot - l2] - gamma s2
-    let vdot_l2 = &v.lie_derivative(&prob.f) + &eps_norm(prob.n, opt.eps_l2);
+    let vdot_l2 = &v.lie_derivative(&prob.f) + &prob.norm_squared(opt.eps_l2);
     max_level_fixed(
         prob,
         &(&(s2 * v) - &vdot_l2),
         s2,
-        "gamma containment",
+        ("gamma containment", true),
         opt,
         stats,
     )
@@ -225,25 +300,28 @@ pub fn beta_max_fixed(
 ) -> Option<f64> {
     // (gamma - V) + (p - beta) s1 = [(gamma - V) + p s1] - beta s1
     let base = (-v).add_const(gamma) + &(s1 * p);
-    max_level_fixed(prob, &base, s1, "beta containment", opt, stats)
+    max_level_fixed(prob, &base, s1, ("beta containment", false), opt, stats)
 }
 
-/// Largest `L > 0` with `base - L * multiplier` SOS (one SDP), or `None`.
+/// Largest `L > 0` with `base - L * multiplier` SOS on the parameter box (one SDP), or
+/// `None`. `constraint`: its name, and whether it vanishes at `z = 0` (see
+/// [`require_on_box`]).
 fn max_level_fixed(
     prob: &Problem,
     base: &Poly,
     multiplier: &Poly,
-    name: &str,
+    constraint: (&str, bool),
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<f64> {
-    let mut prog = SosProgram::new(prob.n);
+    let mut prog = program(prob);
     let level = prog.new_scalar();
     let mut h = AffPoly::from_poly(base);
     for (m, c) in multiplier.terms() {
         h.add_term(m, &AffExpr::var(level, -c), 1.0);
     }
-    prog.require_sos(name, h, Margin::Fixed(0.0));
+    let (name, vanishing) = constraint;
+    require_on_box(prob, &mut prog, name, h, Margin::Fixed(0.0), vanishing, opt);
     prog.minimize(AffExpr::var(level, -1.0));
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
@@ -259,17 +337,21 @@ pub fn positivity(
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<ConstraintMargin> {
-    let mut prog = SosProgram::new(prob.n);
-    let p = v - &eps_norm(prob.n, opt.eps_l1);
-    let c = prog.require_sos(
+    let mut prog = program(prob);
+    let p = v - &prob.norm_squared(opt.eps_l1);
+    let (c, boxg) = require_on_box(
+        prob,
+        &mut prog,
         "positivity",
         AffPoly::from_poly(&p),
         Margin::Fixed(opt.gram_margin),
+        true,
+        opt,
     );
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
     let y = out.solution()?;
-    let m = check_constraint(&prog, c, &p, y);
+    let m = check_constraint(&prog, c, &(&p - &box_terms(prob, &prog, &boxg, y)), y);
     m.passes().then_some(m)
 }
 
@@ -346,19 +428,23 @@ pub fn v_step(
     }
     let y = out.solution()?;
     let vn = v.eval_decision(y);
-    let n = prob.n;
-    // Check all three with the numeric V before accepting it.
-    let p1 = &vn - &eps_norm(n, opt.eps_l1);
+    // Check all three with the numeric V (and the numeric parameter-box multipliers) before
+    // accepting it.
+    let check = |k: usize, p: &Poly| {
+        let (con, boxg) = &cons[k];
+        check_constraint(&prog, *con, &(p - &box_terms(prob, &prog, boxg, y)), y)
+    };
+    let p1 = &vn - &prob.norm_squared(opt.eps_l1);
     let p2 = &(&(&(&vn * s2) - &s2.scale(gamma)) - &vn.lie_derivative(&prob.f))
-        - &eps_norm(n, opt.eps_l2);
-    let m1 = check_constraint(&prog, cons[0], &p1, y);
-    let m2 = check_constraint(&prog, cons[1], &p2, y);
+        - &prob.norm_squared(opt.eps_l2);
+    let m1 = check(0, &p1);
+    let m2 = check(1, &p2);
     let m3: Vec<ConstraintMargin> = contain
         .iter()
-        .zip(&cons[2..])
-        .map(|(c, con)| {
+        .enumerate()
+        .map(|(k, c)| {
             let p3 = (-&vn).add_const(gamma) + &(c.s1 * &c.p.add_const(-b * c.scale));
-            check_constraint(&prog, *con, &p3, y)
+            check(2 + k, &p3)
         })
         .collect();
     let ok = m1.passes() && m2.passes() && m3.iter().all(|m| m.passes());
@@ -388,9 +474,9 @@ fn v_step_program(
     gamma: f64,
     opt: &RoaOptions,
     fixed_beta: Option<f64>,
-) -> (SosProgram, AffPoly, usize, Option<usize>, Vec<usize>) {
+) -> (SosProgram, AffPoly, usize, Option<usize>, Vec<(usize, Vec<usize>)>) {
     let n = prob.n;
-    let mut prog = SosProgram::new(n);
+    let mut prog = program(prob);
     let v = prog.new_free_poly(&Mono::all_up_to(n, 2, degree));
     let beta = prog.new_scalar();
     let (margin, t) = match fixed_beta {
@@ -410,19 +496,23 @@ fn v_step_program(
         }
     };
     // V - l1 in SOS
-    let c1 = prog.require_sos(
+    let c1 = require_on_box(
+        prob,
+        &mut prog,
         "positivity",
-        v.sub(&AffPoly::from_poly(&eps_norm(n, opt.eps_l1))),
+        v.sub(&AffPoly::from_poly(&prob.norm_squared(opt.eps_l1))),
         margin,
+        true,
+        opt,
     );
-    // (V - gamma) s2 - Vdot - l2 in SOS
+    // (V - gamma) s2 - Vdot - l2 in SOS (on the parameter box)
     let vdot = v.lie_derivative(&prob.f);
     let h2 = v
         .mul_poly(s2)
         .sub(&AffPoly::from_poly(&s2.scale(gamma)))
         .sub(&vdot)
-        .sub(&AffPoly::from_poly(&eps_norm(n, opt.eps_l2)));
-    let c2 = prog.require_sos("gamma containment", h2, margin);
+        .sub(&AffPoly::from_poly(&prob.norm_squared(opt.eps_l2)));
+    let c2 = require_on_box(prob, &mut prog, "gamma containment", h2, margin, true, opt);
     // (gamma - V) + (p - beta scale) s1 in SOS, for each containment
     let mut cons = vec![c1, c2];
     for c in contain {
@@ -432,7 +522,15 @@ fn v_step_program(
         for (m, k) in c.s1.terms() {
             h3.add_term(m, &AffExpr::var(beta, -k * c.scale), 1.0);
         }
-        cons.push(prog.require_sos("beta containment", h3, margin));
+        cons.push(require_on_box(
+            prob,
+            &mut prog,
+            "beta containment",
+            h3,
+            margin,
+            false,
+            opt,
+        ));
     }
     if fixed_beta.is_none() {
         prog.minimize(AffExpr::var(beta, -1.0));

@@ -90,6 +90,7 @@ pub struct SosConstraint {
 #[derive(Clone, Debug)]
 pub struct SosProgram {
     nvars: usize,
+    state_vars: usize,
     n_decision: usize,
     grams: Vec<GramBlock>,
     constraints: Vec<SosConstraint>,
@@ -103,6 +104,7 @@ impl SosProgram {
     pub fn new(nvars: usize) -> SosProgram {
         SosProgram {
             nvars,
+            state_vars: nvars,
             n_decision: 0,
             grams: Vec::new(),
             constraints: Vec::new(),
@@ -112,7 +114,17 @@ impl SosProgram {
         }
     }
 
-    /// Number of state variables.
+    /// An empty program over polynomials in `state_vars` states followed by parameters
+    /// (`nvars` in all): Gram bases also bound the degree in the states and in the
+    /// parameters separately (see [`gram_basis`]).
+    pub fn with_parameters(nvars: usize, state_vars: usize) -> SosProgram {
+        SosProgram {
+            state_vars: state_vars.min(nvars),
+            ..SosProgram::new(nvars)
+        }
+    }
+
+    /// Number of polynomial variables.
     pub fn nvars(&self) -> usize {
         self.nvars
     }
@@ -154,7 +166,7 @@ impl SosProgram {
     /// Requires `poly` to be SOS with Gram margin `margin`; returns the constraint index.
     /// The Gram basis comes from [`gram_basis`].
     pub fn require_sos(&mut self, name: &str, poly: AffPoly, margin: Margin) -> usize {
-        let basis = gram_basis(&poly.support(), self.nvars);
+        let basis = gram_basis(&poly.support(), self.nvars, self.state_vars);
         let g = self.new_gram(basis, margin);
         self.constraints.push(SosConstraint {
             name: name.into(),
@@ -213,9 +225,11 @@ impl SosProgram {
 
 /// Chooses a Gram basis for a polynomial with the given support: monomials whose total
 /// degree lies in `[ceil(dmin/2), floor(dmax/2)]` and whose exponent of each variable lies in
-/// `[ceil(emin_i/2), floor(emax_i/2)]` (degree bounds of the half Newton polytope). Sound:
-/// no monomial outside these bounds can appear in any SOS decomposition.
-pub fn gram_basis(support: &[Mono], nvars: usize) -> Vec<Mono> {
+/// `[ceil(emin_i/2), floor(emax_i/2)]`, and likewise for the degree in the first
+/// `state_vars` variables and in the rest (degree bounds of the half Newton polytope: each is
+/// a linear function of the exponents, so its range over the polytope is set by the
+/// support). Sound: no monomial outside these bounds can appear in any SOS decomposition.
+pub fn gram_basis(support: &[Mono], nvars: usize, state_vars: usize) -> Vec<Mono> {
     if support.is_empty() {
         return Vec::new();
     }
@@ -227,9 +241,20 @@ pub fn gram_basis(support: &[Mono], nvars: usize) -> Vec<Mono> {
     let emax: Vec<u32> = (0..nvars)
         .map(|i| support.iter().map(|m| m.exp(i)).max().unwrap_or(0))
         .collect();
+    let part = |m: Mono, r: std::ops::Range<usize>| -> u32 { r.map(|i| m.exp(i)).sum() };
+    let range = |r: std::ops::Range<usize>| {
+        let lo = support.iter().map(|m| part(*m, r.clone())).min().unwrap_or(0);
+        let hi = support.iter().map(|m| part(*m, r.clone())).max().unwrap_or(0);
+        (lo.div_ceil(2), hi / 2)
+    };
+    let (xs, us) = (range(0..state_vars), range(state_vars..nvars));
     Mono::all_up_to(nvars, dmin.div_ceil(2), dmax / 2)
         .into_iter()
         .filter(|m| (0..nvars).all(|i| m.exp(i) >= emin[i].div_ceil(2) && m.exp(i) <= emax[i] / 2))
+        .filter(|m| {
+            let (x, u) = (part(*m, 0..state_vars), part(*m, state_vars..nvars));
+            (xs.0..=xs.1).contains(&x) && (us.0..=us.1).contains(&u)
+        })
         .collect()
 }
 
@@ -243,7 +268,7 @@ mod tests {
         // x^2 + x^4 y^2: degrees 2..6 -> basis degrees 1..3; y exponent <= 1.
         let p = Poly::from_terms(2, &[(vec![2, 0], 1.0), (vec![4, 2], 1.0)]);
         let supp: Vec<Mono> = p.terms().map(|(m, _)| m).collect();
-        let b = gram_basis(&supp, 2);
+        let b = gram_basis(&supp, 2, 2);
         assert!(b
             .iter()
             .all(|m| m.degree() >= 1 && m.degree() <= 3 && m.exp(1) <= 1));
