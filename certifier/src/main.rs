@@ -16,7 +16,7 @@ use roaguard_certifier::roa::{certify, certify_from, LevelSearch, Problem, RoaOp
 use roaguard_certifier::verify::verify;
 use roaguard_models::modelfile::to_toml;
 use roaguard_models::sim::{simulate, PolyField, SimOptions};
-use roaguard_models::{builtin, load_model, PolyModel, BUILTIN_NAMES};
+use roaguard_models::{builtin, load_model, ParametricModel, PolyModel, BUILTIN_NAMES};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
@@ -270,6 +270,11 @@ struct CertifyArgs {
     /// shape's principal directions and diagonals, no hand tuning).
     #[arg(long)]
     union: Option<String>,
+    /// Models with uncertain parameters: also certify each of this many parameter values
+    /// alone (evenly spaced over the interval), beside the robust result; with
+    /// `--bound-sims` each also gets a Monte Carlo upper bound.
+    #[arg(long, default_value_t = 3)]
+    grid: usize,
 }
 
 #[derive(Args)]
@@ -1013,24 +1018,40 @@ fn run_certify(
     opt: RoaOptions,
     show: bool,
 ) -> Result<Run, String> {
-    run_certify_from(model, shape_name, shape, opt, show, None, None)
+    run_certify_from(model, shape_name, shape, opt, show, Start::Fresh, None)
 }
 
-/// As [`run_certify`]; with `start`, the iteration continues from that certificate's V in
-/// its own coordinates.
+/// Where [`run_certify_from`] starts.
+#[derive(Clone, Copy)]
+enum Start<'a> {
+    /// From V_LIN.
+    Fresh,
+    /// From a certificate's V, in its own coordinates.
+    Resume(&'a roaguard_shared::Certificate),
+    /// From V_LIN of the nominal model, certifying for every parameter of the model's box
+    /// (the `model` passed is then its nominal model; no checkpoints are written).
+    Robust(&'a ParametricModel),
+}
+
+/// As [`run_certify`], from `start`; `checkpoint` is the certificate file kept up to date
+/// with the best result during the run.
 fn run_certify_from(
     model: PolyModel,
     shape_name: String,
     shape: Vec<f64>,
     opt: RoaOptions,
     show: bool,
-    start: Option<&roaguard_shared::Certificate>,
+    start: Start<'_>,
     checkpoint: Option<&Path>,
 ) -> Result<Run, String> {
     let problem = match start {
-        Some(c) => Problem::with_transform(&model, &c.transform, &c.shape, transform_scale(c))?,
-        None => Problem::new(&model, &shape)?,
+        Start::Resume(c) => {
+            Problem::with_transform(&model, &c.transform, &c.shape, transform_scale(c))?
+        }
+        Start::Fresh => Problem::new(&model, &shape)?,
+        Start::Robust(pm) => Problem::parametric(pm, &shape)?,
     };
+    let checkpoint = checkpoint.filter(|_| !matches!(start, Start::Robust(_)));
     let degrees = opt.degrees.clone();
     let pb = if show {
         ProgressBar::new_spinner()
@@ -1082,8 +1103,8 @@ fn run_certify_from(
             }
         };
     let result = match start {
-        Some(c) => certify_from(&problem, &certificate_v(c), &opt, on_iteration),
-        None => certify(&problem, &opt, on_iteration),
+        Start::Resume(c) => certify_from(&problem, &certificate_v(c), &opt, on_iteration),
+        Start::Fresh | Start::Robust(_) => certify(&problem, &opt, on_iteration),
     };
     pb.finish_and_clear();
     let report = build_report(&model, &shape_name, &problem.shape, &degrees, &result);
@@ -1147,6 +1168,9 @@ fn run_union(run: &mut Run, which: &str, opt: &RoaOptions) -> Result<(), String>
 }
 
 fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
+    if let Some(pm) = roaguard_models::builtin_parametric(&a.model) {
+        return cmd_certify_robust(a, pm);
+    }
     let model = load(&a.model)?;
     let (mut shape_name, mut shape) = resolve_shape(&model, a.shape.as_deref())?;
     let mut degrees = degrees_up_to(a.degree)?;
@@ -1215,7 +1239,7 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         shape,
         opt.clone(),
         true,
-        start.as_ref(),
+        start.as_ref().map_or(Start::Fresh, Start::Resume),
         a.out.as_deref(),
     )?;
     if let Some(which) = &a.union {
@@ -1321,6 +1345,193 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
     } else {
         Ok(ExitCode::SUCCESS)
     }
+}
+
+/// `certify` for a model with uncertain parameters (seed 001): one common V certified for
+/// every parameter value of the box, then fixed-parameter runs (and, with `--bound-sims`,
+/// Monte Carlo bounds) on a grid of the box beside it.
+fn cmd_certify_robust(a: CertifyArgs, pm: ParametricModel) -> Result<ExitCode, String> {
+    use roaguard_certifier::report::{ParameterPoint, RobustSection};
+    for (flag, given) in [
+        ("--start", a.start.is_some()),
+        ("--union", a.union.is_some()),
+        ("--verify", a.verify),
+    ] {
+        if given {
+            return Err(format!(
+                "{flag} is not available for the parametric model '{}'",
+                a.model
+            ));
+        }
+    }
+    if a.out.is_some() {
+        return Err(format!(
+            "--out: '{}' has uncertain parameters and its trim moves with them, so its region is not one monitor certificate; write a report (--report) instead",
+            a.model
+        ));
+    }
+    let nominal = pm.nominal.clone();
+    let (shape_name, shape) = resolve_shape(&nominal, a.shape.as_deref())?;
+    let degrees = degrees_up_to(a.degree)?;
+    let params: Vec<String> = pm
+        .params
+        .iter()
+        .map(|p| format!("{} in [{}, {}] {}", p.name, p.range.lo, p.range.hi, p.unit))
+        .collect();
+    eprintln!(
+        "certifying {} with shape {} at degrees {:?} for every {}",
+        nominal.name,
+        shape_name,
+        degrees,
+        params.join(", ")
+    );
+    let opt = RoaOptions {
+        degrees: degrees.clone(),
+        max_iterations: a.max_iter,
+        level_search: match a.level_search.as_str() {
+            "bisection" => LevelSearch::Bisection,
+            "linear" => LevelSearch::Linear,
+            _ => LevelSearch::for_states(nominal.dim()),
+        },
+        v_step_backoff: a.v_step_backoff,
+        ..RoaOptions::default()
+    };
+    let run = run_certify_from(
+        nominal.clone(),
+        shape_name.clone(),
+        shape.clone(),
+        opt.clone(),
+        true,
+        Start::Robust(&pm),
+        None,
+    )?;
+    let mut rep = run.report.clone();
+    // Fixed-parameter runs on a grid of the box (one parameter: `--grid` values from lo to
+    // hi; several: the nominal and the corners).
+    let grid: Vec<Vec<f64>> = match pm.params.as_slice() {
+        [p] => {
+            let k = a.grid.max(2);
+            (0..k)
+                .map(|i| vec![p.range.lo + (p.range.hi - p.range.lo) * i as f64 / (k - 1) as f64])
+                .collect()
+        }
+        ps => {
+            let mut g = vec![ps.iter().map(|p| p.nominal).collect::<Vec<f64>>()];
+            for corner in 0..(1usize << ps.len()) {
+                g.push(
+                    ps.iter()
+                        .enumerate()
+                        .map(|(k, p)| {
+                            if corner >> k & 1 == 1 {
+                                p.range.hi
+                            } else {
+                                p.range.lo
+                            }
+                        })
+                        .collect(),
+                );
+            }
+            g
+        }
+    };
+    let mut points = Vec::new();
+    for theta in grid {
+        let fixed = pm.at(&theta);
+        let r = run_certify(
+            fixed.clone(),
+            shape_name.clone(),
+            shape.clone(),
+            opt.clone(),
+            false,
+        )?;
+        let beta_mc = if a.bound_sims > 0 {
+            let bo = BoundOptions {
+                sims: a.bound_sims,
+                ..BoundOptions::default()
+            };
+            monte_carlo_bound(&fixed, &shape, &bo, |_, _| {})?.beta_mc
+        } else {
+            None
+        };
+        let point = ParameterPoint {
+            trim: fixed.trim(),
+            theta,
+            beta_fixed: r.report.verified.then_some(r.report.beta),
+            beta_mc,
+        };
+        eprintln!(
+            "  fixed {:?}: beta = {}, Monte Carlo upper bound {}",
+            point.theta,
+            point
+                .beta_fixed
+                .map_or("not certified".into(), |b| format!("{b:.5}")),
+            point.beta_mc.map_or("-".into(), |b| format!("{b:.5}"))
+        );
+        points.push(point);
+    }
+    let sphere = nominal.shape("sphere").is_some_and(|s| s.matrix == shape);
+    let min_mc = points
+        .iter()
+        .filter_map(|p| p.beta_mc)
+        .fold(f64::INFINITY, f64::min);
+    rep.robust = Some(RobustSection {
+        parameters: pm.params.clone(),
+        meaning: "beta is certified with one V for every parameter value in the box: {x'Nx <= beta} lies in {V <= gamma}, on which Vdot < 0 for every parameter value; x is the deviation from the trim at that parameter value".into(),
+        sphere_radius: (sphere && rep.verified).then(|| rep.beta.sqrt()),
+        points,
+    });
+    if let Some(path) = &a.report {
+        let json = serde_json::to_string_pretty(&rep).map_err(|e| e.to_string())?;
+        write_atomic(path, json.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
+        let md = path.with_extension("md");
+        write_atomic(&md, markdown(&rep).as_bytes())
+            .map_err(|e| format!("{}: {e}", md.display()))?;
+        eprintln!("report written: {} and {}", path.display(), md.display());
+    }
+    if let (Some(path), Some(best)) = (&a.plot, run.result.best.as_ref()) {
+        // The common V does not depend on the parameters: draw it on the nominal model.
+        let n = nominal.dim();
+        let map: Vec<Option<usize>> = (0..best.v.nvars()).map(|i| (i < n).then_some(i)).collect();
+        let v = best.v.remap_vars(n, &map);
+        let prob = Problem::with_transform(&nominal, &best.problem.t, &shape, best.problem.scale)?;
+        let input = SliceInput {
+            model: &nominal,
+            problem: &prob,
+            v: Some((&v, best.gamma.gamma)),
+            beta: rep.beta,
+            beta_upper: min_mc.is_finite().then_some(min_mc),
+            divergent: None,
+            plane: default_plane(&nominal),
+            title: format!(
+                "{}: region certified for every {} (degree {}), slice through trim",
+                nominal.name,
+                params.join(", "),
+                rep.degree
+            ),
+            union_shapes: Vec::new(),
+        };
+        plot_slice(path, &input)?;
+        eprintln!("plot written: {}", path.display());
+    }
+    print_summary(&rep);
+    if let Some(r) = rep.robust.as_ref().and_then(|r| r.sphere_radius) {
+        println!(
+            "  certified sphere radius sqrt(beta) = {r:.5} for every {}",
+            params.join(", ")
+        );
+    }
+    if rep.verified && rep.beta > min_mc {
+        eprintln!(
+            "UNSOUND: the robust beta {:.5} exceeds a Monte Carlo upper bound {min_mc:.5}",
+            rep.beta
+        );
+        return Ok(ExitCode::from(2));
+    }
+    if !rep.verified {
+        eprintln!("NOT VERIFIED: no result passed the post-solve check");
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn print_summary(rep: &roaguard_certifier::report::CertifyReport) {

@@ -124,6 +124,38 @@ pub struct CertifyReport {
     pub exact_verification: Option<crate::verify::VerifyReport>,
     /// The union method's rounds after the first, when `--union` asked for them (seed 002).
     pub union_rounds: Option<Vec<crate::roa::union::RoundRecord>>,
+    /// For a model with uncertain parameters: the box, and the region's checks at fixed
+    /// parameter values.
+    pub robust: Option<RobustSection>,
+}
+
+/// The robust part of a report (seed 001): one V certified for every parameter value in the
+/// box, with fixed-parameter runs beside it.
+#[derive(Clone, Debug, Serialize)]
+pub struct RobustSection {
+    /// The uncertain parameters and their intervals.
+    pub parameters: Vec<roaguard_models::parametric::UncertainParam>,
+    /// What the robust beta means.
+    pub meaning: String,
+    /// Radius of the certified ball, `sqrt(beta)`, when the shape is the model's `sphere`
+    /// (001's spherical domain).
+    pub sphere_radius: Option<f64>,
+    /// Fixed-parameter results on a grid of the box.
+    pub points: Vec<ParameterPoint>,
+}
+
+/// Results at one fixed parameter value.
+#[derive(Clone, Debug, Serialize)]
+pub struct ParameterPoint {
+    /// Parameter values (physical units).
+    pub theta: Vec<f64>,
+    /// Trim at these values (physical units, model state order).
+    pub trim: Vec<f64>,
+    /// beta certified for this parameter value alone (same shape and degrees).
+    pub beta_fixed: Option<f64>,
+    /// Our Monte Carlo upper bound at this parameter value, when asked for (the robust beta
+    /// must not exceed it).
+    pub beta_mc: Option<f64>,
 }
 
 /// Looks up the paper's figures for `model` with shape `shape` at `degree`.
@@ -213,6 +245,7 @@ pub fn build_report(
         monte_carlo: None,
         exact_verification: None,
         union_rounds: None,
+        robust: None,
     }
 }
 
@@ -263,6 +296,27 @@ pub fn markdown(rep: &CertifyReport) -> String {
             ));
         }
         s.push('\n');
+    }
+    if let Some(r) = &rep.robust {
+        for p in &r.parameters {
+            s.push_str(&format!(
+                "- **robust**: one V certified for every {} in [{}, {}] {} (nominal {})\n",
+                p.name, p.range.lo, p.range.hi, p.unit, p.nominal
+            ));
+        }
+        if let Some(radius) = r.sphere_radius {
+            s.push_str(&format!(
+                "- certified sphere radius sqrt(beta) = {radius:.5}\n"
+            ));
+        }
+        for pt in &r.points {
+            s.push_str(&format!(
+                "- at {:?}: beta certified for this value alone {}, Monte Carlo upper bound {}\n",
+                pt.theta,
+                pt.beta_fixed.map_or("-".into(), |b| format!("{b:.5}")),
+                pt.beta_mc.map_or("-".into(), |b| format!("{b:.5}"))
+            ));
+        }
     }
     if let Some(b) = rep.beta_lin {
         s.push_str(&format!(

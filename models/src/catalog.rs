@@ -8,7 +8,7 @@ use crate::modelfile::{read_model_file, ModelFileError};
 use std::path::Path;
 
 /// Names of the built-in models, in the order `roaguard models` lists them.
-pub const BUILTIN_NAMES: [&str; 8] = [
+pub const BUILTIN_NAMES: [&str; 10] = [
     "gtm-sp-cubic",
     "gtm-sp-linear",
     "gtm-long",
@@ -16,8 +16,22 @@ pub const BUILTIN_NAMES: [&str; 8] = [
     "gtm-design",
     "f18-baseline",
     "f18-revised",
+    "rcam-sp",
+    "rcam-long",
     "toy-2d",
 ];
+
+/// Names of the built-in models with uncertain parameters (robust analyses).
+pub const PARAMETRIC_NAMES: [&str; 2] = ["rcam-sp-xcg", "toy-1d-param"];
+
+/// The built-in parametric model `name`, or `None`.
+pub fn builtin_parametric(name: &str) -> Option<crate::ParametricModel> {
+    match name {
+        "rcam-sp-xcg" => Some(crate::rcam::short_period_xcg()),
+        "toy-1d-param" => Some(crate::parametric::toy_cubic()),
+        _ => None,
+    }
+}
 
 /// The built-in model `name`, or `None`. The GTM models also take a trim speed,
 /// `NAME@SPEED` in the model's speed unit (`gtm-sp-cubic@40` is trimmed at 40 m/s,
@@ -34,6 +48,7 @@ pub fn builtin(name: &str) -> Option<PolyModel> {
             "gtm-long" => longitudinal_at(Damping::Linear, v),
             "gtm-long-cubic" => longitudinal_at(Damping::Cubic, v),
             "gtm-design" => design_model_at(v),
+            "rcam-long" => crate::rcam::longitudinal_at(v),
             _ => return None,
         };
         // A trim that does not converge, or a trim point that is not stable, is no model
@@ -48,6 +63,8 @@ pub fn builtin(name: &str) -> Option<PolyModel> {
         "gtm-design" => design_model(),
         "f18-baseline" => f18_model(ControlLaw::Baseline),
         "f18-revised" => f18_model(ControlLaw::Revised),
+        "rcam-sp" => crate::rcam::short_period(),
+        "rcam-long" => crate::rcam::longitudinal_at(90.0),
         "toy-2d" => crate::toy::van_der_pol(),
         _ => return None,
     })

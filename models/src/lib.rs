@@ -18,11 +18,12 @@ pub mod mono;
 pub mod parametric;
 pub mod parse;
 pub mod poly;
+pub mod rcam;
 pub mod sim;
 pub mod toy;
 
-pub use catalog::{builtin, load_model, BUILTIN_NAMES};
+pub use catalog::{builtin, builtin_parametric, load_model, BUILTIN_NAMES, PARAMETRIC_NAMES};
 pub use model::PolyModel;
-pub use parametric::ParametricModel;
 pub use mono::Mono;
+pub use parametric::ParametricModel;
 pub use poly::Poly;

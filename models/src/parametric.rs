@@ -187,11 +187,13 @@ pub fn toy_cubic() -> ParametricModel {
         range: Interval { lo: 0.5, hi: 1.5 },
     };
     // theta = 1 + 0.5 u.
-    let f = Poly::from_terms(2, &[(vec![1, 0], -1.0), (vec![3, 0], 1.0), (vec![3, 1], 0.5)]);
+    let f = Poly::from_terms(
+        2,
+        &[(vec![1, 0], -1.0), (vec![3, 0], 1.0), (vec![3, 1], 0.5)],
+    );
     let nominal = PolyModel {
         name: "toy-1d-param".into(),
-        description: "x' = -x + theta x^3, theta in [0.5, 1.5] (exact robust ROA x^2 < 2/3)"
-            .into(),
+        description: "x' = -x + theta x^3, theta in [0.5, 1.5] (exact robust ROA x^2 < 2/3)".into(),
         source: "textbook".into(),
         states: vec![StateInfo::new("x", "1", 0.0)],
         held_inputs: vec![],

@@ -241,7 +241,10 @@ impl Problem {
     pub fn norm_squared(&self, eps: f64) -> Poly {
         let mut p = Poly::zero(self.nvars());
         for i in 0..self.n {
-            p.add_term(roaguard_models::Mono::var(i).mul(roaguard_models::Mono::var(i)), eps);
+            p.add_term(
+                roaguard_models::Mono::var(i).mul(roaguard_models::Mono::var(i)),
+                eps,
+            );
         }
         p
     }
@@ -270,7 +273,10 @@ impl Problem {
         (self.n..nv)
             .map(|k| {
                 let mut h = Poly::constant(nv, 1.0);
-                h.add_term(roaguard_models::Mono::var(k).mul(roaguard_models::Mono::var(k)), -1.0);
+                h.add_term(
+                    roaguard_models::Mono::var(k).mul(roaguard_models::Mono::var(k)),
+                    -1.0,
+                );
                 h
             })
             .collect()
@@ -562,9 +568,13 @@ pub fn certify(
     // beta_LIN as the papers define it: A'P + PA = -I in model coordinates. The iteration
     // then starts from the better of that V and the same construction in the scaled
     // coordinates (better conditioned when the states have very different units).
+    // A robust problem adds a V that decreases along the linearisation for every parameter.
     let candidates = [
         linear::lyapunov(&a_x, &eye, n).map(|p| prob.to_scaled(&quad(&p))),
         linear::lyapunov(&prob.linearization(), &eye, n).map(|p| quad(&p)),
+        (prob.n_params > 0)
+            .then(|| steps::robust_quadratic(prob, opt, &mut total))
+            .flatten(),
     ];
     for (k, cand) in candidates.into_iter().enumerate() {
         let Some(vz) = cand else { continue };

@@ -355,6 +355,51 @@ pub fn positivity(
     m.passes().then_some(m)
 }
 
+/// A quadratic `V = z'Pz` that is a Lyapunov function of the linearisation for every
+/// parameter value of the box (robust problems, where the nominal V_LIN may not be): the
+/// robust analogue of `A'P + PA = -I`, namely `-(grad V . A(u) z) >= z'z` on the box, with
+/// `P <= t I` and `t` minimised (the smallest such P). One SDP; `None` when infeasible.
+pub fn robust_quadratic(prob: &Problem, opt: &RoaOptions, stats: &mut StepStats) -> Option<Poly> {
+    let n = prob.n;
+    let mut prog = program(prob);
+    let v = prog.new_free_poly(&Mono::all_up_to(n, 2, 2));
+    let t = prog.new_scalar();
+    let zz = prob.norm_squared(1.0);
+    prog.require_sos(
+        "positivity",
+        v.sub(&AffPoly::from_poly(&prob.norm_squared(opt.eps_l1))),
+        Margin::Fixed(opt.gram_margin),
+    );
+    let mut upper = v.scale(-1.0);
+    for (m, c) in zz.terms() {
+        upper.add_term(m, &AffExpr::var(t, c), 1.0);
+    }
+    prog.require_sos("P <= t I", upper, Margin::Fixed(opt.gram_margin));
+    let f_lin: Vec<Poly> = prob
+        .f
+        .iter()
+        .map(|fi| fi.filter(|m, _| roaguard_models::parametric::state_degree(m, n) == 1))
+        .collect();
+    let h = v
+        .lie_derivative(&f_lin)
+        .scale(-1.0)
+        .sub(&AffPoly::from_poly(&zz));
+    require_on_box(
+        prob,
+        &mut prog,
+        "linear decrease",
+        h,
+        Margin::Fixed(opt.gram_margin),
+        true,
+        opt,
+    );
+    prog.minimize(AffExpr::var(t, 1.0));
+    let (out, _, secs) = prog.solve(&opt.solver);
+    stats.record(&out, secs, max_gram(&prog));
+    let y = out.solution()?;
+    Some(v.eval_decision(y))
+}
+
 /// A containment the V step keeps: `{p <= beta * scale} ⊂ {V <= gamma}`, proved with the
 /// multiplier `s1` held. `beta` is the V step's common level; a single shape has `scale =
 /// 1`, the union method (seed 002) one containment per shape function with `scale` its
@@ -474,7 +519,13 @@ fn v_step_program(
     gamma: f64,
     opt: &RoaOptions,
     fixed_beta: Option<f64>,
-) -> (SosProgram, AffPoly, usize, Option<usize>, Vec<(usize, Vec<usize>)>) {
+) -> (
+    SosProgram,
+    AffPoly,
+    usize,
+    Option<usize>,
+    Vec<(usize, Vec<usize>)>,
+) {
     let n = prob.n;
     let mut prog = program(prob);
     let v = prog.new_free_poly(&Mono::all_up_to(n, 2, degree));

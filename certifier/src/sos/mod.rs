@@ -243,8 +243,16 @@ pub fn gram_basis(support: &[Mono], nvars: usize, state_vars: usize) -> Vec<Mono
         .collect();
     let part = |m: Mono, r: std::ops::Range<usize>| -> u32 { r.map(|i| m.exp(i)).sum() };
     let range = |r: std::ops::Range<usize>| {
-        let lo = support.iter().map(|m| part(*m, r.clone())).min().unwrap_or(0);
-        let hi = support.iter().map(|m| part(*m, r.clone())).max().unwrap_or(0);
+        let lo = support
+            .iter()
+            .map(|m| part(*m, r.clone()))
+            .min()
+            .unwrap_or(0);
+        let hi = support
+            .iter()
+            .map(|m| part(*m, r.clone()))
+            .max()
+            .unwrap_or(0);
         (lo.div_ceil(2), hi / 2)
     };
     let (xs, us) = (range(0..state_vars), range(state_vars..nvars));
