@@ -275,6 +275,10 @@ struct CertifyArgs {
     /// `--bound-sims` each also gets a Monte Carlo upper bound.
     #[arg(long, default_value_t = 3)]
     grid: usize,
+    /// Models with uncertain parameters: degree of V in the parameters (0: one common V;
+    /// 1 or 2: a parameter-dependent V, 001 Prog 2).
+    #[arg(long, default_value_t = 0)]
+    param_degree: u32,
 }
 
 #[derive(Args)]
@@ -317,13 +321,17 @@ fn load(spec: &str) -> Result<PolyModel, String> {
 
 fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
     if let Some(ModelsAction::Export { name, out }) = a.action {
-        let m = builtin(&name).ok_or_else(|| {
-            format!(
-                "no built-in model '{name}' (built-in: {})",
-                BUILTIN_NAMES.join(", ")
-            )
-        })?;
-        let text = to_toml(&m);
+        let text = match (builtin(&name), roaguard_models::builtin_parametric(&name)) {
+            (Some(m), _) => to_toml(&m),
+            (None, Some(pm)) => roaguard_models::modelfile::to_toml_parametric(&pm),
+            (None, None) => {
+                return Err(format!(
+                    "no built-in model '{name}' (built-in: {}; with uncertain parameters: {})",
+                    BUILTIN_NAMES.join(", "),
+                    roaguard_models::PARAMETRIC_NAMES.join(", ")
+                ))
+            }
+        };
         match out {
             Some(p) => {
                 write_atomic(&p, text.as_bytes()).map_err(|e| format!("{}: {e}", p.display()))?
@@ -399,6 +407,27 @@ fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
                 .collect::<Vec<_>>()
                 .join(", ")
         );
+    }
+    for name in roaguard_models::PARAMETRIC_NAMES {
+        let Some(pm) = roaguard_models::builtin_parametric(name) else {
+            continue;
+        };
+        let params: Vec<String> = pm
+            .params
+            .iter()
+            .map(|p| {
+                format!(
+                    "{} in [{}, {}] {} (nominal {})",
+                    p.name, p.range.lo, p.range.hi, p.unit, p.nominal
+                )
+            })
+            .collect();
+        println!(
+            "{name}  ({} states, uncertain: {}; certified robustly)",
+            pm.dim(),
+            params.join(", ")
+        );
+        println!("    {}", pm.nominal.description);
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -1168,7 +1197,7 @@ fn run_union(run: &mut Run, which: &str, opt: &RoaOptions) -> Result<(), String>
 }
 
 fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
-    if let Some(pm) = roaguard_models::builtin_parametric(&a.model) {
+    if let Some(pm) = roaguard_models::load_parametric(&a.model).map_err(|e| e.to_string())? {
         return cmd_certify_robust(a, pm);
     }
     let model = load(&a.model)?;
@@ -1394,6 +1423,7 @@ fn cmd_certify_robust(a: CertifyArgs, pm: ParametricModel) -> Result<ExitCode, S
             _ => LevelSearch::for_states(nominal.dim()),
         },
         v_step_backoff: a.v_step_backoff,
+        v_param_degree: a.param_degree,
         ..RoaOptions::default()
     };
     let run = run_certify_from(
@@ -1476,7 +1506,11 @@ fn cmd_certify_robust(a: CertifyArgs, pm: ParametricModel) -> Result<ExitCode, S
         .fold(f64::INFINITY, f64::min);
     rep.robust = Some(RobustSection {
         parameters: pm.params.clone(),
-        meaning: "beta is certified with one V for every parameter value in the box: {x'Nx <= beta} lies in {V <= gamma}, on which Vdot < 0 for every parameter value; x is the deviation from the trim at that parameter value".into(),
+        meaning: if a.param_degree == 0 {
+            "beta is certified with one V for every parameter value in the box: {x'Nx <= beta} lies in {V <= gamma}, on which Vdot < 0 for every parameter value; x is the deviation from the trim at that parameter value".into()
+        } else {
+            format!("beta is certified with a V(x, theta) of degree {} in the parameters: for every parameter value theta in the box, {{x'Nx <= beta}} lies in {{V(., theta) <= gamma}}, on which Vdot < 0; x is the deviation from the trim at theta", a.param_degree)
+        },
         sphere_radius: (sphere && rep.verified).then(|| rep.beta.sqrt()),
         points,
     });
@@ -1489,10 +1523,12 @@ fn cmd_certify_robust(a: CertifyArgs, pm: ParametricModel) -> Result<ExitCode, S
         eprintln!("report written: {} and {}", path.display(), md.display());
     }
     if let (Some(path), Some(best)) = (&a.plot, run.result.best.as_ref()) {
-        // The common V does not depend on the parameters: draw it on the nominal model.
-        let n = nominal.dim();
-        let map: Vec<Option<usize>> = (0..best.v.nvars()).map(|i| (i < n).then_some(i)).collect();
-        let v = best.v.remap_vars(n, &map);
+        // Draw V at the nominal parameters (a common V does not depend on them).
+        let v = roaguard_models::parametric::fix_params(
+            &best.v,
+            nominal.dim(),
+            &pm.normalise(&pm.params.iter().map(|p| p.nominal).collect::<Vec<_>>()),
+        );
         let prob = Problem::with_transform(&nominal, &best.problem.t, &shape, best.problem.scale)?;
         let input = SliceInput {
             model: &nominal,

@@ -30,3 +30,24 @@ fn common_v_reaches_the_exact_robust_region_and_no_further() {
     let bn = rn.best.expect("nominal certificate").beta_model();
     assert!((0.96..=1.0).contains(&bn), "nominal beta {bn}, exact 1");
 }
+
+#[test]
+fn parameter_dependent_v_is_sound_on_the_exact_model() {
+    // With V(x, theta) the region may move with theta, but the ball certified for every
+    // theta still cannot exceed the worst case x^2 < 2/3.
+    let model = toy_cubic();
+    let opt = RoaOptions {
+        degrees: vec![2],
+        max_iterations: 5,
+        v_param_degree: 1,
+        ..RoaOptions::default()
+    };
+    let prob = Problem::parametric(&model, &[1.0]).unwrap();
+    let r = certify(&prob, &opt, |_, _| {});
+    let best = r.best.expect("parameter-dependent certificate");
+    assert!(best.passes_checks());
+    let beta = best.beta_model();
+    assert!((0.64..=2.0 / 3.0).contains(&beta), "beta {beta}, exact 2/3");
+    // V really depends on the parameter (variable 1).
+    assert!(best.v.terms().any(|(m, _)| m.exp(1) > 0), "{:?}", best.v);
+}

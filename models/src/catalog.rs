@@ -22,12 +22,13 @@ pub const BUILTIN_NAMES: [&str; 10] = [
 ];
 
 /// Names of the built-in models with uncertain parameters (robust analyses).
-pub const PARAMETRIC_NAMES: [&str; 2] = ["rcam-sp-xcg", "toy-1d-param"];
+pub const PARAMETRIC_NAMES: [&str; 3] = ["rcam-sp-xcg", "rcam-long-xcg", "toy-1d-param"];
 
 /// The built-in parametric model `name`, or `None`.
 pub fn builtin_parametric(name: &str) -> Option<crate::ParametricModel> {
     match name {
         "rcam-sp-xcg" => Some(crate::rcam::short_period_xcg()),
+        "rcam-long-xcg" => Some(crate::rcam::longitudinal_xcg()),
         "toy-1d-param" => Some(crate::parametric::toy_cubic()),
         _ => None,
     }
@@ -68,6 +69,19 @@ pub fn builtin(name: &str) -> Option<PolyModel> {
         "toy-2d" => crate::toy::van_der_pol(),
         _ => return None,
     })
+}
+
+/// A built-in parametric model by name, or a model file that declares uncertain parameters;
+/// `Ok(None)` for anything else (a fixed model, or no such file).
+pub fn load_parametric(spec: &str) -> Result<Option<crate::ParametricModel>, ModelFileError> {
+    if let Some(m) = builtin_parametric(spec) {
+        return Ok(Some(m));
+    }
+    let path = Path::new(spec);
+    if builtin(spec).is_some() || !path.is_file() {
+        return Ok(None);
+    }
+    crate::modelfile::read_parametric_file(path)
 }
 
 /// Loads a built-in model by name, or else a model file by path.

@@ -22,7 +22,9 @@ pub mod rcam;
 pub mod sim;
 pub mod toy;
 
-pub use catalog::{builtin, builtin_parametric, load_model, BUILTIN_NAMES, PARAMETRIC_NAMES};
+pub use catalog::{
+    builtin, builtin_parametric, load_model, load_parametric, BUILTIN_NAMES, PARAMETRIC_NAMES,
+};
 pub use model::PolyModel;
 pub use mono::Mono;
 pub use parametric::ParametricModel;

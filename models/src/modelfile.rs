@@ -36,7 +36,9 @@
 //! Errors name the file, the line and the field.
 
 use crate::model::{HeldInput, Interval, PolyModel, Published, Shape, StateInfo};
+use crate::parametric::{fix_params, ParametricModel, UncertainParam};
 use crate::parse::{parse_poly, Scope};
+use crate::poly::Poly;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt;
@@ -90,6 +92,16 @@ struct FileInput {
     trim: f64,
 }
 
+/// An uncertain parameter (seed 001): the dynamics may use its name, meaning its physical
+/// value; every condition is then certified for every value in `range`.
+#[derive(Serialize, Deserialize)]
+struct FileUncertain {
+    name: String,
+    unit: String,
+    nominal: f64,
+    range: [f64; 2],
+}
+
 #[derive(Serialize, Deserialize)]
 struct FileShape {
     name: String,
@@ -118,6 +130,8 @@ struct FileModel<S> {
     parameters: BTreeMap<String, f64>,
     states: Vec<FileState>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    uncertain: Vec<FileUncertain>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     held_inputs: Vec<FileInput>,
     dynamics: BTreeMap<String, S>,
     shapes: Vec<FileShape>,
@@ -127,7 +141,34 @@ struct FileModel<S> {
 
 /// Writes `model` in the text format, with round-trip exact numbers.
 pub fn to_toml(model: &PolyModel) -> String {
-    let names = model.state_names();
+    write_toml(model, &[], &model.f)
+}
+
+/// Writes a parametric model in the text format: its dynamics in the states and the
+/// parameters' physical values (`u_k = (theta_k - c_k) / r_k` substituted back), the
+/// nominal trim as the states' trims.
+pub fn to_toml_parametric(model: &ParametricModel) -> String {
+    let n = model.dim();
+    let nv = n + model.n_params();
+    let subs: Vec<Poly> = (0..nv)
+        .map(|i| {
+            if i < n {
+                Poly::var(nv, i)
+            } else {
+                let p = &model.params[i - n];
+                Poly::var(nv, i)
+                    .scale(1.0 / p.half_width())
+                    .add_const(-p.centre() / p.half_width())
+            }
+        })
+        .collect();
+    let f: Vec<Poly> = model.f.iter().map(|p| p.compose(&subs)).collect();
+    write_toml(&model.nominal, &model.params, &f)
+}
+
+fn write_toml(model: &PolyModel, params: &[UncertainParam], f: &[Poly]) -> String {
+    let mut names = model.state_names();
+    names.extend(params.iter().map(|p| p.name.as_str()));
     let n = model.dim();
     let fm = FileModel::<String> {
         format: MODEL_FORMAT,
@@ -146,6 +187,15 @@ pub fn to_toml(model: &PolyModel) -> String {
                 valid: model.validity.as_ref().map(|v| [v[i].lo, v[i].hi]),
             })
             .collect(),
+        uncertain: params
+            .iter()
+            .map(|p| FileUncertain {
+                name: p.name.clone(),
+                unit: p.unit.clone(),
+                nominal: p.nominal,
+                range: [p.range.lo, p.range.hi],
+            })
+            .collect(),
         held_inputs: model
             .held_inputs
             .iter()
@@ -158,7 +208,7 @@ pub fn to_toml(model: &PolyModel) -> String {
         dynamics: model
             .states
             .iter()
-            .zip(&model.f)
+            .zip(f)
             .map(|(s, p)| (s.name.clone(), p.to_string_exact(&names)))
             .collect(),
         shapes: model
@@ -206,8 +256,35 @@ fn line_of(text: &str, byte: usize) -> usize {
         + 1
 }
 
-/// Reads a model from TOML text; `file` names the source in errors.
+/// Reads a model from TOML text; `file` names the source in errors. A file that declares
+/// uncertain parameters is refused here (read it with [`from_toml_parametric`]).
 pub fn from_toml(text: &str, file: &str) -> Result<PolyModel, ModelFileError> {
+    match parse_toml(text, file)? {
+        (model, None) => Ok(model),
+        (_, Some(_)) => Err(ModelFileError {
+            file: file.into(),
+            line: None,
+            field: "uncertain".into(),
+            message: "this model has uncertain parameters: it can only be certified robustly (`roaguard certify` does so), not used where one fixed model is needed".into(),
+        }),
+    }
+}
+
+/// Reads a model with uncertain parameters (`[[uncertain]]`) from TOML text; `Ok(None)` when
+/// the file declares none.
+pub fn from_toml_parametric(
+    text: &str,
+    file: &str,
+) -> Result<Option<ParametricModel>, ModelFileError> {
+    Ok(parse_toml(text, file)?.1)
+}
+
+/// Parses a model file: the model (at the nominal parameters) and, when the file declares
+/// uncertain parameters, the parametric model.
+fn parse_toml(
+    text: &str,
+    file: &str,
+) -> Result<(PolyModel, Option<ParametricModel>), ModelFileError> {
     let err = |line: Option<usize>, field: &str, message: String| ModelFileError {
         file: file.into(),
         line,
@@ -237,7 +314,48 @@ pub fn from_toml(text: &str, file: &str) -> Result<PolyModel, ModelFileError> {
         ));
     }
     let names: Vec<&str> = fm.states.iter().map(|s| s.name.as_str()).collect();
-    let mut scope = Scope::with_vars(&names);
+    let m = fm.uncertain.len();
+    if n + m > crate::mono::MAX_VARS {
+        return Err(err(
+            None,
+            "uncertain",
+            format!(
+                "{n} states and {m} uncertain parameters: at most {} in all",
+                crate::mono::MAX_VARS
+            ),
+        ));
+    }
+    let mut params = Vec::with_capacity(m);
+    for (k, u) in fm.uncertain.iter().enumerate() {
+        let field = format!("uncertain[{k}] ({})", u.name);
+        if names.contains(&u.name.as_str()) || fm.parameters.contains_key(&u.name) {
+            return Err(err(
+                None,
+                &field,
+                "an uncertain parameter may not share a state's or a constant's name".into(),
+            ));
+        }
+        let [lo, hi] = u.range;
+        if !(lo < hi && (lo..=hi).contains(&u.nominal)) {
+            return Err(err(
+                None,
+                &field,
+                format!(
+                    "range [{lo}, {hi}] must be ordered and contain the nominal {}",
+                    u.nominal
+                ),
+            ));
+        }
+        params.push(UncertainParam {
+            name: u.name.clone(),
+            unit: u.unit.clone(),
+            nominal: u.nominal,
+            range: Interval { lo, hi },
+        });
+    }
+    let mut all_names = names.clone();
+    all_names.extend(fm.uncertain.iter().map(|u| u.name.as_str()));
+    let mut scope = Scope::with_vars(&all_names);
     for (k, v) in &fm.parameters {
         if names.contains(&k.as_str()) {
             return Err(err(
@@ -275,6 +393,21 @@ pub fn from_toml(text: &str, file: &str) -> Result<PolyModel, ModelFileError> {
             ));
         }
     }
+    // The parameters' physical values theta_k = c_k + r_k u_k in terms of the normalised u_k.
+    let nv = n + m;
+    let to_normalised: Vec<Poly> = (0..nv)
+        .map(|i| {
+            if i < n {
+                Poly::var(nv, i)
+            } else {
+                let p = &params[i - n];
+                Poly::var(nv, i).scale(p.half_width()).add_const(p.centre())
+            }
+        })
+        .collect();
+    let f_u: Vec<Poly> = f.iter().map(|p| p.compose(&to_normalised)).collect();
+    let u_nominal: Vec<f64> = params.iter().map(|p| p.normalise(p.nominal)).collect();
+    let f: Vec<Poly> = f_u.iter().map(|p| fix_params(p, n, &u_nominal)).collect();
     let mut shapes = Vec::new();
     for (k, s) in fm.shapes.iter().enumerate() {
         let field = format!("shapes[{k}] ({})", s.name);
@@ -368,7 +501,34 @@ pub fn from_toml(text: &str, file: &str) -> Result<PolyModel, ModelFileError> {
             .collect(),
     };
     model.validate().map_err(|m| err(None, "(model)", m))?;
-    Ok(model)
+    if m == 0 {
+        return Ok((model, None));
+    }
+    let parametric = ParametricModel {
+        trim: model
+            .states
+            .iter()
+            .map(|s| Poly::constant(m, s.trim))
+            .collect(),
+        nominal: model.clone(),
+        params,
+        f: f_u,
+    };
+    parametric
+        .validate()
+        .map_err(|msg| err(None, "dynamics", msg))?;
+    Ok((model, Some(parametric)))
+}
+
+/// Reads a model file with uncertain parameters from disk; `Ok(None)` when it declares none.
+pub fn read_parametric_file(path: &Path) -> Result<Option<ParametricModel>, ModelFileError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ModelFileError {
+        file: path.display().to_string(),
+        line: None,
+        field: "(file)".into(),
+        message: format!("cannot read: {e}"),
+    })?;
+    from_toml_parametric(&text, &path.display().to_string())
 }
 
 /// Reads a model file from disk.
@@ -394,6 +554,59 @@ mod tests {
             let back = from_toml(&text, "export.toml").unwrap_or_else(|e| panic!("{name}: {e}"));
             assert_eq!(back, m, "{name} did not round-trip");
         }
+    }
+
+    #[test]
+    fn parametric_models_round_trip_and_need_an_exact_equilibrium() {
+        for name in crate::catalog::PARAMETRIC_NAMES {
+            let m = crate::catalog::builtin_parametric(name).unwrap();
+            let text = to_toml_parametric(&m);
+            let back = from_toml_parametric(&text, "export.toml")
+                .unwrap_or_else(|e| panic!("{name}: {e}"))
+                .expect("parametric");
+            assert_eq!(back.params, m.params);
+            // Substituting the parameter back and forth rounds the coefficients: compare
+            // values.
+            let nv = m.dim() + m.n_params();
+            for k in 0..20 {
+                let x: Vec<f64> = (0..nv)
+                    .map(|i| ((k * 7 + i * 3) % 11) as f64 / 11.0 - 0.5)
+                    .collect();
+                for (a, b) in m.f.iter().zip(&back.f) {
+                    let (va, vb) = (a.eval(&x), b.eval(&x));
+                    assert!(
+                        (va - vb).abs() <= 1e-9 * va.abs().max(1.0),
+                        "{name}: {va} vs {vb}"
+                    );
+                }
+            }
+            assert!(from_toml(&text, "export.toml").unwrap_err().field == "uncertain");
+        }
+        let text = r#"format = 1
+name = "p"
+[[states]]
+name = "x"
+unit = "1"
+trim = 0.0
+[[uncertain]]
+name = "k"
+unit = "1"
+nominal = 1.0
+range = [0.5, 1.5]
+[dynamics]
+x = "-x + k*x^3 + 0.1*(k - 1)"
+[[shapes]]
+name = "I"
+diag = [1.0]
+"#;
+        let e = from_toml_parametric(text, "p.toml").unwrap_err();
+        assert!(e.message.contains("equilibrium for every parameter"), "{e}");
+        let ok = text.replace(" + 0.1*(k - 1)", "");
+        let pm = from_toml_parametric(&ok, "p.toml").unwrap().unwrap();
+        assert_eq!(
+            pm.at(&[1.5]).f[0].coeff(crate::Mono::from_exponents(&[3])),
+            1.5
+        );
     }
 
     #[test]

@@ -145,7 +145,8 @@ impl ParametricModel {
             }
             if let Some((mono, c)) = p.terms().find(|(mono, _)| state_degree(*mono, n) == 0) {
                 return Err(format!(
-                    "right-hand side of '{name}' has the term {c:e} * {mono:?} free of the states: the origin must be an equilibrium for every parameter value"
+                    "right-hand side of '{name}' has the term {c:e} * u^{:?} free of the states: the origin must be an equilibrium for every parameter value (u are the normalised parameters)",
+                    &mono.exponents(n + m)[n..]
                 ));
             }
         }

@@ -254,6 +254,28 @@ impl DiController {
         let (u, _) = newton(g, &[t.alpha, 0.0], 1e-14, 80);
         point(&u)
     }
+
+    /// Equilibrium of the 6-state closed loop at `x_cg` (cbar): `q = 0`, `theta` at its trim,
+    /// and `V`, `alpha`, `eta2` by Newton (the airspeed settles where the held throttle
+    /// balances the drag).
+    pub fn longitudinal_equilibrium(&self, x_cg: f64) -> [f64; 6] {
+        let t = &self.trim;
+        let point = |u: &[f64]| [0.0, u[0], u[1], t.alpha, -self.k_q * self.k_i * u[2], u[2]];
+        let g = |u: &[f64]| {
+            let d = self.closed_loop(&point(u), x_cg, false);
+            vec![d[0], d[1], d[2]]
+        };
+        let (u, _) = newton(g, &[t.v, t.alpha, 0.0], 1e-12, 80);
+        point(&u)
+    }
+
+    /// The closed-loop equilibrium of `variant` at `x_cg` (cbar).
+    pub fn equilibrium(&self, variant: Variant, x_cg: f64) -> [f64; 6] {
+        match variant {
+            Variant::ShortPeriod => self.short_period_equilibrium(x_cg),
+            Variant::Longitudinal => self.longitudinal_equilibrium(x_cg),
+        }
+    }
 }
 
 /// Half-widths of the validity box in shifted coordinates: `q` (rad/s), `V` (fraction of
@@ -345,7 +367,7 @@ fn build(
         vec![(XCG_NOMINAL - xcg_c) / xcg_r]
     };
     let nominal_eq = ctl.short_period_equilibrium(XCG_NOMINAL);
-    let mut rng = 0x5eed_001u64;
+    let mut rng = 0x05ee_d001_u64;
     let per_group = if uncertain_xcg { 400 } else { 4000 };
     let mut samples = Vec::new();
     let mut targets: Vec<Vec<f64>> = vec![Vec::new(); 3];
@@ -353,7 +375,7 @@ fn build(
     for &u in &groups {
         let x_cg = xcg_c + xcg_r * u;
         let eq = if uncertain_xcg {
-            ctl.short_period_equilibrium(x_cg)
+            ctl.equilibrium(variant, x_cg)
         } else {
             nominal_eq
         };
@@ -440,7 +462,7 @@ fn build(
             ],
         ),
         Variant::Longitudinal => (
-            "rcam-long",
+            if uncertain_xcg { "rcam-long-xcg" } else { "rcam-long" },
             "RCAM pitch axis, short period + phugoid with DI controller: q, V, alpha, theta, eta1, eta2",
             vec![Published {
                 key: "gamma_sphere".into(),
@@ -518,6 +540,14 @@ pub fn short_period_xcg() -> ParametricModel {
         .expect("parametric model")
 }
 
+/// `rcam-long-xcg`: the 6-state model with `X_cg` in `[0.15, 0.31] cbar` (the analysis 001
+/// could not run: its solver ran out of memory).
+pub fn longitudinal_xcg() -> ParametricModel {
+    build(Variant::Longitudinal, 90.0, true)
+        .1
+        .expect("parametric model")
+}
+
 /// `rcam-long@V`: the 6-state model trimmed at `v_trim` m/s (001 Fig 13 sweeps it).
 pub fn longitudinal_at(v_trim: f64) -> PolyModel {
     build(Variant::Longitudinal, v_trim, false).0
@@ -536,7 +566,7 @@ pub fn fit_error(
     let idx = state_indices(variant);
     let eq = ctl.short_period_equilibrium(XCG_NOMINAL);
     let hold = variant == Variant::ShortPeriod;
-    let mut rng = 0xf17_e44u64;
+    let mut rng = 0x0f17_e440_u64;
     let mut err = vec![0.0f64; idx.len()];
     let mut mag = vec![0.0f64; idx.len()];
     let validity = model.validity.as_ref().expect("RCAM models have a box");
@@ -613,9 +643,23 @@ mod tests {
     fn uncertain_cg_model_is_exact_at_every_trim() {
         let p = short_period_xcg();
         p.validate().unwrap();
-        // Trim moves aft-cg: alpha falls (001 Eq 4 shows the same trend).
+        // Trim moves aft-cg: alpha falls (001 Eq 4 shows the same trend, about -0.0074 rad
+        // per metre of cg travel).
         let a_fwd = p.trim_at(&[XCG_LO])[1];
         let a_aft = p.trim_at(&[XCG_HI])[1];
-        assert!(a_aft < a_fwd, "alpha trim {a_fwd} -> {a_aft}");
+        let slope = (a_aft - a_fwd) / ((XCG_HI - XCG_LO) * CBAR);
+        assert!(
+            (-0.009..=-0.006).contains(&slope),
+            "alpha trim slope {slope} rad/m"
+        );
+        // The 6-state model's equilibria are exact too.
+        let l = longitudinal_xcg();
+        l.validate().unwrap();
+        let c = DiController::design(90.0);
+        for x in [XCG_LO, XCG_HI] {
+            let eq = c.longitudinal_equilibrium(x);
+            let d = c.closed_loop(&eq, x, false);
+            assert!(d.iter().all(|v| v.abs() < 1e-9), "{d:?}");
+        }
     }
 }

@@ -53,6 +53,10 @@ pub struct RoaOptions {
     /// How the gamma and beta steps search their levels inside the iteration (default
     /// [`LevelSearch::Linear`]; the first certificate of each degree always bisects).
     pub level_search: LevelSearch,
+    /// Robust problems: the highest degree of V in the uncertain parameters (0, the default:
+    /// one V for every parameter value; 1 or 2: a parameter-dependent V(z, u) as in 001 Prog
+    /// 2, whose level set moves with the parameter).
+    pub v_param_degree: u32,
     /// Solver settings.
     pub solver: SolverSettings,
 }
@@ -72,6 +76,7 @@ impl Default for RoaOptions {
             degree_step_seed: 1e-4,
             s2_extra_degree: None,
             level_search: LevelSearch::Linear,
+            v_param_degree: 0,
             solver: SolverSettings::default(),
         }
     }

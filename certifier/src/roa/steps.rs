@@ -87,6 +87,23 @@ fn vanishing_basis(prob: &Problem, half: u32) -> Vec<Mono> {
         .collect()
 }
 
+/// The monomials of V: degrees 2..=`degree` in the states (no constant or linear part),
+/// times the parameter monomials of degree up to `opt.v_param_degree` on robust problems.
+pub fn v_basis(prob: &Problem, degree: u32, opt: &RoaOptions) -> Vec<Mono> {
+    let states = Mono::all_up_to(prob.n, 2, degree);
+    if prob.n_params == 0 || opt.v_param_degree == 0 {
+        return states;
+    }
+    let params: Vec<Mono> = Mono::all_up_to(prob.nvars(), 0, opt.v_param_degree)
+        .into_iter()
+        .filter(|m| roaguard_models::parametric::state_degree(*m, prob.n) == 0)
+        .collect();
+    states
+        .iter()
+        .flat_map(|x| params.iter().map(move |u| x.mul(*u)))
+        .collect()
+}
+
 /// An empty SOS program over the problem's variables.
 fn program(prob: &Problem) -> SosProgram {
     SosProgram::with_parameters(prob.nvars(), prob.n)
@@ -526,9 +543,8 @@ fn v_step_program(
     Option<usize>,
     Vec<(usize, Vec<usize>)>,
 ) {
-    let n = prob.n;
     let mut prog = program(prob);
-    let v = prog.new_free_poly(&Mono::all_up_to(n, 2, degree));
+    let v = prog.new_free_poly(&v_basis(prob, degree, opt));
     let beta = prog.new_scalar();
     let (margin, t) = match fixed_beta {
         None => (Margin::Fixed(opt.gram_margin), None),
