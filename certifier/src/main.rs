@@ -53,7 +53,7 @@ enum Command {
     Plot(PlotArgs),
     /// Coverage: the share of the stable grid points of the validity box that are certified.
     Coverage(CoverageArgs),
-    /// Envelope sweep: certify a GTM model at many trim speeds and write a certificate set.
+    /// Envelope sweep: certify a model at many trim speeds and write a certificate set.
     Sweep(SweepArgs),
     /// Generate straight-line Rust for a certificate's V and p, for
     /// `Monitor::with_compiled` (bit-identical to the monitor's own evaluation).
@@ -70,7 +70,8 @@ enum Command {
 
 #[derive(Args)]
 struct SweepArgs {
-    /// A GTM built-in model (gtm-sp-cubic, gtm-sp-linear, gtm-long, gtm-long-cubic, gtm-design).
+    /// A built-in model that takes a trim speed as NAME@SPEED (gtm-sp-cubic, gtm-sp-linear,
+    /// gtm-long, gtm-long-cubic, gtm-design, rcam-long).
     model: String,
     /// Trim speeds in the model's speed unit: `a:b:step` or `v1,v2,...`.
     #[arg(long)]
@@ -615,7 +616,7 @@ fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
     for v in &speeds {
         if roaguard_models::builtin(&point_model(&a.model, *v)).is_none() {
             return Err(format!(
-                "'{}' at trim speed {v}: not a GTM built-in model, or no level trim there",
+                "'{}' at trim speed {v}: not a built-in model that takes a trim speed (NAME@SPEED), or no level trim there",
                 a.model
             ));
         }

@@ -346,3 +346,74 @@ fn certify_resumes_from_a_certificate() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn robust_certify_from_a_model_file_with_uncertain_parameters() {
+    let dir = scratch("robust");
+    // Export the built-in parametric toy, certify the file robustly, and check the report.
+    let file = dir.join("toy.toml");
+    let out = roaguard()
+        .args(["models", "export", "toy-1d-param", "--out"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&file).unwrap();
+    assert!(text.contains("[[uncertain]]"), "{text}");
+    let rep = dir.join("toy.json");
+    let out = roaguard()
+        .args(["certify"])
+        .arg(&file)
+        .args([
+            "--degree",
+            "2",
+            "--max-iter",
+            "5",
+            "--bound-sims",
+            "500",
+            "--report",
+        ])
+        .arg(&rep)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&rep).unwrap()).unwrap();
+    let beta = json["beta"].as_f64().unwrap();
+    assert!((0.64..=2.0 / 3.0).contains(&beta), "{beta}");
+    assert_eq!(json["verified"], true);
+    let points = json["robust"]["points"].as_array().unwrap();
+    assert_eq!(points.len(), 3);
+    for p in points {
+        // The robust beta holds at every grid point, so it cannot exceed their bounds.
+        let mc = p["beta_mc"].as_f64().unwrap();
+        assert!(beta <= mc, "robust {beta} above a Monte Carlo bound {mc}");
+    }
+    // A robust model's region is not one monitor certificate: --out is refused clearly.
+    let out = roaguard()
+        .args(["certify"])
+        .arg(&file)
+        .args(["--out", "x.cert"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--out"));
+    // And a fixed-model command refuses it, naming the field.
+    let out = roaguard()
+        .args(["simulate"])
+        .arg(&file)
+        .args(["--dx0", "0.1"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("uncertain"));
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -51,3 +51,53 @@ fn parameter_dependent_v_is_sound_on_the_exact_model() {
     // V really depends on the parameter (variable 1).
     assert!(best.v.terms().any(|(m, _)| m.exp(1) > 0), "{:?}", best.v);
 }
+
+#[test]
+fn rcam_cg_robust_region_converges_at_both_ends_of_the_cg_interval() {
+    use roaguard_models::rcam::{XCG_HI, XCG_LO};
+    use roaguard_models::sim::{simulate, Outcome, PolyField, SimOptions};
+    // 001 Sec III.B on our RCAM model: one V for X_cg in [0.15, 0.31] cbar, spherical shape.
+    let model = roaguard_models::rcam::short_period_xcg();
+    let shape = model.nominal.shape("sphere").unwrap().matrix.clone();
+    let opt = RoaOptions {
+        degrees: vec![2],
+        max_iterations: 3,
+        ..RoaOptions::default()
+    };
+    let prob = Problem::parametric(&model, &shape).unwrap();
+    let best = certify(&prob, &opt, |_, _| {})
+        .best
+        .expect("robust RCAM certificate");
+    assert!(best.passes_checks());
+    let radius = best.beta_model().sqrt();
+    assert!(radius > 0.1, "radius {radius}");
+    // Claim: from the certified sphere (deviation from the trim at that X_cg), the
+    // polynomial closed loop converges, at both ends of the interval.
+    let n = model.dim();
+    for xcg in [XCG_LO, XCG_HI] {
+        let fixed = model.at(&[xcg]);
+        let field = PolyField::new(&fixed.f);
+        let mut so = SimOptions::new(n);
+        so.t_end = 60.0;
+        so.converge_radius = vec![1e-3; n];
+        for k in 0..2 * n {
+            let mut x = vec![0.0; n];
+            x[k / 2] = if k % 2 == 0 {
+                0.999 * radius
+            } else {
+                -0.999 * radius
+            };
+            // and a diagonal direction
+            let d: Vec<f64> = (0..n)
+                .map(|i| if (i + k) % 2 == 0 { 1.0 } else { -1.0 } * 0.999 * radius / (n as f64).sqrt())
+                .collect();
+            for x0 in [x, d] {
+                assert_eq!(
+                    simulate(&field, &x0, &so).outcome,
+                    Outcome::Converged,
+                    "xcg {xcg}, from {x0:?}"
+                );
+            }
+        }
+    }
+}

@@ -33,6 +33,13 @@ fn main() {
             p.trim_at(&[x])
         );
     }
+    let t = level_trim(90.0, XCG_NOMINAL);
+    for x in [0.15, 0.23, 0.31] {
+        let h = 1e-6;
+        let s = (cm_cg(t.alpha + h, 90.0, t.delta_t, x) - cm_cg(t.alpha - h, 90.0, t.delta_t, x))
+            / (2.0 * h);
+        println!("dCm/dalpha at xcg {x}: {s:.3} per rad");
+    }
     for (i, f) in p.f.iter().enumerate() {
         println!("f{i}: {} terms, degree {}", f.len(), f.degree());
     }

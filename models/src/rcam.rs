@@ -495,7 +495,12 @@ fn build(
             ctl.trim.delta_th,
         )],
         f: f_nominal,
-        shapes: vec![Shape::from_radii("sphere", &sphere)],
+        // `sphere` (the default): 001's spherical domain. `box`: the ellipsoid inscribed in
+        // the validity box (beta >= 1 certifies all of it).
+        shapes: vec![
+            Shape::from_radii("sphere", &sphere),
+            Shape::from_radii("box", &half),
+        ],
         validity: Some(validity),
         published,
     };
