@@ -39,6 +39,8 @@ pub struct Margins {
     pub gamma_containment: MarginReport,
     /// `{p <= beta} in {V <= gamma}`.
     pub beta_containment: MarginReport,
+    /// `{V <= gamma}` inside each of the model's side constraints, in order.
+    pub side_constraints: Vec<MarginReport>,
 }
 
 /// Extent of the certified ellipsoid along one state axis.
@@ -212,6 +214,7 @@ pub fn build_report(
                 positivity: b.positivity.into(),
                 gamma_containment: b.gamma.margin.into(),
                 beta_containment: b.beta.margin.into(),
+                side_constraints: b.gamma.side.iter().map(|c| c.margin.into()).collect(),
             }),
             b.v.len(),
         ),
@@ -331,11 +334,13 @@ pub fn markdown(rep: &CertifyReport) -> String {
         s.push_str(
             "| constraint | min eig(Q) | max residual | basis | passes |\n|---|---|---|---|---|\n",
         );
-        for (name, r) in [
+        let mut rows = vec![
             ("V - l1 SOS", &m.positivity),
             ("gamma containment", &m.gamma_containment),
             ("beta containment", &m.beta_containment),
-        ] {
+        ];
+        rows.extend(m.side_constraints.iter().map(|r| ("side constraint", r)));
+        for (name, r) in rows {
             s.push_str(&format!(
                 "| {name} | {:.3e} | {:.3e} | {} | {} |\n",
                 r.min_eig, r.max_residual, r.basis_size, r.passes

@@ -101,3 +101,33 @@ fn rcam_cg_robust_region_converges_at_both_ends_of_the_cg_interval() {
         }
     }
 }
+
+#[test]
+fn side_constraint_keeps_the_region_where_the_denominator_is_positive() {
+    // 001 Prog 3's device: x' = -x/(x + 2) is multiplied through by x + 2, and the region
+    // must stay where x + 2 >= 0.05. The multiplied field x' = -x alone is globally stable;
+    // the side constraint is what limits the ball, exactly to x^2 <= 1.95^2.
+    let model = roaguard_models::builtin("toy-1d-rational").unwrap();
+    let opt = RoaOptions {
+        degrees: vec![2],
+        max_iterations: 5,
+        ..RoaOptions::default()
+    };
+    let best = certify(&Problem::new(&model, &[1.0]).unwrap(), &opt, |_, _| {})
+        .best
+        .expect("certificate");
+    assert!(best.passes_checks());
+    assert_eq!(best.gamma.side.len(), 1);
+    let beta = best.beta_model();
+    assert!(
+        (3.7..=1.95 * 1.95).contains(&beta),
+        "beta {beta}, exact 3.8025"
+    );
+    let mut free = model.clone();
+    free.side.clear();
+    let unconstrained = certify(&Problem::new(&free, &[1.0]).unwrap(), &opt, |_, _| {})
+        .best
+        .expect("certificate")
+        .beta_model();
+    assert!(unconstrained > 10.0, "{unconstrained}");
+}

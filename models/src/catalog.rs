@@ -8,7 +8,7 @@ use crate::modelfile::{read_model_file, ModelFileError};
 use std::path::Path;
 
 /// Names of the built-in models, in the order `roaguard models` lists them.
-pub const BUILTIN_NAMES: [&str; 10] = [
+pub const BUILTIN_NAMES: [&str; 11] = [
     "gtm-sp-cubic",
     "gtm-sp-linear",
     "gtm-long",
@@ -19,6 +19,7 @@ pub const BUILTIN_NAMES: [&str; 10] = [
     "rcam-sp",
     "rcam-long",
     "toy-2d",
+    "toy-1d-rational",
 ];
 
 /// Names of the built-in models with uncertain parameters (robust analyses).
@@ -67,6 +68,7 @@ pub fn builtin(name: &str) -> Option<PolyModel> {
         "rcam-sp" => crate::rcam::short_period(),
         "rcam-long" => crate::rcam::longitudinal_at(90.0),
         "toy-2d" => crate::toy::van_der_pol(),
+        "toy-1d-rational" => crate::toy::rational(),
         _ => return None,
     })
 }

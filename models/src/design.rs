@@ -301,6 +301,7 @@ pub fn design_model_at(u: f64) -> PolyModel {
         ("beta_mc", 3.13, "004 Sec 4"),
     ];
     PolyModel {
+        side: Vec::new(),
         name: crate::gtm::trimmed_name("gtm-design", u, U_TRIM),
         description:
             "GTM design model, English units, open loop at 150 ft/s level flight (004 Appendix B)"

@@ -165,6 +165,7 @@ pub fn f18_model(law: ControlLaw) -> PolyModel {
         ),
     };
     PolyModel {
+        side: Vec::new(),
         name: name.into(),
         description: desc.into(),
         source: "003 Appendix B, N of Eq 25, trim and ranges of Table 4".into(),

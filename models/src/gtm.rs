@@ -203,6 +203,7 @@ pub fn short_period_at(damping: Damping, v: f64) -> PolyModel {
         ),
     };
     PolyModel {
+        side: Vec::new(),
         name: trimmed_name(name, v, V_TRIM),
         description: desc.into(),
         source: "000 Appendix A.2 at the trim of Eq 16".into(),
@@ -272,6 +273,7 @@ pub fn longitudinal_at(damping: Damping, v: f64) -> PolyModel {
         ),
     };
     PolyModel {
+        side: Vec::new(),
         name: trimmed_name(name, v, V_TRIM),
         description: desc.into(),
         source: "000 Appendix A.2, Eq 37, Sec 4.2".into(),

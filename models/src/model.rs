@@ -110,6 +110,18 @@ pub struct Published {
     pub source: String,
 }
 
+/// A side constraint `g(x) >= 0` (shifted coordinates, model units) that every certified
+/// region must lie inside, for example `V - dv >= 0` when `f` is a rational field multiplied
+/// through by a denominator that is positive only there (001 Prog 3): inside the region the
+/// multiplied field has the trajectories of the original, reparametrised in time.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SideConstraint {
+    /// What it says (`airspeed above 10 m/s`).
+    pub name: String,
+    /// `g`, required `>= 0` on the region; `g(0) > 0`.
+    pub g: Poly,
+}
+
 /// A polynomial vector field `xdot = f(x)` in shifted coordinates, with its metadata.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PolyModel {
@@ -131,6 +143,8 @@ pub struct PolyModel {
     pub validity: Option<Vec<Interval>>,
     /// The seeds' published numbers for this model.
     pub published: Vec<Published>,
+    /// Side constraints every certified region must satisfy (usually none).
+    pub side: Vec<SideConstraint>,
 }
 
 impl PolyModel {
@@ -196,7 +210,9 @@ impl PolyModel {
         for s in &self.states {
             h.write(&s.trim.to_bits().to_le_bytes());
         }
-        for p in &self.f {
+        // Side constraints change what a region claims; a model without any keeps the
+        // fingerprint it had before they existed.
+        for p in self.f.iter().chain(self.side.iter().map(|s| &s.g)) {
             h.write(&(p.len() as u64).to_le_bytes());
             for (m, c) in p.terms() {
                 h.write(&m.packed().to_le_bytes());
@@ -230,6 +246,21 @@ impl PolyModel {
                 return Err(format!(
                     "right-hand side of '{}' has a non-finite coefficient",
                     self.states[i].name
+                ));
+            }
+        }
+        for c in &self.side {
+            if c.g.nvars() != n || !c.g.terms().all(|(_, v)| v.is_finite()) {
+                return Err(format!(
+                    "side constraint '{}' must be a finite polynomial in the {n} states",
+                    c.name
+                ));
+            }
+            let g0 = c.g.coeff(crate::mono::Mono::ONE);
+            if g0 <= 0.0 {
+                return Err(format!(
+                    "side constraint '{}' is {g0} at the trim; it must hold strictly there",
+                    c.name
                 ));
             }
         }

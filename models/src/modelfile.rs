@@ -35,7 +35,7 @@
 //! ```
 //! Errors name the file, the line and the field.
 
-use crate::model::{HeldInput, Interval, PolyModel, Published, Shape, StateInfo};
+use crate::model::{HeldInput, Interval, PolyModel, Published, Shape, SideConstraint, StateInfo};
 use crate::parametric::{fix_params, ParametricModel, UncertainParam};
 use crate::parse::{parse_poly, Scope};
 use crate::poly::Poly;
@@ -102,6 +102,13 @@ struct FileUncertain {
     range: [f64; 2],
 }
 
+/// A side constraint `expr >= 0` (states mean their deviations from trim).
+#[derive(Serialize, Deserialize)]
+struct FileSide<S> {
+    name: String,
+    expr: S,
+}
+
 #[derive(Serialize, Deserialize)]
 struct FileShape {
     name: String,
@@ -137,6 +144,8 @@ struct FileModel<S> {
     shapes: Vec<FileShape>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     published: Vec<FilePublished>,
+    #[serde(default = "Vec::new", skip_serializing_if = "Vec::is_empty")]
+    side: Vec<FileSide<S>>,
 }
 
 /// Writes `model` in the text format, with round-trip exact numbers.
@@ -238,6 +247,14 @@ fn write_toml(model: &PolyModel, params: &[UncertainParam], f: &[Poly]) -> Strin
                 key: p.key.clone(),
                 value: p.value,
                 source: p.source.clone(),
+            })
+            .collect(),
+        side: model
+            .side
+            .iter()
+            .map(|c| FileSide {
+                name: c.name.clone(),
+                expr: c.g.to_string_exact(&model.state_names()),
             })
             .collect(),
     };
@@ -393,6 +410,31 @@ fn parse_toml(
             ));
         }
     }
+    let mut side = Vec::with_capacity(fm.side.len());
+    for (k, c) in fm.side.iter().enumerate() {
+        let field = format!("side[{k}] ({})", c.name);
+        let g = parse_poly(c.expr.get_ref(), &scope).map_err(|e| {
+            err(
+                Some(line_of(text, c.expr.span().start)),
+                &field,
+                format!("{} at character {} of the expression", e.message, e.pos + 1),
+            )
+        })?;
+        if g.terms()
+            .any(|(mono, _)| (n..n + m).any(|i| mono.exp(i) > 0))
+        {
+            return Err(err(
+                Some(line_of(text, c.expr.span().start)),
+                &field,
+                "a side constraint may use the states only, not the uncertain parameters".into(),
+            ));
+        }
+        let map: Vec<Option<usize>> = (0..n + m).map(|i| (i < n).then_some(i)).collect();
+        side.push(SideConstraint {
+            name: c.name.clone(),
+            g: g.remap_vars(n, &map),
+        });
+    }
     // The parameters' physical values theta_k = c_k + r_k u_k in terms of the normalised u_k.
     let nv = n + m;
     let to_normalised: Vec<Poly> = (0..nv)
@@ -466,6 +508,7 @@ fn parse_toml(
         None
     };
     let model = PolyModel {
+        side,
         name: fm.name,
         description: fm.description,
         source: fm.source,

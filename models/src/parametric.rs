@@ -193,6 +193,7 @@ pub fn toy_cubic() -> ParametricModel {
         &[(vec![1, 0], -1.0), (vec![3, 0], 1.0), (vec![3, 1], 0.5)],
     );
     let nominal = PolyModel {
+        side: Vec::new(),
         name: "toy-1d-param".into(),
         description: "x' = -x + theta x^3, theta in [0.5, 1.5] (exact robust ROA x^2 < 2/3)".into(),
         source: "textbook".into(),

@@ -483,6 +483,7 @@ fn build(
         f.clone()
     };
     let nominal = PolyModel {
+        side: Vec::new(),
         name: name.clone(),
         description: description.into(),
         source: format!(

@@ -105,6 +105,8 @@ pub struct Problem {
     /// `s` in `p(x) = x'Nx = s z'z`: 1 for [`Problem::new`]; the iteration rescales the
     /// coordinates as beta grows so that the region of interest stays of size ~1.
     pub scale: f64,
+    /// The model's side constraints `g(z) >= 0` in `z`, which `{V <= gamma}` must lie inside.
+    pub side: Vec<Poly>,
 }
 
 impl Problem {
@@ -124,7 +126,7 @@ impl Problem {
             ));
         }
         let (t, t_inv) = shape_transform(shape, n)?;
-        Problem::from_parts(&model.f, 0, t, t_inv, shape, 1.0)
+        Problem::from_parts(&model.f, &side_polys(model), 0, t, t_inv, shape, 1.0)
     }
 
     /// The robust problem of a parametric model: every condition must hold for all
@@ -132,7 +134,13 @@ impl Problem {
     pub fn parametric(model: &ParametricModel, shape: &[f64]) -> Result<Problem, String> {
         model.validate()?;
         let (t, t_inv) = shape_transform(shape, model.dim())?;
-        Problem::from_parts(&model.f, model.n_params(), t, t_inv, shape, 1.0)
+        let (n, nv) = (model.dim(), model.dim() + model.n_params());
+        let map: Vec<Option<usize>> = (0..n).map(Some).collect();
+        let side: Vec<Poly> = side_polys(&model.nominal)
+            .iter()
+            .map(|g| g.remap_vars(nv, &map))
+            .collect();
+        Problem::from_parts(&model.f, &side, model.n_params(), t, t_inv, shape, 1.0)
     }
 
     /// The problem in the coordinates `z = T x` of a given transform (for example a
@@ -148,11 +156,20 @@ impl Problem {
             return Err(format!("transform and shape must have {} entries", n * n));
         }
         let t_inv = linear::inverse(t, n).ok_or("the transform T is singular")?;
-        Problem::from_parts(&model.f, 0, t.to_vec(), t_inv, shape, scale)
+        Problem::from_parts(
+            &model.f,
+            &side_polys(model),
+            0,
+            t.to_vec(),
+            t_inv,
+            shape,
+            scale,
+        )
     }
 
     fn from_parts(
         f_x: &[Poly],
+        side_x: &[Poly],
         n_params: usize,
         t: Vec<f64>,
         t_inv: Vec<f64>,
@@ -169,11 +186,12 @@ impl Problem {
         }
         let mut f_full = f_x.to_vec();
         f_full.extend((0..n_params).map(|_| Poly::zero(nv)));
-        let f = transformed_field(
-            &f_full,
-            &extend_identity(&t, n, nv),
-            &extend_identity(&t_inv, n, nv),
-        );
+        let t_inv_full = extend_identity(&t_inv, n, nv);
+        let f = transformed_field(&f_full, &extend_identity(&t, n, nv), &t_inv_full);
+        let side = side_x
+            .iter()
+            .map(|g| g.linear_change(&t_inv_full))
+            .collect();
         Ok(Problem {
             n,
             n_params,
@@ -182,6 +200,7 @@ impl Problem {
             t_inv,
             shape: shape.to_vec(),
             scale,
+            side,
         })
     }
 
@@ -207,6 +226,7 @@ impl Problem {
             t_inv: self.t_inv.iter().map(|v| v * r).collect(),
             shape: self.shape.clone(),
             scale: self.scale * k,
+            side: self.side.iter().map(|g| g.linear_change(&diag)).collect(),
         }
     }
 
@@ -286,6 +306,11 @@ impl Problem {
             })
             .collect()
     }
+}
+
+/// The side constraints' polynomials of a model (in `x`).
+fn side_polys(model: &PolyModel) -> Vec<Poly> {
+    model.side.iter().map(|c| c.g.clone()).collect()
 }
 
 /// `T` (the upper-triangular factor with `T'T = N`) and `T^-1` of a shape matrix.
@@ -385,7 +410,10 @@ impl Certified {
     /// Whether every SOS condition passed its post-solve check (positivity, gamma and beta
     /// containment).
     pub fn passes_checks(&self) -> bool {
-        self.positivity.passes() && self.gamma.margin.passes() && self.beta.margin.passes()
+        self.positivity.passes()
+            && self.gamma.margin.passes()
+            && self.gamma.side.iter().all(|c| c.margin.passes())
+            && self.beta.margin.passes()
     }
 
     /// Certified level of `p(x) = x'Nx` in model units (`s * beta_z`).
@@ -722,8 +750,7 @@ fn iterate_degrees(
                 prob,
                 degree,
                 &contain,
-                &cur.gamma.s2,
-                cur.gamma.gamma,
+                &cur.gamma,
                 cur.beta.beta,
                 opt,
                 &mut ist,
@@ -739,6 +766,16 @@ fn iterate_degrees(
                 gamma: cur.gamma.gamma,
                 s2: cur.gamma.s2.clone(),
                 margin: vs.gamma_margin,
+                side: cur
+                    .gamma
+                    .side
+                    .iter()
+                    .zip(&vs.side_margins)
+                    .map(|(c, m)| steps::SideCert {
+                        s: c.s.clone(),
+                        margin: *m,
+                    })
+                    .collect(),
             };
             let known_b = BetaCert {
                 beta: vs.beta,

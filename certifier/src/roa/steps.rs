@@ -35,7 +35,8 @@ impl StepStats {
     }
 }
 
-/// A checked gamma-step solution: `-(gamma - V) s2 - (Vdot + l2)` is SOS.
+/// A checked gamma-step solution: `-(gamma - V) s2 - (Vdot + l2)` is SOS, and `{V <= gamma}`
+/// lies inside each side constraint.
 #[derive(Clone, Debug)]
 pub struct GammaCert {
     /// The level.
@@ -44,6 +45,47 @@ pub struct GammaCert {
     pub s2: Poly,
     /// Check of the containment constraint.
     pub margin: ConstraintMargin,
+    /// One per side constraint of the problem, in order.
+    pub side: Vec<SideCert>,
+}
+
+/// A checked side-constraint containment: `g - s (gamma - V)` is SOS, so `g >= 0` on
+/// `{V <= gamma}`.
+#[derive(Clone, Debug)]
+pub struct SideCert {
+    /// The multiplier (SOS by construction).
+    pub s: Poly,
+    /// Check of the constraint.
+    pub margin: ConstraintMargin,
+}
+
+/// Monomial basis of a side-constraint multiplier: degrees `0..=(deg g - deg V)/2`.
+fn side_basis(prob: &Problem, g: &Poly, v_degree: u32) -> Vec<Mono> {
+    let half = g.degree().saturating_sub(v_degree) / 2;
+    Mono::all_up_to(prob.n, 0, half)
+}
+
+/// Requires `g - s (gamma - V)` SOS for each side constraint `g`, with fresh multipliers
+/// `s`; returns `(constraint, multiplier gram)` per side constraint.
+fn require_side(
+    prob: &Problem,
+    prog: &mut SosProgram,
+    v: &Poly,
+    gamma: f64,
+    degree: u32,
+    opt: &RoaOptions,
+) -> Vec<(usize, usize)> {
+    let g_minus_v = (-v).add_const(gamma);
+    prob.side
+        .iter()
+        .map(|g| {
+            let (sj, gram) =
+                prog.new_sos_poly(side_basis(prob, g, degree), Margin::Fixed(opt.gram_margin));
+            let h = AffPoly::from_poly(g).sub(&sj.mul_poly(&g_minus_v));
+            let c = prog.require_sos("side constraint", h, Margin::Fixed(opt.gram_margin));
+            (c, gram)
+        })
+        .collect()
 }
 
 /// A checked beta-step solution: `(gamma - V) + (p - beta) s1` is SOS.
@@ -222,6 +264,7 @@ pub fn gamma_feasible(
         true,
         opt,
     );
+    let sides = require_side(prob, &mut prog, v, gamma, degree, opt);
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
     if std::env::var("ROAGUARD_DEBUG").is_ok() && out.solution().is_none() {
@@ -231,13 +274,27 @@ pub fn gamma_feasible(
     let s2n = multiplier(&prog, g2, y);
     let hn = &(&(&s2n * &v_minus_g) - &vdot_l2) - &box_terms(prob, &prog, &boxg, y);
     let margin = check_constraint(&prog, c, &hn, y);
+    let side: Vec<SideCert> = prob
+        .side
+        .iter()
+        .zip(&sides)
+        .map(|(g, (con, gram))| {
+            let s = multiplier(&prog, *gram, y);
+            let hn = g - &(&s * &v_minus_g.scale(-1.0));
+            SideCert {
+                margin: check_constraint(&prog, *con, &hn, y),
+                s,
+            }
+        })
+        .collect();
     if std::env::var("ROAGUARD_DEBUG").is_ok() {
         eprintln!("gamma {gamma} check {margin:?}");
     }
-    margin.passes().then_some(GammaCert {
+    (margin.passes() && side.iter().all(|c| c.margin.passes())).then_some(GammaCert {
         gamma,
         s2: s2n,
         margin,
+        side,
     })
 }
 
@@ -442,6 +499,8 @@ pub struct VStep {
     pub positivity: ConstraintMargin,
     /// Check of the gamma containment with the old s2.
     pub gamma_margin: ConstraintMargin,
+    /// Check of each side-constraint containment with its old multiplier.
+    pub side_margins: Vec<ConstraintMargin>,
     /// Check of each beta containment with its old s1, in the order given.
     pub beta_margins: Vec<ConstraintMargin>,
 }
@@ -457,15 +516,15 @@ pub fn v_step(
     prob: &Problem,
     degree: u32,
     contain: &[Containment<'_>],
-    s2: &Poly,
-    gamma: f64,
+    gc: &GammaCert,
     beta_prev: f64,
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<VStep> {
     let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
+    let (s2, gamma) = (&gc.s2, gc.gamma);
     // Phase 1: beta* with plain PSD Gram matrices.
-    let (prog, v, beta, _, cons) = v_step_program(prob, degree, contain, s2, gamma, opt, None);
+    let (prog, v, beta, _, cons) = v_step_program(prob, degree, contain, gc, opt, None);
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
     if debug && out.solution().is_none() {
@@ -482,7 +541,7 @@ pub fn v_step(
     } else {
         beta_prev
     };
-    let (prog, v, _, t, cons) = v_step_program(prob, degree, contain, s2, gamma, opt, Some(b));
+    let (prog, v, _, t, cons) = v_step_program(prob, degree, contain, gc, opt, Some(b));
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
     if debug && out.solution().is_none() {
@@ -509,7 +568,20 @@ pub fn v_step(
             check(2 + k, &p3)
         })
         .collect();
-    let ok = m1.passes() && m2.passes() && m3.iter().all(|m| m.passes());
+    let m4: Vec<ConstraintMargin> = prob
+        .side
+        .iter()
+        .zip(&gc.side)
+        .enumerate()
+        .map(|(k, (g, sc))| {
+            let p4 = g - &(&sc.s * &(-&vn).add_const(gamma));
+            check(2 + contain.len() + k, &p4)
+        })
+        .collect();
+    let ok = m1.passes()
+        && m2.passes()
+        && m3.iter().all(|m| m.passes())
+        && m4.iter().all(|m| m.passes());
     if debug {
         eprintln!(
             "v_step beta* {b_star} t {} checks {m1:?} {m2:?} {m3:?}",
@@ -521,6 +593,7 @@ pub fn v_step(
         beta: b,
         positivity: m1,
         gamma_margin: m2,
+        side_margins: m4,
         beta_margins: m3,
     })
 }
@@ -532,8 +605,7 @@ fn v_step_program(
     prob: &Problem,
     degree: u32,
     contain: &[Containment<'_>],
-    s2: &Poly,
-    gamma: f64,
+    gc: &GammaCert,
     opt: &RoaOptions,
     fixed_beta: Option<f64>,
 ) -> (
@@ -543,6 +615,7 @@ fn v_step_program(
     Option<usize>,
     Vec<(usize, Vec<usize>)>,
 ) {
+    let (s2, gamma) = (&gc.s2, gc.gamma);
     let mut prog = program(prob);
     let v = prog.new_free_poly(&v_basis(prob, degree, opt));
     let beta = prog.new_scalar();
@@ -598,6 +671,11 @@ fn v_step_program(
             false,
             opt,
         ));
+    }
+    // g - s (gamma - V) in SOS, for each side constraint, with its multiplier held
+    for (g, sc) in prob.side.iter().zip(&gc.side) {
+        let h4 = AffPoly::from_poly(&(g - &sc.s.scale(gamma))).add(&v.mul_poly(&sc.s));
+        cons.push((prog.require_sos("side constraint", h4, margin), Vec::new()));
     }
     if fixed_beta.is_none() {
         prog.minimize(AffExpr::var(beta, -1.0));

@@ -191,9 +191,7 @@ pub fn union_rounds(
             for (b, c) in betas.iter_mut().zip(&certs) {
                 *b = c.as_ref().map_or(0.0, |c| c.beta);
             }
-            let Some(vs) =
-                steps::v_step(prob, degree, &contain, &gc.s2, gc.gamma, 1.0, opt, &mut st)
-            else {
+            let Some(vs) = steps::v_step(prob, degree, &contain, &gc, 1.0, opt, &mut st) else {
                 break;
             };
             iterations += 1;
