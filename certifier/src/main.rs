@@ -280,6 +280,10 @@ struct CertifyArgs {
     /// 1 or 2: a parameter-dependent V, 001 Prog 2).
     #[arg(long, default_value_t = 0)]
     param_degree: u32,
+    /// Also require the certified set {V <= gamma} to lie inside the model's validity box
+    /// (side constraints), so that the whole claim is where the polynomial model holds.
+    #[arg(long)]
+    inside_box: bool,
 }
 
 #[derive(Args)]
@@ -1201,7 +1205,10 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
     if let Some(pm) = roaguard_models::load_parametric(&a.model).map_err(|e| e.to_string())? {
         return cmd_certify_robust(a, pm);
     }
-    let model = load(&a.model)?;
+    let mut model = load(&a.model)?;
+    if a.inside_box {
+        add_box_constraints(&mut model)?;
+    }
     let (mut shape_name, mut shape) = resolve_shape(&model, a.shape.as_deref())?;
     let mut degrees = degrees_up_to(a.degree)?;
     let start = match &a.start {
@@ -1400,6 +1407,11 @@ fn cmd_certify_robust(a: CertifyArgs, pm: ParametricModel) -> Result<ExitCode, S
             a.model
         ));
     }
+    let mut pm = pm;
+    if a.inside_box {
+        add_box_constraints(&mut pm.nominal)?;
+    }
+    let pm = pm;
     let nominal = pm.nominal.clone();
     let (shape_name, shape) = resolve_shape(&nominal, a.shape.as_deref())?;
     let degrees = degrees_up_to(a.degree)?;
@@ -1569,6 +1581,20 @@ fn cmd_certify_robust(a: CertifyArgs, pm: ParametricModel) -> Result<ExitCode, S
         return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `--inside-box`: the validity box as side constraints (the fingerprint, which covers the
+/// vector field and the trim, does not change: the certificate holds for the same model).
+fn add_box_constraints(model: &mut PolyModel) -> Result<(), String> {
+    let b = model.box_side_constraints();
+    if b.is_empty() {
+        return Err(format!(
+            "--inside-box: the model '{}' has no validity box",
+            model.name
+        ));
+    }
+    model.side.extend(b);
+    Ok(())
 }
 
 fn print_summary(rep: &roaguard_certifier::report::CertifyReport) {

@@ -131,3 +131,67 @@ fn side_constraint_keeps_the_region_where_the_denominator_is_positive() {
         .beta_model();
     assert!(unconstrained > 10.0, "{unconstrained}");
 }
+
+#[test]
+fn inside_box_keeps_the_invariant_set_in_the_validity_box() {
+    // `certify --inside-box`: the validity box as side constraints. Then every point of
+    // {V <= gamma} lies in the box. V is quadratic, so the set's boundary along a direction d
+    // is at r = sqrt(gamma / V(T d)); we check boundary points in 20,000 directions.
+    let mut model = roaguard_models::builtin("rcam-sp").unwrap();
+    let n = model.dim();
+    model.side = model.box_side_constraints();
+    assert_eq!(model.side.len(), n);
+    let shape = model.shape("sphere").unwrap().matrix.clone();
+    let opt = RoaOptions {
+        degrees: vec![2],
+        max_iterations: 3,
+        ..RoaOptions::default()
+    };
+    let best = certify(&Problem::new(&model, &shape).unwrap(), &opt, |_, _| {})
+        .best
+        .expect("certificate");
+    assert!(best.passes_checks());
+    assert_eq!(best.gamma.side.len(), n);
+    assert_eq!(best.v.degree(), 2);
+    let b = model.validity.clone().unwrap();
+    let t = &best.problem.t;
+    let to_z = |x: &[f64]| -> Vec<f64> {
+        (0..n)
+            .map(|i| (0..n).map(|j| t[i * n + j] * x[j]).sum())
+            .collect()
+    };
+    let mut state = 7u64;
+    let mut widest = vec![0.0f64; n];
+    for _ in 0..20_000 {
+        let d: Vec<f64> = (0..n)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                2.0 * ((state >> 11) as f64 / (1u64 << 53) as f64) - 1.0
+            })
+            .collect();
+        let r = (best.gamma.gamma / best.v.eval(&to_z(&d))).sqrt();
+        for i in 0..n {
+            let xi = model.states[i].trim + r * d[i];
+            widest[i] = widest[i].max((r * d[i]).abs());
+            assert!(
+                (b[i].lo..=b[i].hi).contains(&xi),
+                "{} = {xi} on the certified set's boundary, outside the box",
+                model.states[i].name
+            );
+        }
+    }
+    assert!(widest.iter().all(|w| *w > 0.0));
+    // Without the box the same iteration certifies a far larger ball (beyond the box).
+    let free = roaguard_models::builtin("rcam-sp").unwrap();
+    let big = certify(&Problem::new(&free, &shape).unwrap(), &opt, |_, _| {})
+        .best
+        .unwrap()
+        .beta_model();
+    assert!(
+        big > 10.0 * best.beta_model(),
+        "{big} vs {}",
+        best.beta_model()
+    );
+}

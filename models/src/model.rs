@@ -210,9 +210,9 @@ impl PolyModel {
         for s in &self.states {
             h.write(&s.trim.to_bits().to_le_bytes());
         }
-        // Side constraints change what a region claims; a model without any keeps the
-        // fingerprint it had before they existed.
-        for p in self.f.iter().chain(self.side.iter().map(|s| &s.g)) {
+        // Side constraints are not part of it: a region certified inside them is also a
+        // region of the same field without them.
+        for p in &self.f {
             h.write(&(p.len() as u64).to_le_bytes());
             for (m, c) in p.terms() {
                 h.write(&m.packed().to_le_bytes());
@@ -220,6 +220,30 @@ impl PolyModel {
             }
         }
         h.finish()
+    }
+
+    /// The validity box as side constraints `(x_i - lo_i)(hi_i - x_i) >= 0` (shifted
+    /// coordinates), so that a region certified with them lies inside the box where the
+    /// polynomial model holds. Empty when the model has no box.
+    pub fn box_side_constraints(&self) -> Vec<SideConstraint> {
+        let n = self.dim();
+        let Some(b) = &self.validity else {
+            return Vec::new();
+        };
+        self.states
+            .iter()
+            .zip(b)
+            .enumerate()
+            .map(|(i, (s, iv))| {
+                let x = Poly::var(n, i);
+                let lo = x.add_const(s.trim - iv.lo);
+                let hi = (-&x).add_const(iv.hi - s.trim);
+                SideConstraint {
+                    name: format!("{} in [{}, {}] {}", s.name, iv.lo, iv.hi, s.unit),
+                    g: &lo * &hi,
+                }
+            })
+            .collect()
     }
 
     /// Checks internal consistency: dimensions, finite numbers, shapes positive definite.
