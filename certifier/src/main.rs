@@ -1258,11 +1258,7 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         "certifying {} with shape {} at degrees {:?}",
         model.name, shape_name, degrees
     );
-    let search = match a.level_search.as_str() {
-        "bisection" => LevelSearch::Bisection,
-        "linear" => LevelSearch::Linear,
-        _ => LevelSearch::for_states(model.dim()),
-    };
+    let search = level_search(&a.level_search, model.dim());
     let opt = RoaOptions {
         degrees,
         max_iterations: a.max_iter,
@@ -1324,12 +1320,7 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         }
     }
     if let Some(path) = &a.report {
-        let json = serde_json::to_string_pretty(&rep).map_err(|e| e.to_string())?;
-        write_atomic(path, json.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
-        let md = path.with_extension("md");
-        write_atomic(&md, markdown(&rep).as_bytes())
-            .map_err(|e| format!("{}: {e}", md.display()))?;
-        eprintln!("report written: {} and {}", path.display(), md.display());
+        write_report(path, &rep)?;
     }
     if let Some(path) = &a.plot {
         let best = run.result.best.as_ref();
@@ -1430,11 +1421,7 @@ fn cmd_certify_robust(a: CertifyArgs, pm: ParametricModel) -> Result<ExitCode, S
     let opt = RoaOptions {
         degrees: degrees.clone(),
         max_iterations: a.max_iter,
-        level_search: match a.level_search.as_str() {
-            "bisection" => LevelSearch::Bisection,
-            "linear" => LevelSearch::Linear,
-            _ => LevelSearch::for_states(nominal.dim()),
-        },
+        level_search: level_search(&a.level_search, nominal.dim()),
         v_step_backoff: a.v_step_backoff,
         v_param_degree: a.param_degree,
         ..RoaOptions::default()
@@ -1528,12 +1515,7 @@ fn cmd_certify_robust(a: CertifyArgs, pm: ParametricModel) -> Result<ExitCode, S
         points,
     });
     if let Some(path) = &a.report {
-        let json = serde_json::to_string_pretty(&rep).map_err(|e| e.to_string())?;
-        write_atomic(path, json.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
-        let md = path.with_extension("md");
-        write_atomic(&md, markdown(&rep).as_bytes())
-            .map_err(|e| format!("{}: {e}", md.display()))?;
-        eprintln!("report written: {} and {}", path.display(), md.display());
+        write_report(path, &rep)?;
     }
     if let (Some(path), Some(best)) = (&a.plot, run.result.best.as_ref()) {
         // Draw V at the nominal parameters (a common V does not depend on them).
@@ -1581,6 +1563,28 @@ fn cmd_certify_robust(a: CertifyArgs, pm: ParametricModel) -> Result<ExitCode, S
         return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The `--level-search` choice for a model with `n` states.
+fn level_search(choice: &str, n: usize) -> LevelSearch {
+    match choice {
+        "bisection" => LevelSearch::Bisection,
+        "linear" => LevelSearch::Linear,
+        _ => LevelSearch::for_states(n),
+    }
+}
+
+/// Writes a certify report as JSON at `path` and as Markdown beside it (atomically).
+fn write_report(
+    path: &Path,
+    rep: &roaguard_certifier::report::CertifyReport,
+) -> Result<(), String> {
+    let json = serde_json::to_string_pretty(rep).map_err(|e| e.to_string())?;
+    write_atomic(path, json.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
+    let md = path.with_extension("md");
+    write_atomic(&md, markdown(rep).as_bytes()).map_err(|e| format!("{}: {e}", md.display()))?;
+    eprintln!("report written: {} and {}", path.display(), md.display());
+    Ok(())
 }
 
 /// `--inside-box`: the validity box as side constraints (the fingerprint, which covers the
