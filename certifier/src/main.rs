@@ -12,7 +12,9 @@ use roaguard_certifier::plot::{
 };
 use roaguard_certifier::report::{build_report, markdown};
 use roaguard_certifier::roa::union::{rounds_002, rounds_auto, union_rounds};
-use roaguard_certifier::roa::{certify, certify_from, LevelSearch, Problem, RoaOptions};
+use roaguard_certifier::roa::{
+    certify, certify_from, DegreeSeed, LevelSearch, Problem, RoaOptions,
+};
 use roaguard_certifier::verify::verify;
 use roaguard_models::modelfile::to_toml;
 use roaguard_models::sim::{simulate, PolyField, SimOptions};
@@ -280,6 +282,10 @@ struct CertifyArgs {
     /// 1 or 2: a parameter-dependent V, 001 Prog 2).
     #[arg(long, default_value_t = 0)]
     param_degree: u32,
+    /// When a degree starts from the previous degree's V, add `c (z'z)^(d/2)` (`norm:c`, the
+    /// default `norm:1e-4`) or `c V^(d/deg V)` (`power:c`, V's own level sets).
+    #[arg(long, default_value = "norm:1e-4")]
+    degree_seed: String,
     /// Also require the certified set {V <= gamma} to lie inside the model's validity box
     /// (side constraints), so that the whole claim is where the polynomial model holds.
     #[arg(long)]
@@ -1259,7 +1265,10 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         model.name, shape_name, degrees
     );
     let search = level_search(&a.level_search, model.dim());
+    let (degree_seed, degree_step_seed) = parse_degree_seed(&a.degree_seed)?;
     let opt = RoaOptions {
+        degree_seed,
+        degree_step_seed,
         degrees,
         max_iterations: a.max_iter,
         level_search: search,
@@ -1563,6 +1572,21 @@ fn cmd_certify_robust(a: CertifyArgs, pm: ParametricModel) -> Result<ExitCode, S
         return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `--degree-seed norm:c|power:c`.
+fn parse_degree_seed(spec: &str) -> Result<(DegreeSeed, f64), String> {
+    let bad = || format!("--degree-seed '{spec}': expected norm:C or power:C with C > 0");
+    let (kind, c) = spec.split_once(':').ok_or_else(bad)?;
+    let c: f64 = c.parse().map_err(|_| bad())?;
+    if !(c.is_finite() && c > 0.0) {
+        return Err(bad());
+    }
+    match kind {
+        "norm" => Ok((DegreeSeed::Norm, c)),
+        "power" => Ok((DegreeSeed::Power, c)),
+        _ => Err(bad()),
+    }
 }
 
 /// The `--level-search` choice for a model with `n` states.

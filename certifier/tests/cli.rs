@@ -124,6 +124,62 @@ fn bad_input_gets_clear_errors() {
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
+    let out = roaguard()
+        .args(["certify", "gtm-sp-cubic", "--degree-seed", "cube:1"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("norm:C or power:C"));
+    let out = roaguard()
+        .args(["certify", "toy-2d", "--inside-box"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no validity box"));
+}
+
+#[test]
+fn power_seed_starts_the_quartic_from_the_quadratic_level_sets() {
+    // `--degree-seed power:1` starts degree 4 from V + V^2, whose level set is the
+    // quadratic's: the quartic's first certificate is then at least about as large.
+    let dir = scratch("power-seed");
+    let rep = dir.join("r.json");
+    let out = roaguard()
+        .args([
+            "certify",
+            "gtm-sp-cubic",
+            "--degree",
+            "4",
+            "--max-iter",
+            "4",
+        ])
+        .args(["--degree-seed", "power:1", "--report"])
+        .arg(&rep)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&rep).unwrap()).unwrap();
+    let hist = json["history"].as_array().unwrap();
+    let best_quadratic = hist
+        .iter()
+        .filter(|h| h["degree"] == 2)
+        .map(|h| h["beta"].as_f64().unwrap())
+        .fold(0.0, f64::max);
+    let first_quartic = hist
+        .iter()
+        .find(|h| h["degree"] == 4)
+        .map(|h| h["beta"].as_f64().unwrap())
+        .unwrap();
+    assert!(
+        first_quartic >= 0.95 * best_quadratic,
+        "quartic starts at {first_quartic}, the quadratic reached {best_quadratic}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]

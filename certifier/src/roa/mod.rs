@@ -46,6 +46,8 @@ pub struct RoaOptions {
     /// When a degree starts from a lower-degree V, `degree_step_seed * (z'z)^(d/2)` is added
     /// to it (default 1e-4).
     pub degree_step_seed: f64,
+    /// How that top-degree term is formed (default [`DegreeSeed::Norm`]).
+    pub degree_seed: DegreeSeed,
     /// Extra degree of the gamma-step multiplier s2 for V of degree > 2 (see
     /// [`steps::s2_basis`]). `None` (default): 2 for models with at most 2 states, else 0
     /// (the Gram blocks grow too fast with more states).
@@ -74,6 +76,7 @@ impl Default for RoaOptions {
             v_step_backoff: 0.25,
             bisect_rel_tol: 2e-3,
             degree_step_seed: 1e-4,
+            degree_seed: DegreeSeed::Norm,
             s2_extra_degree: None,
             level_search: LevelSearch::Linear,
             v_param_degree: 0,
@@ -442,6 +445,16 @@ pub struct RoaResult {
     pub wall_s: f64,
 }
 
+/// The top-degree term added to a lower-degree V when the next degree starts from it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DegreeSeed {
+    /// `(z'z)^(d/2)`: the same in every direction.
+    Norm,
+    /// `V^(d / deg V)` (for a quadratic V and d = 4, `V^2`): V's own level sets, so that
+    /// `V + c V^2` certifies the same set as V at the level `gamma + c gamma^2`.
+    Power,
+}
+
 /// How the gamma and beta steps search their level once a certificate is known.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LevelSearch {
@@ -713,7 +726,10 @@ fn iterate_degrees(
         // every Gram matrix of this degree can be strictly positive definite; certify it at
         // this degree's multiplier degrees.
         if v_start.degree() < degree {
-            let top = prob.norm_squared(1.0).pow(degree / 2);
+            let top = match opt.degree_seed {
+                DegreeSeed::Norm => prob.norm_squared(1.0).pow(degree / 2),
+                DegreeSeed::Power => v_start.pow(degree / v_start.degree().max(1)),
+            };
             v_start = &v_start + &top.scale(opt.degree_step_seed);
         }
         let Some((gc0, bc0, _, _)) = certify_v(prob, degree, &v_start, None, None, opt, &mut st)
