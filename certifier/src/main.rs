@@ -1427,12 +1427,15 @@ fn cmd_certify_robust(a: CertifyArgs, pm: ParametricModel) -> Result<ExitCode, S
         degrees,
         params.join(", ")
     );
+    let (degree_seed, degree_step_seed) = parse_degree_seed(&a.degree_seed)?;
     let opt = RoaOptions {
         degrees: degrees.clone(),
         max_iterations: a.max_iter,
         level_search: level_search(&a.level_search, nominal.dim()),
         v_step_backoff: a.v_step_backoff,
         v_param_degree: a.param_degree,
+        degree_seed,
+        degree_step_seed,
         ..RoaOptions::default()
     };
     let run = run_certify_from(
