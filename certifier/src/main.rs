@@ -286,6 +286,11 @@ struct CertifyArgs {
     /// default `norm:1e-4`) or `c V^(d/deg V)` (`power:c`, V's own level sets).
     #[arg(long, default_value = "norm:1e-4")]
     degree_seed: String,
+    /// Models with uncertain parameters: write into this folder one monitor certificate per
+    /// `--grid` value (the robust V, re-checked at that value with its trim) and a set file
+    /// scheduled on the parameter, its bands clipped to the parameter's interval.
+    #[arg(long)]
+    out_set: Option<PathBuf>,
     /// Also require the certified set {V <= gamma} to lie inside the model's validity box
     /// (side constraints), so that the whole claim is where the polynomial model holds.
     #[arg(long)]
@@ -1403,9 +1408,12 @@ fn cmd_certify_robust(a: CertifyArgs, pm: ParametricModel) -> Result<ExitCode, S
     }
     if a.out.is_some() {
         return Err(format!(
-            "--out: '{}' has uncertain parameters and its trim moves with them, so its region is not one monitor certificate; write a report (--report) instead",
+            "--out: '{}' has uncertain parameters and its trim moves with them, so its region is not one monitor certificate; --out-set DIR writes one per grid value, scheduled on the parameter",
             a.model
         ));
+    }
+    if a.out_set.is_some() && pm.n_params() != 1 {
+        return Err("--out-set: needs a model with exactly one uncertain parameter (the scheduling variable)".into());
     }
     let mut pm = pm;
     if a.inside_box {
@@ -1476,6 +1484,9 @@ fn cmd_certify_robust(a: CertifyArgs, pm: ParametricModel) -> Result<ExitCode, S
             g
         }
     };
+    if let (Some(dir), Some(best)) = (&a.out_set, run.result.best.as_ref()) {
+        write_robust_set(dir, &pm, best, &shape, &grid, &opt)?;
+    }
     let mut points = Vec::new();
     for theta in grid {
         let fixed = pm.at(&theta);
@@ -1575,6 +1586,91 @@ fn cmd_certify_robust(a: CertifyArgs, pm: ParametricModel) -> Result<ExitCode, S
         return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `certify --out-set`: the robust V at each grid value of the (single) parameter, re-checked
+/// there (positivity, gamma and beta containment, with fresh multipliers, in that value's
+/// own shifted coordinates) and written as a certificate of the model fixed at that value;
+/// then the set file scheduled on the parameter. A value where a re-check fails gets no
+/// certificate, and the set is not written.
+fn write_robust_set(
+    dir: &Path,
+    pm: &ParametricModel,
+    best: &roaguard_certifier::roa::Certified,
+    shape: &[f64],
+    grid: &[Vec<f64>],
+    opt: &RoaOptions,
+) -> Result<(), String> {
+    use roaguard_certifier::roa::{steps, steps::StepStats, Certified};
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+    let n = pm.dim();
+    let param = &pm.params[0];
+    let mut certs = Vec::new();
+    for theta in grid {
+        let fixed = pm.at(theta);
+        let prob = Problem::with_transform(&fixed, &best.problem.t, shape, best.problem.scale)?;
+        let v = roaguard_models::parametric::fix_params(&best.v, n, &pm.normalise(theta));
+        let mut st = StepStats::default();
+        let (g, b) = (best.gamma.gamma, best.beta.beta);
+        let checked = (|| {
+            let positivity = steps::positivity(&prob, &v, opt, &mut st)?;
+            let gamma = steps::gamma_feasible(&prob, best.degree, &v, g, opt, &mut st)?;
+            let shape_z = prob.shape_poly();
+            let beta = steps::beta_feasible(&prob, best.degree, &v, &shape_z, g, b, opt, &mut st)?;
+            Some(Certified {
+                problem: prob.clone(),
+                degree: best.degree,
+                v: v.clone(),
+                gamma,
+                beta,
+                positivity,
+            })
+        })();
+        let Some(c) = checked.filter(|c| c.passes_checks()) else {
+            return Err(format!(
+                "--out-set: the robust V did not pass the re-check at {}={}; no set written",
+                param.name, theta[0]
+            ));
+        };
+        let cert = build_certificate(&fixed, &c)?;
+        let path = dir.join(format!("{}.cert", fixed.name));
+        write_certificate(&path, &cert).map_err(|e| format!("{}: {e}", path.display()))?;
+        eprintln!(
+            "  {} = {}: certificate {}",
+            param.name,
+            theta[0],
+            path.display()
+        );
+        certs.push(std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?);
+    }
+    let values: Vec<f64> = grid.iter().map(|t| t[0]).collect();
+    let mut band = roaguard_certifier::sweep::bands(&values);
+    if let Some(first) = band.first_mut() {
+        first.0 = first.0.max(param.range.lo);
+    }
+    // The last band ends just above the interval's end, so that [lo, hi) contains it.
+    if let Some(last) = band.last_mut() {
+        last.1 = f64::from_bits(last.1.min(param.range.hi).to_bits() + 1);
+    }
+    let entries: Vec<(f64, f64, &[u8])> = band
+        .iter()
+        .zip(&certs)
+        .map(|((lo, hi), c)| (*lo, *hi, c.as_slice()))
+        .collect();
+    let mut buf = vec![0u8; certs.iter().map(|c| c.len() + 20).sum::<usize>() + 64];
+    let len = roaguard_shared::set::encode_set(&entries, &mut buf).map_err(|e| e.to_string())?;
+    let set_path = dir.join(format!("{}.set", pm.nominal.name));
+    write_atomic(&set_path, &buf[..len]).map_err(|e| format!("{}: {e}", set_path.display()))?;
+    eprintln!(
+        "set written: {} ({} certificates scheduled on {} in [{}, {}] {})",
+        set_path.display(),
+        certs.len(),
+        param.name,
+        param.range.lo,
+        param.range.hi,
+        param.unit
+    );
+    Ok(())
 }
 
 /// `--degree-seed norm:c|power:c`.

@@ -453,6 +453,39 @@ fn robust_certify_from_a_model_file_with_uncertain_parameters() {
         let mc = p["beta_mc"].as_f64().unwrap();
         assert!(beta <= mc, "robust {beta} above a Monte Carlo bound {mc}");
     }
+    // --out-set: one certificate per grid value, each proved exactly at its value, and a
+    // set scheduled on theta whose bands cover exactly [0.5, 1.5].
+    let set_dir = dir.join("set");
+    let out = roaguard()
+        .args(["certify"])
+        .arg(&file)
+        .args(["--degree", "2", "--max-iter", "5", "--out-set"])
+        .arg(&set_dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for theta in ["0.5", "1", "1.5"] {
+        let cert = set_dir.join(format!("toy-1d-param[theta={theta}].cert"));
+        let out = roaguard().arg("verify").arg(&cert).output().unwrap();
+        assert!(
+            out.status.success(),
+            "{theta}: {}",
+            String::from_utf8_lossy(&out.stdout)
+        );
+    }
+    let bytes = std::fs::read(set_dir.join("toy-1d-param.set")).unwrap();
+    let bands: Vec<(f64, f64)> = roaguard_shared::set::decode_set(&bytes)
+        .unwrap()
+        .map(|(lo, hi, _)| (lo, hi))
+        .collect();
+    assert_eq!(bands.len(), 3);
+    assert_eq!(bands[0], (0.5, 0.75));
+    assert_eq!(bands[1], (0.75, 1.25));
+    assert!(bands[2].0 == 1.25 && bands[2].1 > 1.5 && bands[2].1 < 1.5 + 1e-12);
     // A robust model's region is not one monitor certificate: --out is refused clearly.
     let out = roaguard()
         .args(["certify"])

@@ -35,10 +35,28 @@ pub fn builtin_parametric(name: &str) -> Option<crate::ParametricModel> {
     }
 }
 
-/// The built-in model `name`, or `None`. The GTM models also take a trim speed,
+/// The built-in model `name`, or `None`. A parametric built-in at fixed parameter values
+/// in its box is `NAME[p=v,...]` (`rcam-sp-xcg[xcg=0.15]`). The GTM models also take a trim speed,
 /// `NAME@SPEED` in the model's speed unit (`gtm-sp-cubic@40` is trimmed at 40 m/s,
 /// `gtm-design@140` at 140 ft/s), for envelope sweeps.
 pub fn builtin(name: &str) -> Option<PolyModel> {
+    // A parametric built-in at fixed parameters: `rcam-sp-xcg[xcg=0.15]`.
+    if let Some((base, rest)) = name.split_once('[') {
+        let pm = builtin_parametric(base)?;
+        let body = rest.strip_suffix(']')?;
+        let mut theta: Vec<f64> = pm.params.iter().map(|p| p.nominal).collect();
+        for item in body.split(',') {
+            let (k, v) = item.split_once('=')?;
+            let i = pm.params.iter().position(|p| p.name == k.trim())?;
+            theta[i] = v.trim().parse().ok().filter(|v: &f64| v.is_finite())?;
+        }
+        let inside = pm
+            .params
+            .iter()
+            .zip(&theta)
+            .all(|(p, t)| (p.range.lo..=p.range.hi).contains(t));
+        return inside.then(|| pm.at(&theta));
+    }
     if let Some((base, speed)) = name.split_once('@') {
         let v: f64 = speed
             .parse()

@@ -89,13 +89,23 @@ impl ParametricModel {
     }
 
     /// The model with the parameters fixed at `theta` (physical units): `f(x, u(theta))` in
-    /// the states only, the trims at `theta`, the name suffixed with the values.
+    /// the states only, the trims (and the validity box) at `theta`, the name suffixed with
+    /// the values (`rcam-sp-xcg[xcg=0.15]`, which [`crate::builtin`] also reads).
     pub fn at(&self, theta: &[f64]) -> PolyModel {
         let n = self.dim();
         let u = self.normalise(theta);
         let mut m = self.nominal.clone();
         m.f = self.f.iter().map(|p| fix_params(p, n, &u)).collect();
-        for (s, t) in m.states.iter_mut().zip(self.trim_at(theta)) {
+        // The trim moves with theta, and the validity box (fitted in shifted coordinates)
+        // moves with it.
+        let trim = self.trim_at(theta);
+        if let Some(b) = m.validity.as_mut() {
+            for ((iv, s), t) in b.iter_mut().zip(&self.nominal.states).zip(&trim) {
+                iv.lo += t - s.trim;
+                iv.hi += t - s.trim;
+            }
+        }
+        for (s, t) in m.states.iter_mut().zip(trim) {
             s.trim = t;
         }
         let vals: Vec<String> = self
