@@ -1462,7 +1462,15 @@ fn cmd_certify_robust(a: CertifyArgs, pm: ParametricModel) -> Result<ExitCode, S
         [p] => {
             let k = a.grid.max(2);
             (0..k)
-                .map(|i| vec![p.range.lo + (p.range.hi - p.range.lo) * i as f64 / (k - 1) as f64])
+                .map(|i| {
+                    // Rounded to 12 digits, so that names like `NAME[xcg=0.23]` read back
+                    // as exactly the value certified.
+                    let v = p.range.lo + (p.range.hi - p.range.lo) * i as f64 / (k - 1) as f64;
+                    let v: f64 = roaguard_models::poly::format_sig(v, 12)
+                        .parse()
+                        .unwrap_or(v);
+                    vec![v.clamp(p.range.lo, p.range.hi)]
+                })
                 .collect()
         }
         ps => {
