@@ -415,6 +415,13 @@ fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
             })
             .collect();
         println!("    eigenvalues: {}", ev.join(", "));
+        for c in &m.side {
+            println!(
+                "    side constraint: {} >= 0 ({})",
+                c.g.to_string_with(&m.state_names(), 6),
+                c.name
+            );
+        }
         println!(
             "    shapes: {}",
             m.shapes
