@@ -32,6 +32,16 @@
 //! key = "beta_lower_N1"
 //! value = 1.76
 //! source = "000 Sec 4.1"
+//!
+//! [[uncertain]]           # optional: certified for every value in range (robust, 001);
+//! name = "k"              # the dynamics use its physical value, and must vanish at the
+//! unit = "1"              # origin (shifted coordinates) for every value
+//! nominal = 1.0
+//! range = [0.5, 1.5]
+//!
+//! [[side]]                # optional: g >= 0 must hold on the certified set (001 Prog 3)
+//! name = "airspeed above 10 m/s"
+//! expr = "V + 80"         # states mean deviations from trim
 //! ```
 //! Errors name the file, the line and the field.
 
