@@ -282,6 +282,10 @@ struct CertifyArgs {
     /// 1 or 2: a parameter-dependent V, 001 Prog 2).
     #[arg(long, default_value_t = 0)]
     param_degree: u32,
+    /// Extra degree of the gamma-step multiplier s2 for V of degree > 2 (default: 2 for
+    /// models with at most 2 states, else 0; larger means bigger SDPs).
+    #[arg(long)]
+    s2_extra: Option<u32>,
     /// When a degree starts from the previous degree's V, add `c (z'z)^(d/2)` (`norm:c`, the
     /// default `norm:1e-4`) or `c V^(d/deg V)` (`power:c`, V's own level sets).
     #[arg(long, default_value = "norm:1e-4")]
@@ -1281,6 +1285,7 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
     let opt = RoaOptions {
         degree_seed,
         degree_step_seed,
+        s2_extra_degree: a.s2_extra,
         degrees,
         max_iterations: a.max_iter,
         level_search: search,
@@ -1451,6 +1456,7 @@ fn cmd_certify_robust(a: CertifyArgs, pm: ParametricModel) -> Result<ExitCode, S
         v_param_degree: a.param_degree,
         degree_seed,
         degree_step_seed,
+        s2_extra_degree: a.s2_extra,
         ..RoaOptions::default()
     };
     let run = run_certify_from(
