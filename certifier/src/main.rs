@@ -721,16 +721,8 @@ fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
         .iter()
         .map(|f| std::fs::read(f).map_err(|e| format!("{}: {e}", f.display())))
         .collect::<Result<_, _>>()?;
-    let band = bands(&speeds);
-    let entries: Vec<(f64, f64, &[u8])> = band
-        .iter()
-        .zip(&certs)
-        .map(|((lo, hi), c)| (*lo, *hi, c.as_slice()))
-        .collect();
-    let mut buf = vec![0u8; certs.iter().map(|c| c.len() + 20).sum::<usize>() + 64];
-    let len = roaguard_shared::set::encode_set(&entries, &mut buf).map_err(|e| e.to_string())?;
     let set_path = a.out_dir.join(format!("{}.set", a.model));
-    write_atomic(&set_path, &buf[..len]).map_err(|e| format!("{}: {e}", set_path.display()))?;
+    let len = write_set(&set_path, &bands(&speeds), &certs)?;
     let mut points = Vec::new();
     for (v, f) in speeds.iter().zip(&files) {
         let c = read_certificate(f)?;
@@ -1404,7 +1396,7 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
 /// `certify` for a model with uncertain parameters (seed 001): one common V certified for
 /// every parameter value of the box, then fixed-parameter runs (and, with `--bound-sims`,
 /// Monte Carlo bounds) on a grid of the box beside it.
-fn cmd_certify_robust(a: CertifyArgs, pm: ParametricModel) -> Result<ExitCode, String> {
+fn cmd_certify_robust(a: CertifyArgs, mut pm: ParametricModel) -> Result<ExitCode, String> {
     use roaguard_certifier::report::{ParameterPoint, RobustSection};
     for (flag, given) in [
         ("--start", a.start.is_some()),
@@ -1427,11 +1419,9 @@ fn cmd_certify_robust(a: CertifyArgs, pm: ParametricModel) -> Result<ExitCode, S
     if a.out_set.is_some() && pm.n_params() != 1 {
         return Err("--out-set: needs a model with exactly one uncertain parameter (the scheduling variable)".into());
     }
-    let mut pm = pm;
     if a.inside_box {
         add_box_constraints(&mut pm.nominal)?;
     }
-    let pm = pm;
     let nominal = pm.nominal.clone();
     let (shape_name, shape) = resolve_shape(&nominal, a.shape.as_deref())?;
     let degrees = degrees_up_to(a.degree)?;
@@ -1622,7 +1612,7 @@ fn write_robust_set(
     grid: &[Vec<f64>],
     opt: &RoaOptions,
 ) -> Result<(), String> {
-    use roaguard_certifier::roa::{steps, steps::StepStats, Certified};
+    use roaguard_certifier::roa::{certify_at, steps::StepStats};
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
     let n = pm.dim();
     let param = &pm.params[0];
@@ -1633,20 +1623,7 @@ fn write_robust_set(
         let v = roaguard_models::parametric::fix_params(&best.v, n, &pm.normalise(theta));
         let mut st = StepStats::default();
         let (g, b) = (best.gamma.gamma, best.beta.beta);
-        let checked = (|| {
-            let positivity = steps::positivity(&prob, &v, opt, &mut st)?;
-            let gamma = steps::gamma_feasible(&prob, best.degree, &v, g, opt, &mut st)?;
-            let shape_z = prob.shape_poly();
-            let beta = steps::beta_feasible(&prob, best.degree, &v, &shape_z, g, b, opt, &mut st)?;
-            Some(Certified {
-                problem: prob.clone(),
-                degree: best.degree,
-                v: v.clone(),
-                gamma,
-                beta,
-                positivity,
-            })
-        })();
+        let checked = certify_at(&prob, best.degree, &v, g, b, opt, &mut st);
         let Some(c) = checked.filter(|c| c.passes_checks()) else {
             return Err(format!(
                 "--out-set: the robust V did not pass the re-check at {}={}; no set written",
@@ -1673,15 +1650,8 @@ fn write_robust_set(
     if let Some(last) = band.last_mut() {
         last.1 = f64::from_bits(last.1.min(param.range.hi).to_bits() + 1);
     }
-    let entries: Vec<(f64, f64, &[u8])> = band
-        .iter()
-        .zip(&certs)
-        .map(|((lo, hi), c)| (*lo, *hi, c.as_slice()))
-        .collect();
-    let mut buf = vec![0u8; certs.iter().map(|c| c.len() + 20).sum::<usize>() + 64];
-    let len = roaguard_shared::set::encode_set(&entries, &mut buf).map_err(|e| e.to_string())?;
     let set_path = dir.join(format!("{}.set", pm.nominal.name));
-    write_atomic(&set_path, &buf[..len]).map_err(|e| format!("{}: {e}", set_path.display()))?;
+    write_set(&set_path, &band, &certs)?;
     eprintln!(
         "set written: {} ({} certificates scheduled on {} in [{}, {}] {})",
         set_path.display(),
@@ -1692,6 +1662,20 @@ fn write_robust_set(
         param.unit
     );
     Ok(())
+}
+
+/// Writes a certificate set file: `certs[i]` scheduled on the band `bands[i]` (atomically).
+/// Returns its size in bytes.
+fn write_set(path: &Path, bands: &[(f64, f64)], certs: &[Vec<u8>]) -> Result<usize, String> {
+    let entries: Vec<(f64, f64, &[u8])> = bands
+        .iter()
+        .zip(certs)
+        .map(|((lo, hi), c)| (*lo, *hi, c.as_slice()))
+        .collect();
+    let mut buf = vec![0u8; certs.iter().map(|c| c.len() + 20).sum::<usize>() + 64];
+    let len = roaguard_shared::set::encode_set(&entries, &mut buf).map_err(|e| e.to_string())?;
+    write_atomic(path, &buf[..len]).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(len)
 }
 
 /// `--degree-seed norm:c|power:c`.

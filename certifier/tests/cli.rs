@@ -13,6 +13,20 @@ fn scratch(name: &str) -> std::path::PathBuf {
     dir
 }
 
+/// Fails the test with the command's standard error unless it succeeded.
+fn assert_success(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A JSON file written by a command.
+fn read_json(path: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
 /// The committed quartic short-period certificate.
 fn sp_quartic_fixture() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -157,13 +171,8 @@ fn power_seed_starts_the_quartic_from_the_quadratic_level_sets() {
         .arg(&rep)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&rep).unwrap()).unwrap();
+    assert_success(&out);
+    let json = read_json(&rep);
     let hist = json["history"].as_array().unwrap();
     let best_quadratic = hist
         .iter()
@@ -201,11 +210,7 @@ fn export_then_certify_from_file_and_simulate() {
         .arg(&csv)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     let text = std::fs::read_to_string(&csv).unwrap();
     assert!(text.starts_with("t,alpha [rad],q [rad/s]"));
     assert!(text.lines().count() > 10);
@@ -230,11 +235,7 @@ fn bound_verify_and_plot_a_committed_certificate() {
         .arg(&bound)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     let j: serde_json::Value = serde_json::from_slice(&std::fs::read(&bound).unwrap()).unwrap();
     assert!(j["beta_mc"].as_f64().unwrap() > 1.7617);
     assert_eq!(j["x_div_physical"].as_array().unwrap().len(), 2);
@@ -267,11 +268,7 @@ fn bound_verify_and_plot_a_committed_certificate() {
         .arg(&svg)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     let text = std::fs::read_to_string(&svg).unwrap();
     assert!(text.contains("divergent initial condition") && text.contains("upper bound"));
     // A bound for another model is refused with the file named.
@@ -308,11 +305,7 @@ fn sweep_in_two_shards_assembles_a_certificate_set() {
             .args(extra)
             .output()
             .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert_success(&out);
         String::from_utf8_lossy(&out.stderr).to_string() + &String::from_utf8_lossy(&out.stdout)
     };
     let first = run(&["--shard", "1/2"]);
@@ -413,11 +406,7 @@ fn robust_certify_from_a_model_file_with_uncertain_parameters() {
         .arg(&file)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     let text = std::fs::read_to_string(&file).unwrap();
     assert!(text.contains("[[uncertain]]"), "{text}");
     let rep = dir.join("toy.json");
@@ -436,13 +425,8 @@ fn robust_certify_from_a_model_file_with_uncertain_parameters() {
         .arg(&rep)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&rep).unwrap()).unwrap();
+    assert_success(&out);
+    let json = read_json(&rep);
     let beta = json["beta"].as_f64().unwrap();
     assert!((0.64..=2.0 / 3.0).contains(&beta), "{beta}");
     assert_eq!(json["verified"], true);
@@ -463,11 +447,7 @@ fn robust_certify_from_a_model_file_with_uncertain_parameters() {
         .arg(&set_dir)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_success(&out);
     for theta in ["0.5", "1", "1.5"] {
         let cert = set_dir.join(format!("toy-1d-param[theta={theta}].cert"));
         let out = roaguard().arg("verify").arg(&cert).output().unwrap();

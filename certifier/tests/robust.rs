@@ -4,16 +4,21 @@
 use roaguard_certifier::roa::{certify, Problem, RoaOptions};
 use roaguard_models::parametric::toy_cubic;
 
+/// Options for a quadratic V and at most `iterations` V-s iterations.
+fn quadratic(iterations: usize) -> RoaOptions {
+    RoaOptions {
+        degrees: vec![2],
+        max_iterations: iterations,
+        ..RoaOptions::default()
+    }
+}
+
 #[test]
 fn common_v_reaches_the_exact_robust_region_and_no_further() {
     // x' = -x + theta x^3, theta in [0.5, 1.5]: the region certified for every theta is
     // x^2 < 1/1.5 (the worst case theta = 1.5); at the nominal theta = 1 it is x^2 < 1.
     let model = toy_cubic();
-    let opt = RoaOptions {
-        degrees: vec![2],
-        max_iterations: 5,
-        ..RoaOptions::default()
-    };
+    let opt = quadratic(5);
     let robust = Problem::parametric(&model, &[1.0]).unwrap();
     assert_eq!((robust.n, robust.n_params), (1, 1));
     let r = certify(&robust, &opt, |_, _| {});
@@ -37,10 +42,8 @@ fn parameter_dependent_v_is_sound_on_the_exact_model() {
     // theta still cannot exceed the worst case x^2 < 2/3.
     let model = toy_cubic();
     let opt = RoaOptions {
-        degrees: vec![2],
-        max_iterations: 5,
         v_param_degree: 1,
-        ..RoaOptions::default()
+        ..quadratic(5)
     };
     let prob = Problem::parametric(&model, &[1.0]).unwrap();
     let r = certify(&prob, &opt, |_, _| {});
@@ -59,11 +62,7 @@ fn rcam_cg_robust_region_converges_at_both_ends_of_the_cg_interval() {
     // 001 Sec III.B on our RCAM model: one V for X_cg in [0.15, 0.31] cbar, spherical shape.
     let model = roaguard_models::rcam::short_period_xcg();
     let shape = model.nominal.shape("sphere").unwrap().matrix.clone();
-    let opt = RoaOptions {
-        degrees: vec![2],
-        max_iterations: 3,
-        ..RoaOptions::default()
-    };
+    let opt = quadratic(3);
     let prob = Problem::parametric(&model, &shape).unwrap();
     let best = certify(&prob, &opt, |_, _| {})
         .best
@@ -108,11 +107,7 @@ fn side_constraint_keeps_the_region_where_the_denominator_is_positive() {
     // must stay where x + 2 >= 0.05. The multiplied field x' = -x alone is globally stable;
     // the side constraint is what limits the ball, exactly to x^2 <= 1.95^2.
     let model = roaguard_models::builtin("toy-1d-rational").unwrap();
-    let opt = RoaOptions {
-        degrees: vec![2],
-        max_iterations: 5,
-        ..RoaOptions::default()
-    };
+    let opt = quadratic(5);
     let best = certify(&Problem::new(&model, &[1.0]).unwrap(), &opt, |_, _| {})
         .best
         .expect("certificate");
@@ -142,11 +137,7 @@ fn inside_box_keeps_the_invariant_set_in_the_validity_box() {
     model.side = model.box_side_constraints();
     assert_eq!(model.side.len(), n);
     let shape = model.shape("sphere").unwrap().matrix.clone();
-    let opt = RoaOptions {
-        degrees: vec![2],
-        max_iterations: 3,
-        ..RoaOptions::default()
-    };
+    let opt = quadratic(3);
     let best = certify(&Problem::new(&model, &shape).unwrap(), &opt, |_, _| {})
         .best
         .expect("certificate");

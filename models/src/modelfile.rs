@@ -575,24 +575,22 @@ fn parse_toml(
 
 /// Reads a model file with uncertain parameters from disk; `Ok(None)` when it declares none.
 pub fn read_parametric_file(path: &Path) -> Result<Option<ParametricModel>, ModelFileError> {
-    let text = std::fs::read_to_string(path).map_err(|e| ModelFileError {
+    from_toml_parametric(&read_text(path)?, &path.display().to_string())
+}
+
+/// A model file's text, or an error naming the file.
+fn read_text(path: &Path) -> Result<String, ModelFileError> {
+    std::fs::read_to_string(path).map_err(|e| ModelFileError {
         file: path.display().to_string(),
         line: None,
         field: "(file)".into(),
         message: format!("cannot read: {e}"),
-    })?;
-    from_toml_parametric(&text, &path.display().to_string())
+    })
 }
 
 /// Reads a model file from disk.
 pub fn read_model_file(path: &Path) -> Result<PolyModel, ModelFileError> {
-    let text = std::fs::read_to_string(path).map_err(|e| ModelFileError {
-        file: path.display().to_string(),
-        line: None,
-        field: "(file)".into(),
-        message: format!("cannot read: {e}"),
-    })?;
-    from_toml(&text, &path.display().to_string())
+    from_toml(&read_text(path)?, &path.display().to_string())
 }
 
 #[cfg(test)]

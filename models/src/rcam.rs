@@ -401,7 +401,12 @@ fn build(
         }
     }
     let qdot = fit(&samples, &targets[0], nv, n);
-    let vdot = fit(&samples, &targets[1], nv, n);
+    // The short-period model holds the airspeed: its Vdot is not fitted (not a state).
+    let vdot = if hold {
+        Poly::zero(nv)
+    } else {
+        fit(&samples, &targets[1], nv, n)
+    };
     let alphadot = fit(&samples, &targets[2], nv, n);
     // Exact linear parts, in the order of idx.
     let var = |i: usize| {

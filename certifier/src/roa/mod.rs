@@ -912,25 +912,35 @@ fn normalize(prob: &Problem, cur: &mut Certified, opt: &RoaOptions, st: &mut Ste
         return;
     }
     let v = cur.v.scale(1.0 / g);
-    let Some(pos) = steps::positivity(prob, &v, opt, st) else {
-        return;
-    };
-    let Some(gc) = steps::gamma_feasible(prob, cur.degree, &v, 1.0, opt, st) else {
-        return;
-    };
+    if let Some(c) = certify_at(prob, cur.degree, &v, 1.0, cur.beta.beta, opt, st) {
+        *cur = c;
+    }
+}
+
+/// Certifies a given V at given levels, with fresh multipliers: positivity, the gamma
+/// containment at `gamma` and the beta containment of `p = z'z` at `beta` (in `prob`'s
+/// scaled units), each checked after its solve. `None` if any step fails.
+pub fn certify_at(
+    prob: &Problem,
+    degree: u32,
+    v: &Poly,
+    gamma: f64,
+    beta: f64,
+    opt: &RoaOptions,
+    st: &mut StepStats,
+) -> Option<Certified> {
+    let positivity = steps::positivity(prob, v, opt, st)?;
+    let gc = steps::gamma_feasible(prob, degree, v, gamma, opt, st)?;
     let shape = prob.shape_poly();
-    let Some(bc) = steps::beta_feasible(prob, cur.degree, &v, &shape, 1.0, cur.beta.beta, opt, st)
-    else {
-        return;
-    };
-    *cur = Certified {
+    let bc = steps::beta_feasible(prob, degree, v, &shape, gamma, beta, opt, st)?;
+    Some(Certified {
         problem: prob.clone(),
-        degree: cur.degree,
-        v,
+        degree,
+        v: v.clone(),
         gamma: gc,
         beta: bc,
-        positivity: pos,
-    };
+        positivity,
+    })
 }
 
 fn accumulate(total: &mut StepStats, s: &StepStats) {

@@ -154,8 +154,8 @@ fn program(prob: &Problem) -> SosProgram {
 /// Requires `h >= 0` for every parameter in the box: `h - sum_k s_k (1 - u_k^2)` SOS, with a
 /// fresh SOS multiplier `s_k` per parameter whose degree matches `h` (none when `h` does not
 /// involve the parameters). `vanishing`: `h` vanishes to second order at `z = 0` for every
-/// `u`, so the `s_k` must vanish there too. Returns the constraint and the multipliers'
-/// Gram blocks, for [`box_terms`].
+/// `u`, so the `s_k` must vanish there too. The result checks itself after the solve
+/// ([`OnBox::check`]).
 fn require_on_box(
     prob: &Problem,
     prog: &mut SosProgram,
@@ -164,7 +164,7 @@ fn require_on_box(
     margin: Margin,
     vanishing: bool,
     opt: &RoaOptions,
-) -> (usize, Vec<usize>) {
+) -> OnBox {
     let support = h.support();
     let uses_params = support
         .iter()
@@ -185,16 +185,29 @@ fn require_on_box(
             grams.push(g);
         }
     }
-    (prog.require_sos(name, h, margin), grams)
+    OnBox {
+        constraint: prog.require_sos(name, h, margin),
+        box_grams: grams,
+    }
 }
 
-/// `sum_k s_k (1 - u_k^2)` with the solved (PSD-projected) multipliers of [`require_on_box`].
-fn box_terms(prob: &Problem, prog: &SosProgram, grams: &[usize], y: &[f64]) -> Poly {
-    let mut acc = Poly::zero(prob.nvars());
-    for (g, hk) in grams.iter().zip(prob.parameter_box()) {
-        acc = &acc + &(&multiplier(prog, *g, y) * &hk);
+/// An SOS constraint required on the parameter box ([`require_on_box`]): the constraint and
+/// the Gram blocks of its box multipliers (none on a problem without parameters).
+struct OnBox {
+    constraint: usize,
+    box_grams: Vec<usize>,
+}
+
+impl OnBox {
+    /// The post-solve check against the numeric polynomial `p` (the condition without its
+    /// box terms): `p - sum_k s_k (1 - u_k^2)` with the solved, PSD-projected `s_k`.
+    fn check(&self, prob: &Problem, prog: &SosProgram, p: &Poly, y: &[f64]) -> ConstraintMargin {
+        let mut q = p.clone();
+        for (g, hk) in self.box_grams.iter().zip(prob.parameter_box()) {
+            q = &q - &(&multiplier(prog, *g, y) * &hk);
+        }
+        check_constraint(prog, self.constraint, &q, y)
     }
-    acc
 }
 
 /// Monomial basis of the beta-step multiplier s1: degrees 0..=(deg V - 2)/2.
@@ -255,7 +268,7 @@ pub fn gamma_feasible(
     let (s2, g2) = prog.new_sos_poly(basis, Margin::Fixed(opt.gram_margin));
     let v_minus_g = v.add_const(-gamma);
     let h = s2.mul_poly(&v_minus_g).sub(&AffPoly::from_poly(&vdot_l2));
-    let (c, boxg) = require_on_box(
+    let con = require_on_box(
         prob,
         &mut prog,
         "gamma containment",
@@ -272,8 +285,7 @@ pub fn gamma_feasible(
     }
     let y = out.solution()?;
     let s2n = multiplier(&prog, g2, y);
-    let hn = &(&(&s2n * &v_minus_g) - &vdot_l2) - &box_terms(prob, &prog, &boxg, y);
-    let margin = check_constraint(&prog, c, &hn, y);
+    let margin = con.check(prob, &prog, &(&(&s2n * &v_minus_g) - &vdot_l2), y);
     let side: Vec<SideCert> = prob
         .side
         .iter()
@@ -316,7 +328,7 @@ pub fn beta_feasible(
     let g_minus_v = (-v).add_const(gamma);
     let p_minus_b = p.add_const(-beta);
     let h = AffPoly::from_poly(&g_minus_v).add(&s1.mul_poly(&p_minus_b));
-    let (c, boxg) = require_on_box(
+    let con = require_on_box(
         prob,
         &mut prog,
         "beta containment",
@@ -329,8 +341,7 @@ pub fn beta_feasible(
     stats.record(&out, secs, max_gram(&prog));
     let y = out.solution()?;
     let s1n = multiplier(&prog, g1, y);
-    let hn = &(&g_minus_v + &(&s1n * &p_minus_b)) - &box_terms(prob, &prog, &boxg, y);
-    let margin = check_constraint(&prog, c, &hn, y);
+    let margin = con.check(prob, &prog, &(&g_minus_v + &(&s1n * &p_minus_b)), y);
     margin.passes().then_some(BetaCert {
         beta,
         gamma,
@@ -413,7 +424,7 @@ pub fn positivity(
 ) -> Option<ConstraintMargin> {
     let mut prog = program(prob);
     let p = v - &prob.norm_squared(opt.eps_l1);
-    let (c, boxg) = require_on_box(
+    let con = require_on_box(
         prob,
         &mut prog,
         "positivity",
@@ -425,7 +436,7 @@ pub fn positivity(
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
     let y = out.solution()?;
-    let m = check_constraint(&prog, c, &(&p - &box_terms(prob, &prog, &boxg, y)), y);
+    let m = con.check(prob, &prog, &p, y);
     m.passes().then_some(m)
 }
 
@@ -551,10 +562,7 @@ pub fn v_step(
     let vn = v.eval_decision(y);
     // Check all three with the numeric V (and the numeric parameter-box multipliers) before
     // accepting it.
-    let check = |k: usize, p: &Poly| {
-        let (con, boxg) = &cons[k];
-        check_constraint(&prog, *con, &(p - &box_terms(prob, &prog, boxg, y)), y)
-    };
+    let check = |k: usize, p: &Poly| cons[k].check(prob, &prog, p, y);
     let p1 = &vn - &prob.norm_squared(opt.eps_l1);
     let p2 = &(&(&(&vn * s2) - &s2.scale(gamma)) - &vn.lie_derivative(&prob.f))
         - &prob.norm_squared(opt.eps_l2);
@@ -608,13 +616,7 @@ fn v_step_program(
     gc: &GammaCert,
     opt: &RoaOptions,
     fixed_beta: Option<f64>,
-) -> (
-    SosProgram,
-    AffPoly,
-    usize,
-    Option<usize>,
-    Vec<(usize, Vec<usize>)>,
-) {
+) -> (SosProgram, AffPoly, usize, Option<usize>, Vec<OnBox>) {
     let (s2, gamma) = (&gc.s2, gc.gamma);
     let mut prog = program(prob);
     let v = prog.new_free_poly(&v_basis(prob, degree, opt));
@@ -675,7 +677,10 @@ fn v_step_program(
     // g - s (gamma - V) in SOS, for each side constraint, with its multiplier held
     for (g, sc) in prob.side.iter().zip(&gc.side) {
         let h4 = AffPoly::from_poly(&(g - &sc.s.scale(gamma))).add(&v.mul_poly(&sc.s));
-        cons.push((prog.require_sos("side constraint", h4, margin), Vec::new()));
+        cons.push(OnBox {
+            constraint: prog.require_sos("side constraint", h4, margin),
+            box_grams: Vec::new(),
+        });
     }
     if fixed_beta.is_none() {
         prog.minimize(AffExpr::var(beta, -1.0));
