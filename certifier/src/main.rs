@@ -15,6 +15,7 @@ use roaguard_certifier::roa::union::{rounds_002, rounds_auto, union_rounds};
 use roaguard_certifier::roa::{
     certify, certify_from, DegreeSeed, LevelSearch, Problem, RoaOptions,
 };
+use roaguard_certifier::sos::SolverSettings;
 use roaguard_certifier::verify::verify;
 use roaguard_models::modelfile::to_toml;
 use roaguard_models::sim::{simulate, PolyField, SimOptions};
@@ -286,6 +287,10 @@ struct CertifyArgs {
     /// models with at most 2 states, else 0; larger means bigger SDPs).
     #[arg(long)]
     s2_extra: Option<u32>,
+    /// Interior-point iteration limit of each SDP solve (a solve that reaches it is a failed
+    /// step).
+    #[arg(long, default_value_t = SolverSettings::default().max_iter)]
+    solver_max_iter: u32,
     /// When a degree starts from the previous degree's V, add `c (z'z)^(d/2)` (`norm:c`, the
     /// default `norm:1e-4`) or `c V^(d/deg V)` (`power:c`, V's own level sets).
     #[arg(long, default_value = "norm:1e-4")]
@@ -1278,6 +1283,10 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         degree_seed,
         degree_step_seed,
         s2_extra_degree: a.s2_extra,
+        solver: SolverSettings {
+            max_iter: a.solver_max_iter,
+            ..SolverSettings::default()
+        },
         degrees,
         max_iterations: a.max_iter,
         level_search: search,
@@ -1447,6 +1456,10 @@ fn cmd_certify_robust(a: CertifyArgs, mut pm: ParametricModel) -> Result<ExitCod
         degree_seed,
         degree_step_seed,
         s2_extra_degree: a.s2_extra,
+        solver: SolverSettings {
+            max_iter: a.solver_max_iter,
+            ..SolverSettings::default()
+        },
         ..RoaOptions::default()
     };
     let run = run_certify_from(

@@ -779,7 +779,7 @@ fn iterate_degrees(
             // The V step proves (gamma, s2) and (beta, s1) still work for the new V: they
             // are the lower ends of the next searches.
             let known_g = GammaCert {
-                gamma: cur.gamma.gamma,
+                gamma: vs.gamma,
                 s2: cur.gamma.s2.clone(),
                 margin: vs.gamma_margin,
                 side: cur
@@ -795,7 +795,7 @@ fn iterate_degrees(
             };
             let known_b = BetaCert {
                 beta: vs.beta,
-                gamma: cur.gamma.gamma,
+                gamma: vs.gamma,
                 s1: cur.beta.s1.clone(),
                 margin: vs.beta_margins[0],
             };

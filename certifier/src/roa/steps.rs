@@ -504,6 +504,8 @@ pub struct Containment<'a> {
 pub struct VStep {
     /// The new V.
     pub v: Poly,
+    /// The level of the new V that the old multipliers prove (a decision of the V step).
+    pub gamma: f64,
     /// The beta it certifies with the old s1 (the common factor for several containments).
     pub beta: f64,
     /// Check of `V - l1 in SOS`.
@@ -516,9 +518,11 @@ pub struct VStep {
     pub beta_margins: Vec<ConstraintMargin>,
 }
 
-/// The V step: with the multipliers `s1` (of each containment), `s2` and the level `gamma`
-/// held, find a new V (degree `degree`, no constant or linear part) that **maximises beta**
-/// subject to all the SOS conditions. Two SDPs: the first finds the largest beta*, the
+/// The V step: with the multipliers `s1` (of each containment) and `s2` held, find a new V
+/// (degree `degree`, no constant or linear part) **and its level gamma** that maximise beta
+/// subject to all the SOS conditions. The level must be free: with it held, a quadratic V
+/// (constant s1 = c) cannot move beta past `gamma / c`, which is the old beta, and the
+/// step would only re-centre V. Two SDPs: the first finds the largest beta*, the
 /// second fixes beta between the previous beta and beta* and maximises the common Gram
 /// margin `t` (`Q >= t I` for every Gram matrix, `t <= 1`), so that the new V is strictly
 /// inside every constraint and passes the post-solve check. Returns the new V and its beta.
@@ -533,9 +537,9 @@ pub fn v_step(
     stats: &mut StepStats,
 ) -> Option<VStep> {
     let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
-    let (s2, gamma) = (&gc.s2, gc.gamma);
+    let s2 = &gc.s2;
     // Phase 1: beta* with plain PSD Gram matrices.
-    let (prog, v, beta, _, cons) = v_step_program(prob, degree, contain, gc, opt, None);
+    let (prog, v, beta, _, _, cons) = v_step_program(prob, degree, contain, gc, opt, None);
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
     if debug && out.solution().is_none() {
@@ -552,7 +556,7 @@ pub fn v_step(
     } else {
         beta_prev
     };
-    let (prog, v, _, t, cons) = v_step_program(prob, degree, contain, gc, opt, Some(b));
+    let (prog, v, _, gamma_var, t, cons) = v_step_program(prob, degree, contain, gc, opt, Some(b));
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
     if debug && out.solution().is_none() {
@@ -560,6 +564,10 @@ pub fn v_step(
     }
     let y = out.solution()?;
     let vn = v.eval_decision(y);
+    let gamma = y[gamma_var];
+    if !(gamma.is_finite() && gamma > 0.0) {
+        return None;
+    }
     // Check all three with the numeric V (and the numeric parameter-box multipliers) before
     // accepting it.
     let check = |k: usize, p: &Poly| cons[k].check(prob, &prog, p, y);
@@ -598,6 +606,7 @@ pub fn v_step(
     }
     (ok && b.is_finite() && b > 0.0).then_some(VStep {
         v: vn,
+        gamma,
         beta: b,
         positivity: m1,
         gamma_margin: m2,
@@ -606,8 +615,11 @@ pub fn v_step(
     })
 }
 
-/// Builds the V-step program. With `fixed_beta = None` beta is a decision variable to
-/// maximise; with `Some(b)` beta is fixed and the common Gram margin `t` is maximised.
+/// Builds the V-step program; returns it with V, the decision variables beta, gamma and the
+/// margin `t` (when maximised), and the constraints. With `fixed_beta = None` beta is a
+/// decision variable to maximise; with `Some(b)` beta is fixed and the common Gram margin
+/// `t` is maximised. Gamma is free in both, at most `V_STEP_GAMMA_GROWTH` times the old one
+/// (a guard against an unbounded step; V is renormalised afterwards).
 #[allow(clippy::type_complexity)]
 fn v_step_program(
     prob: &Problem,
@@ -616,11 +628,15 @@ fn v_step_program(
     gc: &GammaCert,
     opt: &RoaOptions,
     fixed_beta: Option<f64>,
-) -> (SosProgram, AffPoly, usize, Option<usize>, Vec<OnBox>) {
-    let (s2, gamma) = (&gc.s2, gc.gamma);
+) -> (SosProgram, AffPoly, usize, usize, Option<usize>, Vec<OnBox>) {
+    let s2 = &gc.s2;
     let mut prog = program(prob);
     let v = prog.new_free_poly(&v_basis(prob, degree, opt));
     let beta = prog.new_scalar();
+    let gamma = prog.new_scalar();
+    let mut cap = AffExpr::var(gamma, -1.0);
+    cap.constant = V_STEP_GAMMA_GROWTH * gc.gamma;
+    prog.require_nonnegative(cap);
     let (margin, t) = match fixed_beta {
         None => (Margin::Fixed(opt.gram_margin), None),
         Some(b) => {
@@ -649,18 +665,19 @@ fn v_step_program(
     );
     // (V - gamma) s2 - Vdot - l2 in SOS (on the parameter box)
     let vdot = v.lie_derivative(&prob.f);
-    let h2 = v
+    let mut h2 = v
         .mul_poly(s2)
-        .sub(&AffPoly::from_poly(&s2.scale(gamma)))
         .sub(&vdot)
         .sub(&AffPoly::from_poly(&prob.norm_squared(opt.eps_l2)));
+    for (m, k) in s2.terms() {
+        h2.add_term(m, &AffExpr::var(gamma, -k), 1.0);
+    }
     let c2 = require_on_box(prob, &mut prog, "gamma containment", h2, margin, true, opt);
     // (gamma - V) + (p - beta scale) s1 in SOS, for each containment
     let mut cons = vec![c1, c2];
     for c in contain {
-        let mut h3 = v
-            .scale(-1.0)
-            .add(&AffPoly::from_poly(&(c.s1 * c.p).add_const(gamma)));
+        let mut h3 = v.scale(-1.0).add(&AffPoly::from_poly(&(c.s1 * c.p)));
+        h3.add_term(Mono::ONE, &AffExpr::var(gamma, 1.0), 1.0);
         for (m, k) in c.s1.terms() {
             h3.add_term(m, &AffExpr::var(beta, -k * c.scale), 1.0);
         }
@@ -676,7 +693,10 @@ fn v_step_program(
     }
     // g - s (gamma - V) in SOS, for each side constraint, with its multiplier held
     for (g, sc) in prob.side.iter().zip(&gc.side) {
-        let h4 = AffPoly::from_poly(&(g - &sc.s.scale(gamma))).add(&v.mul_poly(&sc.s));
+        let mut h4 = AffPoly::from_poly(g).add(&v.mul_poly(&sc.s));
+        for (m, k) in sc.s.terms() {
+            h4.add_term(m, &AffExpr::var(gamma, -k), 1.0);
+        }
         cons.push(OnBox {
             constraint: prog.require_sos("side constraint", h4, margin),
             box_grams: Vec::new(),
@@ -685,8 +705,11 @@ fn v_step_program(
     if fixed_beta.is_none() {
         prog.minimize(AffExpr::var(beta, -1.0));
     }
-    (prog, v, beta, t, cons)
+    (prog, v, beta, gamma, t, cons)
 }
+
+/// See [`v_step_program`].
+const V_STEP_GAMMA_GROWTH: f64 = 100.0;
 
 /// Maximises a level by bisection. `feasible(level)` returns a certificate or `None`.
 /// Starts from a known feasible `(lo, cert)` when given (and searches upward from it), else

@@ -195,7 +195,7 @@ pub fn union_rounds(
                 break;
             };
             iterations += 1;
-            v = vs.v.scale(1.0 / gc.gamma);
+            v = vs.v.scale(1.0 / vs.gamma);
             sums.push(betas.iter().sum());
             if sums.len() > opt.stall_window {
                 let old = sums[sums.len() - 1 - opt.stall_window];
