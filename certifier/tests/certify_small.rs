@@ -194,3 +194,41 @@ fn union_rounds_keep_every_shape_inside_the_certified_set() {
         "only {tested} points sampled inside the shapes"
     );
 }
+
+/// At degree 2 the beta multiplier s1 is a constant c and the beta constraint's constant term
+/// is `gamma - c beta`, so a V step that held gamma could not move beta past `gamma / c`
+/// (the old beta). The V step frees gamma: one V step from the linear start must raise the
+/// beta its held multipliers prove, by far more than the bisection tolerance, and every
+/// condition of the new V must pass its check.
+#[test]
+fn degree_two_v_step_raises_beta() {
+    let (_, _, r) = run(vec![2], 0);
+    let start = r.best.as_ref().expect("linear start certified");
+    let prob = &start.problem;
+    let shape = prob.shape_poly();
+    let contain = [steps::Containment {
+        p: &shape,
+        s1: &start.beta.s1,
+        scale: 1.0,
+    }];
+    let mut st = steps::StepStats::default();
+    let opt = RoaOptions::default();
+    let vs = steps::v_step(
+        prob,
+        2,
+        &contain,
+        &start.gamma,
+        start.beta.beta,
+        &opt,
+        &mut st,
+    )
+    .expect("V step solved and checked");
+    assert!(
+        vs.beta > 1.05 * start.beta.beta,
+        "V step beta {} from {}",
+        vs.beta,
+        start.beta.beta
+    );
+    assert!(vs.positivity.passes() && vs.gamma_margin.passes());
+    assert!(vs.beta_margins.iter().all(|m| m.passes()));
+}
