@@ -501,13 +501,18 @@ fn linear_step<T>(
 }
 
 /// Gamma step then beta step for a fixed V, starting from known certificates when given
-/// (their levels are then lower bounds of the search), else by bisection.
+/// (their levels are then lower bounds of the search), else by bisection. `gamma_hint`
+/// (without `known_g`): a level expected to be just below the optimum, for example that of
+/// the lower-degree V a new degree starts from. It is tried first, and when it certifies
+/// the search only steps up from it, which saves half the SDPs of a blind bracket.
+#[allow(clippy::too_many_arguments)]
 fn certify_v(
     prob: &Problem,
     degree: u32,
     v: &Poly,
     known_g: Option<GammaCert>,
     known_b: Option<BetaCert>,
+    gamma_hint: Option<f64>,
     opt: &RoaOptions,
     st: &mut StepStats,
 ) -> Option<(GammaCert, BetaCert, f64, f64)> {
@@ -523,16 +528,20 @@ fn certify_v(
         (known, _) => {
             // Re-solve at the known level first: the alternation needs *fresh* multipliers
             // for the new V (the old ones only prove the level); the old one is the fallback.
-            let known = known.map(|c| {
-                (
+            let known = match (known, gamma_hint) {
+                (Some(c), _) => Some((
                     c.gamma,
                     steps::gamma_feasible(prob, degree, v, c.gamma, opt, st).unwrap_or(c),
-                )
-            });
+                )),
+                (None, Some(h)) => {
+                    steps::gamma_feasible(prob, degree, v, h, opt, st).map(|c| (h, c))
+                }
+                (None, None) => None,
+            };
             maximize_level(
                 |g| steps::gamma_feasible(prob, degree, v, g, opt, st),
                 known,
-                1.0,
+                gamma_hint.unwrap_or(1.0),
                 opt.bisect_rel_tol,
             )?
             .1
@@ -627,7 +636,7 @@ pub fn certify(
         // Unit largest coefficient, so the level search starts near the right scale.
         let vz = vz.scale(1.0 / vz.max_abs_coeff().max(f64::MIN_POSITIVE));
         let mut st = StepStats::default();
-        if let Some((gc, bc, tg, tb)) = certify_v(prob, 2, &vz, None, None, opt, &mut st) {
+        if let Some((gc, bc, tg, tb)) = certify_v(prob, 2, &vz, None, None, None, opt, &mut st) {
             if k == 0 {
                 gamma_lin = Some(gc.gamma);
                 beta_lin = Some(bc.beta);
@@ -655,7 +664,16 @@ pub fn certify(
     let v0 = v0.map(|v| v.0);
     let best = match v0 {
         Some(v_start) => {
-            iterate_degrees(prob, v_start, opt, &mut progress, &mut history, &mut total)
+            // v_start is V_LIN (or the robust start) scaled to its certified level 1.
+            iterate_degrees(
+                prob,
+                v_start,
+                Some(1.0),
+                opt,
+                &mut progress,
+                &mut history,
+                &mut total,
+            )
         }
         None => None,
     };
@@ -687,6 +705,7 @@ pub fn certify_from(
     let best = iterate_degrees(
         prob,
         v_start.clone(),
+        None,
         opt,
         &mut progress,
         &mut history,
@@ -703,9 +722,11 @@ pub fn certify_from(
     }
 }
 
+/// `gamma_hint`: a level of `v_start` known to certify, if any (see [`certify_v`]).
 fn iterate_degrees(
     prob: &Problem,
     mut v_start: Poly,
+    mut gamma_hint: Option<f64>,
     opt: &RoaOptions,
     progress: &mut impl FnMut(&IterationRecord, Option<&Certified>),
     history: &mut Vec<IterationRecord>,
@@ -732,7 +753,8 @@ fn iterate_degrees(
             };
             v_start = &v_start + &top.scale(opt.degree_step_seed);
         }
-        let Some((gc0, bc0, _, _)) = certify_v(prob, degree, &v_start, None, None, opt, &mut st)
+        let Some((gc0, bc0, _, _)) =
+            certify_v(prob, degree, &v_start, None, None, gamma_hint, opt, &mut st)
         else {
             accumulate(total, &st);
             break;
@@ -805,6 +827,7 @@ fn iterate_degrees(
                 &vs.v,
                 Some(known_g),
                 Some(known_b),
+                None,
                 opt,
                 &mut ist,
             ) else {
@@ -853,6 +876,7 @@ fn iterate_degrees(
         accumulate(total, &st);
         if let Some(b) = &best {
             v_start = b.v.clone();
+            gamma_hint = Some(b.gamma.gamma);
             cur_prob = b.problem.clone();
         }
     }
@@ -878,7 +902,8 @@ fn rescale_epoch(cur: &Certified, opt: &RoaOptions, st: &mut StepStats) -> Optio
     let prob = cur.problem.rescaled(k);
     let v = cur.problem.rescale_v(&cur.v, k);
     let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
-    let Some((gc, bc, _, _)) = certify_v(&prob, cur.degree, &v, None, None, opt, st) else {
+    let hint = Some(cur.gamma.gamma);
+    let Some((gc, bc, _, _)) = certify_v(&prob, cur.degree, &v, None, None, hint, opt, st) else {
         if debug {
             eprintln!("rescale by {k}: re-certification failed");
         }

@@ -217,7 +217,7 @@ pub fn union_rounds(
     }
     // Certify the final V for the problem's own shape, every condition checked.
     let mut st = StepStats::default();
-    let (gamma, beta, _, _) = certify_v(prob, degree, &v, None, None, opt, &mut st)?;
+    let (gamma, beta, _, _) = certify_v(prob, degree, &v, None, None, Some(1.0), opt, &mut st)?;
     let positivity = steps::positivity(prob, &v, opt, &mut st)?;
     Some((
         Certified {
