@@ -525,19 +525,27 @@ fn certify_v(
             })
             .1
         }
-        (known, _) => {
-            // Re-solve at the known level first: the alternation needs *fresh* multipliers
-            // for the new V (the old ones only prove the level); the old one is the fallback.
-            let known = match (known, gamma_hint) {
-                (Some(c), _) => Some((
-                    c.gamma,
-                    steps::gamma_feasible(prob, degree, v, c.gamma, opt, st).unwrap_or(c),
-                )),
-                (None, Some(h)) => {
-                    steps::gamma_feasible(prob, degree, v, h, opt, st).map(|c| (h, c))
-                }
-                (None, None) => None,
-            };
+        (Some(k), _) => {
+            // Search upward from the known level, whose old multiplier the V step proved
+            // for the new V. Only if nothing higher certifies is the known level re-solved:
+            // the alternation needs *fresh* multipliers for the new V (the old one is then
+            // the fallback).
+            let level = k.gamma;
+            let (found, cert) = maximize_level(
+                |g| steps::gamma_feasible(prob, degree, v, g, opt, st),
+                Some((level, k)),
+                level,
+                opt.bisect_rel_tol,
+            )?;
+            if found == level {
+                steps::gamma_feasible(prob, degree, v, level, opt, st).unwrap_or(cert)
+            } else {
+                cert
+            }
+        }
+        (None, _) => {
+            let known = gamma_hint
+                .and_then(|h| steps::gamma_feasible(prob, degree, v, h, opt, st).map(|c| (h, c)));
             maximize_level(
                 |g| steps::gamma_feasible(prob, degree, v, g, opt, st),
                 known,
