@@ -518,11 +518,21 @@ pub struct VStep {
     pub beta_margins: Vec<ConstraintMargin>,
 }
 
+/// Whether the V step frees the level gamma: exactly when every beta multiplier s1 is a
+/// constant c (a quadratic V). Then the beta constraint's constant term is `gamma - c beta`,
+/// and with gamma held the V step cannot move beta past `gamma / c`, the old beta: it would
+/// only re-centre V. With a non-constant s1 that bound is gone. Holding gamma there was
+/// measured to do better in the long run: on gtm-long, V of degree 4 reached 2.90 after
+/// 21 iterations with gamma free and still rose 0.3% per iteration, against 3.17 after 25
+/// with gamma held, although the free level grew faster at first.
+fn gamma_free(contain: &[Containment<'_>]) -> bool {
+    contain.iter().all(|c| c.s1.degree() == 0)
+}
+
 /// The V step: with the multipliers `s1` (of each containment) and `s2` held, find a new V
-/// (degree `degree`, no constant or linear part) **and its level gamma** that maximise beta
-/// subject to all the SOS conditions. The level must be free: with it held, a quadratic V
-/// (constant s1 = c) cannot move beta past `gamma / c`, which is the old beta, and the
-/// step would only re-centre V. Two SDPs: the first finds the largest beta*, the
+/// (degree `degree`, no constant or linear part) that maximises beta subject to all the SOS
+/// conditions, and with it the level gamma when the s1 are constants ([`gamma_free`]). Two
+/// SDPs: the first finds the largest beta*, the
 /// second fixes beta between the previous beta and beta* and maximises the common Gram
 /// margin `t` (`Q >= t I` for every Gram matrix, `t <= 1`), so that the new V is strictly
 /// inside every constraint and passes the post-solve check. Returns the new V and its beta.
@@ -637,6 +647,11 @@ fn v_step_program(
     let mut cap = AffExpr::var(gamma, -1.0);
     cap.constant = V_STEP_GAMMA_GROWTH * gc.gamma;
     prog.require_nonnegative(cap);
+    if !gamma_free(contain) {
+        let mut e = AffExpr::var(gamma, 1.0);
+        e.constant = -gc.gamma;
+        prog.require_zero(e);
+    }
     let (margin, t) = match fixed_beta {
         None => (Margin::Fixed(opt.gram_margin), None),
         Some(b) => {
