@@ -522,9 +522,9 @@ pub struct VStep {
 /// constant c (a quadratic V). Then the beta constraint's constant term is `gamma - c beta`,
 /// and with gamma held the V step cannot move beta past `gamma / c`, the old beta: it would
 /// only re-centre V. With a non-constant s1 that bound is gone. Holding gamma there was
-/// measured to do better in the long run: on gtm-long, V of degree 4 reached 2.90 after
-/// 21 iterations with gamma free and still rose 0.3% per iteration, against 3.17 after 25
-/// with gamma held, although the free level grew faster at first.
+/// measured to do better in the long run: on gtm-long, V of degree 4 with gamma free
+/// reached 2.571 after 10 iterations and 2.902 after 22, and with gamma held 1.698 and
+/// 3.130 after 23 (3.196 after 35).
 fn gamma_free(contain: &[Containment<'_>]) -> bool {
     contain.iter().all(|c| c.s1.degree() == 0)
 }
