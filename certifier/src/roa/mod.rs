@@ -672,11 +672,14 @@ pub fn certify(
     let v0 = v0.map(|v| v.0);
     let best = match v0 {
         Some(v_start) => {
-            // v_start is V_LIN (or the robust start) scaled to its certified level 1.
+            // No level hint for the first degree: on a globally stable field the hinted
+            // search's gentler upward steps stop at a level where the beta step then
+            // failed (toy-1d-rational without its side constraint, measured); the blind
+            // search's x4 steps do not. The first quadratic certificate is cheap anyway.
             iterate_degrees(
                 prob,
                 v_start,
-                Some(1.0),
+                None,
                 opt,
                 &mut progress,
                 &mut history,
