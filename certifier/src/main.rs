@@ -1220,6 +1220,16 @@ fn run_union(run: &mut Run, which: &str, opt: &RoaOptions) -> Result<(), String>
     Ok(())
 }
 
+impl CertifyArgs {
+    /// The solver settings these arguments choose.
+    fn solver_settings(&self) -> SolverSettings {
+        SolverSettings {
+            max_iter: self.solver_max_iter,
+            ..SolverSettings::default()
+        }
+    }
+}
+
 fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
     if let Some(pm) = roaguard_models::load_parametric(&a.model).map_err(|e| e.to_string())? {
         return cmd_certify_robust(a, pm);
@@ -1283,10 +1293,7 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         degree_seed,
         degree_step_seed,
         s2_extra_degree: a.s2_extra,
-        solver: SolverSettings {
-            max_iter: a.solver_max_iter,
-            ..SolverSettings::default()
-        },
+        solver: a.solver_settings(),
         degrees,
         max_iterations: a.max_iter,
         level_search: search,
@@ -1456,10 +1463,7 @@ fn cmd_certify_robust(a: CertifyArgs, mut pm: ParametricModel) -> Result<ExitCod
         degree_seed,
         degree_step_seed,
         s2_extra_degree: a.s2_extra,
-        solver: SolverSettings {
-            max_iter: a.solver_max_iter,
-            ..SolverSettings::default()
-        },
+        solver: a.solver_settings(),
         ..RoaOptions::default()
     };
     let run = run_certify_from(

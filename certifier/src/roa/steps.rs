@@ -402,9 +402,7 @@ fn max_level_fixed(
     let mut prog = program(prob);
     let level = prog.new_scalar();
     let mut h = AffPoly::from_poly(base);
-    for (m, c) in multiplier.terms() {
-        h.add_term(m, &AffExpr::var(level, -c), 1.0);
-    }
+    h.add_var_times(level, multiplier, -1.0);
     let (name, vanishing) = constraint;
     require_on_box(prob, &mut prog, name, h, Margin::Fixed(0.0), vanishing, opt);
     prog.minimize(AffExpr::var(level, -1.0));
@@ -504,7 +502,8 @@ pub struct Containment<'a> {
 pub struct VStep {
     /// The new V.
     pub v: Poly,
-    /// The level of the new V that the old multipliers prove (a decision of the V step).
+    /// The level of the new V that the old multipliers prove: the old level, or a decision
+    /// of the V step when [`gamma_free`].
     pub gamma: f64,
     /// The beta it certifies with the old s1 (the common factor for several containments).
     pub beta: f64,
@@ -628,8 +627,9 @@ pub fn v_step(
 /// Builds the V-step program; returns it with V, the decision variables beta, gamma and the
 /// margin `t` (when maximised), and the constraints. With `fixed_beta = None` beta is a
 /// decision variable to maximise; with `Some(b)` beta is fixed and the common Gram margin
-/// `t` is maximised. Gamma is free in both, at most `V_STEP_GAMMA_GROWTH` times the old one
-/// (a guard against an unbounded step; V is renormalised afterwards).
+/// `t` is maximised. Gamma is held at the old level unless [`gamma_free`]; then it is free
+/// in both, at most `V_STEP_GAMMA_GROWTH` times the old one (a guard against an unbounded
+/// step; V is renormalised afterwards).
 #[allow(clippy::type_complexity)]
 fn v_step_program(
     prob: &Problem,
@@ -644,13 +644,14 @@ fn v_step_program(
     let v = prog.new_free_poly(&v_basis(prob, degree, opt));
     let beta = prog.new_scalar();
     let gamma = prog.new_scalar();
-    let mut cap = AffExpr::var(gamma, -1.0);
-    cap.constant = V_STEP_GAMMA_GROWTH * gc.gamma;
-    prog.require_nonnegative(cap);
-    if !gamma_free(contain) {
-        let mut e = AffExpr::var(gamma, 1.0);
-        e.constant = -gc.gamma;
-        prog.require_zero(e);
+    if gamma_free(contain) {
+        let mut cap = AffExpr::var(gamma, -1.0);
+        cap.constant = V_STEP_GAMMA_GROWTH * gc.gamma;
+        prog.require_nonnegative(cap);
+    } else {
+        let mut held = AffExpr::var(gamma, 1.0);
+        held.constant = -gc.gamma;
+        prog.require_zero(held);
     }
     let (margin, t) = match fixed_beta {
         None => (Margin::Fixed(opt.gram_margin), None),
@@ -684,18 +685,14 @@ fn v_step_program(
         .mul_poly(s2)
         .sub(&vdot)
         .sub(&AffPoly::from_poly(&prob.norm_squared(opt.eps_l2)));
-    for (m, k) in s2.terms() {
-        h2.add_term(m, &AffExpr::var(gamma, -k), 1.0);
-    }
+    h2.add_var_times(gamma, s2, -1.0);
     let c2 = require_on_box(prob, &mut prog, "gamma containment", h2, margin, true, opt);
     // (gamma - V) + (p - beta scale) s1 in SOS, for each containment
     let mut cons = vec![c1, c2];
     for c in contain {
         let mut h3 = v.scale(-1.0).add(&AffPoly::from_poly(&(c.s1 * c.p)));
         h3.add_term(Mono::ONE, &AffExpr::var(gamma, 1.0), 1.0);
-        for (m, k) in c.s1.terms() {
-            h3.add_term(m, &AffExpr::var(beta, -k * c.scale), 1.0);
-        }
+        h3.add_var_times(beta, c.s1, -c.scale);
         cons.push(require_on_box(
             prob,
             &mut prog,
@@ -709,9 +706,7 @@ fn v_step_program(
     // g - s (gamma - V) in SOS, for each side constraint, with its multiplier held
     for (g, sc) in prob.side.iter().zip(&gc.side) {
         let mut h4 = AffPoly::from_poly(g).add(&v.mul_poly(&sc.s));
-        for (m, k) in sc.s.terms() {
-            h4.add_term(m, &AffExpr::var(gamma, -k), 1.0);
-        }
+        h4.add_var_times(gamma, &sc.s, -1.0);
         cons.push(OnBox {
             constraint: prog.require_sos("side constraint", h4, margin),
             box_grams: Vec::new(),

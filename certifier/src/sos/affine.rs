@@ -101,6 +101,13 @@ impl AffPoly {
         }
     }
 
+    /// Adds `s * y[k] * p`: a known polynomial times one decision variable.
+    pub fn add_var_times(&mut self, k: VarId, p: &Poly, s: f64) {
+        for (m, c) in p.terms() {
+            self.add_term(m, &AffExpr::var(k, c), s);
+        }
+    }
+
     /// Terms in monomial order.
     pub fn terms(&self) -> impl Iterator<Item = (&Mono, &AffExpr)> {
         self.terms.iter()
