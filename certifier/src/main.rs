@@ -1156,7 +1156,13 @@ fn run_certify_from(
             }
         };
     let result = match start {
-        Start::Resume(c) => certify_from(&problem, &certificate_v(c), &opt, on_iteration),
+        Start::Resume(c) => certify_from(
+            &problem,
+            &certificate_v(c),
+            Some(c.gamma),
+            &opt,
+            on_iteration,
+        ),
         Start::Fresh | Start::Robust(_) => certify(&problem, &opt, on_iteration),
     };
     pb.finish_and_clear();

@@ -703,10 +703,13 @@ pub fn certify(
 /// coordinates of `prob`) and warm-starting each degree from the previous best V.
 /// Continues the V-s iteration from `v_start` (in `prob`'s coordinates, for example the V of
 /// a certificate with `prob` built from its transform): each degree of `opt.degrees` in turn,
-/// as [`certify`] does after its linear start. `beta_lin` is not computed.
+/// as [`certify`] does after its linear start. `beta_lin` is not computed. `gamma_hint` is a
+/// level of `v_start` known to certify (a resumed certificate's gamma), where the first
+/// gamma search starts (see [`certify_v`]).
 pub fn certify_from(
     prob: &Problem,
     v_start: &Poly,
+    gamma_hint: Option<f64>,
     opt: &RoaOptions,
     mut progress: impl FnMut(&IterationRecord, Option<&Certified>),
 ) -> RoaResult {
@@ -716,7 +719,7 @@ pub fn certify_from(
     let best = iterate_degrees(
         prob,
         v_start.clone(),
-        None,
+        gamma_hint,
         opt,
         &mut progress,
         &mut history,

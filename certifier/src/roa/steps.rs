@@ -534,7 +534,9 @@ fn gamma_free(contain: &[Containment<'_>]) -> bool {
 /// SDPs: the first finds the largest beta*, the
 /// second fixes beta between the previous beta and beta* and maximises the common Gram
 /// margin `t` (`Q >= t I` for every Gram matrix, `t <= 1`), so that the new V is strictly
-/// inside every constraint and passes the post-solve check. Returns the new V and its beta.
+/// inside every constraint and passes the post-solve check. If the second fails, it is
+/// retried nearer the previous beta ([`v_step_targets`]), at most twice. Returns the new V
+/// and its beta, or `None` when every try failed.
 #[allow(clippy::too_many_arguments)]
 pub fn v_step(
     prob: &Problem,
@@ -546,25 +548,57 @@ pub fn v_step(
     stats: &mut StepStats,
 ) -> Option<VStep> {
     let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
-    let s2 = &gc.s2;
     // Phase 1: beta* with plain PSD Gram matrices.
-    let (prog, v, beta, _, _, cons) = v_step_program(prob, degree, contain, gc, opt, None);
+    let (prog, _, beta, _, _, _) = v_step_program(prob, degree, contain, gc, opt, None);
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
     if debug && out.solution().is_none() {
         eprintln!("v_step phase 1 failed: {out:?}");
     }
-    let y = out.solution()?;
-    let b_star = y[beta];
-    let _ = (v, cons);
+    let b_star = out.solution().map(|y| y[beta]);
     // Phase 2: beta fixed part of the way back towards the previous (strictly feasible)
     // beta, maximise the Gram margin. By concavity of lambda_min the margin there is at
-    // least `v_step_backoff` times the previous one.
-    let b = if b_star > beta_prev {
-        b_star - opt.v_step_backoff * (b_star - beta_prev)
-    } else {
-        beta_prev
-    };
+    // least `v_step_backoff` times the previous one. If that solve or its check fails, back
+    // off further, down to the previous beta itself (where the old V is strictly feasible,
+    // so the step can at least re-centre V); if phase 1 failed, go there directly.
+    for b in v_step_targets(b_star, beta_prev, opt.v_step_backoff) {
+        if let Some(vs) = v_step_at(prob, degree, contain, gc, b, opt, stats) {
+            return Some(vs);
+        }
+        if debug {
+            eprintln!("v_step at beta {b} failed (beta* {b_star:?}, previous {beta_prev})");
+        }
+    }
+    None
+}
+
+/// The betas at which [`v_step`]'s second phase is tried, in order: `backoff` of the way back
+/// from `b_star` to `beta_prev`, then half-way between that and `beta_prev`, then `beta_prev`.
+/// Only `beta_prev` when phase 1 gave nothing above it.
+fn v_step_targets(b_star: Option<f64>, beta_prev: f64, backoff: f64) -> Vec<f64> {
+    match b_star {
+        Some(bs) if bs.is_finite() && bs > beta_prev => {
+            let first = bs - backoff * (bs - beta_prev);
+            vec![first, 0.5 * (first + beta_prev), beta_prev]
+        }
+        _ => vec![beta_prev],
+    }
+}
+
+/// Phase 2 of [`v_step`] at a fixed beta `b`: maximise the common Gram margin, then check
+/// every constraint with the numeric V. `None` if the solve or a check fails.
+#[allow(clippy::too_many_arguments)]
+fn v_step_at(
+    prob: &Problem,
+    degree: u32,
+    contain: &[Containment<'_>],
+    gc: &GammaCert,
+    b: f64,
+    opt: &RoaOptions,
+    stats: &mut StepStats,
+) -> Option<VStep> {
+    let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
+    let s2 = &gc.s2;
     let (prog, v, _, gamma_var, t, cons) = v_step_program(prob, degree, contain, gc, opt, Some(b));
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
@@ -609,7 +643,7 @@ pub fn v_step(
         && m4.iter().all(|m| m.passes());
     if debug {
         eprintln!(
-            "v_step beta* {b_star} t {} checks {m1:?} {m2:?} {m3:?}",
+            "v_step at beta {b}: t {} checks {m1:?} {m2:?} {m3:?}",
             t.map_or(0.0, |t| y[t])
         );
     }
@@ -803,4 +837,22 @@ pub fn maximize_level<T>(
         }
     }
     Some((lo, best))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::v_step_targets;
+
+    #[test]
+    fn v_step_targets_back_off_towards_the_previous_beta() {
+        let t = v_step_targets(Some(2.0), 1.0, 0.25);
+        assert_eq!(t.len(), 3);
+        assert!((t[0] - 1.75).abs() < 1e-12, "{t:?}");
+        assert!(t.windows(2).all(|w| w[0] > w[1]), "{t:?}");
+        assert_eq!(t[2], 1.0);
+        // Phase 1 failed, found nothing higher, or gave a non-number: only the previous beta.
+        for b_star in [None, Some(0.9), Some(1.0), Some(f64::NAN)] {
+            assert_eq!(v_step_targets(b_star, 1.0, 0.25), vec![1.0], "{b_star:?}");
+        }
+    }
 }
