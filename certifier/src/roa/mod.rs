@@ -500,11 +500,45 @@ fn linear_step<T>(
     }
 }
 
+/// First upward steps (relative) of the gamma and beta searches from known levels
+/// ([`steps::maximize_level`]). The iteration sets them from the growth of the previous
+/// iteration, so that a level that barely moves costs two probes instead of six.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct UpSteps {
+    gamma: f64,
+    beta: f64,
+}
+
+impl UpSteps {
+    /// Without history: [`steps::LEVEL_UP_STEP`] for both.
+    pub(crate) const DEFAULT: UpSteps = UpSteps {
+        gamma: steps::LEVEL_UP_STEP,
+        beta: steps::LEVEL_UP_STEP,
+    };
+
+    /// Twice the relative growth of each level in the last iteration (`new / known - 1`),
+    /// at least twice the bisection tolerance and at most 1.
+    fn from_growth(gamma_growth: f64, beta_growth: f64, rel_tol: f64) -> UpSteps {
+        let step = |g: f64| {
+            if g.is_finite() {
+                (2.0 * g).clamp(2.0 * rel_tol, 1.0)
+            } else {
+                steps::LEVEL_UP_STEP
+            }
+        };
+        UpSteps {
+            gamma: step(gamma_growth),
+            beta: step(beta_growth),
+        }
+    }
+}
+
 /// Gamma step then beta step for a fixed V, starting from known certificates when given
 /// (their levels are then lower bounds of the search), else by bisection. `gamma_hint`
 /// (without `known_g`): a level expected to be just below the optimum, for example that of
 /// the lower-degree V a new degree starts from. It is tried first, and when it certifies
-/// the search only steps up from it, which saves half the SDPs of a blind bracket.
+/// the search only steps up from it, which saves half the SDPs of a blind bracket. `up`:
+/// the first upward steps from known levels.
 #[allow(clippy::too_many_arguments)]
 fn certify_v(
     prob: &Problem,
@@ -513,10 +547,12 @@ fn certify_v(
     known_g: Option<GammaCert>,
     known_b: Option<BetaCert>,
     gamma_hint: Option<f64>,
+    up: UpSteps,
     opt: &RoaOptions,
     st: &mut StepStats,
 ) -> Option<(GammaCert, BetaCert, f64, f64)> {
     let t0 = Instant::now();
+    let tol = opt.bisect_rel_tol;
     let gc = match (known_g, opt.level_search) {
         (Some(k), LevelSearch::Linear) => {
             let top = steps::gamma_max_fixed(prob, v, &k.s2, opt, st);
@@ -535,7 +571,8 @@ fn certify_v(
                 |g| steps::gamma_feasible(prob, degree, v, g, opt, st),
                 Some((level, k)),
                 level,
-                opt.bisect_rel_tol,
+                tol,
+                up.gamma,
             )?;
             if found == level {
                 steps::gamma_feasible(prob, degree, v, level, opt, st).unwrap_or(cert)
@@ -550,7 +587,8 @@ fn certify_v(
                 |g| steps::gamma_feasible(prob, degree, v, g, opt, st),
                 known,
                 gamma_hint.unwrap_or(1.0),
-                opt.bisect_rel_tol,
+                tol,
+                up.gamma,
             )?
             .1
         }
@@ -559,34 +597,30 @@ fn certify_v(
     let t1 = Instant::now();
     let gamma = gc.gamma;
     let shape = prob.shape_poly();
-    // A known beta certificate is reused only if it was checked at this very gamma, so that
-    // the recorded margins are always those of the recorded polynomials; otherwise its beta
-    // is where the search starts.
-    let start = known_b.as_ref().map_or(gamma, |k| k.beta);
-    let known_b = known_b.filter(|c| c.gamma == gamma);
+    let feasible_b = |b: f64, st: &mut StepStats| {
+        steps::beta_feasible(prob, degree, v, &shape, gamma, b, opt, st)
+    };
     let bc = match (known_b, opt.level_search) {
-        (Some(k), LevelSearch::Linear) => {
+        // A known beta certificate is reused only if it was checked at this very gamma, so
+        // that the recorded margins are always those of the recorded polynomials.
+        (Some(k), LevelSearch::Linear) if k.gamma == gamma => {
             let top = steps::beta_max_fixed(prob, v, &shape, gamma, &k.s1, opt, st);
-            linear_step(k.beta, k, top, opt.v_step_backoff, |b| {
-                steps::beta_feasible(prob, degree, v, &shape, gamma, b, opt, st)
-            })
-            .1
+            linear_step(k.beta, k, top, opt.v_step_backoff, |b| feasible_b(b, st)).1
         }
         (known, _) => {
-            let known = known.map(|c| {
-                (
-                    c.beta,
-                    steps::beta_feasible(prob, degree, v, &shape, gamma, c.beta, opt, st)
-                        .unwrap_or(c),
-                )
+            // A beta known at this gamma or a lower one is still a feasible level here
+            // ({V <= gamma_old} lies inside {V <= gamma}); it gets a fresh multiplier and
+            // the search steps up from it. Without one (or if that solve fails) the search
+            // brackets from the known beta, or from gamma, geometrically.
+            let start = known.as_ref().map_or(gamma, |k| k.beta);
+            let known = known.filter(|c| c.gamma <= gamma).and_then(|c| {
+                let fresh = feasible_b(c.beta, st);
+                match fresh {
+                    Some(f) => Some((c.beta, f)),
+                    None => (c.gamma == gamma).then_some((c.beta, c)),
+                }
             });
-            maximize_level(
-                |b| steps::beta_feasible(prob, degree, v, &shape, gamma, b, opt, st),
-                known,
-                start,
-                opt.bisect_rel_tol,
-            )?
-            .1
+            maximize_level(|b| feasible_b(b, st), known, start, tol, up.beta)?.1
         }
     };
     Some((gc, bc, tg, t1.elapsed().as_secs_f64()))
@@ -644,7 +678,17 @@ pub fn certify(
         // Unit largest coefficient, so the level search starts near the right scale.
         let vz = vz.scale(1.0 / vz.max_abs_coeff().max(f64::MIN_POSITIVE));
         let mut st = StepStats::default();
-        if let Some((gc, bc, tg, tb)) = certify_v(prob, 2, &vz, None, None, None, opt, &mut st) {
+        if let Some((gc, bc, tg, tb)) = certify_v(
+            prob,
+            2,
+            &vz,
+            None,
+            None,
+            None,
+            UpSteps::DEFAULT,
+            opt,
+            &mut st,
+        ) {
             if k == 0 {
                 gamma_lin = Some(gc.gamma);
                 beta_lin = Some(bc.beta);
@@ -767,9 +811,17 @@ fn iterate_degrees(
             };
             v_start = &v_start + &top.scale(opt.degree_step_seed);
         }
-        let Some((gc0, bc0, _, _)) =
-            certify_v(prob, degree, &v_start, None, None, gamma_hint, opt, &mut st)
-        else {
+        let Some((gc0, bc0, _, _)) = certify_v(
+            prob,
+            degree,
+            &v_start,
+            None,
+            None,
+            gamma_hint,
+            UpSteps::DEFAULT,
+            opt,
+            &mut st,
+        ) else {
             accumulate(total, &st);
             break;
         };
@@ -788,6 +840,7 @@ fn iterate_degrees(
         normalize(prob, &mut cur, opt, &mut st);
         consider(&mut best, &cur);
         let mut recent: Vec<f64> = vec![cur.beta_model()];
+        let mut up = UpSteps::DEFAULT;
         for it in 1..=opt.max_iterations {
             let prob = &cur.problem.clone();
             let mut ist = StepStats::default();
@@ -842,12 +895,18 @@ fn iterate_degrees(
                 Some(known_g),
                 Some(known_b),
                 None,
+                up,
                 opt,
                 &mut ist,
             ) else {
                 accumulate(&mut st, &ist);
                 break;
             };
+            up = UpSteps::from_growth(
+                g2.gamma / vs.gamma - 1.0,
+                b2.beta / vs.beta - 1.0,
+                opt.bisect_rel_tol,
+            );
             cur = Certified {
                 problem: prob.clone(),
                 degree,
@@ -917,7 +976,17 @@ fn rescale_epoch(cur: &Certified, opt: &RoaOptions, st: &mut StepStats) -> Optio
     let v = cur.problem.rescale_v(&cur.v, k);
     let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
     let hint = Some(cur.gamma.gamma);
-    let Some((gc, bc, _, _)) = certify_v(&prob, cur.degree, &v, None, None, hint, opt, st) else {
+    let Some((gc, bc, _, _)) = certify_v(
+        &prob,
+        cur.degree,
+        &v,
+        None,
+        None,
+        hint,
+        UpSteps::DEFAULT,
+        opt,
+        st,
+    ) else {
         if debug {
             eprintln!("rescale by {k}: re-certification failed");
         }

@@ -755,19 +755,25 @@ fn v_step_program(
 /// See [`v_step_program`].
 const V_STEP_GAMMA_GROWTH: f64 = 100.0;
 
+/// The first upward step of [`maximize_level`] from a known level (relative) when nothing
+/// better is known.
+pub const LEVEL_UP_STEP: f64 = 0.05;
+
 /// Maximises a level by bisection. `feasible(level)` returns a certificate or `None`.
-/// Starts from a known feasible `(lo, cert)` when given (and searches upward from it), else
-/// from `start` searching geometrically in both directions. Stops when the bracket is
-/// within `rel_tol` (relative).
+/// Starts from a known feasible `(lo, cert)` when given and searches upward from it, first at
+/// `lo (1 + up_step)`, then with steps 4 times larger while those certify. Without one it
+/// starts from `start`, searching geometrically (factors of 4) in both directions. Stops
+/// when the bracket is within `rel_tol` (relative).
 pub fn maximize_level<T>(
     mut feasible: impl FnMut(f64) -> Option<T>,
     known: Option<(f64, T)>,
     start: f64,
     rel_tol: f64,
+    up_step: f64,
 ) -> Option<(f64, T)> {
     let (mut lo, mut best, mut hi) = match known {
         Some((l, c)) => {
-            let mut hi = l * 1.05;
+            let mut hi = l * (1.0 + up_step);
             let mut lo = l;
             let mut best = c;
             // Expand upward while feasible.
@@ -777,7 +783,7 @@ pub fn maximize_level<T>(
                     Some(c) if grow < 12 => {
                         lo = hi;
                         best = c;
-                        hi = lo * (1.0 + 0.05 * 4f64.powi(grow + 1));
+                        hi = lo * (1.0 + up_step * 4f64.powi(grow + 1));
                         grow += 1;
                     }
                     Some(c) => {

@@ -16,7 +16,7 @@
 //! single-shape iteration.
 
 use super::steps::{self, BetaCert, Containment, StepStats};
-use super::{certify_v, maximize_level, Certified, Problem, RoaOptions};
+use super::{certify_v, maximize_level, Certified, Problem, RoaOptions, UpSteps};
 use roaguard_models::{linear, Poly, PolyModel};
 
 /// A shape function `p(x) = (x - c)' N (x - c)` in model coordinates (deviation from trim,
@@ -136,6 +136,7 @@ fn beta_of(
         None,
         gamma,
         opt.bisect_rel_tol,
+        steps::LEVEL_UP_STEP,
     )
     .map(|(_, c)| c)
 }
@@ -167,6 +168,7 @@ pub fn union_rounds(
                 None,
                 1.0,
                 opt.bisect_rel_tol,
+                steps::LEVEL_UP_STEP,
             ) else {
                 break;
             };
@@ -217,7 +219,17 @@ pub fn union_rounds(
     }
     // Certify the final V for the problem's own shape, every condition checked.
     let mut st = StepStats::default();
-    let (gamma, beta, _, _) = certify_v(prob, degree, &v, None, None, Some(1.0), opt, &mut st)?;
+    let (gamma, beta, _, _) = certify_v(
+        prob,
+        degree,
+        &v,
+        None,
+        None,
+        Some(1.0),
+        UpSteps::DEFAULT,
+        opt,
+        &mut st,
+    )?;
     let positivity = steps::positivity(prob, &v, opt, &mut st)?;
     Some((
         Certified {
