@@ -571,6 +571,7 @@ fn certify_v(
                 |g| steps::gamma_feasible(prob, degree, v, g, opt, st),
                 Some((level, k)),
                 level,
+                false,
                 tol,
                 up.gamma,
             )?;
@@ -583,10 +584,12 @@ fn certify_v(
         (None, _) => {
             let known = gamma_hint
                 .and_then(|h| steps::gamma_feasible(prob, degree, v, h, opt, st).map(|c| (h, c)));
+            let hint_failed = gamma_hint.is_some() && known.is_none();
             maximize_level(
                 |g| steps::gamma_feasible(prob, degree, v, g, opt, st),
                 known,
                 gamma_hint.unwrap_or(1.0),
+                hint_failed,
                 tol,
                 up.gamma,
             )?
@@ -613,14 +616,27 @@ fn certify_v(
             // the search steps up from it. Without one (or if that solve fails) the search
             // brackets from the known beta, or from gamma, geometrically.
             let start = known.as_ref().map_or(gamma, |k| k.beta);
-            let known = known.filter(|c| c.gamma <= gamma).and_then(|c| {
-                let fresh = feasible_b(c.beta, st);
-                match fresh {
-                    Some(f) => Some((c.beta, f)),
-                    None => (c.gamma == gamma).then_some((c.beta, c)),
-                }
-            });
-            maximize_level(|b| feasible_b(b, st), known, start, tol, up.beta)?.1
+            let mut start_failed = false;
+            let known =
+                known
+                    .filter(|c| c.gamma <= gamma)
+                    .and_then(|c| match feasible_b(c.beta, st) {
+                        Some(fresh) => Some((c.beta, fresh)),
+                        None if c.gamma == gamma => Some((c.beta, c)),
+                        None => {
+                            start_failed = true;
+                            None
+                        }
+                    });
+            maximize_level(
+                |b| feasible_b(b, st),
+                known,
+                start,
+                start_failed,
+                tol,
+                up.beta,
+            )?
+            .1
         }
     };
     Some((gc, bc, tg, t1.elapsed().as_secs_f64()))

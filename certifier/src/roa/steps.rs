@@ -762,12 +762,15 @@ pub const LEVEL_UP_STEP: f64 = 0.05;
 /// Maximises a level by bisection. `feasible(level)` returns a certificate or `None`.
 /// Starts from a known feasible `(lo, cert)` when given and searches upward from it, first at
 /// `lo (1 + up_step)`, then with steps 4 times larger while those certify. Without one it
-/// starts from `start`, searching geometrically (factors of 4) in both directions. Stops
-/// when the bracket is within `rel_tol` (relative).
+/// starts from `start`, searching geometrically (factors of 4) in both directions; with
+/// `start` already known to fail (`start_failed`, e.g. a hint the caller tried) it searches
+/// only downwards from it, without solving it again. Stops when the bracket is within
+/// `rel_tol` (relative).
 pub fn maximize_level<T>(
     mut feasible: impl FnMut(f64) -> Option<T>,
     known: Option<(f64, T)>,
     start: f64,
+    start_failed: bool,
     rel_tol: f64,
     up_step: f64,
 ) -> Option<(f64, T)> {
@@ -796,7 +799,8 @@ pub fn maximize_level<T>(
         }
         None => {
             let mut x = start;
-            match feasible(x) {
+            let first = if start_failed { None } else { feasible(x) };
+            match first {
                 Some(c) => {
                     let mut lo = x;
                     let mut best = c;
@@ -847,7 +851,55 @@ pub fn maximize_level<T>(
 
 #[cfg(test)]
 mod tests {
-    use super::v_step_targets;
+    use super::{maximize_level, v_step_targets};
+
+    /// Runs [`maximize_level`] against "feasible up to 3": returns the level and the probes.
+    fn search(known: Option<f64>, start: f64, start_failed: bool, up: f64) -> (f64, Vec<f64>) {
+        let mut probes = Vec::new();
+        let found = maximize_level(
+            |x| {
+                probes.push(x);
+                (x <= 3.0).then_some(x)
+            },
+            known.map(|k| (k, k)),
+            start,
+            start_failed,
+            1e-3,
+            up,
+        );
+        let (level, cert) = found.expect("a feasible level exists");
+        assert_eq!(level, cert);
+        (level, probes)
+    }
+
+    #[test]
+    fn maximize_level_brackets_and_bisects() {
+        for (known, start, failed) in [
+            (None, 1.0, false),
+            (None, 20.0, true),
+            (Some(2.9), 0.0, false),
+        ] {
+            let (level, probes) = search(known, start, failed, 0.05);
+            assert!(
+                level <= 3.0 && level >= 3.0 * (1.0 - 1e-3),
+                "{level} from {probes:?}"
+            );
+            if failed {
+                assert!(
+                    !probes.contains(&start),
+                    "re-solved the failed start: {probes:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn maximize_level_small_up_step_saves_probes_near_the_optimum() {
+        let (_, wide) = search(Some(2.999), 0.0, false, 0.05);
+        let (level, narrow) = search(Some(2.999), 0.0, false, 0.002);
+        assert!(level >= 2.999);
+        assert!(narrow.len() < wide.len(), "{narrow:?} against {wide:?}");
+    }
 
     #[test]
     fn v_step_targets_back_off_towards_the_previous_beta() {

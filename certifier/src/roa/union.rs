@@ -135,6 +135,7 @@ fn beta_of(
         |b| steps::beta_feasible(prob, degree, v, p, gamma, b, opt, st),
         None,
         gamma,
+        false,
         opt.bisect_rel_tol,
         steps::LEVEL_UP_STEP,
     )
@@ -167,6 +168,7 @@ pub fn union_rounds(
                 |g| steps::gamma_feasible(prob, degree, &v, g, opt, &mut st),
                 None,
                 1.0,
+                false,
                 opt.bisect_rel_tol,
                 steps::LEVEL_UP_STEP,
             ) else {
