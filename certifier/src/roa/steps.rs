@@ -881,7 +881,7 @@ mod tests {
         ] {
             let (level, probes) = search(known, start, failed, 0.05);
             assert!(
-                level <= 3.0 && level >= 3.0 * (1.0 - 1e-3),
+                (3.0 * (1.0 - 1e-3)..=3.0).contains(&level),
                 "{level} from {probes:?}"
             );
             if failed {
