@@ -764,8 +764,8 @@ pub const LEVEL_UP_STEP: f64 = 0.05;
 /// `lo (1 + up_step)`, then with steps 4 times larger while those certify. Without one it
 /// starts from `start`, searching geometrically (factors of 4) in both directions; with
 /// `start` already known to fail (`start_failed`, e.g. a hint the caller tried) it searches
-/// only downwards from it, without solving it again. Stops when the bracket is within
-/// `rel_tol` (relative).
+/// only downwards from it, without solving it again, first at `start / (1 + up_step)`.
+/// Stops when the bracket is within `rel_tol` (relative).
 pub fn maximize_level<T>(
     mut feasible: impl FnMut(f64) -> Option<T>,
     known: Option<(f64, T)>,
@@ -819,10 +819,17 @@ pub fn maximize_level<T>(
                     }
                 }
                 None => {
+                    // A failed hint is usually a slight overshoot: step down from it as
+                    // the upward search steps up (`up_step`, then 4 times larger). A blind
+                    // start divides by 4 at once.
                     let mut hi = x;
                     let mut steps = 0;
                     loop {
-                        x /= 4.0;
+                        x = if start_failed {
+                            start / (1.0 + up_step * 4f64.powi(steps))
+                        } else {
+                            x / 4.0
+                        };
                         steps += 1;
                         if steps > 20 {
                             return None;
@@ -891,6 +898,15 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn maximize_level_steps_down_gently_from_a_failed_hint() {
+        // A hint 1% above the optimum: the first probe below it already certifies.
+        let (level, probes) = search(None, 3.03, true, 0.05);
+        assert!(level >= 3.0 * (1.0 - 1e-3), "{level}");
+        assert!((probes[0] - 3.03 / 1.05).abs() < 1e-12, "{probes:?}");
+        assert!(probes.len() <= 7, "{probes:?}");
     }
 
     #[test]
