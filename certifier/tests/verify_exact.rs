@@ -42,6 +42,20 @@ fn committed_certificates_verify() {
     }
 }
 
+/// The sextic gtm-long certificate (beta 3.3693 against 000's 3.36). Its gamma-step Gram
+/// block is 125 x 125, and the exact proof takes about 3 minutes and 3.5 GB, so it is
+/// not part of the CI run: `cargo test --release -p roaguard-certifier --test verify_exact
+/// -- --ignored`.
+#[test]
+#[ignore]
+fn sextic_gtm_long_certificate_verifies() {
+    let c = fixture("gtm-long-deg6.cert");
+    assert!(c.beta > 3.36, "beta {}", c.beta);
+    let model = roaguard_models::builtin(&c.model_name).unwrap();
+    let r = verify(&c, &model).unwrap();
+    assert!(r.verified, "{r:?}");
+}
+
 #[test]
 fn raised_levels_fail() {
     for f in ["gtm-sp-cubic-N1-deg4.cert", "gtm-long-deg2.cert"] {

@@ -12,6 +12,7 @@ const SP4: &[u8] = include_bytes!("../../tests/fixtures/gtm-sp-cubic-N1-deg4.cer
 const SP6: &[u8] = include_bytes!("../../tests/fixtures/gtm-sp-cubic-N1-deg6.cert");
 const LONG2: &[u8] = include_bytes!("../../tests/fixtures/gtm-long-deg2.cert");
 const LONG4: &[u8] = include_bytes!("../../tests/fixtures/gtm-long-deg4.cert");
+const LONG6: &[u8] = include_bytes!("../../tests/fixtures/gtm-long-deg6.cert");
 const F18_2: &[u8] = include_bytes!("../../tests/fixtures/f18-baseline-deg2.cert");
 const DESIGN4: &[u8] = include_bytes!("../../tests/fixtures/gtm-design-deg4.cert");
 
@@ -112,6 +113,7 @@ fn layered_evaluation_matches_direct_evaluation() {
         ("gtm-long quadratic", LONG2.to_vec()),
         ("gtm-long quartic", LONG4.to_vec()),
         ("gtm-long degree 6", extended(LONG2, 6, 1e-3)),
+        ("gtm-long sextic", LONG6.to_vec()),
         ("gtm-design quartic", DESIGN4.to_vec()),
         ("f18 quadratic", F18_2.to_vec()),
         ("f18 quartic", extended(F18_2, 4, 1e-2)),
