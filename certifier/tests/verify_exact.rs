@@ -42,18 +42,24 @@ fn committed_certificates_verify() {
     }
 }
 
-/// The sextic gtm-long certificate (beta 3.3693 against 000's 3.36). Its gamma-step Gram
-/// block is 125 x 125, and the exact proof takes about 3 minutes and 3.5 GB, so it is
-/// not part of the CI run: `cargo test --release -p roaguard-certifier --test verify_exact
-/// -- --ignored`.
+/// The two certificates whose gamma-step Gram block is 125 x 125: the gtm-long sextic
+/// (beta 3.3693 against 000's 3.36) and the gtm-design quartic with s2 two degrees above
+/// the minimum (`--s2-extra 2`, beta 1.7280). Each exact proof takes 3-5 minutes and
+/// 3.5 GB, so they are not part of the CI run: `cargo test --release -p
+/// roaguard-certifier --test verify_exact -- --ignored`.
 #[test]
 #[ignore]
-fn sextic_gtm_long_certificate_verifies() {
-    let c = fixture("gtm-long-deg6.cert");
-    assert!(c.beta > 3.36, "beta {}", c.beta);
-    let model = roaguard_models::builtin(&c.model_name).unwrap();
-    let r = verify(&c, &model).unwrap();
-    assert!(r.verified, "{r:?}");
+fn large_certificates_verify() {
+    for (f, beta_at_least) in [
+        ("gtm-long-deg6.cert", 3.36),
+        ("gtm-design-deg4-s2extra.cert", 1.72),
+    ] {
+        let c = fixture(f);
+        assert!(c.beta > beta_at_least, "{f}: beta {}", c.beta);
+        let model = roaguard_models::builtin(&c.model_name).unwrap();
+        let r = verify(&c, &model).unwrap();
+        assert!(r.verified, "{f}: {r:?}");
+    }
 }
 
 #[test]

@@ -15,6 +15,7 @@ const LONG4: &[u8] = include_bytes!("../../tests/fixtures/gtm-long-deg4.cert");
 const LONG6: &[u8] = include_bytes!("../../tests/fixtures/gtm-long-deg6.cert");
 const F18_2: &[u8] = include_bytes!("../../tests/fixtures/f18-baseline-deg2.cert");
 const DESIGN4: &[u8] = include_bytes!("../../tests/fixtures/gtm-design-deg4.cert");
+const DESIGN4X: &[u8] = include_bytes!("../../tests/fixtures/gtm-design-deg4-s2extra.cert");
 
 /// V at the physical state `x`, term by term from the exponent vectors (in f64).
 fn v_direct(c: &Certificate, x: &[f64]) -> f64 {
@@ -115,6 +116,7 @@ fn layered_evaluation_matches_direct_evaluation() {
         ("gtm-long degree 6", extended(LONG2, 6, 1e-3)),
         ("gtm-long sextic", LONG6.to_vec()),
         ("gtm-design quartic", DESIGN4.to_vec()),
+        ("gtm-design quartic, --s2-extra 2", DESIGN4X.to_vec()),
         ("f18 quadratic", F18_2.to_vec()),
         ("f18 quartic", extended(F18_2, 4, 1e-2)),
         ("f18 quadratic, dense T", dense_transform(F18_2, 0.05)),
