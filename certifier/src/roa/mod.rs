@@ -616,18 +616,14 @@ fn certify_v(
             // the search steps up from it. Without one (or if that solve fails) the search
             // brackets from the known beta, or from gamma, geometrically.
             let start = known.as_ref().map_or(gamma, |k| k.beta);
-            let mut start_failed = false;
-            let known =
-                known
-                    .filter(|c| c.gamma <= gamma)
-                    .and_then(|c| match feasible_b(c.beta, st) {
-                        Some(fresh) => Some((c.beta, fresh)),
-                        None if c.gamma == gamma => Some((c.beta, c)),
-                        None => {
-                            start_failed = true;
-                            None
-                        }
-                    });
+            let (known, start_failed) = match known.filter(|c| c.gamma <= gamma) {
+                Some(c) => match feasible_b(c.beta, st) {
+                    Some(fresh) => (Some((c.beta, fresh)), false),
+                    None if c.gamma == gamma => (Some((c.beta, c)), false),
+                    None => (None, true),
+                },
+                None => (None, false),
+            };
             maximize_level(
                 |b| feasible_b(b, st),
                 known,
