@@ -244,6 +244,10 @@ struct CertifyArgs {
     /// V step: fix beta at beta* - b (beta* - beta_prev) before maximising the Gram margin.
     #[arg(long, default_value_t = 0.25)]
     v_step_backoff: f64,
+    /// Relative tolerance of the gamma and beta bisections (a larger one leaves the
+    /// multipliers the V step inherits further inside their feasible sets).
+    #[arg(long, default_value_t = RoaOptions::default().bisect_rel_tol)]
+    bisect_tol: f64,
     /// Certificate file to write. During the run it holds the best result so far (replaced
     /// atomically after each improving iteration), so an interrupted run can go on with
     /// `--start`.
@@ -291,6 +295,10 @@ struct CertifyArgs {
     /// step).
     #[arg(long, default_value_t = SolverSettings::default().max_iter)]
     solver_max_iter: u32,
+    /// Feasibility and gap tolerance of each SDP solve (smaller: more accurate multipliers
+    /// near the numerical floor, more solver iterations).
+    #[arg(long, default_value_t = SolverSettings::default().tolerance)]
+    solver_tol: f64,
     /// When a degree starts from the previous degree's V, add `c (z'z)^(d/2)` (`norm:c`, the
     /// default `norm:1e-4`) or `c V^(d/deg V)` (`power:c`, V's own level sets).
     #[arg(long, default_value = "norm:1e-4")]
@@ -1231,6 +1239,7 @@ impl CertifyArgs {
     fn solver_settings(&self) -> SolverSettings {
         SolverSettings {
             max_iter: self.solver_max_iter,
+            tolerance: self.solver_tol,
             ..SolverSettings::default()
         }
     }
@@ -1304,6 +1313,7 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         max_iterations: a.max_iter,
         level_search: search,
         v_step_backoff: a.v_step_backoff,
+        bisect_rel_tol: a.bisect_tol,
         ..RoaOptions::default()
     };
     let mut run = run_certify_from(
@@ -1465,6 +1475,7 @@ fn cmd_certify_robust(a: CertifyArgs, mut pm: ParametricModel) -> Result<ExitCod
         max_iterations: a.max_iter,
         level_search: level_search(&a.level_search, nominal.dim()),
         v_step_backoff: a.v_step_backoff,
+        bisect_rel_tol: a.bisect_tol,
         v_param_degree: a.param_degree,
         degree_seed,
         degree_step_seed,

@@ -33,6 +33,8 @@ pub struct SolverSettings {
     pub faer: bool,
     /// Print Clarabel's log.
     pub verbose: bool,
+    /// Clarabel's feasibility and (absolute and relative) gap tolerances (default 1e-9).
+    pub tolerance: f64,
 }
 
 impl Default for SolverSettings {
@@ -42,6 +44,7 @@ impl Default for SolverSettings {
             time_limit: 600.0,
             faer: true,
             verbose: false,
+            tolerance: 1e-9,
         }
     }
 }
@@ -213,9 +216,9 @@ impl SosProgram {
             .verbose(settings.verbose)
             .max_iter(settings.max_iter)
             .time_limit(settings.time_limit)
-            .tol_feas(1e-9)
-            .tol_gap_abs(1e-9)
-            .tol_gap_rel(1e-9);
+            .tol_feas(settings.tolerance)
+            .tol_gap_abs(settings.tolerance)
+            .tol_gap_rel(settings.tolerance);
         if settings.faer {
             builder.direct_solve_method("faer".to_string());
         }
