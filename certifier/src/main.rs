@@ -300,7 +300,9 @@ struct CertifyArgs {
     #[arg(long, default_value_t = SolverSettings::default().tolerance)]
     solver_tol: f64,
     /// When a degree starts from the previous degree's V, add `c (z'z)^(d/2)` (`norm:c`, the
-    /// default `norm:1e-4`) or `c V^(d/deg V)` (`power:c`, V's own level sets).
+    /// default `norm:1e-4`), `c V^(d/deg V)` (`power:c`, V's own level sets) or `c q`
+    /// (`fit:c`, q the form of degree d most compatible with the field's top-degree terms
+    /// and the previous V's multiplier; one extra SDP).
     #[arg(long, default_value = "norm:1e-4")]
     degree_seed: String,
     /// Models with uncertain parameters: write into this folder one monitor certificate per
@@ -1714,7 +1716,7 @@ fn write_set(path: &Path, bands: &[(f64, f64)], certs: &[Vec<u8>]) -> Result<usi
 
 /// `--degree-seed norm:c|power:c`.
 fn parse_degree_seed(spec: &str) -> Result<(DegreeSeed, f64), String> {
-    let bad = || format!("--degree-seed '{spec}': expected norm:C or power:C with C > 0");
+    let bad = || format!("--degree-seed '{spec}': expected norm:C, power:C or fit:C with C > 0");
     let (kind, c) = spec.split_once(':').ok_or_else(bad)?;
     let c: f64 = c.parse().map_err(|_| bad())?;
     if !(c.is_finite() && c > 0.0) {
@@ -1723,6 +1725,7 @@ fn parse_degree_seed(spec: &str) -> Result<(DegreeSeed, f64), String> {
     match kind {
         "norm" => Ok((DegreeSeed::Norm, c)),
         "power" => Ok((DegreeSeed::Power, c)),
+        "fit" => Ok((DegreeSeed::Fit, c)),
         _ => Err(bad()),
     }
 }

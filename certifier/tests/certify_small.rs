@@ -232,3 +232,45 @@ fn degree_two_v_step_raises_beta() {
     assert!(vs.positivity.passes() && vs.gamma_margin.passes());
     assert!(vs.beta_margins.iter().all(|m| m.passes()));
 }
+
+/// `--degree-seed fit`: on the Van der Pol field (top-degree part `(0, x1^2 x2)`) with the
+/// multiplier top `z'z`, the fitted quartic form is compatible (kappa <= 0; `(z'z)^2` already
+/// is, with equality at `x1 = x2`), and its conditions hold at sampled points. With a
+/// multiplier whose degree is not `deg f - 1` there is no tie, and no form.
+#[test]
+fn fitted_top_degree_seed_meets_its_conditions() {
+    let model = roaguard_models::builtin("toy-2d").unwrap();
+    let prob = Problem::new(&model, &model.shapes[0].matrix).unwrap();
+    let opt = RoaOptions::default();
+    let mut st = steps::StepStats::default();
+    let s2 = prob.norm_squared(1.0);
+    let (q, kappa) = steps::top_degree_seed(&prob, 4, &s2, &opt, &mut st).unwrap();
+    assert!(kappa <= 1e-7, "kappa {kappa}");
+    assert!(q.terms().all(|(m, _)| m.degree() == 4), "{q:?}");
+    let f_top: Vec<_> = prob
+        .f
+        .iter()
+        .map(|fi| fi.filter(|m, _| m.degree() == 3))
+        .collect();
+    let top = &(&q * &s2) - &q.lie_derivative(&f_top);
+    let mut seed = 7u64;
+    for _ in 0..200 {
+        let z = [2.0 * lcg(&mut seed) - 1.0, 2.0 * lcg(&mut seed) - 1.0];
+        let r2 = z[0] * z[0] + z[1] * z[1];
+        assert!(
+            q.eval(&z) >= r2 * r2 * (1.0 - 1e-6),
+            "q below |z|^4 at {z:?}"
+        );
+        assert!(
+            q.eval(&z) <= 100.0 * r2 * r2 * (1.0 + 1e-6),
+            "q above 100 |z|^4 at {z:?}"
+        );
+        let lhs = top.eval(&z) + kappa * r2 * r2 * r2;
+        assert!(
+            lhs >= -1e-7 * r2 * r2 * r2,
+            "top-degree condition fails at {z:?}: {lhs}"
+        );
+    }
+    let s2_quartic = s2.pow(2);
+    assert!(steps::top_degree_seed(&prob, 4, &s2_quartic, &opt, &mut st).is_none());
+}

@@ -453,6 +453,10 @@ pub enum DegreeSeed {
     /// `V^(d / deg V)` (for a quadratic V and d = 4, `V^2`): V's own level sets, so that
     /// `V + c V^2` certifies the same set as V at the level `gamma + c gamma^2`.
     Power,
+    /// The form most compatible with the field's top-degree terms and the previous V's
+    /// multiplier ([`steps::top_degree_seed`], one SDP); [`DegreeSeed::Norm`] where that
+    /// does not apply or fails.
+    Fit,
 }
 
 /// How the gamma and beta steps search their level once a certificate is known.
@@ -817,9 +821,12 @@ fn iterate_degrees(
         // every Gram matrix of this degree can be strictly positive definite; certify it at
         // this degree's multiplier degrees.
         if v_start.degree() < degree {
+            let round = || prob.norm_squared(1.0).pow(degree / 2);
             let top = match opt.degree_seed {
-                DegreeSeed::Norm => prob.norm_squared(1.0).pow(degree / 2),
+                DegreeSeed::Norm => round(),
                 DegreeSeed::Power => v_start.pow(degree / v_start.degree().max(1)),
+                DegreeSeed::Fit => fitted_seed(prob, &v_start, gamma_hint, degree, opt, &mut st)
+                    .unwrap_or_else(round),
             };
             v_start = &v_start + &top.scale(opt.degree_step_seed);
         }
@@ -966,6 +973,32 @@ fn iterate_degrees(
         }
     }
     best
+}
+
+/// [`DegreeSeed::Fit`]: re-solves the gamma step of `v_prev` (its own degree) at
+/// `gamma_prev` for its multiplier, and fits the top-degree form to it. `None` (with a
+/// message) when either step fails or does not apply.
+fn fitted_seed(
+    prob: &Problem,
+    v_prev: &Poly,
+    gamma_prev: Option<f64>,
+    degree: u32,
+    opt: &RoaOptions,
+    st: &mut StepStats,
+) -> Option<Poly> {
+    let fitted = gamma_prev
+        .and_then(|g| steps::gamma_feasible(prob, v_prev.degree(), v_prev, g, opt, st))
+        .and_then(|gc| steps::top_degree_seed(prob, degree, &gc.s2, opt, st));
+    match &fitted {
+        Some((_, kappa)) => {
+            eprintln!("degree {degree} seed: fitted top-degree form, kappa {kappa:.3e}")
+        }
+        None => eprintln!(
+            "degree {degree} seed: no fitted top-degree form here; using (z'z)^{}",
+            degree / 2
+        ),
+    }
+    fitted.map(|(q, _)| q)
 }
 
 /// Keeps `cur` if it certifies a larger beta than `best`.

@@ -413,6 +413,69 @@ fn max_level_fixed(
         .filter(|l| l.is_finite() && *l > 0.0)
 }
 
+/// Upper bound `C` in `|z|^d <= q <= C |z|^d` for [`top_degree_seed`] (keeps its SDP bounded
+/// when many forms are equally compatible).
+const TOP_SEED_SPREAD: f64 = 100.0;
+
+/// A top-degree form for a V of degree `degree` that starts from a lower-degree V whose
+/// gamma-step multiplier is `s2_prev`: the homogeneous `q` of degree `degree`, with
+/// `|z|^d <= q <= TOP_SEED_SPREAD |z|^d` (as SOS conditions), that minimises `kappa` in
+/// `q s2_top - grad(q) . f_top + kappa |z|^(d + deg s2_top) in SOS`, where `s2_top` and
+/// `f_top` are the top-degree parts of `s2_prev` and of the field (one SDP).
+///
+/// Why: with the minimal s2 (`deg s2 = deg f - 1`) that expression is the top-degree part of
+/// the gamma containment of `V_prev + c q` with the old multiplier, however small `c` is. A
+/// `q` for which it is SOS (`kappa <= 0`) lets the old multiplier carry over, so the new
+/// degree can open near the old beta; the round form `(z'z)^(d/2)` instead forces a larger
+/// s2 and a smaller gamma. `None` when there is no such tie (a larger s2, an even field
+/// degree, a problem with parameters) or the solve fails; then the caller uses the round
+/// form. Returns `(q, kappa)`.
+pub fn top_degree_seed(
+    prob: &Problem,
+    degree: u32,
+    s2_prev: &Poly,
+    opt: &RoaOptions,
+    stats: &mut StepStats,
+) -> Option<(Poly, f64)> {
+    let field_degree = prob.field_degree();
+    let s2_degree = s2_prev.degree();
+    if prob.n_params > 0
+        || field_degree < 2
+        || s2_degree + 1 != field_degree
+        || !degree.is_multiple_of(2)
+    {
+        return None;
+    }
+    let top = |p: &Poly, d: u32| p.filter(|m, _| m.degree() == d);
+    let s2_top = top(s2_prev, s2_degree);
+    let f_top: Vec<Poly> = prob.f.iter().map(|fi| top(fi, field_degree)).collect();
+    let mut prog = program(prob);
+    let q = prog.new_free_poly(&Mono::all_up_to(prob.n, degree, degree));
+    let round = prob.norm_squared(1.0).pow(degree / 2);
+    prog.require_sos(
+        "seed lower bound",
+        q.sub(&AffPoly::from_poly(&round)),
+        Margin::Fixed(0.0),
+    );
+    prog.require_sos(
+        "seed upper bound",
+        AffPoly::from_poly(&round.scale(TOP_SEED_SPREAD)).sub(&q),
+        Margin::Fixed(0.0),
+    );
+    let kappa = prog.new_scalar();
+    let mut h = q.mul_poly(&s2_top).sub(&q.lie_derivative(&f_top));
+    let reference = prob.norm_squared(1.0).pow((degree + s2_degree) / 2);
+    h.add_var_times(kappa, &reference, 1.0);
+    prog.require_sos("seed top-degree containment", h, Margin::Fixed(0.0));
+    prog.minimize(AffExpr::var(kappa, 1.0));
+    let (out, _, secs) = prog.solve(&opt.solver);
+    stats.record(&out, secs, max_gram(&prog));
+    let y = out.solution()?;
+    let qn = q.eval_decision(y);
+    let k = y[kappa];
+    (k.is_finite() && !qn.is_zero()).then_some((qn, k))
+}
+
 /// Positivity: `V - l1` is SOS.
 pub fn positivity(
     prob: &Problem,
@@ -535,7 +598,9 @@ fn gamma_free(contain: &[Containment<'_>]) -> bool {
 /// second fixes beta between the previous beta and beta* and maximises the common Gram
 /// margin `t` (`Q >= t I` for every Gram matrix, `t <= 1`), so that the new V is strictly
 /// inside every constraint and passes the post-solve check. If the second fails, it is
-/// retried nearer the previous beta ([`v_step_targets`]), at most twice. Returns the new V
+/// retried nearer the previous beta ([`v_step_targets`]), at most twice; if only the previous
+/// beta passes, once more where the margins' chord says it still should ([`chord_target`]).
+/// Returns the new V
 /// and its beta, or `None` when every try failed.
 #[allow(clippy::too_many_arguments)]
 pub fn v_step(
@@ -561,15 +626,57 @@ pub fn v_step(
     // least `v_step_backoff` times the previous one. If that solve or its check fails, back
     // off further, down to the previous beta itself (where the old V is strictly feasible,
     // so the step can at least re-centre V); if phase 1 failed, go there directly.
+    // The nearest failed try with a solved (negative) margin, for the chord below.
+    let mut nearest_failure: Option<(f64, f64)> = None;
     for b in v_step_targets(b_star, beta_prev, opt.v_step_backoff) {
-        if let Some(vs) = v_step_at(prob, degree, contain, gc, b, opt, stats) {
-            return Some(vs);
-        }
-        if debug {
-            eprintln!("v_step at beta {b} failed (beta* {b_star:?}, previous {beta_prev})");
+        let (vs, t) = v_step_at(prob, degree, contain, gc, b, opt, stats);
+        match vs {
+            Some(vs) if b == beta_prev => {
+                // Only re-centred. If a try above failed with a solved margin, the margin at
+                // fixed beta is concave in beta, so it stays positive up to where the chord
+                // from here to that try crosses zero: try once a bit short of that.
+                let chord = t
+                    .zip(nearest_failure)
+                    .and_then(|(t0, (b1, t1))| chord_target(beta_prev, t0, b1, t1));
+                if let Some(bc) = chord {
+                    if let (Some(better), _) = v_step_at(prob, degree, contain, gc, bc, opt, stats)
+                    {
+                        return Some(better);
+                    }
+                    if debug {
+                        eprintln!("v_step at the chord target {bc} failed too");
+                    }
+                }
+                return Some(vs);
+            }
+            Some(vs) => return Some(vs),
+            None => {
+                if let Some(t) = t.filter(|t| t.is_finite()) {
+                    nearest_failure = Some((b, t));
+                }
+                if debug {
+                    eprintln!("v_step at beta {b} failed (beta* {b_star:?}, previous {beta_prev})");
+                }
+            }
         }
     }
     None
+}
+
+/// The fraction of the way to the chord's zero that [`chord_target`] goes (a safety factor
+/// against the solver's inaccuracy in the two margins).
+const CHORD_SAFETY: f64 = 0.8;
+
+/// The beta at which [`v_step`] tries once more after it could only re-centre V: with margin
+/// `t0 > 0` solved at `beta_prev` and `t1 < 0` at a failed `b1 > beta_prev`, the chord between
+/// them crosses zero at `beta_prev + (b1 - beta_prev) t0 / (t0 - t1)`; return
+/// [`CHORD_SAFETY`] of the way there. The largest common Gram margin at a fixed beta is
+/// concave in beta (the V step's feasible set is convex in V, beta and t), so it lies above
+/// the chord and is at least `(1 - CHORD_SAFETY) t0 > 0` there. `None` when the signs or the
+/// order do not fit.
+fn chord_target(beta_prev: f64, t0: f64, b1: f64, t1: f64) -> Option<f64> {
+    (t0 > 0.0 && t1 < 0.0 && b1 > beta_prev && t0.is_finite() && t1.is_finite())
+        .then(|| beta_prev + CHORD_SAFETY * (b1 - beta_prev) * t0 / (t0 - t1))
 }
 
 /// The betas at which [`v_step`]'s second phase is tried, in order: `backoff` of the way back
@@ -586,7 +693,8 @@ fn v_step_targets(b_star: Option<f64>, beta_prev: f64, backoff: f64) -> Vec<f64>
 }
 
 /// Phase 2 of [`v_step`] at a fixed beta `b`: maximise the common Gram margin, then check
-/// every constraint with the numeric V. `None` if the solve or a check fails.
+/// every constraint with the numeric V. Returns the step (`None` if the solve or a check
+/// fails) and the solved margin `t` (`None` if the solve failed).
 #[allow(clippy::too_many_arguments)]
 fn v_step_at(
     prob: &Problem,
@@ -596,7 +704,7 @@ fn v_step_at(
     b: f64,
     opt: &RoaOptions,
     stats: &mut StepStats,
-) -> Option<VStep> {
+) -> (Option<VStep>, Option<f64>) {
     let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
     let s2 = &gc.s2;
     let (prog, v, _, gamma_var, t, cons) = v_step_program(prob, degree, contain, gc, opt, Some(b));
@@ -605,11 +713,14 @@ fn v_step_at(
     if debug && out.solution().is_none() {
         eprintln!("v_step phase 2 failed: {out:?}");
     }
-    let y = out.solution()?;
+    let Some(y) = out.solution() else {
+        return (None, None);
+    };
+    let t_solved = t.map(|t| y[t]);
     let vn = v.eval_decision(y);
     let gamma = y[gamma_var];
     if !(gamma.is_finite() && gamma > 0.0) {
-        return None;
+        return (None, t_solved);
     }
     // Check all three with the numeric V (and the numeric parameter-box multipliers) before
     // accepting it.
@@ -644,10 +755,10 @@ fn v_step_at(
     if debug {
         eprintln!(
             "v_step at beta {b}: t {} checks {m1:?} {m2:?} {m3:?}",
-            t.map_or(0.0, |t| y[t])
+            t_solved.unwrap_or(0.0)
         );
     }
-    (ok && b.is_finite() && b > 0.0).then_some(VStep {
+    let step = (ok && b.is_finite() && b > 0.0).then_some(VStep {
         v: vn,
         gamma,
         beta: b,
@@ -655,7 +766,8 @@ fn v_step_at(
         gamma_margin: m2,
         side_margins: m4,
         beta_margins: m3,
-    })
+    });
+    (step, t_solved)
 }
 
 /// Builds the V-step program; returns it with V, the decision variables beta, gamma and the
@@ -858,7 +970,7 @@ pub fn maximize_level<T>(
 
 #[cfg(test)]
 mod tests {
-    use super::{maximize_level, v_step_targets};
+    use super::{chord_target, maximize_level, v_step_targets, CHORD_SAFETY};
 
     /// Runs [`maximize_level`] against "feasible up to 3": returns the level and the probes.
     fn search(known: Option<f64>, start: f64, start_failed: bool, up: f64) -> (f64, Vec<f64>) {
@@ -915,6 +1027,21 @@ mod tests {
         let (level, narrow) = search(Some(2.999), 0.0, false, 0.002);
         assert!(level >= 2.999);
         assert!(narrow.len() < wide.len(), "{narrow:?} against {wide:?}");
+    }
+
+    #[test]
+    fn chord_target_lies_short_of_the_chords_zero() {
+        // Margin +2 at beta 1, -2 at beta 2: the chord crosses zero at 1.5.
+        let b = chord_target(1.0, 2.0, 2.0, -2.0).unwrap();
+        assert!((b - (1.0 + CHORD_SAFETY * 0.5)).abs() < 1e-12, "{b}");
+        assert!(b > 1.0 && b < 1.5);
+        // A steeper fall moves it towards the previous beta.
+        assert!(chord_target(1.0, 2.0, 2.0, -20.0).unwrap() < b);
+        // Wrong signs, a try below the previous beta, or non-numbers: no target.
+        assert_eq!(chord_target(1.0, -1.0, 2.0, -2.0), None);
+        assert_eq!(chord_target(1.0, 1.0, 2.0, 0.5), None);
+        assert_eq!(chord_target(1.0, 1.0, 0.5, -1.0), None);
+        assert_eq!(chord_target(1.0, f64::NAN, 2.0, -1.0), None);
     }
 
     #[test]
