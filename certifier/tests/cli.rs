@@ -143,7 +143,7 @@ fn bad_input_gets_clear_errors() {
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("norm:C or power:C"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("norm:C, power:C or fit:C"));
     let out = roaguard()
         .args(["certify", "toy-2d", "--inside-box"])
         .output()
