@@ -1001,8 +1001,7 @@ fn fitted_seed(
     fitted.map(|(q, _)| q)
 }
 
-/// Keeps `cur` if it certifies a larger beta than `best`.
-/// Keeps `cur` if it beats `best`; returns whether it did.
+/// Keeps `cur` if it certifies a larger beta than `best`; returns whether it did.
 fn consider(best: &mut Option<Certified>, cur: &Certified) -> bool {
     let better = best
         .as_ref()

@@ -600,8 +600,7 @@ fn gamma_free(contain: &[Containment<'_>]) -> bool {
 /// inside every constraint and passes the post-solve check. If the second fails, it is
 /// retried nearer the previous beta ([`v_step_targets`]), at most twice; if only the previous
 /// beta passes, once more where the margins' chord says it still should ([`chord_target`]).
-/// Returns the new V
-/// and its beta, or `None` when every try failed.
+/// Returns the new V and its beta, or `None` when every try failed.
 #[allow(clippy::too_many_arguments)]
 pub fn v_step(
     prob: &Problem,
@@ -628,39 +627,41 @@ pub fn v_step(
     // so the step can at least re-centre V); if phase 1 failed, go there directly.
     // The nearest failed try with a solved (negative) margin, for the chord below.
     let mut nearest_failure: Option<(f64, f64)> = None;
+    let mut recentred = None;
     for b in v_step_targets(b_star, beta_prev, opt.v_step_backoff) {
-        let (vs, t) = v_step_at(prob, degree, contain, gc, b, opt, stats);
-        match vs {
-            Some(vs) if b == beta_prev => {
-                // Only re-centred. If a try above failed with a solved margin, the margin at
-                // fixed beta is concave in beta, so it stays positive up to where the chord
-                // from here to that try crosses zero: try once a bit short of that.
-                let chord = t
-                    .zip(nearest_failure)
-                    .and_then(|(t0, (b1, t1))| chord_target(beta_prev, t0, b1, t1));
-                if let Some(bc) = chord {
-                    if let (Some(better), _) = v_step_at(prob, degree, contain, gc, bc, opt, stats)
-                    {
-                        return Some(better);
-                    }
-                    if debug {
-                        eprintln!("v_step at the chord target {bc} failed too");
-                    }
-                }
-                return Some(vs);
+        match v_step_at(prob, degree, contain, gc, b, opt, stats) {
+            (Some(vs), t0) if b == beta_prev => {
+                recentred = Some((vs, t0));
+                break;
             }
-            Some(vs) => return Some(vs),
-            None => {
-                if let Some(t) = t.filter(|t| t.is_finite()) {
-                    nearest_failure = Some((b, t));
-                }
+            (Some(vs), _) => return Some(vs),
+            (None, t) => {
+                nearest_failure = t
+                    .filter(|t| t.is_finite())
+                    .map(|t| (b, t))
+                    .or(nearest_failure);
                 if debug {
                     eprintln!("v_step at beta {b} failed (beta* {b_star:?}, previous {beta_prev})");
                 }
             }
         }
     }
-    None
+    // Only re-centred. If a try above failed with a solved margin, the margin at fixed beta
+    // is concave in beta, so it stays positive up to where the chord from here to that try
+    // crosses zero: try once a bit short of that.
+    let (vs, t0) = recentred?;
+    let chord = t0
+        .zip(nearest_failure)
+        .and_then(|(t0, (b1, t1))| chord_target(beta_prev, t0, b1, t1));
+    if let Some(bc) = chord {
+        if let (Some(better), _) = v_step_at(prob, degree, contain, gc, bc, opt, stats) {
+            return Some(better);
+        }
+        if debug {
+            eprintln!("v_step at the chord target {bc} failed too");
+        }
+    }
+    Some(vs)
 }
 
 /// The fraction of the way to the chord's zero that [`chord_target`] goes (a safety factor
