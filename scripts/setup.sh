@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs what a fresh Debian machine lacks for roaguard: the system BLAS/LAPACK that
-# Clarabel's SDP support links (libopenblas-dev) and a C compiler for the C ABI test (gcc,
+# Clarabel's SDP support links (libopenblas-dev), the CSDP solver program for large SDPs
+# (coinor-csdp, `--sdp-solver csdp|auto`) and a C compiler for the C ABI test (gcc,
 # libc6-dev). With --embedded also the emulated flight computer: the thumbv7em-none-eabihf
 # Rust target, qemu-system-arm and binutils-arm-none-eabi (sizes). Safe to run again.
 # Needs root (or sudo) for apt.
@@ -8,7 +9,7 @@ set -euo pipefail
 embedded=0
 [ "${1:-}" = "--embedded" ] && embedded=1
 need=()
-for pkg in libopenblas-dev gcc libc6-dev; do
+for pkg in libopenblas-dev coinor-csdp gcc libc6-dev; do
   dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
 done
 if [ $embedded = 1 ]; then

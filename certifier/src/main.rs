@@ -15,7 +15,7 @@ use roaguard_certifier::roa::union::{rounds_002, rounds_auto, union_rounds};
 use roaguard_certifier::roa::{
     certify, certify_from, DegreeSeed, LevelSearch, Problem, RoaOptions,
 };
-use roaguard_certifier::sos::SolverSettings;
+use roaguard_certifier::sos::{Backend, SolverSettings};
 use roaguard_certifier::verify::verify;
 use roaguard_models::modelfile::to_toml;
 use roaguard_models::sim::{simulate, PolyField, SimOptions};
@@ -299,6 +299,11 @@ struct CertifyArgs {
     /// near the numerical floor, more solver iterations).
     #[arg(long, default_value_t = SolverSettings::default().tolerance)]
     solver_tol: f64,
+    /// SDP solver: `clarabel` (linked in), `csdp` (the `csdp` program, Debian package
+    /// `coinor-csdp`; 20-30x faster on Gram blocks above 100) or `auto` (csdp for
+    /// programs with a Gram block of 40 or more when it is installed, else clarabel).
+    #[arg(long, default_value = "clarabel", value_parser = ["clarabel", "csdp", "auto"])]
+    sdp_solver: String,
     /// When a degree starts from the previous degree's V, add `c (z'z)^(d/2)` (`norm:c`, the
     /// default `norm:1e-4`), `c V^(d/deg V)` (`power:c`, V's own level sets) or `c q`
     /// (`fit:c`, q the form of degree d most compatible with the field's top-degree terms
@@ -1239,7 +1244,13 @@ fn run_union(run: &mut Run, which: &str, opt: &RoaOptions) -> Result<(), String>
 impl CertifyArgs {
     /// The solver settings these arguments choose.
     fn solver_settings(&self) -> SolverSettings {
+        let backend = match self.sdp_solver.as_str() {
+            "csdp" => Backend::Csdp,
+            "auto" => Backend::Auto,
+            _ => Backend::Clarabel,
+        };
         SolverSettings {
+            backend,
             max_iter: self.solver_max_iter,
             tolerance: self.solver_tol,
             ..SolverSettings::default()

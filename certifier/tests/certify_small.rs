@@ -274,3 +274,44 @@ fn fitted_top_degree_seed_meets_its_conditions() {
     let s2_quartic = s2.pow(2);
     assert!(steps::top_degree_seed(&prob, 4, &s2_quartic, &opt, &mut st).is_none());
 }
+
+#[test]
+fn csdp_and_clarabel_certify_the_same_quartic() {
+    // The same iteration with each solver: both results pass the exact verifier and land
+    // within 2% of each other (they differ only in where each solver's interior point
+    // leaves the multipliers).
+    use roaguard_certifier::sos::{Backend, SolverSettings};
+    assert!(
+        roaguard_certifier::sos::csdp::available(),
+        "the csdp program is not installed (Debian package coinor-csdp; see the README)"
+    );
+    let model = roaguard_models::builtin("gtm-sp-cubic").unwrap();
+    let prob = Problem::new(&model, &model.shape("N1").unwrap().matrix).unwrap();
+    let beta = |backend: Backend| {
+        let opt = RoaOptions {
+            degrees: vec![2, 4],
+            max_iterations: 15,
+            solver: SolverSettings {
+                backend,
+                ..SolverSettings::default()
+            },
+            ..RoaOptions::default()
+        };
+        let r = certify(&prob, &opt, |_, _| {});
+        let b = r.best.expect("certified");
+        assert_eq!(b.degree, 4, "{backend:?}");
+        let c = build_certificate(&model, &b).unwrap();
+        let rep = roaguard_certifier::verify::verify(&c, &model).unwrap();
+        assert!(rep.verified, "{backend:?} not verified: {rep:?}");
+        b.beta_model()
+    };
+    let (bc, bk) = (beta(Backend::Csdp), beta(Backend::Clarabel));
+    assert!(
+        bc < 1.77 && bk < 1.77,
+        "above the Monte Carlo ceiling: {bc} {bk}"
+    );
+    assert!(
+        (bc - bk).abs() < 0.02 * bk,
+        "csdp {bc} against clarabel {bk}"
+    );
+}

@@ -9,11 +9,13 @@
 
 pub mod affine;
 pub mod check;
+pub mod csdp;
+pub mod sdpa;
 pub mod solve;
 pub mod svec;
 
 pub use affine::{AffExpr, AffPoly, VarId};
-pub use solve::{SdpSize, SolveOutcome, SolverSettings};
+pub use solve::{Backend, SdpSize, SolveOutcome, SolverSettings};
 
 use roaguard_models::Mono;
 use std::collections::BTreeMap;

@@ -16,12 +16,49 @@ use clarabel::solver::{
 };
 use std::cell::Cell;
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::sync::Once;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Once, OnceLock};
 use std::time::Instant;
+
+/// Which SDP solver runs a program.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Backend {
+    /// Clarabel (linked in): exact KKT factorisation, cost cubic in the Gram blocks' `svec`
+    /// length.
+    Clarabel,
+    /// CSDP, the `csdp` program (see [`super::csdp`]): Schur complement on the monomial rows.
+    Csdp,
+    /// CSDP for programs with a Gram block of at least [`AUTO_CSDP_GRAM`] when the `csdp`
+    /// program is installed, Clarabel otherwise.
+    Auto,
+}
+
+/// The Gram block size from which [`Backend::Auto`] picks CSDP.
+pub const AUTO_CSDP_GRAM: usize = 40;
+
+impl Backend {
+    /// The solver that runs a program of this size.
+    pub fn resolve(self, size: &SdpSize) -> Backend {
+        static CSDP_FOUND: OnceLock<bool> = OnceLock::new();
+        match self {
+            Backend::Auto => {
+                let big = size.gram_sizes.iter().any(|&k| k >= AUTO_CSDP_GRAM);
+                if big && *CSDP_FOUND.get_or_init(super::csdp::available) {
+                    Backend::Csdp
+                } else {
+                    Backend::Clarabel
+                }
+            }
+            b => b,
+        }
+    }
+}
 
 /// Solver settings.
 #[derive(Clone, Debug)]
 pub struct SolverSettings {
+    /// Which solver runs the programs.
+    pub backend: Backend,
     /// Interior-point iteration limit (default 80). Solves that succeed take 7-50
     /// iterations on our SDPs; the ones that run to a limit of 200 are failures (numerical
     /// trouble near infeasibility) and cost 4x as much, so a lower limit loses no result
@@ -40,6 +77,7 @@ pub struct SolverSettings {
 impl Default for SolverSettings {
     fn default() -> Self {
         SolverSettings {
+            backend: Backend::Clarabel,
             max_iter: 80,
             time_limit: 600.0,
             faer: true,
@@ -122,7 +160,26 @@ impl Rows {
     }
 }
 
+/// Environment variable naming a folder: when set, every program is written there in SDPA
+/// format (`sdp-NNNN.dat-s`, see [`super::sdpa`]) before it is solved.
+pub const SDPA_DUMP_ENV: &str = "ROAGUARD_SDPA_DIR";
+
+static DUMPED: AtomicUsize = AtomicUsize::new(0);
+
 impl SosProgram {
+    /// Writes the program to the [`SDPA_DUMP_ENV`] folder when that is set (a warning, not
+    /// an error, if the file cannot be written).
+    fn dump_sdpa(&self) {
+        let Some(dir) = std::env::var_os(SDPA_DUMP_ENV) else {
+            return;
+        };
+        let k = DUMPED.fetch_add(1, Ordering::Relaxed);
+        let path = std::path::Path::new(&dir).join(format!("sdp-{k:04}.dat-s"));
+        if let Err(e) = std::fs::write(&path, self.to_sdpa().0) {
+            eprintln!("warning: cannot write {}: {e}", path.display());
+        }
+    }
+
     fn compile(&self) -> (Rows, Vec<SupportedConeT<f64>>, SdpSize) {
         let mut rows = Rows {
             a: Vec::new(),
@@ -179,9 +236,37 @@ impl SosProgram {
     /// Compiles and solves with Clarabel. Returns the outcome, the SDP size and the wall
     /// time of the solve (s).
     pub fn solve(&self, settings: &SolverSettings) -> (SolveOutcome, SdpSize, f64) {
-        let t_compile = Instant::now();
+        self.dump_sdpa();
         let (rows, cones, size) = self.compile();
-        let compile_s = t_compile.elapsed().as_secs_f64();
+        let backend = settings.backend.resolve(&size);
+        let start = Instant::now();
+        let outcome = match backend {
+            Backend::Csdp => super::csdp::solve(self, settings),
+            _ => self.solve_clarabel(rows, &cones, settings),
+        };
+        let elapsed = start.elapsed().as_secs_f64();
+        if std::env::var("ROAGUARD_DEBUG").is_ok() {
+            let status = match &outcome {
+                SolveOutcome::Solved {
+                    objective,
+                    iterations,
+                    ..
+                } => format!("solved in {iterations} iterations, objective {objective:e}"),
+                SolveOutcome::Failed(m) => format!("failed: {m}"),
+                SolveOutcome::SolverPanic(m) => format!("panicked: {m}"),
+            };
+            eprintln!("sdp ({backend:?}): solve {elapsed:.3}s size {size:?} {status}");
+        }
+        (outcome, size, elapsed)
+    }
+
+    /// Solves the compiled program with Clarabel.
+    fn solve_clarabel(
+        &self,
+        rows: Rows,
+        cones: &[SupportedConeT<f64>],
+        settings: &SolverSettings,
+    ) -> SolveOutcome {
         let n = self.n_decision;
         let m = rows.b.len();
         // Assemble A column-wise (CSC).
@@ -223,17 +308,12 @@ impl SosProgram {
             builder.direct_solve_method("faer".to_string());
         }
         let Ok(st) = builder.build() else {
-            return (
-                SolveOutcome::Failed("invalid solver settings".into()),
-                size,
-                0.0,
-            );
+            return SolveOutcome::Failed("invalid solver settings".into());
         };
         install_quiet_panic_hook();
-        let start = Instant::now();
         IN_SOLVER.with(|f| f.set(true));
         let result = catch_unwind(AssertUnwindSafe(|| {
-            let mut solver = match DefaultSolver::new(&p, &q, &a, &rows.b, &cones, st) {
+            let mut solver = match DefaultSolver::new(&p, &q, &a, &rows.b, cones, st) {
                 Ok(s) => s,
                 Err(e) => return Err(format!("setup failed: {e:?}")),
             };
@@ -242,18 +322,7 @@ impl SosProgram {
             Ok((sol.status, sol.x.clone(), sol.obj_val, sol.iterations))
         }));
         IN_SOLVER.with(|f| f.set(false));
-        let elapsed = start.elapsed().as_secs_f64();
-        if std::env::var("ROAGUARD_DEBUG").is_ok() {
-            eprintln!(
-                "sdp: compile {compile_s:.3}s solve {elapsed:.3}s size {size:?} {:?}",
-                result
-                    .as_ref()
-                    .ok()
-                    .and_then(|r| r.as_ref().ok())
-                    .map(|r| (r.0, r.3))
-            );
-        }
-        let outcome = match result {
+        match result {
             Err(payload) => {
                 let msg = payload
                     .downcast_ref::<String>()
@@ -273,8 +342,7 @@ impl SosProgram {
                 },
                 other => SolveOutcome::Failed(format!("{other:?}")),
             },
-        };
-        (outcome, size, elapsed)
+        }
     }
 }
 
