@@ -300,9 +300,9 @@ struct CertifyArgs {
     #[arg(long, default_value_t = SolverSettings::default().tolerance)]
     solver_tol: f64,
     /// SDP solver: `clarabel` (linked in), `csdp` (the `csdp` program, Debian package
-    /// `coinor-csdp`; 20-30x faster on Gram blocks above 100) or `auto` (csdp for
+    /// `coinor-csdp`; 20-70x faster on Gram blocks above 100) or `auto` (csdp for
     /// programs with a Gram block of 40 or more when it is installed, else clarabel).
-    #[arg(long, default_value = "clarabel", value_parser = ["clarabel", "csdp", "auto"])]
+    #[arg(long, default_value = "auto", value_parser = ["clarabel", "csdp", "auto"])]
     sdp_solver: String,
     /// When a degree starts from the previous degree's V, add `c (z'z)^(d/2)` (`norm:c`, the
     /// default `norm:1e-4`), `c V^(d/deg V)` (`power:c`, V's own level sets) or `c q`

@@ -44,7 +44,7 @@ fn committed_certificates_verify() {
 
 /// The two certificates whose gamma-step Gram block is 125 x 125: the gtm-long sextic
 /// (beta 3.4199 against 000's 3.36) and the gtm-design quartic with s2 two degrees above
-/// the minimum (`--s2-extra 2`, beta 1.7515). Each exact proof takes 2-5 minutes and
+/// the minimum (`--s2-extra 2`, beta 1.9570 against 004's 1.86). Each exact proof takes 2-5 minutes and
 /// 3.5 GB, so they are not part of the CI run: `cargo test --release -p
 /// roaguard-certifier --test verify_exact -- --ignored`.
 #[test]
@@ -52,7 +52,7 @@ fn committed_certificates_verify() {
 fn large_certificates_verify() {
     for (f, beta_at_least) in [
         ("gtm-long-deg6.cert", 3.36),
-        ("gtm-design-deg4-s2extra.cert", 1.75),
+        ("gtm-design-deg4-s2extra.cert", 1.86),
     ] {
         let c = fixture(f);
         assert!(c.beta > beta_at_least, "{f}: beta {}", c.beta);

@@ -377,12 +377,12 @@ mod tests {
         prog.minimize(AffExpr::var(t, -1.0));
         let (s, _) = prog.to_sdpa();
         let lines: Vec<&str> = s.lines().collect();
-        // 3 matching rows (1, x, x^2), 2 blocks (Gram 2, LP 2).
-        assert_eq!(lines[1], "3");
-        assert_eq!(lines[2], "2");
-        assert_eq!(lines[3], "2 -2");
-        // Objective: max t = u - w.
-        assert!(lines.contains(&"0 2 1 1 1.00000000000000000e0"));
-        assert!(lines.contains(&"0 2 2 2 -1.00000000000000000e0"));
+        // 3 matching rows (1, x, x^2); t is eliminated through the first (t = 1 - Q_00),
+        // so 2 rows and one block (the Gram block of size 2) are left, no LP block.
+        assert_eq!(lines[1], "2");
+        assert_eq!(lines[2], "1");
+        assert_eq!(lines[3], "2");
+        // Objective: max t = max (1 - Q_00), written as C_00 = -1.
+        assert!(lines.contains(&"0 1 1 1 -1.00000000000000000e0"), "{s}");
     }
 }

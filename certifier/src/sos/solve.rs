@@ -57,7 +57,7 @@ impl Backend {
 /// Solver settings.
 #[derive(Clone, Debug)]
 pub struct SolverSettings {
-    /// Which solver runs the programs.
+    /// Which solver runs the programs (default [`Backend::Auto`]).
     pub backend: Backend,
     /// Interior-point iteration limit (default 80). Solves that succeed take 7-50
     /// iterations on our SDPs; the ones that run to a limit of 200 are failures (numerical
@@ -77,7 +77,7 @@ pub struct SolverSettings {
 impl Default for SolverSettings {
     fn default() -> Self {
         SolverSettings {
-            backend: Backend::Clarabel,
+            backend: Backend::Auto,
             max_iter: 80,
             time_limit: 600.0,
             faer: true,
