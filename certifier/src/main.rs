@@ -1243,18 +1243,25 @@ fn run_union(run: &mut Run, which: &str, opt: &RoaOptions) -> Result<(), String>
 
 impl CertifyArgs {
     /// The solver settings these arguments choose.
-    fn solver_settings(&self) -> SolverSettings {
+    fn solver_settings(&self) -> Result<SolverSettings, String> {
         let backend = match self.sdp_solver.as_str() {
             "csdp" => Backend::Csdp,
             "auto" => Backend::Auto,
             _ => Backend::Clarabel,
         };
-        SolverSettings {
+        if backend == Backend::Csdp && !roaguard_certifier::sos::csdp::available() {
+            return Err(format!(
+                "--sdp-solver csdp: the `{}` program was not found on PATH (install the Debian \
+                 package coinor-csdp, or use --sdp-solver clarabel)",
+                roaguard_certifier::sos::csdp::CSDP_PROGRAM
+            ));
+        }
+        Ok(SolverSettings {
             backend,
             max_iter: self.solver_max_iter,
             tolerance: self.solver_tol,
             ..SolverSettings::default()
-        }
+        })
     }
 }
 
@@ -1321,7 +1328,7 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         degree_seed,
         degree_step_seed,
         s2_extra_degree: a.s2_extra,
-        solver: a.solver_settings(),
+        solver: a.solver_settings()?,
         degrees,
         max_iterations: a.max_iter,
         level_search: search,
@@ -1493,7 +1500,7 @@ fn cmd_certify_robust(a: CertifyArgs, mut pm: ParametricModel) -> Result<ExitCod
         degree_seed,
         degree_step_seed,
         s2_extra_degree: a.s2_extra,
-        solver: a.solver_settings(),
+        solver: a.solver_settings()?,
         ..RoaOptions::default()
     };
     let run = run_certify_from(

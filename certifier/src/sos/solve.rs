@@ -43,7 +43,22 @@ impl Backend {
         match self {
             Backend::Auto => {
                 let big = size.gram_sizes.iter().any(|&k| k >= AUTO_CSDP_GRAM);
-                if big && *CSDP_FOUND.get_or_init(super::csdp::available) {
+                if !big {
+                    return Backend::Clarabel;
+                }
+                let found = *CSDP_FOUND.get_or_init(|| {
+                    let found = super::csdp::available();
+                    if !found {
+                        eprintln!(
+                            "note: the `{}` program was not found (Debian package coinor-csdp), \
+                             so SDPs with Gram blocks of {AUTO_CSDP_GRAM} or more go to Clarabel, \
+                             which is 20-70x slower on them",
+                            super::csdp::CSDP_PROGRAM
+                        );
+                    }
+                    found
+                });
+                if found {
                     Backend::Csdp
                 } else {
                     Backend::Clarabel
