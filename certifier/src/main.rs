@@ -288,7 +288,7 @@ struct CertifyArgs {
     #[arg(long, default_value_t = 0)]
     param_degree: u32,
     /// Extra degree of the gamma-step multiplier s2 for V of degree > 2 (default: 2 for
-    /// models with at most 2 states, else 0; larger means bigger SDPs).
+    /// models with at most 4 states, else 0; larger means bigger SDPs).
     #[arg(long)]
     s2_extra: Option<u32>,
     /// Interior-point iteration limit of each SDP solve (a solve that reaches it is a failed

@@ -49,7 +49,8 @@ pub struct RoaOptions {
     /// How that top-degree term is formed (default [`DegreeSeed::Norm`]).
     pub degree_seed: DegreeSeed,
     /// Extra degree of the gamma-step multiplier s2 for V of degree > 2 (see
-    /// [`steps::s2_basis`]). `None` (default): 2 for models with at most 2 states, else 0
+    /// [`steps::s2_basis`]). `None` (default): 2 for models with at most
+    /// [`steps::S2_EXTRA_MAX_STATES`] states, else 0
     /// (the Gram blocks grow too fast with more states).
     pub s2_extra_degree: Option<u32>,
     /// How the gamma and beta steps search their levels inside the iteration (default

@@ -106,6 +106,13 @@ fn even_ceil(d: i64) -> u32 {
     d + (d % 2)
 }
 
+/// Models with at most this many states get `extra = 2` in [`s2_basis`] by default: their
+/// gamma-step Gram block stays at most 125 (4 states, sextic V), which CSDP solves in seconds.
+/// With 7 states it would be 329 (2-2.5 min a solve), so larger models keep the minimal s2.
+/// Measured from the degree-2 fixtures: gtm-long's quartic reached 3.3775 with it against
+/// 3.1958 without, gtm-design's 1.86+ against a stall at 1.66.
+pub const S2_EXTRA_MAX_STATES: usize = 4;
+
 /// Monomial basis of the gamma-step multiplier s2: degrees 1..=deg/2 (no constant, since the
 /// containment polynomial vanishes at the origin), deg = max(2, deg Vdot - deg V) + extra.
 ///
@@ -263,7 +270,7 @@ pub fn gamma_feasible(
     let mut prog = program(prob);
     let extra = opt
         .s2_extra_degree
-        .unwrap_or(if prob.n <= 2 { 2 } else { 0 });
+        .unwrap_or(if prob.n <= S2_EXTRA_MAX_STATES { 2 } else { 0 });
     let basis = s2_basis(prob, degree, extra);
     let (s2, g2) = prog.new_sos_poly(basis, Margin::Fixed(opt.gram_margin));
     let v_minus_g = v.add_const(-gamma);
