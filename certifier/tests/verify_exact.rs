@@ -43,7 +43,7 @@ fn committed_certificates_verify() {
 }
 
 /// The certificates whose gamma-step Gram block is 119 or 125: the gtm-long sextic (beta
-/// 3.4199 against 000's 3.36), the gtm-design quartic with s2 two degrees above the minimum
+/// 3.5494 against 000's 3.36), the gtm-design quartic with s2 two degrees above the minimum
 /// (`--s2-extra 2`, beta 1.9570 against 004's 1.86), the F/A-18 baseline quartic (beta
 /// 1.9707, 003: 2.006) and the gtm-long quartic with the larger s2 (beta 3.3798, above
 /// 000's sextic 3.36). Each exact proof takes 10 s to 5 minutes in a release build and up

@@ -14,6 +14,7 @@ const LONG2: &[u8] = include_bytes!("../../tests/fixtures/gtm-long-deg2.cert");
 const LONG4: &[u8] = include_bytes!("../../tests/fixtures/gtm-long-deg4.cert");
 const LONG6: &[u8] = include_bytes!("../../tests/fixtures/gtm-long-deg6.cert");
 const F18_2: &[u8] = include_bytes!("../../tests/fixtures/f18-baseline-deg2.cert");
+const F18_4: &[u8] = include_bytes!("../../tests/fixtures/f18-baseline-deg4.cert");
 const DESIGN4: &[u8] = include_bytes!("../../tests/fixtures/gtm-design-deg4.cert");
 const DESIGN4X: &[u8] = include_bytes!("../../tests/fixtures/gtm-design-deg4-s2extra.cert");
 
@@ -119,6 +120,7 @@ fn layered_evaluation_matches_direct_evaluation() {
         ("gtm-design quartic, --s2-extra 2", DESIGN4X.to_vec()),
         ("f18 quadratic", F18_2.to_vec()),
         ("f18 quartic", extended(F18_2, 4, 1e-2)),
+        ("f18 baseline quartic (certified)", F18_4.to_vec()),
         ("f18 quadratic, dense T", dense_transform(F18_2, 0.05)),
         ("gtm-long quartic, dense T", dense_transform(LONG4, 0.05)),
     ] {
