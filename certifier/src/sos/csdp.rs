@@ -180,7 +180,7 @@ pub fn solve(prog: &SosProgram, settings: &SolverSettings) -> SolveOutcome {
 #[cfg(test)]
 mod tests {
     use super::super::*;
-    use roaguard_models::{Mono, Poly};
+    use roaguard_models::Poly;
 
     fn csdp_settings() -> SolverSettings {
         assert!(
@@ -197,13 +197,8 @@ mod tests {
     fn finds_the_minimum_of_a_univariate_quartic() {
         // max t s.t. x^4 - 3x^2 + 2 - t in SOS: t* = -1/4. The free t is eliminated through
         // the constant's matching row and recovered from the solution.
-        let mut prog = SosProgram::new(1);
-        let t = prog.new_scalar();
         let p = Poly::from_terms(1, &[(vec![4], 1.0), (vec![2], -3.0), (vec![0], 2.0)]);
-        let mut e = AffPoly::from_poly(&p);
-        e.add_term(Mono::ONE, &AffExpr::var(t, -1.0), 1.0);
-        prog.require_sos("p - t", e, Margin::Fixed(0.0));
-        prog.minimize(AffExpr::var(t, -1.0));
+        let (prog, t) = lower_bound_program(&p);
         let (out, _, _) = prog.solve(&csdp_settings());
         let y = out.solution().expect("solved");
         assert!((y[t] + 0.25).abs() < 1e-6, "t = {}", y[t]);

@@ -268,6 +268,19 @@ pub fn gram_basis(support: &[Mono], nvars: usize, state_vars: usize) -> Vec<Mono
         .collect()
 }
 
+/// `max t  s.t.  p - t in SOS` with a plain PSD Gram block: the program and `t` (for the
+/// solver tests).
+#[cfg(test)]
+pub(crate) fn lower_bound_program(p: &roaguard_models::Poly) -> (SosProgram, VarId) {
+    let mut prog = SosProgram::new(p.nvars());
+    let t = prog.new_scalar();
+    let mut e = AffPoly::from_poly(p);
+    e.add_term(Mono::ONE, &AffExpr::var(t, -1.0), 1.0);
+    prog.require_sos("p - t", e, Margin::Fixed(0.0));
+    prog.minimize(AffExpr::var(t, -1.0));
+    (prog, t)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

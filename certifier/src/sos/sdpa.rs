@@ -270,19 +270,12 @@ fn eliminate_free(
             continue;
         };
         let row = std::mem::take(&mut equalities[p]);
-        let a = row.linear[&k];
         // y_k = -(row - a y_k) / a
-        let mut def = row.clone();
+        let mut def = AffExpr::default();
+        def.add_scaled(&row, -1.0 / row.linear[&k]);
         def.linear.remove(&k);
-        let def = {
-            let mut d = AffExpr::default();
-            d.add_scaled(&def, -1.0 / a);
-            d
-        };
-        let targets: Vec<usize> = rows.iter().copied().filter(|&r| r != p).collect();
-        for r in targets {
-            let c = equalities[r].linear.get(&k).copied().unwrap_or(0.0);
-            equalities[r].linear.remove(&k);
+        for r in rows.iter().copied().filter(|&r| r != p) {
+            let c = equalities[r].linear.remove(&k).unwrap_or(0.0);
             equalities[r].add_scaled(&def, c);
             for j in def.linear.keys().filter(|j| is_candidate.contains(j)) {
                 occurs.entry(*j).or_default().insert(r);
@@ -368,13 +361,8 @@ mod tests {
     #[test]
     fn writes_a_univariate_program() {
         // max t s.t. x^2 + 1 - t in SOS: one Gram block of size 2 (basis 1, x), one free t.
-        let mut prog = SosProgram::new(1);
-        let t = prog.new_scalar();
         let p = Poly::from_terms(1, &[(vec![2], 1.0), (vec![0], 1.0)]);
-        let mut e = AffPoly::from_poly(&p);
-        e.add_term(roaguard_models::Mono::ONE, &AffExpr::var(t, -1.0), 1.0);
-        prog.require_sos("p - t", e, Margin::Fixed(0.0));
-        prog.minimize(AffExpr::var(t, -1.0));
+        let (prog, _) = lower_bound_program(&p);
         let (s, _) = prog.to_sdpa();
         let lines: Vec<&str> = s.lines().collect();
         // 3 matching rows (1, x, x^2); t is eliminated through the first (t = 1 - Q_00),

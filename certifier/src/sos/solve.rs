@@ -1,4 +1,5 @@
-//! Compiling an [`SosProgram`] to Clarabel's conic form and solving it.
+//! Compiling an [`SosProgram`] to Clarabel's conic form and solving it (or handing it to
+//! CSDP, [`super::csdp`], when [`Backend`] says so).
 //!
 //! Clarabel solves `min q'x  s.t.  A x + s = b, s in K`. Every constraint of ours is
 //! "an affine expression `e(y) = c + a'y` lies in a cone", which is the row `A = -a`, `b = c`.
@@ -248,8 +249,8 @@ impl SosProgram {
         (rows, cones, size)
     }
 
-    /// Compiles and solves with Clarabel. Returns the outcome, the SDP size and the wall
-    /// time of the solve (s).
+    /// Solves with the solver `settings.backend` resolves to (see [`Backend::resolve`]).
+    /// Returns the outcome, the SDP size and the wall time of the solve (s).
     pub fn solve(&self, settings: &SolverSettings) -> (SolveOutcome, SdpSize, f64) {
         self.dump_sdpa();
         let (rows, cones, size) = self.compile();
@@ -364,21 +365,13 @@ impl SosProgram {
 #[cfg(test)]
 mod tests {
     use super::super::*;
-    use roaguard_models::{Mono, Poly};
+    use roaguard_models::Poly;
 
     #[test]
     fn finds_minimum_of_univariate_quartic() {
         // max t s.t. x^4 - 3x^2 + 2 - t is SOS: t* = -1/4 (min at x^2 = 3/2).
-        let mut prog = SosProgram::new(1);
-        let t = prog.new_scalar();
         let p = Poly::from_terms(1, &[(vec![4], 1.0), (vec![2], -3.0), (vec![0], 2.0)]);
-        let expr = AffPoly::from_poly(&p).sub(&{
-            let mut a = AffPoly::zero(1);
-            a.add_term(Mono::ONE, &AffExpr::var(t, 1.0), 1.0);
-            a
-        });
-        prog.require_sos("p - t", expr, Margin::Fixed(0.0));
-        prog.minimize(AffExpr::var(t, -1.0));
+        let (prog, t) = lower_bound_program(&p);
         let (out, size, _) = prog.solve(&SolverSettings::default());
         let y = out.solution().expect("solved");
         assert!((y[t] + 0.25).abs() < 1e-6, "t = {}", y[t]);
