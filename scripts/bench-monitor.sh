@@ -19,7 +19,7 @@ irs() {
 echo
 echo "| certificate | instr f64 loop | instr f64 generated | instr f32 loop | instr f32 generated |"
 echo "|---|---|---|---|---|"
-for name in "gtm-sp-cubic quartic" "gtm-sp-cubic sextic" "gtm-long quadratic" "gtm-long quartic" "gtm-long degree 6" "f18 quadratic" "f18 quartic"; do
+for name in "gtm-sp-cubic quartic" "gtm-sp-cubic sextic" "gtm-long quadratic" "gtm-long quartic" "gtm-long sextic" "f18 quadratic" "f18 quartic"; do
   row="| $name |"
   for form in loop-f64 gen-f64 loop-f32 gen-f32; do
     a=$(irs "$name" $form 1000)

@@ -1,7 +1,7 @@
 //! Writes the certificates that tests/tests/compiled_v.rs and the monitor bench
 //! (examples/bench_monitor.rs) use, each with its V as generated code (`roaguard codegen`,
-//! the same generator): `roaguard_monitor_codegen::synthetic::write_standard_cases`.
-use roaguard_monitor_codegen::synthetic::write_standard_cases;
+//! the same generator): `roaguard_monitor_codegen::write_standard_cases`.
+use roaguard_monitor_codegen::write_standard_cases;
 use std::{env, path::Path, path::PathBuf};
 
 fn main() {

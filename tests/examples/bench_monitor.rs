@@ -1,6 +1,6 @@
 //! Monitor speed and size table: ns per check (f64 and f32), with the monitor's own loop
-//! and with V as generated code (`roaguard codegen`, made by build.rs), for committed
-//! certificates and for timing-only certificates of the sizes the issues name.
+//! and with V as generated code (`roaguard codegen`, made by build.rs), for the committed
+//! certificates (the F/A-18 quartic and the gtm-long sextic are the sizes the issues name).
 //!
 //!   cargo run --release -p roaguard-tests --example bench_monitor
 //!   cargo run --release -p roaguard-tests --example bench_monitor -- --count NAME FORM N
@@ -8,12 +8,6 @@
 //! The second form only runs N checks of one certificate, FORM one of `loop-f64`,
 //! `loop-f32`, `gen-f64`, `gen-f32` (for instruction counts under
 //! `valgrind --tool=callgrind`; `scripts/bench-monitor.sh` does both and prints the tables).
-//!
-//! Timing-only certificates ("synthetic"): the committed degree-2 certificate of the same
-//! model with V extended by small higher-degree terms (gtm-long to degree 6, the F/A-18 to
-//! degree 4; `roaguard_monitor_codegen::synthetic`). They have the shape and cost of real
-//! ones; their margins are copied, so they are never used as certificates. The cost of a
-//! check does not depend on the coefficient values.
 
 use roaguard_monitor::{CompiledV, Monitor};
 use roaguard_shared::{graded_lex_count, Certificate};
@@ -26,8 +20,8 @@ roaguard_monitor::include_compiled!(
     long_quadratic,
     long_quartic,
     f18_quadratic,
-    long_degree6_synthetic,
-    f18_quartic_synthetic
+    long_sextic,
+    f18_quartic
 );
 
 const CASES: &[(&str, &[u8], CompiledV)] = &[
@@ -47,21 +41,13 @@ const CASES: &[(&str, &[u8], CompiledV)] = &[
         long_quartic::CERT,
         long_quartic::COMPILED,
     ),
-    (
-        "gtm-long degree 6 (synthetic)",
-        long_degree6_synthetic::CERT,
-        long_degree6_synthetic::COMPILED,
-    ),
+    ("gtm-long sextic", long_sextic::CERT, long_sextic::COMPILED),
     (
         "f18 quadratic",
         f18_quadratic::CERT,
         f18_quadratic::COMPILED,
     ),
-    (
-        "f18 quartic (synthetic)",
-        f18_quartic_synthetic::CERT,
-        f18_quartic_synthetic::COMPILED,
-    ),
+    ("f18 quartic", f18_quartic::CERT, f18_quartic::COMPILED),
 ];
 
 /// States spread over the validity box (all inside it), so every check does the full work.

@@ -13,8 +13,8 @@ roaguard_monitor::include_compiled!(
     long_quartic,
     design_quartic,
     f18_quadratic,
-    long_degree6_synthetic,
-    f18_quartic_synthetic
+    long_sextic,
+    f18_quartic
 );
 
 const CASES: &[(&str, &[u8], roaguard_monitor::CompiledV)] = &[
@@ -36,16 +36,8 @@ const CASES: &[(&str, &[u8], roaguard_monitor::CompiledV)] = &[
         f18_quadratic::CERT,
         f18_quadratic::COMPILED,
     ),
-    (
-        "long_degree6_synthetic",
-        long_degree6_synthetic::CERT,
-        long_degree6_synthetic::COMPILED,
-    ),
-    (
-        "f18_quartic_synthetic",
-        f18_quartic_synthetic::CERT,
-        f18_quartic_synthetic::COMPILED,
-    ),
+    ("long_sextic", long_sextic::CERT, long_sextic::COMPILED),
+    ("f18_quartic", f18_quartic::CERT, f18_quartic::COMPILED),
 ];
 
 fn lcg(state: &mut u64) -> f64 {

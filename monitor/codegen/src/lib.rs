@@ -10,13 +10,16 @@
 //! `Certificate::v_digest`, and the monitor refuses it for any other certificate. A test
 //! (tests/tests/compiled_v.rs) checks the bit-for-bit agreement on committed certificates.
 //!
-//! [`synthetic`] makes the timing-only certificates of the benches.
+//! [`write_standard_cases`] writes the committed certificates the tests, the benches and the
+//! Cortex-M4 firmware measure, with their generated code; [`synthetic`] makes accuracy-test
+//! certificates of degrees nothing has certified.
 
 pub mod synthetic;
 
 use roaguard_monitor::{Monitor, Plan};
 use roaguard_shared::{decode, MAX_STATES};
 use std::fmt::Write;
+use std::path::{Path, PathBuf};
 
 /// The Rust module for the V of the certificate in `bytes` (the file contents).
 pub fn rust_source(bytes: &[u8]) -> Result<String, String> {
@@ -160,4 +163,38 @@ fn emit_function(out: &mut String, plan: &Plan<'_>, p: Precision) {
         let _ = writeln!(out, "    v = v + z{var} * d;");
     }
     let _ = writeln!(out, "    (v, p)\n}}");
+}
+
+/// Writes the certificates the tests and benches measure, each as `NAME.cert` with its
+/// generated `NAME.rs` (for `roaguard_monitor::include_compiled!`), into `out`: committed
+/// fixtures from `fixtures`, all real certificates. Returns the files read (for
+/// `cargo:rerun-if-changed`).
+pub fn write_standard_cases(fixtures: &Path, out: &Path) -> Result<Vec<PathBuf>, String> {
+    let mut read = Vec::new();
+    let mut fixture = |name: &str| -> Result<Vec<u8>, String> {
+        let path = fixtures.join(name);
+        let bytes = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        read.push(path);
+        Ok(bytes)
+    };
+    let cases: Vec<(&str, Vec<u8>)> = vec![
+        ("sp_quartic", fixture("gtm-sp-cubic-N1-deg4.cert")?),
+        ("sp_sextic", fixture("gtm-sp-cubic-N1-deg6.cert")?),
+        ("long_quartic", fixture("gtm-long-deg4.cert")?),
+        ("design_quartic", fixture("gtm-design-deg4.cert")?),
+        ("long_sextic", fixture("gtm-long-deg6.cert")?),
+        ("f18_quartic", fixture("f18-baseline-deg4.cert")?),
+        ("long_quadratic", fixture("gtm-long-deg2.cert")?),
+        ("f18_quadratic", fixture("f18-baseline-deg2.cert")?),
+    ];
+    for (name, bytes) in cases {
+        let code = rust_source(&bytes)?;
+        let write = |ext: &str, data: &[u8]| {
+            let path = out.join(format!("{name}.{ext}"));
+            std::fs::write(&path, data).map_err(|e| format!("{}: {e}", path.display()))
+        };
+        write("cert", &bytes)?;
+        write("rs", code.as_bytes())?;
+    }
+    Ok(read)
 }

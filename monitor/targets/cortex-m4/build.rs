@@ -1,7 +1,7 @@
 //! Puts memory.x where the linker finds it, and writes the certificates the firmware
 //! measures, each with its V as generated code (`roaguard codegen`, the same generator):
-//! `roaguard_monitor_codegen::synthetic::write_standard_cases`.
-use roaguard_monitor_codegen::synthetic::write_standard_cases;
+//! `roaguard_monitor_codegen::write_standard_cases`.
+use roaguard_monitor_codegen::write_standard_cases;
 use std::{env, fs, path::Path, path::PathBuf};
 
 fn main() {

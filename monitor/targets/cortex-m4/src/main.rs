@@ -24,16 +24,16 @@ use cortex_m_semihosting::{debug, hprintln};
 use roaguard_monitor::{CompiledV, Monitor, Verdict};
 use roaguard_shared::{decode, decode_into, graded_lex_count, Certificate};
 
-// Each certificate (bytes written by build.rs: a committed fixture or a timing-only
-// extension) with its V as generated code.
+// Each certificate (bytes written by build.rs: a committed fixture) with its V as
+// generated code.
 roaguard_monitor::include_compiled!(
     sp_quartic,
     sp_sextic,
     long_quadratic,
     long_quartic,
     f18_quadratic,
-    long_degree6_synthetic,
-    f18_quartic_synthetic
+    long_sextic,
+    f18_quartic
 );
 const F18_2: &[u8] = f18_quadratic::CERT;
 const R_SP4: &[u8] = include_bytes!("../../../../tests/fixtures/replay-gtm-sp-cubic-deg4.bin");
@@ -328,14 +328,14 @@ fn main() -> ! {
         ),
         ("f18 quadratic", F18_2, f18_quadratic::COMPILED),
         (
-            "gtm-long degree 6 (synthetic)",
-            long_degree6_synthetic::CERT,
-            long_degree6_synthetic::COMPILED,
+            "gtm-long sextic",
+            long_sextic::CERT,
+            long_sextic::COMPILED,
         ),
         (
-            "f18 quartic (synthetic)",
-            f18_quartic_synthetic::CERT,
-            f18_quartic_synthetic::COMPILED,
+            "f18 quartic",
+            f18_quartic::CERT,
+            f18_quartic::COMPILED,
         ),
     ];
     for (name, cert, compiled) in rows {
