@@ -13,7 +13,7 @@ use roaguard_certifier::plot::{
 use roaguard_certifier::report::{build_report, markdown};
 use roaguard_certifier::roa::union::{rounds_002, rounds_auto, union_rounds};
 use roaguard_certifier::roa::{
-    certify, certify_from, DegreeSeed, LevelSearch, Problem, RoaOptions,
+    certify, certify_from, DegreeSeed, JointStep, LevelSearch, Problem, RoaOptions,
 };
 use roaguard_certifier::sos::{Backend, SolverSettings};
 use roaguard_certifier::verify::verify;
@@ -244,6 +244,11 @@ struct CertifyArgs {
     /// V step: fix beta at beta* - b (beta* - beta_prev) before maximising the Gram margin.
     #[arg(long, default_value_t = 0.25)]
     v_step_backoff: f64,
+    /// Replace the V step by a joint step in V and s2 (the bilinear term linearised, a
+    /// trust region on s2, every point certified from scratch): `off`, `on-stall` (once
+    /// the alternation stalls) or `always`.
+    #[arg(long, value_enum, default_value_t = JointStepArg::Off)]
+    joint_step: JointStepArg,
     /// Relative tolerance of the gamma and beta bisections (a larger one leaves the
     /// multipliers the V step inherits further inside their feasible sets).
     #[arg(long, default_value_t = RoaOptions::default().bisect_rel_tol)]
@@ -1333,6 +1338,11 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         max_iterations: a.max_iter,
         level_search: search,
         v_step_backoff: a.v_step_backoff,
+        joint_step: match a.joint_step {
+            JointStepArg::Off => JointStep::Off,
+            JointStepArg::OnStall => JointStep::OnStall,
+            JointStepArg::Always => JointStep::Always,
+        },
         bisect_rel_tol: a.bisect_tol,
         ..RoaOptions::default()
     };
@@ -1749,6 +1759,14 @@ fn parse_degree_seed(spec: &str) -> Result<(DegreeSeed, f64), String> {
 }
 
 /// The `--level-search` choice for a model with `n` states.
+/// `--joint-step` (see [`JointStep`]).
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum JointStepArg {
+    Off,
+    OnStall,
+    Always,
+}
+
 fn level_search(choice: &str, n: usize) -> LevelSearch {
     match choice {
         "bisection" => LevelSearch::Bisection,

@@ -315,3 +315,60 @@ fn csdp_and_clarabel_certify_the_same_quartic() {
         "csdp {bc} against clarabel {bk}"
     );
 }
+
+#[test]
+fn joint_steps_certify_and_start_from_a_feasible_point() {
+    use roaguard_certifier::roa::JointStep;
+    let model = roaguard_models::builtin("gtm-sp-cubic").unwrap();
+    let prob = Problem::new(&model, &model.shape("N1").unwrap().matrix).unwrap();
+    let run = |joint_step: JointStep| {
+        let opt = RoaOptions {
+            degrees: vec![2, 4],
+            max_iterations: 15,
+            joint_step,
+            ..RoaOptions::default()
+        };
+        (
+            certify(&prob, &opt, |_, _| {}).best.expect("certified"),
+            opt,
+        )
+    };
+    let (alternation, _) = run(JointStep::Off);
+    let (joint, opt) = run(JointStep::Always);
+    assert_eq!(joint.degree, 4);
+    let c = build_certificate(&model, &joint).unwrap();
+    let rep = roaguard_certifier::verify::verify(&c, &model).unwrap();
+    assert!(rep.verified, "joint-step result not verified: {rep:?}");
+    assert!(joint.beta_model() < 1.77, "above the Monte Carlo ceiling");
+    assert!(
+        joint.beta_model() > 0.97 * alternation.beta_model(),
+        "joint {} against alternation {}",
+        joint.beta_model(),
+        alternation.beta_model()
+    );
+    // The current point (V, s2 unchanged) is feasible for the linearised program, so its
+    // beta is at least the current one.
+    let shape = joint.problem.shape_poly();
+    let contain = [steps::Containment {
+        p: &shape,
+        s1: &joint.beta.s1,
+        scale: 1.0,
+    }];
+    let mut st = steps::StepStats::default();
+    let (_, b_lin) = steps::joint_candidate(
+        &joint.problem,
+        4,
+        &joint.v,
+        &contain,
+        &joint.gamma,
+        0.25,
+        &opt,
+        &mut st,
+    )
+    .expect("the linearised program solves");
+    assert!(
+        b_lin >= joint.beta.beta * (1.0 - 1e-4),
+        "linearised beta {b_lin} below the current {}",
+        joint.beta.beta
+    );
+}

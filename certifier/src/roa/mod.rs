@@ -56,6 +56,9 @@ pub struct RoaOptions {
     /// How the gamma and beta steps search their levels inside the iteration (default
     /// [`LevelSearch::Linear`]; the first certificate of each degree always bisects).
     pub level_search: LevelSearch,
+    /// When the iteration uses joint V-s2 steps instead of the V step (default
+    /// [`JointStep::Off`]).
+    pub joint_step: JointStep,
     /// Robust problems: the highest degree of V in the uncertain parameters (0, the default:
     /// one V for every parameter value; 1 or 2: a parameter-dependent V(z, u) as in 001 Prog
     /// 2, whose level set moves with the parameter).
@@ -80,6 +83,7 @@ impl Default for RoaOptions {
             degree_seed: DegreeSeed::Norm,
             s2_extra_degree: None,
             level_search: LevelSearch::Linear,
+            joint_step: JointStep::Off,
             v_param_degree: 0,
             solver: SolverSettings::default(),
         }
@@ -458,6 +462,18 @@ pub enum DegreeSeed {
     /// multiplier ([`steps::top_degree_seed`], one SDP); [`DegreeSeed::Norm`] where that
     /// does not apply or fails.
     Fit,
+}
+
+/// When the V-s iteration replaces its V step by a joint step in V and s2 (see
+/// [`steps::joint_candidate`]), which can move along directions the alternation cannot.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JointStep {
+    /// Never.
+    Off,
+    /// Once the alternation has stalled, until joint steps stall too.
+    OnStall,
+    /// From the first iteration.
+    Always,
 }
 
 /// How the gamma and beta steps search their level once a certificate is known.
@@ -861,80 +877,35 @@ fn iterate_degrees(
         consider(&mut best, &cur);
         let mut recent: Vec<f64> = vec![cur.beta_model()];
         let mut up = UpSteps::DEFAULT;
+        let mut joint = opt.joint_step == JointStep::Always;
+        let mut radius = JOINT_RADIUS_START;
         for it in 1..=opt.max_iterations {
             let prob = &cur.problem.clone();
             let mut ist = StepStats::default();
-            let t0 = Instant::now();
             let shape = prob.shape_poly();
             let contain = [steps::Containment {
                 p: &shape,
                 s1: &cur.beta.s1,
                 scale: 1.0,
             }];
-            let vs = steps::v_step(
-                prob,
-                degree,
-                &contain,
-                &cur.gamma,
-                cur.beta.beta,
-                opt,
-                &mut ist,
-            );
-            let tv = t0.elapsed().as_secs_f64();
-            let Some(vs) = vs else {
+            let step = if joint {
+                joint_iteration(prob, degree, &cur, &contain, &mut radius, opt, &mut ist)
+            } else {
+                alternation_iteration(prob, degree, &cur, &contain, up, opt, &mut ist)
+            };
+            let Some(IterationStep {
+                next,
+                t_gamma_s: tg,
+                t_beta_s: tb,
+                t_v_s: tv,
+                up: next_up,
+            }) = step
+            else {
                 accumulate(&mut st, &ist);
                 break;
             };
-            // The V step proves (gamma, s2) and (beta, s1) still work for the new V: they
-            // are the lower ends of the next searches.
-            let known_g = GammaCert {
-                gamma: vs.gamma,
-                s2: cur.gamma.s2.clone(),
-                margin: vs.gamma_margin,
-                side: cur
-                    .gamma
-                    .side
-                    .iter()
-                    .zip(&vs.side_margins)
-                    .map(|(c, m)| steps::SideCert {
-                        s: c.s.clone(),
-                        margin: *m,
-                    })
-                    .collect(),
-            };
-            let known_b = BetaCert {
-                beta: vs.beta,
-                gamma: vs.gamma,
-                s1: cur.beta.s1.clone(),
-                margin: vs.beta_margins[0],
-            };
-            let Some((g2, b2, tg, tb)) = certify_v(
-                prob,
-                degree,
-                &vs.v,
-                Some(known_g),
-                Some(known_b),
-                None,
-                up,
-                opt,
-                &mut ist,
-            ) else {
-                accumulate(&mut st, &ist);
-                break;
-            };
-            up = UpSteps::from_growth(
-                g2.gamma / vs.gamma - 1.0,
-                b2.beta / vs.beta - 1.0,
-                opt.bisect_rel_tol,
-            );
-            cur = Certified {
-                problem: prob.clone(),
-                degree,
-                v: vs.v,
-                gamma: g2,
-                beta: b2,
-                positivity: vs.positivity,
-            };
+            up = next_up;
+            cur = next;
             normalize(prob, &mut cur, opt, &mut ist);
             let improved = consider(&mut best, &cur);
             let rec = IterationRecord {
@@ -956,7 +927,14 @@ fn iterate_degrees(
             if recent.len() > opt.stall_window {
                 let old = recent[recent.len() - 1 - opt.stall_window];
                 if cur.beta_model() < old * (1.0 + opt.stall_rel_tol) {
-                    break;
+                    if joint || opt.joint_step == JointStep::Off {
+                        break;
+                    }
+                    eprintln!(
+                        "degree {degree}: the alternation stalled; joint V-s2 steps from here"
+                    );
+                    joint = true;
+                    recent = vec![cur.beta_model()];
                 }
             }
             if !(0.25..=4.0).contains(&cur.beta.beta) {
@@ -974,6 +952,219 @@ fn iterate_degrees(
         }
     }
     best
+}
+
+/// One iteration's result: the new certified V and the times of its steps.
+struct IterationStep {
+    next: Certified,
+    t_gamma_s: f64,
+    t_beta_s: f64,
+    t_v_s: f64,
+    /// The first upward steps of the next iteration's level searches.
+    up: UpSteps,
+}
+
+/// One iteration of the seeds' alternation: the V step with `cur`'s multipliers, then the
+/// gamma and beta steps for the new V, searching upward from the levels the V step proved.
+fn alternation_iteration(
+    prob: &Problem,
+    degree: u32,
+    cur: &Certified,
+    contain: &[steps::Containment<'_>],
+    up: UpSteps,
+    opt: &RoaOptions,
+    ist: &mut StepStats,
+) -> Option<IterationStep> {
+    let t0 = Instant::now();
+    let vs = steps::v_step(prob, degree, contain, &cur.gamma, cur.beta.beta, opt, ist)?;
+    let tv = t0.elapsed().as_secs_f64();
+    // The V step proves (gamma, s2) and (beta, s1) still work for the new V: they are the
+    // lower ends of the next searches.
+    let known_g = GammaCert {
+        gamma: vs.gamma,
+        s2: cur.gamma.s2.clone(),
+        margin: vs.gamma_margin,
+        side: cur
+            .gamma
+            .side
+            .iter()
+            .zip(&vs.side_margins)
+            .map(|(c, m)| steps::SideCert {
+                s: c.s.clone(),
+                margin: *m,
+            })
+            .collect(),
+    };
+    let known_b = BetaCert {
+        beta: vs.beta,
+        gamma: vs.gamma,
+        s1: cur.beta.s1.clone(),
+        margin: vs.beta_margins[0],
+    };
+    let (g2, b2, tg, tb) = certify_v(
+        prob,
+        degree,
+        &vs.v,
+        Some(known_g),
+        Some(known_b),
+        None,
+        up,
+        opt,
+        ist,
+    )?;
+    let up = UpSteps::from_growth(
+        g2.gamma / vs.gamma - 1.0,
+        b2.beta / vs.beta - 1.0,
+        opt.bisect_rel_tol,
+    );
+    Some(IterationStep {
+        next: Certified {
+            problem: prob.clone(),
+            degree,
+            v: vs.v,
+            gamma: g2,
+            beta: b2,
+            positivity: vs.positivity,
+        },
+        t_gamma_s: tg,
+        t_beta_s: tb,
+        t_v_s: tv,
+        up,
+    })
+}
+
+/// The trust radius the first joint step starts with (see [`steps::joint_candidate`]).
+const JOINT_RADIUS_START: f64 = 0.25;
+
+/// How many joint candidates an iteration tries (each failure shrinks the trust radius).
+const JOINT_TRIES: usize = 3;
+
+/// The fractions of a joint candidate's move that [`joint_iteration`] tries, in order.
+const JOINT_LINE_SEARCH: [f64; 3] = [1.0, 0.5, 0.25];
+
+/// One joint iteration: a candidate V from [`steps::joint_candidate`] (V and s2 together,
+/// linearised), then a line search from `cur`'s V towards it ([`joint_line_search`]).
+/// When no point of the line passes, the trust radius is cut to a quarter and the
+/// candidate is solved again, [`JOINT_TRIES`] times in all. `None` when every try failed,
+/// or at once when the candidate's linearised beta is within the level search's tolerance
+/// of the current one (a smaller trust region cannot do better: the joint steps have
+/// converged).
+fn joint_iteration(
+    prob: &Problem,
+    degree: u32,
+    cur: &Certified,
+    contain: &[steps::Containment<'_>],
+    radius: &mut f64,
+    opt: &RoaOptions,
+    ist: &mut StepStats,
+) -> Option<IterationStep> {
+    let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
+    for _ in 0..JOINT_TRIES {
+        let t0 = Instant::now();
+        let candidate =
+            steps::joint_candidate(prob, degree, &cur.v, contain, &cur.gamma, *radius, opt, ist);
+        let t_v_s = t0.elapsed().as_secs_f64();
+        let Some((v1, b_lin)) = candidate else {
+            *radius *= 0.25;
+            continue;
+        };
+        if debug {
+            eprintln!(
+                "joint candidate: linearised beta {b_lin} (from {}), radius {radius}",
+                cur.beta.beta
+            );
+        }
+        if b_lin < cur.beta.beta * (1.0 + opt.bisect_rel_tol) {
+            return None;
+        }
+        if let Some(mut step) = joint_line_search(prob, degree, cur, &v1, radius, opt, ist) {
+            step.t_v_s = t_v_s;
+            return Some(step);
+        }
+        *radius *= 0.25;
+    }
+    None
+}
+
+/// The line search of [`joint_iteration`]: the points `V + alpha (v1 - V)` for each alpha
+/// of [`JOINT_LINE_SEARCH`], each certified from scratch by the gamma and beta steps and
+/// the positivity check (a point that fails at `cur`'s level is rejected after that one
+/// SDP). Returns the first point that certifies a larger beta than `cur`, and adapts the
+/// trust radius: doubled (at most 1) when the whole move passes, else shrunk to the
+/// fraction that passed.
+fn joint_line_search(
+    prob: &Problem,
+    degree: u32,
+    cur: &Certified,
+    v1: &Poly,
+    radius: &mut f64,
+    opt: &RoaOptions,
+    ist: &mut StepStats,
+) -> Option<IterationStep> {
+    let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
+    let (mut tg, mut tb) = (0.0, 0.0);
+    for alpha in JOINT_LINE_SEARCH {
+        let v = &cur.v + &(v1 - &cur.v).scale(alpha);
+        // A point that loses the current level is where the linearisation broke down: one
+        // SDP says so, and the search only steps up from the level when it holds.
+        let t_level = Instant::now();
+        let at_level = steps::gamma_feasible(prob, degree, &v, cur.gamma.gamma, opt, ist);
+        tg += t_level.elapsed().as_secs_f64();
+        let Some(at_level) = at_level else {
+            if debug {
+                eprintln!("joint step at {alpha}: the level {} fails", cur.gamma.gamma);
+            }
+            continue;
+        };
+        let certified = certify_v(
+            prob,
+            degree,
+            &v,
+            Some(at_level),
+            None,
+            None,
+            UpSteps::DEFAULT,
+            opt,
+            ist,
+        );
+        let Some((gc, bc, g_s, b_s)) = certified else {
+            continue;
+        };
+        tg += g_s;
+        tb += b_s;
+        let Some(positivity) = steps::positivity(prob, &v, opt, ist) else {
+            continue;
+        };
+        let next = Certified {
+            problem: prob.clone(),
+            degree,
+            v,
+            gamma: gc,
+            beta: bc,
+            positivity,
+        };
+        if debug {
+            eprintln!(
+                "joint step at {alpha}: beta {} (from {})",
+                next.beta.beta, cur.beta.beta
+            );
+        }
+        if next.beta_model() > cur.beta_model() {
+            *radius = if alpha == 1.0 {
+                (2.0 * *radius).min(1.0)
+            } else {
+                *radius * alpha
+            };
+            return Some(IterationStep {
+                next,
+                t_gamma_s: tg,
+                t_beta_s: tb,
+                t_v_s: 0.0,
+                up: UpSteps::DEFAULT,
+            });
+        }
+    }
+    None
 }
 
 /// [`DegreeSeed::Fit`]: re-solves the gamma step of `v_prev` (its own degree) at

@@ -114,6 +114,12 @@ fn even_ceil(d: i64) -> u32 {
 /// 3.1958 without, gtm-design's 1.86+ against a stall at 1.66.
 pub const S2_EXTRA_MAX_STATES: usize = 4;
 
+/// The extra degree of s2 in use: `opt.s2_extra_degree`, or its default for the model size.
+fn s2_extra(prob: &Problem, opt: &RoaOptions) -> u32 {
+    opt.s2_extra_degree
+        .unwrap_or(if prob.n <= S2_EXTRA_MAX_STATES { 2 } else { 0 })
+}
+
 /// Monomial basis of the gamma-step multiplier s2: degrees 1..=deg/2 (no constant, since the
 /// containment polynomial vanishes at the origin), deg = max(2, deg Vdot - deg V) + extra.
 ///
@@ -269,10 +275,7 @@ pub fn gamma_feasible(
 ) -> Option<GammaCert> {
     let vdot_l2 = &v.lie_derivative(&prob.f) + &prob.norm_squared(opt.eps_l2);
     let mut prog = program(prob);
-    let extra = opt
-        .s2_extra_degree
-        .unwrap_or(if prob.n <= S2_EXTRA_MAX_STATES { 2 } else { 0 });
-    let basis = s2_basis(prob, degree, extra);
+    let basis = s2_basis(prob, degree, s2_extra(prob, opt));
     let (s2, g2) = prog.new_sos_poly(basis, Margin::Fixed(opt.gram_margin));
     let v_minus_g = v.add_const(-gamma);
     let h = s2.mul_poly(&v_minus_g).sub(&AffPoly::from_poly(&vdot_l2));
@@ -594,7 +597,8 @@ pub struct VStep {
 /// only re-centre V. With a non-constant s1 that bound is gone. Holding gamma there was
 /// measured to do better in the long run: on gtm-long, V of degree 4 with gamma free
 /// reached 2.571 after 10 iterations and 2.902 after 22, and with gamma held 1.698 and
-/// 3.130 after 23 (3.196 after 35).
+/// 3.130 after 23 (3.196 after 35). On the F/A-18 baseline quartic stalled at 1.9707, gamma
+/// free for every V gained 0.14% in 5 iterations before stalling again (2026-12-15).
 fn gamma_free(contain: &[Containment<'_>]) -> bool {
     contain.iter().all(|c| c.s1.degree() == 0)
 }
@@ -621,7 +625,7 @@ pub fn v_step(
 ) -> Option<VStep> {
     let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
     // Phase 1: beta* with plain PSD Gram matrices.
-    let (prog, _, beta, _, _, _) = v_step_program(prob, degree, contain, gc, opt, None);
+    let VStepProgram { prog, beta, .. } = v_step_program(prob, degree, contain, gc, opt, None);
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
     if debug && out.solution().is_none() {
@@ -672,6 +676,99 @@ pub fn v_step(
     Some(vs)
 }
 
+/// `V - l1 in SOS` on the parameter box, for a decision V.
+fn require_positive_v(
+    prob: &Problem,
+    prog: &mut SosProgram,
+    v: &AffPoly,
+    margin: Margin,
+    opt: &RoaOptions,
+) -> OnBox {
+    let h = v.sub(&AffPoly::from_poly(&prob.norm_squared(opt.eps_l1)));
+    require_on_box(prob, prog, "positivity", h, margin, true, opt)
+}
+
+/// `(gamma - V) + (p - beta scale) s1` with `c`'s s1 held, for a decision V and the
+/// decision variable `beta` (gamma an affine expression).
+fn beta_containment(v: &AffPoly, gamma: &AffExpr, c: &Containment<'_>, beta: usize) -> AffPoly {
+    let mut h = v.scale(-1.0).add(&AffPoly::from_poly(&(c.s1 * c.p)));
+    h.add_term(Mono::ONE, gamma, 1.0);
+    h.add_var_times(beta, c.s1, -c.scale);
+    h
+}
+
+/// A joint V and s2 step, the V step's alternative when the alternation stalls: V and the
+/// gamma-step multiplier s2 move together, with the bilinear term of the gamma containment
+/// linearised at the current `(v0, s2_0)`: `V s2 ~ V s2_0 + v0 s2 - v0 s2_0`. Every
+/// coefficient of s2 stays within `radius` times s2_0's largest (a trust region, so that the
+/// dropped term `(V - v0)(s2 - s2_0)` stays small), the s1 are held, gamma is held, and
+/// beta is maximised (one SDP).
+///
+/// The result is only a candidate: the linearised containment proves nothing about the
+/// exact one. The caller certifies V from scratch (fresh gamma and beta steps) before it
+/// uses it. Returns the candidate V and the beta of the linearised program.
+#[allow(clippy::too_many_arguments)]
+pub fn joint_candidate(
+    prob: &Problem,
+    degree: u32,
+    v0: &Poly,
+    contain: &[Containment<'_>],
+    gc: &GammaCert,
+    radius: f64,
+    opt: &RoaOptions,
+    stats: &mut StepStats,
+) -> Option<(Poly, f64)> {
+    let s2_0 = &gc.s2;
+    let gamma = gc.gamma;
+    let mut prog = program(prob);
+    let v = prog.new_free_poly(&v_basis(prob, degree, opt));
+    let beta = prog.new_scalar();
+    let margin = Margin::Fixed(opt.gram_margin);
+    let (s2, _) = prog.new_sos_poly(s2_basis(prob, degree, s2_extra(prob, opt)), margin);
+    let r = radius * s2_0.terms().map(|(_, c)| c.abs()).fold(0.0, f64::max);
+    let mut bounds = Vec::new();
+    for (m, e) in s2.terms() {
+        // |e - c0| <= r
+        let c0 = s2_0.coeff(*m);
+        let mut below = AffExpr::constant(c0 + r);
+        below.add_scaled(e, -1.0);
+        let mut above = e.clone();
+        above.constant += r - c0;
+        bounds.push((below, above));
+    }
+    for (below, above) in bounds {
+        prog.require_nonnegative(below);
+        prog.require_nonnegative(above);
+    }
+    require_positive_v(prob, &mut prog, &v, margin, opt);
+    // V s2_0 + (v0 - gamma) s2 - v0 s2_0 - Vdot - l2 in SOS
+    let fixed = &(v0 * s2_0) + &prob.norm_squared(opt.eps_l2);
+    let h2 = v
+        .mul_poly(s2_0)
+        .add(&s2.mul_poly(&v0.add_const(-gamma)))
+        .sub(&v.lie_derivative(&prob.f))
+        .sub(&AffPoly::from_poly(&fixed));
+    require_on_box(prob, &mut prog, "gamma containment", h2, margin, true, opt);
+    for c in contain {
+        let h3 = beta_containment(&v, &AffExpr::constant(gamma), c, beta);
+        require_on_box(prob, &mut prog, "beta containment", h3, margin, false, opt);
+    }
+    for (g, sc) in prob.side.iter().zip(&gc.side) {
+        let h4 = AffPoly::from_poly(&(g - &(&sc.s * &(-v0).add_const(gamma))))
+            .add(&v.sub(&AffPoly::from_poly(v0)).mul_poly(&sc.s));
+        prog.require_sos("side constraint", h4, margin);
+    }
+    prog.minimize(AffExpr::var(beta, -1.0));
+    let (out, _, secs) = prog.solve(&opt.solver);
+    stats.record(&out, secs, max_gram(&prog));
+    if std::env::var("ROAGUARD_DEBUG").is_ok() && out.solution().is_none() {
+        eprintln!("joint step failed: {out:?}");
+    }
+    let y = out.solution()?;
+    let b = y[beta];
+    (b.is_finite() && b > 0.0).then(|| (v.eval_decision(y), b))
+}
+
 /// The fraction of the way to the chord's zero that [`chord_target`] goes (a safety factor
 /// against the solver's inaccuracy in the two margins).
 const CHORD_SAFETY: f64 = 0.8;
@@ -716,7 +813,14 @@ fn v_step_at(
 ) -> (Option<VStep>, Option<f64>) {
     let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
     let s2 = &gc.s2;
-    let (prog, v, _, gamma_var, t, cons) = v_step_program(prob, degree, contain, gc, opt, Some(b));
+    let VStepProgram {
+        prog,
+        v,
+        gamma: gamma_var,
+        t,
+        cons,
+        ..
+    } = v_step_program(prob, degree, contain, gc, opt, Some(b));
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
     if debug && out.solution().is_none() {
@@ -779,13 +883,27 @@ fn v_step_at(
     (step, t_solved)
 }
 
-/// Builds the V-step program; returns it with V, the decision variables beta, gamma and the
-/// margin `t` (when maximised), and the constraints. With `fixed_beta = None` beta is a
-/// decision variable to maximise; with `Some(b)` beta is fixed and the common Gram margin
-/// `t` is maximised. Gamma is held at the old level unless [`gamma_free`]; then it is free
-/// in both, at most `V_STEP_GAMMA_GROWTH` times the old one (a guard against an unbounded
-/// step; V is renormalised afterwards).
-#[allow(clippy::type_complexity)]
+/// The V-step program and the handles of its decisions.
+struct VStepProgram {
+    prog: SosProgram,
+    /// V.
+    v: AffPoly,
+    /// beta (fixed by an equality when the program fixes it).
+    beta: usize,
+    /// gamma (held by an equality unless [`gamma_free`]).
+    gamma: usize,
+    /// The common Gram margin, when maximised.
+    t: Option<usize>,
+    /// The constraints: positivity, gamma containment, each beta containment, each side
+    /// constraint.
+    cons: Vec<OnBox>,
+}
+
+/// Builds the V-step program. With `fixed_beta = None` beta is a decision variable to
+/// maximise; with `Some(b)` beta is fixed and the common Gram margin `t` is maximised. The
+/// multipliers s1 and s2 are held. Gamma is held at the old level
+/// unless [`gamma_free`]; then it is free, at most `V_STEP_GAMMA_GROWTH` times the old
+/// one (a guard against an unbounded step; V is renormalised afterwards).
 fn v_step_program(
     prob: &Problem,
     degree: u32,
@@ -793,7 +911,7 @@ fn v_step_program(
     gc: &GammaCert,
     opt: &RoaOptions,
     fixed_beta: Option<f64>,
-) -> (SosProgram, AffPoly, usize, usize, Option<usize>, Vec<OnBox>) {
+) -> VStepProgram {
     let s2 = &gc.s2;
     let mut prog = program(prob);
     let v = prog.new_free_poly(&v_basis(prob, degree, opt));
@@ -824,16 +942,7 @@ fn v_step_program(
             (Margin::Var(t), Some(t))
         }
     };
-    // V - l1 in SOS
-    let c1 = require_on_box(
-        prob,
-        &mut prog,
-        "positivity",
-        v.sub(&AffPoly::from_poly(&prob.norm_squared(opt.eps_l1))),
-        margin,
-        true,
-        opt,
-    );
+    let c1 = require_positive_v(prob, &mut prog, &v, margin, opt);
     // (V - gamma) s2 - Vdot - l2 in SOS (on the parameter box)
     let vdot = v.lie_derivative(&prob.f);
     let mut h2 = v
@@ -845,9 +954,7 @@ fn v_step_program(
     // (gamma - V) + (p - beta scale) s1 in SOS, for each containment
     let mut cons = vec![c1, c2];
     for c in contain {
-        let mut h3 = v.scale(-1.0).add(&AffPoly::from_poly(&(c.s1 * c.p)));
-        h3.add_term(Mono::ONE, &AffExpr::var(gamma, 1.0), 1.0);
-        h3.add_var_times(beta, c.s1, -c.scale);
+        let h3 = beta_containment(&v, &AffExpr::var(gamma, 1.0), c, beta);
         cons.push(require_on_box(
             prob,
             &mut prog,
@@ -870,7 +977,14 @@ fn v_step_program(
     if fixed_beta.is_none() {
         prog.minimize(AffExpr::var(beta, -1.0));
     }
-    (prog, v, beta, gamma, t, cons)
+    VStepProgram {
+        prog,
+        v,
+        beta,
+        gamma,
+        t,
+        cons,
+    }
 }
 
 /// See [`v_step_program`].
