@@ -247,7 +247,7 @@ struct CertifyArgs {
     /// Replace the V step by a joint step in V and s2 (the bilinear term linearised, a
     /// trust region on s2, every point certified from scratch): `off`, `on-stall` (once
     /// the alternation stalls) or `always`.
-    #[arg(long, value_enum, default_value_t = JointStepArg::Off)]
+    #[arg(long, value_enum, default_value_t = JointStepArg::OnStall)]
     joint_step: JointStepArg,
     /// Relative tolerance of the gamma and beta bisections (a larger one leaves the
     /// multipliers the V step inherits further inside their feasible sets).
@@ -309,11 +309,12 @@ struct CertifyArgs {
     /// programs with a Gram block of 40 or more when it is installed, else clarabel).
     #[arg(long, default_value = "auto", value_parser = ["clarabel", "csdp", "auto"])]
     sdp_solver: String,
-    /// When a degree starts from the previous degree's V, add `c (z'z)^(d/2)` (`norm:c`, the
-    /// default `norm:1e-4`), `c V^(d/deg V)` (`power:c`, V's own level sets) or `c q`
-    /// (`fit:c`, q the form of degree d most compatible with the field's top-degree terms
-    /// and the previous V's multiplier; one extra SDP).
-    #[arg(long, default_value = "norm:1e-4")]
+    /// When a degree starts from the previous degree's V, add `c (z'z)^(d/2)` (`norm:c`),
+    /// `c V^(d/deg V)` (`power:c`, V's own level sets) or `c q` (`fit:c`, q the form of
+    /// degree d most compatible with the field's top-degree terms and the previous V's
+    /// multiplier; one extra SDP). `auto`: `fit:1e-6` where s2 has its minimal degree (more
+    /// than 4 states, or `--s2-extra 0`), `norm:1e-4` otherwise.
+    #[arg(long, default_value = "auto")]
     degree_seed: String,
     /// Models with uncertain parameters: write into this folder one monitor certificate per
     /// `--grid` value (the robust V, re-checked at that value with its trim) and a set file
@@ -1141,8 +1142,9 @@ fn run_certify_from(
         |rec: &roaguard_certifier::roa::IterationRecord,
          improved: Option<&roaguard_certifier::roa::Certified>| {
             let line = format!(
-            "degree {} iteration {:>2}: beta = {:.5} (best {:.5}), gamma step {:.2}s, beta step {:.2}s, V step {:.2}s, {} SDPs, Gram <= {}",
-            rec.degree, rec.iteration, rec.beta, rec.best_beta, rec.t_gamma_s, rec.t_beta_s, rec.t_v_s, rec.solves, rec.max_gram
+            "degree {} iteration {:>2}: beta = {:.5} (best {:.5}), gamma step {:.2}s, beta step {:.2}s, {} {:.2}s, {} SDPs, Gram <= {}",
+            rec.degree, rec.iteration, rec.beta, rec.best_beta, rec.t_gamma_s, rec.t_beta_s,
+            if rec.joint { "joint step" } else { "V step" }, rec.t_v_s, rec.solves, rec.max_gram
         );
             if interactive {
                 pb.println(&line);
@@ -1328,7 +1330,8 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         model.name, shape_name, degrees
     );
     let search = level_search(&a.level_search, model.dim());
-    let (degree_seed, degree_step_seed) = parse_degree_seed(&a.degree_seed)?;
+    let (degree_seed, degree_step_seed) =
+        parse_degree_seed(&a.degree_seed, model.dim(), a.s2_extra)?;
     let opt = RoaOptions {
         degree_seed,
         degree_step_seed,
@@ -1499,7 +1502,8 @@ fn cmd_certify_robust(a: CertifyArgs, mut pm: ParametricModel) -> Result<ExitCod
         degrees,
         params.join(", ")
     );
-    let (degree_seed, degree_step_seed) = parse_degree_seed(&a.degree_seed)?;
+    let (degree_seed, degree_step_seed) =
+        parse_degree_seed(&a.degree_seed, nominal.dim(), a.s2_extra)?;
     let opt = RoaOptions {
         degrees: degrees.clone(),
         max_iterations: a.max_iter,
@@ -1743,8 +1747,18 @@ fn write_set(path: &Path, bands: &[(f64, f64)], certs: &[Vec<u8>]) -> Result<usi
 }
 
 /// `--degree-seed norm:c|power:c`.
-fn parse_degree_seed(spec: &str) -> Result<(DegreeSeed, f64), String> {
-    let bad = || format!("--degree-seed '{spec}': expected norm:C, power:C or fit:C with C > 0");
+/// `--degree-seed` for a model with `n` states and `--s2-extra` `s2_extra`: the seed and
+/// its size `C`.
+fn parse_degree_seed(
+    spec: &str,
+    n: usize,
+    s2_extra: Option<u32>,
+) -> Result<(DegreeSeed, f64), String> {
+    if spec == "auto" {
+        return Ok(auto_degree_seed(n, s2_extra));
+    }
+    let bad =
+        || format!("--degree-seed '{spec}': expected auto, norm:C, power:C or fit:C with C > 0");
     let (kind, c) = spec.split_once(':').ok_or_else(bad)?;
     let c: f64 = c.parse().map_err(|_| bad())?;
     if !(c.is_finite() && c > 0.0) {
@@ -1758,7 +1772,17 @@ fn parse_degree_seed(spec: &str) -> Result<(DegreeSeed, f64), String> {
     }
 }
 
-/// The `--level-search` choice for a model with `n` states.
+/// `--degree-seed auto`: the fitted seed where s2 has its minimal degree, whose top-degree
+/// tie holds a round seed's opening down (the F/A-18 quartic opened at 0.4991 with it and at
+/// 0.8750 with `fit:1e-6`); the round seed elsewhere, where the fitted one does not apply.
+fn auto_degree_seed(n: usize, s2_extra: Option<u32>) -> (DegreeSeed, f64) {
+    if s2_extra.unwrap_or(roaguard_certifier::roa::steps::default_s2_extra(n)) == 0 {
+        (DegreeSeed::Fit, 1e-6)
+    } else {
+        (DegreeSeed::Norm, 1e-4)
+    }
+}
+
 /// `--joint-step` (see [`JointStep`]).
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 enum JointStepArg {
@@ -1767,6 +1791,7 @@ enum JointStepArg {
     Always,
 }
 
+/// The `--level-search` choice for a model with `n` states.
 fn level_search(choice: &str, n: usize) -> LevelSearch {
     match choice {
         "bisection" => LevelSearch::Bisection,
@@ -1914,10 +1939,13 @@ fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
         let mc = model
             .published(&format!("beta_mc_{shape}"))
             .or_else(|| model.published("beta_mc"));
+        let (degree_seed, degree_step_seed) = auto_degree_seed(model.dim(), None);
         let opt = RoaOptions {
             degrees: degrees.clone(),
             max_iterations: a.max_iter,
             level_search: search,
+            degree_seed,
+            degree_step_seed,
             ..RoaOptions::default()
         };
         let run = run_certify(model, sname, smat, opt, false)?;

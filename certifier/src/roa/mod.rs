@@ -57,8 +57,11 @@ pub struct RoaOptions {
     /// [`LevelSearch::Linear`]; the first certificate of each degree always bisects).
     pub level_search: LevelSearch,
     /// When the iteration uses joint V-s2 steps instead of the V step (default
-    /// [`JointStep::Off`]).
+    /// [`JointStep::OnStall`]).
     pub joint_step: JointStep,
+    /// With [`JointStep::OnStall`], the alternation hands over to joint steps when beta grew
+    /// by less than this fraction over `stall_window` iterations (default 0.03).
+    pub joint_handover_rel_tol: f64,
     /// Robust problems: the highest degree of V in the uncertain parameters (0, the default:
     /// one V for every parameter value; 1 or 2: a parameter-dependent V(z, u) as in 001 Prog
     /// 2, whose level set moves with the parameter).
@@ -83,7 +86,8 @@ impl Default for RoaOptions {
             degree_seed: DegreeSeed::Norm,
             s2_extra_degree: None,
             level_search: LevelSearch::Linear,
-            joint_step: JointStep::Off,
+            joint_step: JointStep::OnStall,
+            joint_handover_rel_tol: 0.03,
             v_param_degree: 0,
             solver: SolverSettings::default(),
         }
@@ -389,8 +393,10 @@ pub struct IterationRecord {
     pub t_gamma_s: f64,
     /// Wall time of the beta step (s).
     pub t_beta_s: f64,
-    /// Wall time of the V step (s).
+    /// Wall time of the V step (s), or of the joint candidate's SDPs.
     pub t_v_s: f64,
+    /// Whether V came from a joint V-s2 step ([`JointStep`]) instead of the V step.
+    pub joint: bool,
     /// SDPs solved in this iteration.
     pub solves: usize,
     /// Largest Gram block in this iteration.
@@ -470,9 +476,15 @@ pub enum DegreeSeed {
 pub enum JointStep {
     /// Never.
     Off,
-    /// Once the alternation has stalled, until joint steps stall too.
+    /// Once the alternation slows down (`joint_handover_rel_tol`), until the joint steps
+    /// stall or converge; then the alternation again until it stalls. Measured from the
+    /// stalled F/A-18 quartics (2026-12-15): the baseline went from 1.9707 to 2.0197 in 3
+    /// joint iterations, the revised law from 3.8233 to 4.5190 in 7 (003: 2.006, 4.299).
+    /// At the 4-state models' stalls (s2 two degrees up) the linearised gain was under 0.1%,
+    /// and on the short period the joint steps add 0.4-0.5 s and change nothing.
     OnStall,
-    /// From the first iteration.
+    /// From the first iteration (slower than the alternation far from a stall: from the
+    /// F/A-18 degree-2 fixture, 0.66-0.79 in the first 4 iterations at 60-80 s each).
     Always,
 }
 
@@ -735,6 +747,7 @@ pub fn certify(
                 t_gamma_s: tg,
                 t_beta_s: tb,
                 t_v_s: 0.0,
+                joint: false,
                 solves: st.solves,
                 max_gram: st.max_gram,
             };
@@ -878,6 +891,9 @@ fn iterate_degrees(
         let mut recent: Vec<f64> = vec![cur.beta_model()];
         let mut up = UpSteps::DEFAULT;
         let mut joint = opt.joint_step == JointStep::Always;
+        // OnStall: the joint steps run once per degree, between two stretches of the
+        // alternation (the second one picks up what the joint steps leave).
+        let mut joint_done = false;
         let mut radius = JOINT_RADIUS_START;
         for it in 1..=opt.max_iterations {
             let prob = &cur.problem.clone();
@@ -901,6 +917,13 @@ fn iterate_degrees(
                 up: next_up,
             }) = step
             else {
+                if joint && opt.joint_step == JointStep::OnStall {
+                    eprintln!("degree {degree}: joint steps converged; back to the alternation");
+                    (joint, joint_done) = (false, true);
+                    recent = vec![cur.beta_model()];
+                    accumulate(&mut st, &ist);
+                    continue;
+                }
                 accumulate(&mut st, &ist);
                 break;
             };
@@ -917,6 +940,7 @@ fn iterate_degrees(
                 t_gamma_s: tg,
                 t_beta_s: tb,
                 t_v_s: tv,
+                joint,
                 solves: ist.solves,
                 max_gram: ist.max_gram,
             };
@@ -926,15 +950,24 @@ fn iterate_degrees(
             recent.push(cur.beta_model());
             if recent.len() > opt.stall_window {
                 let old = recent[recent.len() - 1 - opt.stall_window];
-                if cur.beta_model() < old * (1.0 + opt.stall_rel_tol) {
-                    if joint || opt.joint_step == JointStep::Off {
-                        break;
-                    }
+                let on_stall = opt.joint_step == JointStep::OnStall;
+                let handover = on_stall
+                    && !joint
+                    && !joint_done
+                    && cur.beta_model() < old * (1.0 + opt.joint_handover_rel_tol);
+                let stalled = cur.beta_model() < old * (1.0 + opt.stall_rel_tol);
+                if handover {
                     eprintln!(
-                        "degree {degree}: the alternation stalled; joint V-s2 steps from here"
+                        "degree {degree}: the alternation slowed down; joint V-s2 steps from here"
                     );
                     joint = true;
                     recent = vec![cur.beta_model()];
+                } else if stalled && joint && on_stall {
+                    eprintln!("degree {degree}: joint steps stalled; back to the alternation");
+                    (joint, joint_done) = (false, true);
+                    recent = vec![cur.beta_model()];
+                } else if stalled {
+                    break;
                 }
             }
             if !(0.25..=4.0).contains(&cur.beta.beta) {

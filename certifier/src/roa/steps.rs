@@ -114,10 +114,18 @@ fn even_ceil(d: i64) -> u32 {
 /// 3.1958 without, gtm-design's 1.86+ against a stall at 1.66.
 pub const S2_EXTRA_MAX_STATES: usize = 4;
 
+/// The default extra degree of s2 for a model with `n` states (see [`S2_EXTRA_MAX_STATES`]).
+pub fn default_s2_extra(n: usize) -> u32 {
+    if n <= S2_EXTRA_MAX_STATES {
+        2
+    } else {
+        0
+    }
+}
+
 /// The extra degree of s2 in use: `opt.s2_extra_degree`, or its default for the model size.
 fn s2_extra(prob: &Problem, opt: &RoaOptions) -> u32 {
-    opt.s2_extra_degree
-        .unwrap_or(if prob.n <= S2_EXTRA_MAX_STATES { 2 } else { 0 })
+    opt.s2_extra_degree.unwrap_or(default_s2_extra(prob.n))
 }
 
 /// Monomial basis of the gamma-step multiplier s2: degrees 1..=deg/2 (no constant, since the
