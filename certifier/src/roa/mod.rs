@@ -477,11 +477,10 @@ pub enum JointStep {
     /// Never.
     Off,
     /// Once the alternation slows down (`joint_handover_rel_tol`), until the joint steps
-    /// stall or converge; then the alternation again until it stalls. Measured from the
-    /// stalled F/A-18 quartics (2026-12-15): the baseline went from 1.9707 to 2.0197 in 3
-    /// joint iterations, the revised law from 3.8233 to 4.5190 in 7 (003: 2.006, 4.299).
-    /// At the 4-state models' stalls (s2 two degrees up) the linearised gain was under 0.1%,
-    /// and on the short period the joint steps add 0.4-0.5 s and change nothing.
+    /// stall or converge; then the alternation again until it stalls. Measured 2026-12-15:
+    /// the F/A-18 quartics reach 2.0232 and 4.5209 (003: 2.006, 4.299; the alternation
+    /// alone stalled at 1.9707 and 3.8233); gtm-long's quartic is unchanged (3.3795 against
+    /// 3.3798), and on the short period the joint steps add under 1 s and change nothing.
     OnStall,
     /// From the first iteration (slower than the alternation far from a stall: from the
     /// F/A-18 degree-2 fixture, 0.66-0.79 in the first 4 iterations at 60-80 s each).
