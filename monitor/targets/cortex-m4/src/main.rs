@@ -327,16 +327,8 @@ fn main() -> ! {
             long_quartic::COMPILED,
         ),
         ("f18 quadratic", F18_2, f18_quadratic::COMPILED),
-        (
-            "gtm-long sextic",
-            long_sextic::CERT,
-            long_sextic::COMPILED,
-        ),
-        (
-            "f18 quartic",
-            f18_quartic::CERT,
-            f18_quartic::COMPILED,
-        ),
+        ("gtm-long sextic", long_sextic::CERT, long_sextic::COMPILED),
+        ("f18 quartic", f18_quartic::CERT, f18_quartic::COMPILED),
     ];
     for (name, cert, compiled) in rows {
         measure(&mut cp.SYST, ipt, name, cert, compiled);
