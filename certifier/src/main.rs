@@ -246,7 +246,7 @@ struct CertifyArgs {
     v_step_backoff: f64,
     /// Replace the V step by a joint step in V and s2 (the bilinear term linearised, a
     /// trust region on s2, every point certified from scratch): `off`, `on-stall` (once
-    /// the alternation stalls) or `always`.
+    /// the alternation slows down, until the joint steps converge) or `always`.
     #[arg(long, value_enum, default_value_t = JointStepArg::OnStall)]
     joint_step: JointStepArg,
     /// Relative tolerance of the gamma and beta bisections (a larger one leaves the
@@ -1746,7 +1746,6 @@ fn write_set(path: &Path, bands: &[(f64, f64)], certs: &[Vec<u8>]) -> Result<usi
     Ok(len)
 }
 
-/// `--degree-seed norm:c|power:c`.
 /// `--degree-seed` for a model with `n` states and `--s2-extra` `s2_extra`: the seed and
 /// its size `C`.
 fn parse_degree_seed(

@@ -8,6 +8,13 @@ use roaguard_certifier::certificate::{
 use roaguard_certifier::roa::{certify, steps, Problem, RoaOptions};
 use roaguard_models::sim::{simulate, Outcome, PolyField, SimOptions};
 
+/// The GTM short-period model with shape N1, and its problem.
+fn short_period_n1() -> (roaguard_models::PolyModel, Problem) {
+    let model = roaguard_models::builtin("gtm-sp-cubic").unwrap();
+    let prob = Problem::new(&model, &model.shape("N1").unwrap().matrix).unwrap();
+    (model, prob)
+}
+
 fn run(
     degrees: Vec<u32>,
     max_iterations: usize,
@@ -16,8 +23,7 @@ fn run(
     Problem,
     roaguard_certifier::roa::RoaResult,
 ) {
-    let model = roaguard_models::builtin("gtm-sp-cubic").unwrap();
-    let prob = Problem::new(&model, &model.shape("N1").unwrap().matrix).unwrap();
+    let (model, prob) = short_period_n1();
     let opt = RoaOptions {
         degrees,
         max_iterations,
@@ -285,8 +291,7 @@ fn csdp_and_clarabel_certify_the_same_quartic() {
         roaguard_certifier::sos::csdp::available(),
         "the csdp program is not installed (Debian package coinor-csdp; see the README)"
     );
-    let model = roaguard_models::builtin("gtm-sp-cubic").unwrap();
-    let prob = Problem::new(&model, &model.shape("N1").unwrap().matrix).unwrap();
+    let (model, prob) = short_period_n1();
     let beta = |backend: Backend| {
         let opt = RoaOptions {
             degrees: vec![2, 4],
@@ -319,8 +324,7 @@ fn csdp_and_clarabel_certify_the_same_quartic() {
 #[test]
 fn joint_steps_certify_and_start_from_a_feasible_point() {
     use roaguard_certifier::roa::JointStep;
-    let model = roaguard_models::builtin("gtm-sp-cubic").unwrap();
-    let prob = Problem::new(&model, &model.shape("N1").unwrap().matrix).unwrap();
+    let (model, prob) = short_period_n1();
     let run = |joint_step: JointStep| {
         let opt = RoaOptions {
             degrees: vec![2, 4],

@@ -46,9 +46,9 @@ fn committed_certificates_verify() {
 /// 3.5494 against 000's 3.36), the gtm-design quartic with s2 two degrees above the minimum
 /// (`--s2-extra 2`, beta 1.9570 against 004's 1.86), the F/A-18 quartics (baseline and
 /// revised law, with joint V-s2 steps; 003: 2.006 and 4.299) and the gtm-long quartic with
-/// the larger s2 (beta 3.3798, above 000's sextic 3.36). Each exact proof takes 10 s to 5 minutes in a release build and up
-/// to 3.5 GB, so they are not part of the CI run: `cargo test --release -p
-/// roaguard-certifier --test verify_exact -- --ignored`.
+/// the larger s2 (beta 3.3798, above 000's sextic 3.36). Each exact proof takes 10 s to 5
+/// minutes in a release build and up to 3.5 GB, so they are not part of the CI run: `cargo
+/// test --release -p roaguard-certifier --test verify_exact -- --ignored`.
 #[test]
 #[ignore]
 fn large_certificates_verify() {

@@ -1123,7 +1123,8 @@ fn joint_iteration(
 /// the positivity check (a point that fails at `cur`'s level is rejected after that one
 /// SDP). Returns the first point that certifies a larger beta than `cur`, and adapts the
 /// trust radius: doubled (at most 1) when the whole move passes, else shrunk to the
-/// fraction that passed.
+/// fraction that passed. The step's `t_v_s` is left at 0 for the caller, which timed the
+/// candidate.
 fn joint_line_search(
     prob: &Problem,
     degree: u32,

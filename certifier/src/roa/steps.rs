@@ -705,7 +705,7 @@ fn beta_containment(v: &AffPoly, gamma: &AffExpr, c: &Containment<'_>, beta: usi
     h
 }
 
-/// A joint V and s2 step, the V step's alternative when the alternation stalls: V and the
+/// A joint V and s2 step, the V step's alternative once the alternation slows down: V and the
 /// gamma-step multiplier s2 move together, with the bilinear term of the gamma containment
 /// linearised at the current `(v0, s2_0)`: `V s2 ~ V s2_0 + v0 s2 - v0 s2_0`. Every
 /// coefficient of s2 stays within `radius` times s2_0's largest (a trust region, so that the
@@ -734,7 +734,6 @@ pub fn joint_candidate(
     let margin = Margin::Fixed(opt.gram_margin);
     let (s2, _) = prog.new_sos_poly(s2_basis(prob, degree, s2_extra(prob, opt)), margin);
     let r = radius * s2_0.terms().map(|(_, c)| c.abs()).fold(0.0, f64::max);
-    let mut bounds = Vec::new();
     for (m, e) in s2.terms() {
         // |e - c0| <= r
         let c0 = s2_0.coeff(*m);
@@ -742,9 +741,6 @@ pub fn joint_candidate(
         below.add_scaled(e, -1.0);
         let mut above = e.clone();
         above.constant += r - c0;
-        bounds.push((below, above));
-    }
-    for (below, above) in bounds {
         prog.require_nonnegative(below);
         prog.require_nonnegative(above);
     }
