@@ -63,7 +63,7 @@ pub fn build_certificate(model: &PolyModel, cert: &Certified) -> Result<Certific
     }
     let c = Certificate {
         model_name: hstring(&model.name, "model name")?,
-        model_fingerprint: model.fingerprint(),
+        field_digest: model.field_digest(),
         state_names: names,
         state_units: units,
         trim: hvec(&model.trim(), "trim")?,
@@ -117,8 +117,23 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 
 /// Reads and validates a certificate file.
 pub fn read_certificate(path: &Path) -> Result<Certificate, String> {
+    read_certificate_file(path).map(|(c, _)| c)
+}
+
+/// Reads and validates a certificate file; returns it with its [`certificate_digest`].
+///
+/// [`certificate_digest`]: roaguard_shared::certificate_digest
+pub fn read_certificate_file(path: &Path) -> Result<(Certificate, u64), String> {
     let bytes = std::fs::read(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    decode(&bytes).map_err(|e: CertError| format!("{}: {e}", path.display()))
+    if is_v1(&bytes) {
+        return Err(format!(
+            "{}: a format version 1 certificate, whose fingerprint does not cover its own trim and validity box; convert it with `roaguard upgrade {}` (checks it against its model and proves it again)",
+            path.display(),
+            path.display()
+        ));
+    }
+    let c = decode(&bytes).map_err(|e: CertError| format!("{}: {e}", path.display()))?;
+    Ok((c, roaguard_shared::certificate_digest(&bytes)))
 }
 
 /// V of a certificate as a polynomial in the certificate's scaled coordinates `z`.
@@ -129,4 +144,151 @@ pub fn certificate_v(c: &Certificate) -> Poly {
         c.v_degree_hi as u32,
         &c.v_coeffs,
     )
+}
+
+/// Every way in which the fields of `cert` that are copies of the model (name, state
+/// names, units, trim, validity box, field digest) differ from `model`'s, one message per
+/// field; empty when the certificate is bound to `model`, which is exactly when
+/// `cert.model_fingerprint() == model.fingerprint()`.
+pub fn binding_mismatches(cert: &Certificate, model: &PolyModel) -> Vec<String> {
+    let mut out = Vec::new();
+    if cert.model_name.as_str() != model.name {
+        out.push(format!(
+            "model name: the certificate says '{}', the model is '{}'",
+            cert.model_name, model.name
+        ));
+    }
+    if cert.dim() != model.dim() {
+        out.push(format!(
+            "state count: the certificate has {}, model '{}' has {}",
+            cert.dim(),
+            model.name,
+            model.dim()
+        ));
+        return out;
+    }
+    for (i, s) in model.states.iter().enumerate() {
+        let (name, unit, trim) = (&cert.state_names[i], &cert.state_units[i], cert.trim[i]);
+        if name.as_str() != s.name {
+            out.push(format!(
+                "state {i} name: the certificate says '{name}', the model '{}'",
+                s.name
+            ));
+        }
+        if unit.as_str() != s.unit {
+            out.push(format!(
+                "unit of '{}': the certificate says '{unit}', the model '{}'",
+                s.name, s.unit
+            ));
+        }
+        if trim.to_bits() != s.trim.to_bits() {
+            out.push(format!(
+                "trim of '{}': the certificate says {trim:e} {}, the model {:e} {}",
+                s.name, s.unit, s.trim, s.unit
+            ));
+        }
+    }
+    match &model.validity {
+        None if !cert.validity_lo.is_empty() => out.push(format!(
+            "validity box: the certificate gives one, model '{}' has none",
+            model.name
+        )),
+        Some(_) if cert.validity_lo.is_empty() => out.push(format!(
+            "validity box: the certificate gives none, model '{}' has one",
+            model.name
+        )),
+        Some(b) => {
+            for (i, iv) in b.iter().enumerate() {
+                let (lo, hi) = (cert.validity_lo[i], cert.validity_hi[i]);
+                if lo.to_bits() != iv.lo.to_bits() || hi.to_bits() != iv.hi.to_bits() {
+                    let s = &model.states[i];
+                    out.push(format!(
+                        "validity box of '{}': the certificate says [{lo:e}, {hi:e}] {}, the model [{:e}, {:e}] {}",
+                        s.name, s.unit, iv.lo, iv.hi, s.unit
+                    ));
+                }
+            }
+        }
+        None => {}
+    }
+    if cert.field_digest != model.field_digest() {
+        out.push(format!(
+            "vector field: the certificate's field digest {:016x} is not model '{}''s {:016x} (the certificate was computed for another version of the model)",
+            cert.field_digest,
+            model.name,
+            model.field_digest()
+        ));
+    }
+    out
+}
+
+/// The FNV-1a model fingerprint of format version 1 (the state count, the trims and the
+/// field's terms, not the box, names or units), kept only to check version 1 files that
+/// [`upgrade_v1`] converts.
+fn fingerprint_v1(model: &PolyModel) -> u64 {
+    let mut h = roaguard_shared::Fnv1a::new();
+    h.write(&(model.dim() as u64).to_le_bytes());
+    for s in &model.states {
+        h.write(&s.trim.to_bits().to_le_bytes());
+    }
+    for p in &model.f {
+        h.write(&(p.len() as u64).to_le_bytes());
+        for (m, c) in p.terms() {
+            h.write(&m.packed().to_le_bytes());
+            h.write(&c.to_bits().to_le_bytes());
+        }
+    }
+    h.finish()
+}
+
+/// Whether `bytes` is a version 1 certificate file (magic, then version 1).
+pub fn is_v1(bytes: &[u8]) -> bool {
+    bytes.len() >= 6 && bytes[0..4] == roaguard_shared::MAGIC && bytes[4..6] == [1, 0]
+}
+
+/// Converts a version 1 certificate file to the current format for `model`: the frame and
+/// CRC are checked, the version 1 fingerprint must be `model`'s, and every field copied
+/// from the model (trim, box, names, units) must be the model's. V, the levels and the
+/// shape are carried over unchanged (the caller proves them again with `verify`).
+pub fn upgrade_v1(bytes: &[u8], model: &PolyModel) -> Result<Certificate, String> {
+    if !is_v1(bytes) {
+        return Err("not a version 1 certificate file".into());
+    }
+    let len = u32::from_le_bytes([bytes[6], bytes[7], bytes[8], bytes[9]]) as usize;
+    let end = roaguard_shared::HEADER_LEN + len;
+    if bytes.len() != end + roaguard_shared::TRAILER_LEN {
+        return Err(format!(
+            "the length field says {len} payload bytes, the file has {}",
+            bytes
+                .len()
+                .saturating_sub(roaguard_shared::HEADER_LEN + roaguard_shared::TRAILER_LEN)
+        ));
+    }
+    let stored = u32::from_le_bytes([bytes[end], bytes[end + 1], bytes[end + 2], bytes[end + 3]]);
+    if roaguard_shared::crc32(&bytes[..end]) != stored {
+        return Err(CertError::CrcMismatch.to_string());
+    }
+    // Version 1 has the layout of version 2, with the v1 fingerprint where the field
+    // digest is now.
+    let mut c: Certificate = postcard::from_bytes(&bytes[roaguard_shared::HEADER_LEN..end])
+        .map_err(|_| CertError::Malformed.to_string())?;
+    c.validate().map_err(|e| e.to_string())?;
+    if c.field_digest != fingerprint_v1(model) {
+        return Err(format!(
+            "the certificate's version 1 fingerprint {:016x} is not model '{}''s {:016x}",
+            c.field_digest,
+            model.name,
+            fingerprint_v1(model)
+        ));
+    }
+    c.field_digest = model.field_digest();
+    let why = binding_mismatches(&c, model);
+    if !why.is_empty() {
+        return Err(format!(
+            "the certificate is not bound to model '{}': {}",
+            model.name,
+            why.join("; ")
+        ));
+    }
+    Ok(c)
 }

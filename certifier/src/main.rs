@@ -4,7 +4,8 @@ use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use roaguard_certifier::bound::{monte_carlo_bound, BoundOptions};
 use roaguard_certifier::certificate::{
-    build_certificate, certificate_v, read_certificate, write_atomic, write_certificate,
+    binding_mismatches, build_certificate, certificate_v, is_v1, read_certificate,
+    read_certificate_file, upgrade_v1, write_atomic, write_certificate,
 };
 use roaguard_certifier::coverage::coverage;
 use roaguard_certifier::plot::{
@@ -69,6 +70,21 @@ enum Command {
     },
     /// Reproduce the seeds' lower-bound table (our beta beside the paper's).
     Bench(BenchArgs),
+    /// Convert a format version 1 certificate to the current format: checks it against its
+    /// model, proves it again, and writes it only when verified.
+    Upgrade(UpgradeArgs),
+}
+
+#[derive(Args)]
+struct UpgradeArgs {
+    /// Version 1 certificate file.
+    file: PathBuf,
+    /// Model name or model file (default: the name recorded in the certificate).
+    #[arg(long)]
+    model: Option<String>,
+    /// Where to write the converted certificate (default: replace FILE).
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -351,6 +367,7 @@ fn main() -> ExitCode {
         Command::Coverage(a) => cmd_coverage(a),
         Command::Sweep(a) => cmd_sweep(a),
         Command::Codegen { file, out } => cmd_codegen(&file, out.as_deref()),
+        Command::Upgrade(a) => cmd_upgrade(a),
     };
     match result {
         Ok(code) => code,
@@ -407,6 +424,8 @@ fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
                     "eigenvalues": m.eigenvalues().iter().map(|(re, im)| [*re, *im]).collect::<Vec<_>>(),
                     "trim": trim,
                     "shapes": m.shapes.iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
+                    "validity": m.validity.as_ref().map(|b| b.iter().map(|iv| [iv.lo, iv.hi]).collect::<Vec<_>>()),
+                    "fingerprint": format!("{:016x}", m.fingerprint()),
                 })
             })
             .collect();
@@ -445,6 +464,16 @@ fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
             })
             .collect();
         println!("    eigenvalues: {}", ev.join(", "));
+        if let Some(b) = &m.validity {
+            let parts: Vec<String> = m
+                .states
+                .iter()
+                .zip(b)
+                .map(|(s, iv)| format!("{} in [{}, {}]", s.name, iv.lo, iv.hi))
+                .collect();
+            println!("    validity box: {}", parts.join(", "));
+        }
+        println!("    fingerprint: {:016x}", m.fingerprint());
         for c in &m.side {
             println!(
                 "    side constraint: {} >= 0 ({})",
@@ -623,12 +652,10 @@ fn certificate_model(
             e
         }
     })?;
-    if model.fingerprint() != cert.model_fingerprint {
+    for why in binding_mismatches(cert, &model) {
         eprintln!(
-            "warning: model '{}' has fingerprint {:016x}, the certificate was computed for {:016x}",
-            model.name,
-            model.fingerprint(),
-            cert.model_fingerprint
+            "warning: the certificate is not bound to model '{}': {why}",
+            model.name
         );
     }
     Ok(model)
@@ -900,7 +927,7 @@ fn cmd_plot(a: PlotArgs) -> Result<ExitCode, String> {
 }
 
 fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
-    let cert = read_certificate(&a.file)?;
+    let (cert, digest) = read_certificate_file(&a.file)?;
     let spec = a
         .model
         .clone()
@@ -916,15 +943,19 @@ fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
     })?;
     let r = verify(&cert, &model)?;
     println!(
-        "{}: model {} (fingerprint {})",
+        "{}: model {} (fingerprint {:016x} {})",
         a.file.display(),
         r.model,
+        model.fingerprint(),
         if r.fingerprint_matches {
             "matches"
         } else {
             "DOES NOT MATCH"
         }
     );
+    for why in &r.binding {
+        println!("  not bound to the model: {why}");
+    }
     for c in &r.conditions {
         if c.verified {
             println!(
@@ -959,6 +990,13 @@ fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
         r.beta,
         r.wall_s
     );
+    if r.verified {
+        println!(
+            "  certificate digest {digest:016x}: flight software pins this file with \
+             Monitor::load_pinned / roaguard_monitor_load_pinned (fingerprint {:016x})",
+            model.fingerprint()
+        );
+    }
     if let Some(path) = &a.report {
         let text = serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?;
         write_atomic(path, text.as_bytes())
@@ -969,6 +1007,58 @@ fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
     } else {
         ExitCode::from(1)
     })
+}
+
+fn cmd_upgrade(a: UpgradeArgs) -> Result<ExitCode, String> {
+    let bytes =
+        std::fs::read(&a.file).map_err(|e| format!("{}: cannot read: {e}", a.file.display()))?;
+    if !is_v1(&bytes) {
+        return Err(format!(
+            "{}: not a format version 1 certificate (nothing to upgrade)",
+            a.file.display()
+        ));
+    }
+    // The model name sits where it does in every version: right after the header.
+    let named = bytes
+        .get(roaguard_shared::HEADER_LEN..)
+        .and_then(|p| postcard::take_from_bytes::<heapless::String<32>>(p).ok())
+        .map(|(name, _)| name.to_string());
+    let spec = a.model.clone().or(named).ok_or_else(|| {
+        format!(
+            "{}: cannot read the model name; pass --model",
+            a.file.display()
+        )
+    })?;
+    let model = load(&spec)?;
+    let cert = upgrade_v1(&bytes, &model).map_err(|e| format!("{}: {e}", a.file.display()))?;
+    eprintln!(
+        "upgrade: proving {} again against model '{}'",
+        a.file.display(),
+        model.name
+    );
+    let r = verify(&cert, &model)?;
+    if !r.verified {
+        for c in r.conditions.iter().filter(|c| !c.verified) {
+            eprintln!(
+                "  {}: {}",
+                c.name,
+                c.failure.as_deref().unwrap_or("not proved")
+            );
+        }
+        println!("{}: NOT VERIFIED, nothing written", a.file.display());
+        return Ok(ExitCode::from(1));
+    }
+    let out = a.out.as_deref().unwrap_or(&a.file);
+    let n = write_certificate(out, &cert)
+        .map_err(|e| format!("cannot write {}: {e}", out.display()))?;
+    println!(
+        "{}: format version {} ({n} bytes), model fingerprint {:016x}, VERIFIED in {:.2} s",
+        out.display(),
+        roaguard_shared::FORMAT_VERSION,
+        cert.model_fingerprint(),
+        r.wall_s
+    );
+    Ok(ExitCode::SUCCESS)
 }
 
 fn cmd_bound(a: BoundArgs) -> Result<ExitCode, String> {
@@ -1286,14 +1376,14 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         None => None,
         Some(path) => {
             let c = read_certificate(path)?;
-            if c.model_fingerprint != model.fingerprint() {
+            let why = binding_mismatches(&c, &model);
+            if !why.is_empty() {
                 return Err(format!(
-                    "--start {}: the certificate is for model '{}' (fingerprint {:016x}), not '{}' ({:016x})",
+                    "--start {}: the certificate is not for model '{}' (fingerprint {:016x}): {}",
                     path.display(),
-                    c.model_name,
-                    c.model_fingerprint,
                     model.name,
-                    model.fingerprint()
+                    model.fingerprint(),
+                    why.join("; ")
                 ));
             }
             if a.shape.is_some() && shape != c.shape.as_slice() {
@@ -1869,11 +1959,17 @@ fn cmd_codegen(file: &Path, out: Option<&Path>) -> Result<ExitCode, String> {
 }
 
 fn cmd_inspect(file: &Path) -> Result<ExitCode, String> {
-    let c = read_certificate(file)?;
-    println!("certificate {} ({})", file.display(), c.certifier_version);
+    let (c, digest) = read_certificate_file(file)?;
     println!(
-        "  model {} fingerprint {:016x}",
-        c.model_name, c.model_fingerprint
+        "certificate {} ({}, digest {digest:016x})",
+        file.display(),
+        c.certifier_version
+    );
+    println!(
+        "  model {} fingerprint {:016x} (field digest {:016x})",
+        c.model_name,
+        c.model_fingerprint(),
+        c.field_digest
     );
     let states: Vec<String> = c
         .state_names

@@ -59,8 +59,12 @@ pub struct ConditionCheck {
 pub struct VerifyReport {
     /// Model name.
     pub model: String,
-    /// The certificate's fingerprint matches the model's.
+    /// The model fingerprint recomputed from the certificate's own fields equals the
+    /// model's (every field copied from the model is the model's).
     pub fingerprint_matches: bool,
+    /// What differs between the certificate's copies of the model's fields and the model,
+    /// one line per field (empty when bound). The conditions are not tried when it is not.
+    pub binding: Vec<String>,
     /// Every condition proved.
     pub verified: bool,
     /// The three conditions.
@@ -80,6 +84,8 @@ struct ExactProblem {
     f: Vec<QPoly>,
     p: QPoly,
     zz: QPoly,
+    /// `T^-1`, exact.
+    t_inv: Vec<Rational>,
 }
 
 fn exact_problem(cert: &Certificate, model: &PolyModel) -> Result<ExactProblem, String> {
@@ -120,7 +126,14 @@ fn exact_problem(cert: &Certificate, model: &PolyModel) -> Result<ExactProblem, 
     for i in 0..n {
         zz.add_term(Mono::var(i).mul(Mono::var(i)), &rational(1.0));
     }
-    Ok(ExactProblem { n, v, f, p, zz })
+    Ok(ExactProblem {
+        n,
+        v,
+        f,
+        p,
+        zz,
+        t_inv,
+    })
 }
 
 /// The outcome of the exact check of one SOS condition.
@@ -256,7 +269,20 @@ fn failed(name: &str, why: &str) -> ConditionCheck {
 /// Verifies `cert` against `model` (see the module docs).
 pub fn verify(cert: &Certificate, model: &PolyModel) -> Result<VerifyReport, String> {
     let start = Instant::now();
-    let fingerprint_matches = cert.model_fingerprint == model.fingerprint();
+    let binding = crate::certificate::binding_mismatches(cert, model);
+    let fingerprint_matches = binding.is_empty() && cert.model_fingerprint() == model.fingerprint();
+    if !fingerprint_matches {
+        return Ok(VerifyReport {
+            model: model.name.clone(),
+            fingerprint_matches,
+            binding,
+            verified: false,
+            conditions: Vec::new(),
+            gamma: cert.gamma,
+            beta: cert.beta,
+            wall_s: start.elapsed().as_secs_f64(),
+        });
+    }
     let ex = exact_problem(cert, model)?;
     let n = ex.n;
     let opt = RoaOptions::default();
@@ -346,10 +372,42 @@ pub fn verify(cert: &Certificate, model: &PolyModel) -> Result<VerifyReport, Str
             None => failed("beta containment", "no multiplier found (SDP not solved)"),
         });
     }
+    // 4. Side constraints of the model: `g - s (gamma - V)` SOS with `s` SOS, so `g >= 0` on
+    //    `{V <= gamma}` (the certified region lies where the model says its field holds).
+    for side in &model.side {
+        let name = format!("side: {}", side.name);
+        let g = QPoly::from_poly(&side.g).linear_change(&ex.t_inv);
+        let g_float = g.to_poly();
+        let mut check = failed(&name, "no multiplier found (SDP not solved)");
+        for extra in [0, 2] {
+            let basis: Vec<Mono> = {
+                let base = crate::roa::steps::side_basis(&prob, &g_float, vdeg);
+                let top = base.iter().map(|m| m.degree()).max().unwrap_or(0) + extra / 2;
+                Mono::all_up_to(n, 0, top)
+            };
+            let mut prog = SosProgram::new(n);
+            let (s, gs) = prog.new_sos_poly(basis.clone(), Margin::Fixed(0.0));
+            let g_minus_v = (-&v).add_const(cert.gamma);
+            let h = AffPoly::from_poly(&g_float).sub(&s.mul_poly(&g_minus_v));
+            let c = prog.require_sos(&name, h, Margin::Fixed(0.0));
+            let (out, _, _) = prog.solve(&opt.solver);
+            let Some(y) = out.solution() else { continue };
+            let (sq, s_ok) = exact_multiplier(&basis, &prog.grams()[gs].value(y), n);
+            let target = g.sub(&sq.mul(&QPoly::zero(n).sub(&ex.v).add_const(&gamma)));
+            let gram = &prog.grams()[prog.constraints()[c].gram];
+            let proof = prove_sos(&target, &gram.basis, &gram.value(y));
+            check = condition(&name, gram.size(), proof, s_ok);
+            if check.verified {
+                break;
+            }
+        }
+        conditions.push(check);
+    }
     let verified = fingerprint_matches && conditions.iter().all(|c| c.verified);
     Ok(VerifyReport {
         model: model.name.clone(),
         fingerprint_matches,
+        binding,
         verified,
         conditions,
         gamma: cert.gamma,

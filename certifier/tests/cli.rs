@@ -486,3 +486,85 @@ fn robust_certify_from_a_model_file_with_uncertain_parameters() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("uncertain"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A re-encoded certificate with the trim moved (valid CRC) is not verified: `verify`
+/// names the field and exits 1 before proving anything; a version 1 file is refused with
+/// the command that converts it.
+#[test]
+fn verify_names_a_field_that_is_not_the_models() {
+    let dir = scratch("unbound");
+    let bytes = std::fs::read(sp_quartic_fixture()).unwrap();
+    let mut c = roaguard_shared::decode(&bytes).unwrap();
+    c.trim[0] = 0.433;
+    let moved = dir.join("moved.cert");
+    std::fs::write(&moved, roaguard_certifier::certificate::to_bytes(&c)).unwrap();
+    let out = roaguard().arg("verify").arg(&moved).output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "{stdout}");
+    assert!(stdout.contains("DOES NOT MATCH"), "{stdout}");
+    assert!(
+        stdout
+            .contains("not bound to the model: trim of 'alpha': the certificate says 4.33e-1 rad"),
+        "{stdout}"
+    );
+    assert!(!stdout.contains("proved"), "{stdout}");
+
+    // The same bytes labelled version 1 (CRC recomputed).
+    let mut v1 = bytes.clone();
+    v1[4] = 1;
+    let end = v1.len() - 4;
+    let crc = roaguard_shared::crc32(&v1[..end]).to_le_bytes();
+    v1[end..].copy_from_slice(&crc);
+    let old = dir.join("old.cert");
+    std::fs::write(&old, &v1).unwrap();
+    let out = roaguard().arg("verify").arg(&old).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("roaguard upgrade"), "{stderr}");
+}
+
+/// `roaguard upgrade` converts the committed version 1 file of the short-period quartic
+/// into exactly the committed version 2 file, and refuses a version 1 file whose trim was
+/// moved.
+#[test]
+fn upgrade_converts_a_version_1_certificate() {
+    let dir = scratch("upgrade");
+    let v1 = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/fixtures/v1/gtm-sp-cubic-N1-deg4.cert");
+    let out_path = dir.join("v2.cert");
+    let out = roaguard()
+        .arg("upgrade")
+        .arg(&v1)
+        .arg("--out")
+        .arg(&out_path)
+        .output()
+        .unwrap();
+    assert_success(&out);
+    assert_eq!(
+        std::fs::read(&out_path).unwrap(),
+        std::fs::read(sp_quartic_fixture()).unwrap()
+    );
+
+    // Moving the trim of the version 1 file (the defect version 2 closes).
+    let mut bytes = std::fs::read(&v1).unwrap();
+    let c = roaguard_shared::decode(&std::fs::read(sp_quartic_fixture()).unwrap()).unwrap();
+    let trim = c.trim[0].to_le_bytes();
+    let at = bytes.windows(8).position(|w| w == trim).unwrap();
+    bytes[at..at + 8].copy_from_slice(&0.433f64.to_le_bytes());
+    let end = bytes.len() - 4;
+    let crc = roaguard_shared::crc32(&bytes[..end]).to_le_bytes();
+    bytes[end..].copy_from_slice(&crc);
+    let moved = dir.join("moved-v1.cert");
+    std::fs::write(&moved, &bytes).unwrap();
+    let out = roaguard()
+        .arg("upgrade")
+        .arg(&moved)
+        .arg("--out")
+        .arg(dir.join("never.cert"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("trim of 'alpha'"), "{stderr}");
+    assert!(!dir.join("never.cert").exists());
+}

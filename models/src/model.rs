@@ -202,24 +202,48 @@ impl PolyModel {
             .map(|p| p.value)
     }
 
-    /// A 64-bit FNV-1a fingerprint of the vector field's coefficients and the trim point,
-    /// so that a certificate can be tied to the exact model it was computed for.
-    pub fn fingerprint(&self) -> u64 {
-        let mut h = roaguard_shared::Fnv1a::new();
-        h.write(&(self.dim() as u64).to_le_bytes());
-        for s in &self.states {
-            h.write(&s.trim.to_bits().to_le_bytes());
-        }
-        // Side constraints are not part of it: a region certified inside them is also a
-        // region of the same field without them.
+    /// The digest of the vector field `f` (shifted coordinates), as
+    /// `roaguard_shared::binding::FieldDigest` defines it: every term of every component,
+    /// in graded-lex order. Side constraints are not part of it: `roaguard verify` proves
+    /// them from the model, and a region certified inside more constraints (`--inside-box`)
+    /// is also a region of the same field inside fewer.
+    pub fn field_digest(&self) -> u64 {
+        let n = self.dim();
+        let mut h = roaguard_shared::binding::FieldDigest::new(n);
         for p in &self.f {
-            h.write(&(p.len() as u64).to_le_bytes());
+            h.component(p.len());
             for (m, c) in p.terms() {
-                h.write(&m.packed().to_le_bytes());
-                h.write(&c.to_bits().to_le_bytes());
+                h.term((0..n).map(|i| m.exp(i) as u8), c);
             }
         }
         h.finish()
+    }
+
+    /// The model fingerprint (`roaguard_shared::binding`): SHA-256 of the name, the states'
+    /// names, units and trims, the validity box and [`PolyModel::field_digest`], truncated
+    /// to 64 bits. A certificate loads for this fingerprint only when every one of those
+    /// fields in the file is this model's.
+    pub fn fingerprint(&self) -> u64 {
+        let states = self
+            .states
+            .iter()
+            .map(|s| roaguard_shared::binding::BoundState {
+                name: &s.name,
+                unit: &s.unit,
+                trim: s.trim,
+            });
+        let validity: Vec<(f64, f64)> = self
+            .validity
+            .iter()
+            .flatten()
+            .map(|iv| (iv.lo, iv.hi))
+            .collect();
+        roaguard_shared::binding::model_fingerprint(
+            &self.name,
+            self.field_digest(),
+            states,
+            validity.into_iter(),
+        )
     }
 
     /// The validity box as side constraints `(x_i - lo_i)(hi_i - x_i) >= 0` (shifted

@@ -259,20 +259,36 @@ fn gamma_k(k: usize, u: f64) -> f64 {
 }
 
 impl Monitor {
-    /// Loads a certificate from its file bytes.
+    /// Loads a certificate from its file bytes, checking its frame, content and recorded
+    /// margins but **not** which model it is for: flight software should use
+    /// [`Monitor::load_for_model`] or [`Monitor::load_pinned`], which also bind the trim
+    /// and validity box the verdicts depend on.
     pub fn load(bytes: &[u8]) -> Result<Monitor, LoadError> {
         let mut cert = Certificate::empty();
         decode_into(bytes, &mut cert)?;
         Monitor::from_certificate(&cert)
     }
 
-    /// Loads a certificate and checks that it was computed for the model with this
-    /// fingerprint.
+    /// Loads a certificate and checks that it is bound to the model with this fingerprint
+    /// (`roaguard models` prints it): the fingerprint is recomputed from the file's own
+    /// name, states, units, trim, validity box and field digest, so a file for another
+    /// model, or with any of those fields changed, is refused with
+    /// [`CertError::ModelMismatch`]. V, gamma, T, N and beta are not bound to the model:
+    /// `roaguard verify` proves them; pin the proved file with [`Monitor::load_pinned`].
     pub fn load_for_model(bytes: &[u8], fingerprint: u64) -> Result<Monitor, LoadError> {
         let mut cert = Certificate::empty();
         decode_into(bytes, &mut cert)?;
         cert.check_model(fingerprint)?;
         Monitor::from_certificate(&cert)
+    }
+
+    /// As [`Monitor::load_for_model`], and the file must be the one `roaguard verify`
+    /// proved: its certificate digest (SHA-256 of the whole file, first 8 bytes, as
+    /// `verify` prints it) must be `digest`, else [`CertError::DigestMismatch`]. Every
+    /// field the monitor reads is then either proved or bound to the model.
+    pub fn load_pinned(bytes: &[u8], fingerprint: u64, digest: u64) -> Result<Monitor, LoadError> {
+        roaguard_shared::check_digest(bytes, digest)?;
+        Monitor::load_for_model(bytes, fingerprint)
     }
 
     /// Builds a monitor from an already decoded and validated certificate.
@@ -303,7 +319,7 @@ impl Monitor {
             beta: c.beta,
             bound64: 0.0,
             bound32: 0.0,
-            fingerprint: c.model_fingerprint,
+            fingerprint: c.model_fingerprint(),
             v_digest: c.v_digest(),
             monomials: total,
             compiled: None,

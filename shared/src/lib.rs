@@ -14,6 +14,7 @@
     clippy::indexing_slicing
 )]
 
+pub mod binding;
 pub mod monomials;
 pub mod set;
 
@@ -30,8 +31,10 @@ pub const MAX_TERMS: usize = 512;
 pub const MAX_MATRIX: usize = MAX_STATES * MAX_STATES;
 /// File magic, the first four bytes of every certificate file.
 pub const MAGIC: [u8; 4] = *b"ROAG";
-/// Format version written by this build; readers reject any other.
-pub const FORMAT_VERSION: u16 = 1;
+/// Format version written by this build; readers reject any other. Version 1 (whose
+/// fingerprint did not cover the certificate's own trim and box) is no longer read:
+/// `roaguard upgrade` converts such a file after checking it against its model.
+pub const FORMAT_VERSION: u16 = 2;
 /// Bytes before the payload: magic (4), version (2), payload length (4).
 pub const HEADER_LEN: usize = 10;
 /// Bytes after the payload: CRC-32.
@@ -69,8 +72,10 @@ impl ConstraintMargin {
 pub struct Certificate {
     /// Model name.
     pub model_name: String<32>,
-    /// FNV-1a fingerprint of the model's coefficients and trim.
-    pub model_fingerprint: u64,
+    /// Digest of the model's vector field (see [`binding`]); with the name, states, units,
+    /// trim and box below it makes the model fingerprint
+    /// ([`Certificate::model_fingerprint`]).
+    pub field_digest: u64,
     /// State names in order.
     pub state_names: Vec<String<16>, MAX_STATES>,
     /// State units in order.
@@ -132,8 +137,13 @@ pub enum CertError {
     InvalidLevel,
     /// The recorded post-solve margins do not pass (a file that was never certified).
     NotCertified,
-    /// The model fingerprint differs from the one the caller expected.
+    /// The model fingerprint recomputed from the certificate differs from the one the
+    /// caller expected: the file is for another model, or a field copied from the model
+    /// (trim, validity box, names, units) was changed.
     ModelMismatch,
+    /// The file's certificate digest differs from the pinned one: it is not the file that
+    /// `roaguard verify` proved.
+    DigestMismatch,
 }
 
 impl CertError {
@@ -151,7 +161,10 @@ impl CertError {
             CertError::NonFinite => "certificate contains a non-finite number",
             CertError::InvalidLevel => "certificate level or validity box invalid",
             CertError::NotCertified => "certificate margins do not pass the post-solve check",
-            CertError::ModelMismatch => "certificate is for a different model",
+            CertError::ModelMismatch => {
+                "certificate is not bound to this model (fingerprint mismatch)"
+            }
+            CertError::DigestMismatch => "certificate is not the verified file (digest mismatch)",
         }
     }
 }
@@ -167,6 +180,22 @@ const CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 /// CRC-32 (IEEE 802.3 / ISO-HDLC polynomial, as zlib) of `bytes`.
 pub fn crc32(bytes: &[u8]) -> u32 {
     CRC32.checksum(bytes)
+}
+
+/// The *certificate digest* of a file: the first 8 bytes (little-endian) of the SHA-256 of
+/// all its bytes. `roaguard verify` prints it for a file it proved; flight software that
+/// pins it ([`check_digest`]) loads only that file.
+pub fn certificate_digest(bytes: &[u8]) -> u64 {
+    binding::sha256_u64(bytes)
+}
+
+/// Checks the file's [`certificate_digest`] against the pinned one.
+pub fn check_digest(bytes: &[u8], pinned: u64) -> Result<(), CertError> {
+    if certificate_digest(bytes) == pinned {
+        Ok(())
+    } else {
+        Err(CertError::DigestMismatch)
+    }
 }
 
 /// Encodes `cert` into `out`; returns the number of bytes written.
@@ -265,7 +294,7 @@ impl Certificate {
         };
         Certificate {
             model_name: String::new(),
-            model_fingerprint: 0,
+            field_digest: 0,
             state_names: Vec::new(),
             state_units: Vec::new(),
             trim: Vec::new(),
@@ -359,9 +388,35 @@ impl Certificate {
         h.finish()
     }
 
-    /// Checks the fingerprint against the model the caller expects.
+    /// The model fingerprint computed from this certificate's own fields (model name, state
+    /// names, units, trim, validity box and field digest; see [`binding`]). It equals the
+    /// model's (`roaguard models` prints it) exactly when every one of those fields is the
+    /// model's.
+    pub fn model_fingerprint(&self) -> u64 {
+        let states = self
+            .state_names
+            .iter()
+            .zip(self.state_units.iter())
+            .zip(self.trim.iter())
+            .map(|((name, unit), trim)| binding::BoundState {
+                name: name.as_str(),
+                unit: unit.as_str(),
+                trim: *trim,
+            });
+        let validity = self
+            .validity_lo
+            .iter()
+            .zip(self.validity_hi.iter())
+            .map(|(lo, hi)| (*lo, *hi));
+        binding::model_fingerprint(&self.model_name, self.field_digest, states, validity)
+    }
+
+    /// Checks the certificate against the fingerprint of the model the caller flies: the
+    /// fingerprint is recomputed from the certificate's own fields, so it fails when any
+    /// field copied from the model (trim, box, names, units, vector field) is not the
+    /// model's.
     pub fn check_model(&self, fingerprint: u64) -> Result<(), CertError> {
-        if self.model_fingerprint == fingerprint {
+        if self.model_fingerprint() == fingerprint {
             Ok(())
         } else {
             Err(CertError::ModelMismatch)

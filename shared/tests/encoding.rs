@@ -14,7 +14,7 @@ fn sample() -> Certificate {
     };
     Certificate {
         model_name: heapless::String::try_from("test-model").unwrap(),
-        model_fingerprint: 0x1234_5678_9abc_def0,
+        field_digest: 0x1234_5678_9abc_def0,
         state_names: heapless::Vec::from_slice(&[
             heapless::String::try_from("alpha").unwrap(),
             heapless::String::try_from("q").unwrap(),
@@ -94,8 +94,10 @@ fn distinct_errors_for_header_problems() {
     let mut bad_magic = bytes.clone();
     bad_magic[0] = b'X';
     assert_eq!(decode(&bad_magic), Err(CertError::BadMagic));
-    bytes[4] = 2; // version 2
-    assert_eq!(decode(&bytes), Err(CertError::UnsupportedVersion));
+    for version in [0u16, 1, 3, 0xffff] {
+        bytes[4..6].copy_from_slice(&version.to_le_bytes());
+        assert_eq!(decode(&bytes), Err(CertError::UnsupportedVersion));
+    }
     let mut small = [0u8; 16];
     assert_eq!(
         encode(&sample(), &mut small),
@@ -119,7 +121,61 @@ fn content_validation_catches_what_a_crc_cannot() {
     assert_eq!(decode(&encoded(&c)), Err(CertError::NotCertified));
     let c = sample();
     assert_eq!(c.check_model(1), Err(CertError::ModelMismatch));
-    assert_eq!(c.check_model(0x1234_5678_9abc_def0), Ok(()));
+    assert_eq!(c.check_model(c.model_fingerprint()), Ok(()));
+}
+
+/// The fingerprint's preimage as FORMAT.md writes it, hashed by an independent SHA-256
+/// (Python's hashlib: the value below was computed from the documented bytes, not by this
+/// crate).
+#[test]
+fn fingerprint_matches_the_documented_preimage() {
+    assert_eq!(sample().model_fingerprint(), 0x996b_69fb_6c9d_7f5a);
+}
+
+/// Every field copied from the model changes the fingerprint, so a certificate with any of
+/// them changed no longer loads for the model's fingerprint.
+#[test]
+fn fingerprint_covers_every_copied_field() {
+    let base = sample();
+    let fp = base.model_fingerprint();
+    let mut changed: Vec<(&str, Certificate)> = Vec::new();
+    let mut c = base.clone();
+    c.trim[0] = 0.433;
+    changed.push(("trim", c));
+    let mut c = base.clone();
+    c.trim[1] = -0.0;
+    changed.push(("trim sign of zero", c));
+    let mut c = base.clone();
+    c.validity_lo[0] *= 10.0;
+    changed.push(("box lo", c));
+    let mut c = base.clone();
+    c.validity_hi[1] *= 10.0;
+    changed.push(("box hi", c));
+    let mut c = base.clone();
+    c.validity_lo.clear();
+    c.validity_hi.clear();
+    changed.push(("box dropped", c));
+    let mut c = base.clone();
+    c.state_names[0] = heapless::String::try_from("beta").unwrap();
+    changed.push(("name", c));
+    let mut c = base.clone();
+    c.state_units[1] = heapless::String::try_from("deg/s").unwrap();
+    changed.push(("unit", c));
+    let mut c = base.clone();
+    c.model_name = heapless::String::try_from("test-modeL").unwrap();
+    changed.push(("model name", c));
+    let mut c = base.clone();
+    c.field_digest ^= 1;
+    changed.push(("field digest", c));
+    // Moving bytes between adjacent strings keeps the concatenation but not the preimage.
+    let mut c = base.clone();
+    c.state_names[0] = heapless::String::try_from("alpharad").unwrap();
+    c.state_units[0] = heapless::String::try_from("").unwrap();
+    changed.push(("string boundary", c));
+    for (what, c) in changed {
+        assert_ne!(c.model_fingerprint(), fp, "{what}");
+        assert_eq!(c.check_model(fp), Err(CertError::ModelMismatch), "{what}");
+    }
 }
 
 #[test]

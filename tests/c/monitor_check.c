@@ -2,8 +2,11 @@
  * C test program for the roaguard monitor's C ABI (built and run by
  * tests/tests/c_abi.rs with the system cc).
  *
- *   monitor_check CERT_FILE FINGERPRINT_HEX TRAJECTORY_FILE
+ *   monitor_check CERT_FILE FINGERPRINT_HEX DIGEST_HEX TAMPERED_FILE TRAJECTORY_FILE
  *
+ * DIGEST_HEX: CERT_FILE's certificate digest (as `roaguard verify` prints it).
+ * TAMPERED_FILE: CERT_FILE with a field copied from the model changed (valid CRC), which
+ * must not load for the model's fingerprint.
  * TRAJECTORY_FILE: one state per line, n numbers separated by spaces (C99 hex floats or
  * decimal). For each line prints "f64_verdict f32_verdict v_ratio p_ratio v_ratio_f32"
  * (ratios with 17 significant digits, so the Rust side can compare bit for bit), then a final line
@@ -28,20 +31,31 @@ static int failures = 0;
 
 static roaguard_monitor_t mon; /* static storage: zero-initialised = not loaded */
 
-int main(int argc, char **argv) {
-    if (argc != 4) {
-        fprintf(stderr, "usage: %s CERT FINGERPRINT_HEX TRAJECTORY\n", argv[0]);
-        return 2;
-    }
-    FILE *f = fopen(argv[1], "rb");
+/* Reads a whole file into buf; non-zero on failure. */
+static int read_file(const char *path, uint8_t *buf, size_t cap, size_t *len) {
+    FILE *f = fopen(path, "rb");
     if (!f) {
-        perror(argv[1]);
+        perror(path);
+        return 1;
+    }
+    *len = fread(buf, 1, cap, f);
+    fclose(f);
+    return 0;
+}
+
+int main(int argc, char **argv) {
+    if (argc != 6) {
+        fprintf(stderr, "usage: %s CERT FINGERPRINT_HEX DIGEST_HEX TAMPERED TRAJECTORY\n", argv[0]);
         return 2;
     }
     static uint8_t buf[65536];
-    size_t len = fread(buf, 1, sizeof buf, f);
-    fclose(f);
+    static uint8_t tampered[65536];
+    size_t len = 0, tampered_len = 0;
+    if (read_file(argv[1], buf, sizeof buf, &len) || read_file(argv[4], tampered, sizeof tampered, &tampered_len)) {
+        return 2;
+    }
     uint64_t fp = strtoull(argv[2], NULL, 16);
+    uint64_t digest = strtoull(argv[3], NULL, 16);
 
     /* The header and the library agree on the storage sizes. */
     EXPECT(roaguard_monitor_storage_bytes() == sizeof(roaguard_monitor_t));
@@ -70,11 +84,17 @@ int main(int argc, char **argv) {
     EXPECT(roaguard_monitor_load(&mon, buf, len - 1, 0, 0) == ROAGUARD_E_TRUNCATED);
     EXPECT(roaguard_monitor_load(&mon, buf, len + 1, 0, 0) == ROAGUARD_E_LENGTH_MISMATCH);
     EXPECT(roaguard_monitor_load(&mon, buf, len, 1, fp ^ 1) == ROAGUARD_E_MODEL_MISMATCH);
+    /* A field copied from the model changed, CRC recomputed: not bound to the model. */
+    EXPECT(roaguard_monitor_load(&mon, tampered, tampered_len, 1, fp) == ROAGUARD_E_MODEL_MISMATCH);
+    EXPECT(roaguard_monitor_load_pinned(&mon, tampered, tampered_len, fp, digest) ==
+           ROAGUARD_E_DIGEST_MISMATCH);
+    EXPECT(roaguard_monitor_load_pinned(&mon, buf, len, fp, digest ^ 1) == ROAGUARD_E_DIGEST_MISMATCH);
+    EXPECT(roaguard_monitor_load_pinned(&mon, buf, len, fp ^ 1, digest) == ROAGUARD_E_MODEL_MISMATCH);
     EXPECT(roaguard_monitor_dim(&mon) == 0);
     EXPECT(strcmp(roaguard_error_message(ROAGUARD_E_CRC_MISMATCH),
                   "certificate CRC mismatch (corrupted)") == 0);
 
-    int rc = roaguard_monitor_load(&mon, buf, len, 1, fp);
+    int rc = roaguard_monitor_load_pinned(&mon, buf, len, fp, digest);
     if (rc != ROAGUARD_OK) {
         fprintf(stderr, "load failed: %s\n", roaguard_error_message(rc));
         return 1;
@@ -108,9 +128,9 @@ int main(int argc, char **argv) {
     EXPECT(roaguard_guard_update(&g, ROAGUARD_INSIDE) == ROAGUARD_GUARD_NOMINAL);
 
     /* The recorded trajectory. */
-    FILE *t = fopen(argv[3], "r");
+    FILE *t = fopen(argv[5], "r");
     if (!t) {
-        perror(argv[3]);
+        perror(argv[5]);
         return 2;
     }
     long frames = 0;

@@ -113,10 +113,20 @@ fn c_program_gives_the_rust_verdicts() {
     std::fs::create_dir_all(traj.parent().unwrap()).unwrap();
     std::fs::write(&traj, text).unwrap();
 
+    // The trim moved (issue case: alpha 0.433, q 0.977) with a valid CRC.
+    let mut moved = roaguard_shared::decode(&bytes).unwrap();
+    moved.trim[0] = 0.433;
+    moved.trim[1] = 0.977;
+    let tampered = ws.join("target/capi-c-test/trim-moved.cert");
+    std::fs::write(&tampered, roaguard_certifier::certificate::to_bytes(&moved)).unwrap();
+    let digest = roaguard_shared::certificate_digest(&bytes);
+
     let exe = compile_c_program(&build_static_library());
     let out = Command::new(&exe)
         .arg(&cert_path)
         .arg(format!("{fp:x}"))
+        .arg(format!("{digest:x}"))
+        .arg(&tampered)
         .arg(&traj)
         .output()
         .unwrap();

@@ -103,3 +103,44 @@ fn compiled_v_of_another_certificate_is_refused() {
         Some(LoadError::CompiledMismatch)
     );
 }
+
+/// The identity the generated module carries (what the Cortex-M4 firmware pins its loads
+/// to) is the committed file's: its model fingerprint is the built-in model's, and
+/// `load_pinned` accepts the file with it and refuses it with a wrong digest.
+#[test]
+fn generated_pins_are_the_models_fingerprint_and_the_files_digest() {
+    let pins = [
+        (
+            "gtm-sp-cubic",
+            sp_quartic::CERT,
+            sp_quartic::MODEL_FINGERPRINT,
+            sp_quartic::CERT_DIGEST,
+        ),
+        (
+            "gtm-long",
+            long_quadratic::CERT,
+            long_quadratic::MODEL_FINGERPRINT,
+            long_quadratic::CERT_DIGEST,
+        ),
+        (
+            "f18-baseline",
+            f18_quadratic::CERT,
+            f18_quadratic::MODEL_FINGERPRINT,
+            f18_quadratic::CERT_DIGEST,
+        ),
+    ];
+    for (model, cert, fp, digest) in pins {
+        assert_eq!(
+            fp,
+            roaguard_models::builtin(model).unwrap().fingerprint(),
+            "{model}"
+        );
+        assert!(Monitor::load_pinned(cert, fp, digest).is_ok(), "{model}");
+        assert_eq!(
+            Monitor::load_pinned(cert, fp, digest ^ 1).err(),
+            Some(LoadError::Certificate(
+                roaguard_shared::CertError::DigestMismatch
+            ))
+        );
+    }
+}

@@ -60,7 +60,7 @@ pub struct SideCert {
 }
 
 /// Monomial basis of a side-constraint multiplier: degrees `0..=(deg g - deg V)/2`.
-fn side_basis(prob: &Problem, g: &Poly, v_degree: u32) -> Vec<Mono> {
+pub(crate) fn side_basis(prob: &Problem, g: &Poly, v_degree: u32) -> Vec<Mono> {
     let half = g.degree().saturating_sub(v_degree) / 2;
     Mono::all_up_to(prob.n, 0, half)
 }

@@ -8,7 +8,7 @@
  *
  * Use:
  *   static roaguard_monitor_t mon;            // zeroed: "not loaded"
- *   int rc = roaguard_monitor_load(&mon, buf, len, 1, MODEL_FINGERPRINT);
+ *   int rc = roaguard_monitor_load_pinned(&mon, buf, len, MODEL_FINGERPRINT, CERT_DIGEST);
  *   if (rc != ROAGUARD_OK) report(roaguard_error_message(rc));
  *   ...every frame:
  *   roaguard_check_t c;
@@ -78,6 +78,7 @@ typedef struct {
 #define ROAGUARD_E_ERROR_BOUND_OVERFLOW (-15)
 #define ROAGUARD_E_MISALIGNED (-16)
 #define ROAGUARD_E_SINGULAR_TRANSFORM (-17)
+#define ROAGUARD_E_DIGEST_MISMATCH (-18)
 #define ROAGUARD_E_OTHER (-99)
 
 /* Guard state codes. */
@@ -86,10 +87,19 @@ typedef struct {
 #define ROAGUARD_GUARD_PENDING 2 /* not inside, for fewer than raise_after frames */
 #define ROAGUARD_GUARD_ALARM 3   /* not inside for raise_after frames, not yet cleared */
 
-/* Loads a certificate file's bytes. check_fingerprint != 0: the certificate must be for
- * the model with this fingerprint. Returns ROAGUARD_OK or an error code. */
+/* Loads a certificate file's bytes. check_fingerprint != 0: the certificate must be bound
+ * to the model with this fingerprint (`roaguard models` prints it); the fingerprint is
+ * recomputed from the file's name, states, units, trim and validity box, so a file with
+ * any of them changed is refused (ROAGUARD_E_MODEL_MISMATCH). Returns ROAGUARD_OK or an
+ * error code. */
 int32_t roaguard_monitor_load(roaguard_monitor_t *m, const uint8_t *bytes, size_t len,
                               int32_t check_fingerprint, uint64_t fingerprint);
+/* As roaguard_monitor_load with the fingerprint checked, and the file must be the one
+ * `roaguard verify` proved: its certificate digest (verify prints it) must be `digest`
+ * (else ROAGUARD_E_DIGEST_MISMATCH). Every field the monitor reads is then proved or
+ * bound to the model. */
+int32_t roaguard_monitor_load_pinned(roaguard_monitor_t *m, const uint8_t *bytes, size_t len,
+                                     uint64_t fingerprint, uint64_t digest);
 /* Marks the storage as not loaded. */
 void roaguard_monitor_unload(roaguard_monitor_t *m);
 

@@ -141,6 +141,8 @@ pub const ROAGUARD_E_ERROR_BOUND_OVERFLOW: i32 = -15;
 pub const ROAGUARD_E_MISALIGNED: i32 = -16;
 /// See [`LoadError::SingularTransform`].
 pub const ROAGUARD_E_SINGULAR_TRANSFORM: i32 = -17;
+/// See [`CertError::DigestMismatch`].
+pub const ROAGUARD_E_DIGEST_MISMATCH: i32 = -18;
 /// An error this version of the ABI has no code for.
 pub const ROAGUARD_E_OTHER: i32 = -99;
 
@@ -158,6 +160,7 @@ fn error_code(e: LoadError) -> i32 {
             CertError::InvalidLevel => ROAGUARD_E_INVALID_LEVEL,
             CertError::NotCertified => ROAGUARD_E_NOT_CERTIFIED,
             CertError::ModelMismatch => ROAGUARD_E_MODEL_MISMATCH,
+            CertError::DigestMismatch => ROAGUARD_E_DIGEST_MISMATCH,
             _ => ROAGUARD_E_OTHER,
         },
         LoadError::NoValidityBox => ROAGUARD_E_NO_VALIDITY_BOX,
@@ -228,8 +231,9 @@ unsafe fn loaded<'a>(m: *const RoaguardMonitor) -> Option<&'a Monitor> {
 }
 
 /// Loads into `m` a certificate from `bytes[0..len]`; on success returns `ROAGUARD_OK`.
-/// When `check_fingerprint` is non-zero, the certificate must have been computed for the
-/// model with `fingerprint` (as `roaguard models` prints it). On failure `m` is unchanged.
+/// When `check_fingerprint` is non-zero, the certificate must be bound to the model with
+/// `fingerprint` (as `roaguard models` prints it): the fingerprint is recomputed from the
+/// file's name, states, units, trim and validity box. On failure `m` is unchanged.
 ///
 /// # Safety
 /// `m` is NULL or points to writable [`RoaguardMonitor`] storage not in use by another
@@ -242,6 +246,44 @@ pub unsafe extern "C" fn roaguard_monitor_load(
     check_fingerprint: i32,
     fingerprint: u64,
 ) -> i32 {
+    load_with(m, bytes, len, |input| {
+        if check_fingerprint != 0 {
+            Monitor::load_for_model(input, fingerprint)
+        } else {
+            Monitor::load(input)
+        }
+    })
+}
+
+/// As [`roaguard_monitor_load`] with the fingerprint checked, and the file must be the one
+/// `roaguard verify` proved: its certificate digest must be `digest` (as `verify` prints
+/// it), else `ROAGUARD_E_DIGEST_MISMATCH`.
+///
+/// # Safety
+/// As [`roaguard_monitor_load`].
+#[no_mangle]
+pub unsafe extern "C" fn roaguard_monitor_load_pinned(
+    m: *mut RoaguardMonitor,
+    bytes: *const u8,
+    len: usize,
+    fingerprint: u64,
+    digest: u64,
+) -> i32 {
+    load_with(m, bytes, len, |input| {
+        Monitor::load_pinned(input, fingerprint, digest)
+    })
+}
+
+/// The checks and the storage write both load functions share.
+///
+/// # Safety
+/// As [`roaguard_monitor_load`].
+unsafe fn load_with(
+    m: *mut RoaguardMonitor,
+    bytes: *const u8,
+    len: usize,
+    load: impl FnOnce(&[u8]) -> Result<Monitor, LoadError>,
+) -> i32 {
     if m.is_null() || bytes.is_null() {
         return ROAGUARD_E_NULL;
     }
@@ -249,12 +291,7 @@ pub unsafe extern "C" fn roaguard_monitor_load(
         return ROAGUARD_E_MISALIGNED;
     }
     let input = core::slice::from_raw_parts(bytes, len);
-    let loaded = if check_fingerprint != 0 {
-        Monitor::load_for_model(input, fingerprint)
-    } else {
-        Monitor::load(input)
-    };
-    match loaded {
+    match load(input) {
         Ok(monitor) => {
             let slot = m as *mut MaybeUninit<Slot>;
             // Mark unloaded while writing, then set the magic last.
@@ -400,7 +437,10 @@ pub extern "C" fn roaguard_error_message(code: i32) -> *const u8 {
         ROAGUARD_E_NON_FINITE => b"certificate contains a non-finite number\0",
         ROAGUARD_E_INVALID_LEVEL => b"certificate level or validity box invalid\0",
         ROAGUARD_E_NOT_CERTIFIED => b"certificate margins do not pass the post-solve check\0",
-        ROAGUARD_E_MODEL_MISMATCH => b"certificate is for a different model\0",
+        ROAGUARD_E_MODEL_MISMATCH => {
+            b"certificate is not bound to this model (fingerprint mismatch)\0"
+        }
+        ROAGUARD_E_DIGEST_MISMATCH => b"certificate is not the verified file (digest mismatch)\0",
         ROAGUARD_E_NO_VALIDITY_BOX => b"certificate has no validity box\0",
         ROAGUARD_E_TOO_MANY_MONOMIALS => b"certificate V exceeds the monitor's monomial capacity\0",
         ROAGUARD_E_ERROR_BOUND_OVERFLOW => b"rounding-error bound overflows\0",

@@ -51,6 +51,17 @@ pub fn rust_source(bytes: &[u8]) -> Result<String, String> {
          v_digest: {:#018x},\n    v_f64,\n    v_f32,\n}};\n",
         cert.v_digest()
     );
+    let _ = writeln!(
+        out,
+        "/// The model fingerprint recorded in the certificate's bound fields and the file's\n\
+         /// certificate digest, for `Monitor::load_pinned` (check the fingerprint against the\n\
+         /// model's, as `roaguard models` prints it).\n\
+         pub const MODEL_FINGERPRINT: u64 = {:#018x};\n\
+         /// See [`MODEL_FINGERPRINT`].\n\
+         pub const CERT_DIGEST: u64 = {:#018x};\n",
+        cert.model_fingerprint(),
+        roaguard_shared::certificate_digest(bytes)
+    );
     emit_function(&mut out, &plan, Precision::F64);
     out.push('\n');
     emit_function(&mut out, &plan, Precision::F32);

@@ -78,10 +78,17 @@ fn u32_at(b: &[u8], at: usize) -> Option<u32> {
     Some(u32::from_le_bytes(b.get(at..at + 4)?.try_into().ok()?))
 }
 
-/// Replays one recorded file through the monitor, with V as generated code when
+/// Replays one recorded file through the monitor, loaded pinned to the model fingerprint
+/// and certificate digest `pin` the host computed, with V as generated code when
 /// `compiled` is given; returns (frames, mismatches).
-fn replay(name: &str, cert: &[u8], data: &[u8], compiled: Option<CompiledV>) -> (usize, usize) {
-    let loaded = Monitor::load(cert)
+fn replay(
+    name: &str,
+    cert: &[u8],
+    pin: (u64, u64),
+    data: &[u8],
+    compiled: Option<CompiledV>,
+) -> (usize, usize) {
+    let loaded = Monitor::load_pinned(cert, pin.0, pin.1)
         .map_err(|_| ())
         .and_then(|m| match compiled {
             Some(c) => m.with_compiled(c).map_err(|_| ()),
@@ -250,6 +257,16 @@ fn main() -> ! {
     let load_stack = stack_of(|| {
         core::hint::black_box(Monitor::load(core::hint::black_box(F18_2)).is_ok());
     });
+    let pinned_stack = stack_of(|| {
+        core::hint::black_box(
+            Monitor::load_pinned(
+                core::hint::black_box(F18_2),
+                f18_quadratic::MODEL_FINGERPRINT,
+                f18_quadratic::CERT_DIGEST,
+            )
+            .is_ok(),
+        );
+    });
     let mut cert = Certificate::empty();
     let decode_stack = stack_of(|| {
         core::hint::black_box(decode_into(core::hint::black_box(F18_2), &mut cert).is_ok());
@@ -279,20 +296,33 @@ fn main() -> ! {
         (
             "gtm-sp-cubic quartic",
             sp_quartic::CERT,
+            (sp_quartic::MODEL_FINGERPRINT, sp_quartic::CERT_DIGEST),
             R_SP4,
             sp_quartic::COMPILED,
         ),
         (
             "gtm-long quadratic",
             long_quadratic::CERT,
+            (long_quadratic::MODEL_FINGERPRINT, long_quadratic::CERT_DIGEST),
             R_LONG2,
             long_quadratic::COMPILED,
         ),
-        ("f18 quadratic", F18_2, R_F18_2, f18_quadratic::COMPILED),
+        (
+            "f18 quadratic",
+            F18_2,
+            (f18_quadratic::MODEL_FINGERPRINT, f18_quadratic::CERT_DIGEST),
+            R_F18_2,
+            f18_quadratic::COMPILED,
+        ),
     ];
-    for (name, cert, data, compiled) in replays {
+    for (name, cert, pin, data, compiled) in replays {
+        // A wrong digest is refused on the target as on the host.
+        if Monitor::load_pinned(cert, pin.0, pin.1 ^ 1).is_ok() {
+            hprintln!("{}: loaded with a wrong certificate digest", name);
+            bad += 1;
+        }
         for (how, c) in [("monitor loop", None), ("generated V", Some(compiled))] {
-            let (f, b) = replay(name, cert, data, c);
+            let (f, b) = replay(name, cert, pin, data, c);
             hprintln!(
                 "replay {} ({}): {} frames, {} mismatches (f64 and f32)",
                 name,
@@ -334,10 +364,11 @@ fn main() -> ! {
         measure(&mut cp.SYST, ipt, name, cert, compiled);
     }
     hprintln!(
-        "size_of::<Monitor>() = {} bytes; stack touched (f18 quadratic): decode {} bytes, load {} bytes, check f32 {} bytes, check f64 {} bytes; whole firmware high-water {} bytes",
+        "size_of::<Monitor>() = {} bytes; stack touched (f18 quadratic): decode {} bytes, load {} bytes, pinned load {} bytes, check f32 {} bytes, check f64 {} bytes; whole firmware high-water {} bytes",
         core::mem::size_of::<Monitor>(),
         decode_stack,
         load_stack,
+        pinned_stack,
         check_stack,
         check64_stack,
         stack_high_water()
