@@ -303,7 +303,10 @@ fn main() -> ! {
         (
             "gtm-long quadratic",
             long_quadratic::CERT,
-            (long_quadratic::MODEL_FINGERPRINT, long_quadratic::CERT_DIGEST),
+            (
+                long_quadratic::MODEL_FINGERPRINT,
+                long_quadratic::CERT_DIGEST,
+            ),
             R_LONG2,
             long_quadratic::COMPILED,
         ),
