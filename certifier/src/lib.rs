@@ -5,6 +5,7 @@
 pub mod bound;
 pub mod certificate;
 pub mod coverage;
+pub mod error;
 pub mod exact;
 pub mod plot;
 pub mod report;

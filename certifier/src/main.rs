@@ -14,7 +14,8 @@ use roaguard_certifier::plot::{
 use roaguard_certifier::report::{build_report, markdown};
 use roaguard_certifier::roa::union::{rounds_002, rounds_auto, union_rounds};
 use roaguard_certifier::roa::{
-    certify, certify_from, DegreeSeed, JointStep, LevelSearch, Problem, RoaOptions,
+    certify, certify_from, check_program_size, DegreeSeed, JointStep, LevelSearch, Problem,
+    RoaOptions,
 };
 use roaguard_certifier::sos::{Backend, SolverSettings};
 use roaguard_certifier::verify::verify;
@@ -637,7 +638,8 @@ fn resolve_shape(m: &PolyModel, spec: Option<&str>) -> Result<(String, Vec<f64>)
     }
 }
 
-/// The model a certificate names, or the one given with `--model`.
+/// The model a certificate names, or the one given with `--model`; an error when the
+/// certificate is not bound to it.
 fn certificate_model(
     cert: &roaguard_shared::Certificate,
     given: Option<&str>,
@@ -652,11 +654,16 @@ fn certificate_model(
             e
         }
     })?;
-    for why in binding_mismatches(cert, &model) {
-        eprintln!(
-            "warning: the certificate is not bound to model '{}': {why}",
-            model.name
-        );
+    let why = binding_mismatches(cert, &model);
+    if !why.is_empty() {
+        return Err(format!(
+            "the certificate (model '{}', {} states) is not bound to model '{}' ({} states): {}",
+            cert.model_name,
+            cert.dim(),
+            model.name,
+            model.dim(),
+            why.join("; ")
+        ));
     }
     Ok(model)
 }
@@ -1105,15 +1112,19 @@ fn cmd_bound(a: BoundArgs) -> Result<ExitCode, String> {
                 .zip(&model.states)
                 .map(|((n, v), s)| format!("{n} = {v:.6} {}", s.unit))
                 .collect();
-            println!("  divergent initial condition: {}", parts.join(", "));
+            println!(
+                "  an initial condition that does not return to trim ({}): {}",
+                r.x_div_fate.as_deref().unwrap_or("leaves"),
+                parts.join(", ")
+            );
         }
         _ => println!(
-            "{}: no divergent run found in {} simulations (no upper bound)",
+            "{}: every state tried returned to trim in {} simulations (no upper bound)",
             model.name, r.sims
         ),
     }
     println!(
-        "  {} sims ({} divergent, {} undecided) in {:.2} s: {:.0} sims/s on {} threads",
+        "  {} sims ({} not returning, {} undecided) in {:.2} s: {:.0} sims/s on {} threads",
         r.sims, r.divergent_runs, r.undecided_runs, r.wall_s, r.sims_per_s, r.threads
     );
     if let Some(path) = &a.report {
@@ -1215,6 +1226,8 @@ fn run_certify_from(
         Start::Fresh => Problem::new(&model, &shape)?,
         Start::Robust(pm) => Problem::parametric(pm, &shape)?,
     };
+    opt.validate()?;
+    let size = check_program_size(&problem, &opt)?;
     let checkpoint = checkpoint.filter(|_| !matches!(start, Start::Robust(_)));
     let degrees = opt.degrees.clone();
     let pb = if show {
@@ -1267,6 +1280,18 @@ fn run_certify_from(
                 }
             }
         };
+    if show {
+        let line = format!(
+            "largest SOS program: Gram block <= {}, <= {} equality rows (degree {}); starting at degree {}",
+            size.gram, size.rows, size.degree, degrees[0]
+        );
+        if interactive {
+            pb.println(&line);
+        } else {
+            eprintln!("{line}");
+        }
+        pb.set_message(format!("degree {}: first certificate", degrees[0]));
+    }
     let result = match start {
         Start::Resume(c) => certify_from(
             &problem,

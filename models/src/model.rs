@@ -270,13 +270,62 @@ impl PolyModel {
             .collect()
     }
 
-    /// Checks internal consistency: dimensions, finite numbers, shapes positive definite.
+    /// Checks internal consistency: dimensions, names that fit a certificate (unique, model
+    /// name at most [`MAX_MODEL_NAME`] bytes, state names [`MAX_STATE_NAME`], units
+    /// [`MAX_UNIT`]), finite numbers, a field of degree at most [`MAX_FIELD_DEGREE`] with
+    /// the origin an exact equilibrium, shapes positive definite, and the box.
     pub fn validate(&self) -> Result<(), String> {
         let n = self.dim();
         if n == 0 || n > crate::mono::MAX_VARS {
             return Err(format!(
                 "a model needs 1 to {} states, found {n}",
                 crate::mono::MAX_VARS
+            ));
+        }
+        if self.name.is_empty() || self.name.len() > MAX_MODEL_NAME {
+            return Err(format!(
+                "the model name '{}' must have 1 to {MAX_MODEL_NAME} bytes (it is written into certificates), it has {}",
+                self.name,
+                self.name.len()
+            ));
+        }
+        for (i, s) in self.states.iter().enumerate() {
+            if s.name.is_empty() || s.name.len() > MAX_STATE_NAME {
+                return Err(format!(
+                    "state {i}: the name '{}' must have 1 to {MAX_STATE_NAME} bytes, it has {}",
+                    s.name,
+                    s.name.len()
+                ));
+            }
+            if s.unit.len() > MAX_UNIT {
+                return Err(format!(
+                    "state '{}': the unit '{}' must have at most {MAX_UNIT} bytes, it has {}",
+                    s.name,
+                    s.unit,
+                    s.unit.len()
+                ));
+            }
+            if self.states[..i].iter().any(|o| o.name == s.name) {
+                return Err(format!("state '{}' is listed twice", s.name));
+            }
+            if !s.trim.is_finite() {
+                return Err(format!(
+                    "state '{}': the trim must be a finite number, got {}",
+                    s.name, s.trim
+                ));
+            }
+        }
+        if self.degree() > MAX_FIELD_DEGREE {
+            let (i, _) = self
+                .f
+                .iter()
+                .enumerate()
+                .max_by_key(|(_, p)| p.degree())
+                .unwrap_or((0, &self.f[0]));
+            return Err(format!(
+                "the right-hand side of '{}' has degree {}; roaguard certifies fields of degree at most {MAX_FIELD_DEGREE} (the SOS programs grow with the degree: fit a lower-degree polynomial)",
+                self.states[i].name,
+                self.f[i].degree()
             ));
         }
         if self.f.len() != n {
@@ -293,6 +342,13 @@ impl PolyModel {
             if p.terms().any(|(_, c)| !c.is_finite()) {
                 return Err(format!(
                     "right-hand side of '{}' has a non-finite coefficient",
+                    self.states[i].name
+                ));
+            }
+            let c0 = p.coeff(crate::mono::Mono::ONE);
+            if c0 != 0.0 {
+                return Err(format!(
+                    "the trim is not an equilibrium: the right-hand side of '{}' is {c0:e} at the trim (dynamics are in shifted coordinates, so they may have no constant term)",
                     self.states[i].name
                 ));
             }
@@ -319,6 +375,9 @@ impl PolyModel {
             if s.matrix.len() != n * n {
                 return Err(format!("shape '{}' must be {n}x{n}", s.name));
             }
+            if s.matrix.iter().any(|v| !v.is_finite()) {
+                return Err(format!("shape '{}' has a non-finite entry", s.name));
+            }
             for i in 0..n {
                 for j in 0..n {
                     if (s.matrix[i * n + j] - s.matrix[j * n + i]).abs()
@@ -340,6 +399,12 @@ impl PolyModel {
                 ));
             }
             for (i, iv) in v.iter().enumerate() {
+                if !(iv.lo.is_finite() && iv.hi.is_finite()) {
+                    return Err(format!(
+                        "validity interval of '{}' is [{}, {}]; both ends must be finite (leave 'valid' out for no box)",
+                        self.states[i].name, iv.lo, iv.hi
+                    ));
+                }
                 let ordered = iv.lo.partial_cmp(&iv.hi) == Some(std::cmp::Ordering::Less);
                 if !ordered || !(iv.lo..=iv.hi).contains(&self.states[i].trim) {
                     return Err(format!(
@@ -350,6 +415,57 @@ impl PolyModel {
             }
         }
         Ok(())
+    }
+}
+
+/// Longest model name a certificate holds (bytes).
+pub const MAX_MODEL_NAME: usize = 32;
+/// Longest state name a certificate holds (bytes).
+pub const MAX_STATE_NAME: usize = 16;
+/// Longest unit a certificate holds (bytes).
+pub const MAX_UNIT: usize = 8;
+/// Highest degree of a vector field roaguard certifies: the gamma containment's Gram
+/// blocks grow with `deg V - 1 + deg f`.
+pub const MAX_FIELD_DEGREE: u32 = 15;
+
+impl PolyModel {
+    /// `Ok` when the trim is exponentially stable (every eigenvalue of the linearisation
+    /// has a negative real part), which a region-of-attraction certificate needs (its
+    /// `Vdot <= -eps |z|^2` holds near the trim only then); otherwise the eigenvalues that
+    /// are not, in the message.
+    pub fn check_exponentially_stable(&self) -> Result<(), String> {
+        let ev = self.eigenvalues();
+        let scale = ev.iter().map(|(re, im)| re.hypot(*im)).fold(0.0, f64::max);
+        let bad: Vec<String> = ev
+            .iter()
+            .filter(|(re, _)| *re >= -1e-9 * scale.max(1e-300) || !re.is_finite())
+            .map(|(re, im)| {
+                if *im == 0.0 {
+                    format!("{re:.6}")
+                } else {
+                    format!("{re:.6}{im:+.6}i")
+                }
+            })
+            .collect();
+        if bad.is_empty() {
+            return Ok(());
+        }
+        let all: Vec<String> = ev
+            .iter()
+            .map(|(re, im)| {
+                if *im == 0.0 {
+                    format!("{re:.6}")
+                } else {
+                    format!("{re:.6}{im:+.6}i")
+                }
+            })
+            .collect();
+        Err(format!(
+            "the trim of model '{}' is not exponentially stable, so it has no certifiable region of attraction: the linearisation has eigenvalues with real part >= 0: {} (all eigenvalues: {})",
+            self.name,
+            bad.join(", "),
+            all.join(", ")
+        ))
     }
 }
 

@@ -87,15 +87,26 @@ impl fmt::Display for ModelFileError {
 impl std::error::Error for ModelFileError {}
 
 #[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct FileState {
     name: String,
+    /// Optional for dimensionless systems ("1").
+    #[serde(default = "dimensionless")]
     unit: String,
-    trim: f64,
+    /// Required; an `Option` so that the error can name the state.
+    #[serde(default)]
+    trim: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     valid: Option<[f64; 2]>,
 }
 
+/// The unit of a state that gives none.
+fn dimensionless() -> String {
+    "1".into()
+}
+
 #[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct FileInput {
     name: String,
     unit: String,
@@ -105,6 +116,7 @@ struct FileInput {
 /// An uncertain parameter (seed 001): the dynamics may use its name, meaning its physical
 /// value; every condition is then certified for every value in `range`.
 #[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct FileUncertain {
     name: String,
     unit: String,
@@ -114,12 +126,14 @@ struct FileUncertain {
 
 /// A side constraint `expr >= 0` (states mean their deviations from trim).
 #[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct FileSide<S> {
     name: String,
     expr: S,
 }
 
 #[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct FileShape {
     name: String,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -129,6 +143,7 @@ struct FileShape {
 }
 
 #[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct FilePublished {
     key: String,
     value: f64,
@@ -136,6 +151,7 @@ struct FilePublished {
 }
 
 #[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct FileModel<S> {
     format: u32,
     name: String,
@@ -202,7 +218,7 @@ fn write_toml(model: &PolyModel, params: &[UncertainParam], f: &[Poly]) -> Strin
             .map(|(i, s)| FileState {
                 name: s.name.clone(),
                 unit: s.unit.clone(),
-                trim: s.trim,
+                trim: Some(s.trim),
                 valid: model.validity.as_ref().map(|v| [v[i].lo, v[i].hi]),
             })
             .collect(),
@@ -341,6 +357,66 @@ fn parse_toml(
         ));
     }
     let names: Vec<&str> = fm.states.iter().map(|s| s.name.as_str()).collect();
+    let mut trims = Vec::with_capacity(n);
+    for (k, s) in fm.states.iter().enumerate() {
+        let field = format!("states[{k}] ({})", s.name);
+        match s.trim {
+            None => {
+                return Err(err(
+                    None,
+                    &field,
+                    "missing 'trim' (the state's trim value, physical units)".into(),
+                ))
+            }
+            Some(t) if !t.is_finite() => {
+                return Err(err(
+                    None,
+                    &field,
+                    format!("'trim' must be a finite number, got {t}"),
+                ))
+            }
+            Some(t) => trims.push(t),
+        }
+        if let Some([lo, hi]) = s.valid {
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return Err(err(
+                    None,
+                    &format!("{field}.valid"),
+                    format!("[{lo}, {hi}] must be two finite numbers, lo < hi"),
+                ));
+            }
+        }
+        if names[..k].contains(&s.name.as_str()) {
+            return Err(err(
+                None,
+                &field,
+                format!("the state name '{}' is used twice", s.name),
+            ));
+        }
+        if s.name.is_empty() || s.name.len() > crate::model::MAX_STATE_NAME {
+            return Err(err(
+                None,
+                &field,
+                format!(
+                    "the name must have 1 to {} bytes (it is written into certificates), it has {}",
+                    crate::model::MAX_STATE_NAME,
+                    s.name.len()
+                ),
+            ));
+        }
+        if s.unit.len() > crate::model::MAX_UNIT {
+            return Err(err(
+                None,
+                &format!("{field}.unit"),
+                format!(
+                    "'{}' has {} bytes; a unit may have at most {}",
+                    s.unit,
+                    s.unit.len(),
+                    crate::model::MAX_UNIT
+                ),
+            ));
+        }
+    }
     let m = fm.uncertain.len();
     if n + m > crate::mono::MAX_VARS {
         return Err(err(
@@ -525,10 +601,11 @@ fn parse_toml(
         states: fm
             .states
             .iter()
-            .map(|s| StateInfo {
+            .zip(&trims)
+            .map(|(s, trim)| StateInfo {
                 name: s.name.clone(),
                 unit: s.unit.clone(),
-                trim: s.trim,
+                trim: *trim,
             })
             .collect(),
         held_inputs: fm
@@ -692,5 +769,90 @@ diag = [1.0]
         let syntax = text.replace("trim = 0.0", "trim = zero");
         let e = from_toml(&syntax, "m.toml").unwrap_err();
         assert_eq!(e.line, Some(6), "{e}");
+    }
+
+    /// A small valid model file to break one field at a time.
+    const SMALL: &str = r#"format = 1
+name = "small"
+[[states]]
+name = "x"
+unit = "m"
+trim = 1.0
+valid = [0.0, 2.0]
+[[states]]
+name = "y"
+unit = "m/s"
+trim = 0.0
+valid = [-1.0, 1.0]
+[dynamics]
+x = "-x + y"
+y = "-y - x^3"
+[[shapes]]
+name = "I"
+diag = [1.0, 1.0]
+"#;
+
+    fn error_of(text: &str) -> ModelFileError {
+        from_toml(text, "m.toml").expect_err("the broken file was accepted")
+    }
+
+    #[test]
+    fn unknown_fields_are_refused_where_they_are() {
+        from_toml(SMALL, "m.toml").unwrap();
+        let e = error_of(&SMALL.replace("valid = [0.0, 2.0]", "vaild = [0.0, 2.0]"));
+        assert!(e.message.contains("unknown field `vaild`"), "{e}");
+        assert_eq!(e.line, Some(7), "{e}");
+        let e = error_of(&SMALL.replace("diag = [1.0, 1.0]", "diag = [1.0, 1.0]\ndaig = [1.0]"));
+        assert!(e.message.contains("unknown field `daig`"), "{e}");
+        let e = error_of(&SMALL.replace("name = \"small\"", "name = \"small\"\nformatt = 2"));
+        assert!(e.message.contains("unknown field `formatt`"), "{e}");
+    }
+
+    #[test]
+    fn values_are_checked_when_read() {
+        for (from, to, says) in [
+            ("trim = 1.0", "trim = nan", "'trim' must be a finite number"),
+            ("trim = 1.0\n", "", "states[0] (x)': missing 'trim'"),
+            (
+                "valid = [0.0, 2.0]",
+                "valid = [-inf, inf]",
+                "must be two finite numbers",
+            ),
+            ("valid = [0.0, 2.0]", "valid = [2.0, 0.0]", "lo < hi"),
+            (
+                "name = \"y\"",
+                "name = \"x\"",
+                "the state name 'x' is used twice",
+            ),
+            (
+                "name = \"small\"",
+                "name = \"a-model-name-of-more-than-32-bytes\"",
+                "1 to 32 bytes",
+            ),
+            (
+                "name = \"y\"",
+                "name = \"a_very_long_state_name\"",
+                "1 to 16 bytes",
+            ),
+            (
+                "unit = \"m/s\"",
+                "unit = \"furlongs/fortnight\"",
+                "a unit may have at most 8",
+            ),
+            ("-y - x^3", "-y - x^16", "degree 16"),
+            ("-x + y", "-x + y + 0.5", "the trim is not an equilibrium"),
+            ("diag = [1.0, 1.0]", "diag = [1.0, nan]", "non-finite"),
+        ] {
+            let text = SMALL.replacen(from, to, 1);
+            assert_ne!(text, SMALL, "{from}");
+            let e = error_of(&text);
+            assert!(e.to_string().contains(says), "{from} -> {to}: {e}");
+        }
+    }
+
+    #[test]
+    fn dimensionless_states_may_leave_out_the_unit() {
+        let m = from_toml(&SMALL.replace("unit = \"m\"\n", ""), "m.toml").unwrap();
+        assert_eq!(m.states[0].unit, "1");
     }
 }

@@ -67,7 +67,8 @@ pub enum Verdict {
     Inside,
     /// V exceeds gamma (minus the error bound): outside the certified envelope.
     Outside,
-    /// Outside the box in which the polynomial model is valid.
+    /// Outside the box in which the polynomial model is valid (any finite state there,
+    /// however large).
     OutOfValidity,
     /// NaN or infinite input, or a state of the wrong length.
     Invalid,
@@ -559,9 +560,11 @@ impl Monitor {
             .zip(tb.lo.iter().zip(tb.hi.iter()))
         {
             *d = *xj - *tj;
-            probe = probe + *d * S::ZERO;
+            probe = probe + *xj * S::ZERO;
             in_box &= (*xj >= *lo) & (*xj <= *hi);
         }
+        // Only the input decides "invalid": a finite state far outside the box may overflow
+        // `dx` or V, and is still out of validity, not a fault.
         let finite = probe == S::ZERO;
         let (v, p) = match &self.compiled {
             Some(c) => S::compiled(c)(&dx),
@@ -570,10 +573,14 @@ impl Monitor {
                 None => return Check::INVALID,
             },
         };
-        let verdict = if !finite || !v.is_finite() {
+        let verdict = if !finite {
             Verdict::Invalid
         } else if !in_box {
             Verdict::OutOfValidity
+        } else if !v.is_finite() {
+            // Not expected inside the box (the error bound over the box is finite), but a
+            // V that cannot be vouched for is never inside.
+            Verdict::Outside
         } else if v <= tb.threshold {
             Verdict::Inside
         } else {

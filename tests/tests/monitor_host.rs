@@ -158,6 +158,19 @@ fn faults_are_never_inside() {
         m.check(&[f.cert.validity_hi[0] + 1e-3, t[1]]).verdict,
         Verdict::OutOfValidity
     );
+    // Finite states far outside the box, where x - trim or V overflow, are out of validity
+    // (a state), not invalid (a fault that latches the guard).
+    for x in [
+        [1e308, -1e308],
+        [f64::MAX, f64::MIN],
+        [-f64::MAX, 0.0],
+        [t[0], 1e200],
+    ] {
+        assert_eq!(m.check(&x).verdict, Verdict::OutOfValidity, "{x:?}");
+    }
+    for x in [[f32::MAX, f32::MIN], [3e38, 0.0]] {
+        assert_eq!(m.check_f32(&x).verdict, Verdict::OutOfValidity, "{x:?}");
+    }
     assert!(m.check(&[f64::NAN, t[1]]).v_ratio.is_nan());
 }
 

@@ -8,91 +8,19 @@
 //! changes `s` as beta grows ([`Problem::rescaled`]). V is reported in `z`, beta in model
 //! units ([`Certified::beta_model`]).
 
+pub mod options;
 pub mod steps;
 pub mod union;
 
-use crate::sos::SolverSettings;
+pub use options::{
+    check_program_size, DegreeSeed, JointStep, LevelSearch, ProgramSize, RoaOptions,
+};
+
 use roaguard_models::{linear, ParametricModel, Poly, PolyModel};
 use roaguard_shared::ConstraintMargin;
 use serde::Serialize;
 use std::time::Instant;
 use steps::{maximize_level, BetaCert, GammaCert, StepStats};
-
-/// Knobs of the ROA algorithms, with documented defaults.
-#[derive(Clone, Debug)]
-pub struct RoaOptions {
-    /// Lyapunov degrees run in sequence, each warm-started from the previous best V
-    /// (default `[2, 4]`).
-    pub degrees: Vec<u32>,
-    /// V-s iterations per degree at most (default 30).
-    pub max_iterations: usize,
-    /// A degree stops when beta grew by less than this fraction over `stall_window`
-    /// iterations (default 1e-3).
-    pub stall_rel_tol: f64,
-    /// See `stall_rel_tol` (default 3).
-    pub stall_window: usize,
-    /// `l1 = eps_l1 z'z` in `V - l1 in SOS` (default 1e-6).
-    pub eps_l1: f64,
-    /// `l2 = eps_l2 z'z` in the gamma containment (default 1e-6).
-    pub eps_l2: f64,
-    /// Every Gram matrix of the gamma and beta steps must satisfy `Q >= gram_margin I`
-    /// (default 0: interior-point solutions of these feasibility problems are interior).
-    pub gram_margin: f64,
-    /// The V step fixes beta at `beta* - backoff (beta* - beta_prev)` and then maximises the
-    /// Gram margins, so the new V is strictly feasible (default 0.25).
-    pub v_step_backoff: f64,
-    /// Relative tolerance of the gamma and beta bisections (default 2e-3).
-    pub bisect_rel_tol: f64,
-    /// When a degree starts from a lower-degree V, `degree_step_seed * (z'z)^(d/2)` is added
-    /// to it (default 1e-4).
-    pub degree_step_seed: f64,
-    /// How that top-degree term is formed (default [`DegreeSeed::Norm`]).
-    pub degree_seed: DegreeSeed,
-    /// Extra degree of the gamma-step multiplier s2 for V of degree > 2 (see
-    /// [`steps::s2_basis`]). `None` (default): 2 for models with at most
-    /// [`steps::S2_EXTRA_MAX_STATES`] states, else 0
-    /// (the Gram blocks grow too fast with more states).
-    pub s2_extra_degree: Option<u32>,
-    /// How the gamma and beta steps search their levels inside the iteration (default
-    /// [`LevelSearch::Linear`]; the first certificate of each degree always bisects).
-    pub level_search: LevelSearch,
-    /// When the iteration uses joint V-s2 steps instead of the V step (default
-    /// [`JointStep::OnStall`]).
-    pub joint_step: JointStep,
-    /// With [`JointStep::OnStall`], the alternation hands over to joint steps when beta grew
-    /// by less than this fraction over `stall_window` iterations (default 0.03).
-    pub joint_handover_rel_tol: f64,
-    /// Robust problems: the highest degree of V in the uncertain parameters (0, the default:
-    /// one V for every parameter value; 1 or 2: a parameter-dependent V(z, u) as in 001 Prog
-    /// 2, whose level set moves with the parameter).
-    pub v_param_degree: u32,
-    /// Solver settings.
-    pub solver: SolverSettings,
-}
-
-impl Default for RoaOptions {
-    fn default() -> Self {
-        RoaOptions {
-            degrees: vec![2, 4],
-            max_iterations: 30,
-            stall_rel_tol: 1e-3,
-            stall_window: 3,
-            eps_l1: 1e-6,
-            eps_l2: 1e-6,
-            gram_margin: 0.0,
-            v_step_backoff: 0.25,
-            bisect_rel_tol: 2e-3,
-            degree_step_seed: 1e-4,
-            degree_seed: DegreeSeed::Norm,
-            s2_extra_degree: None,
-            level_search: LevelSearch::Linear,
-            joint_step: JointStep::OnStall,
-            joint_handover_rel_tol: 0.03,
-            v_param_degree: 0,
-            solver: SolverSettings::default(),
-        }
-    }
-}
 
 /// A model and a shape, in the scaled coordinates `z = T x` with `p = z'z`.
 ///
@@ -137,6 +65,7 @@ impl Problem {
                 model.states[i].name
             ));
         }
+        model.check_exponentially_stable()?;
         let (t, t_inv) = shape_transform(shape, n)?;
         Problem::from_parts(&model.f, &side_polys(model), 0, t, t_inv, shape, 1.0)
     }
@@ -145,6 +74,7 @@ impl Problem {
     /// normalised parameters `u` in `[-1, 1]^m` (see [`roaguard_models::parametric`]).
     pub fn parametric(model: &ParametricModel, shape: &[f64]) -> Result<Problem, String> {
         model.validate()?;
+        model.nominal.check_exponentially_stable()?;
         let (t, t_inv) = shape_transform(shape, model.dim())?;
         let (n, nv) = (model.dim(), model.dim() + model.n_params());
         let map: Vec<Option<usize>> = (0..n).map(Some).collect();
@@ -165,8 +95,15 @@ impl Problem {
     ) -> Result<Problem, String> {
         let n = model.dim();
         if t.len() != n * n || shape.len() != n * n {
-            return Err(format!("transform and shape must have {} entries", n * n));
+            return Err(format!(
+                "model '{}' has {n} states, so the transform and the shape need {} entries each; they have {} and {} (is it the certificate's model?)",
+                model.name,
+                n * n,
+                t.len(),
+                shape.len()
+            ));
         }
+        model.check_exponentially_stable()?;
         let t_inv = linear::inverse(t, n).ok_or("the transform T is singular")?;
         Problem::from_parts(
             &model.f,
@@ -454,61 +391,6 @@ pub struct RoaResult {
     pub panics: usize,
     /// Wall time (s).
     pub wall_s: f64,
-}
-
-/// The top-degree term added to a lower-degree V when the next degree starts from it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum DegreeSeed {
-    /// `(z'z)^(d/2)`: the same in every direction.
-    Norm,
-    /// `V^(d / deg V)` (for a quadratic V and d = 4, `V^2`): V's own level sets, so that
-    /// `V + c V^2` certifies the same set as V at the level `gamma + c gamma^2`.
-    Power,
-    /// The form most compatible with the field's top-degree terms and the previous V's
-    /// multiplier ([`steps::top_degree_seed`], one SDP); [`DegreeSeed::Norm`] where that
-    /// does not apply or fails.
-    Fit,
-}
-
-/// When the V-s iteration replaces its V step by a joint step in V and s2 (see
-/// [`steps::joint_candidate`]), which can move along directions the alternation cannot.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum JointStep {
-    /// Never.
-    Off,
-    /// Once the alternation slows down (`joint_handover_rel_tol`), until the joint steps
-    /// stall or converge; then the alternation again until it stalls. Measured 2026-12-15:
-    /// the F/A-18 quartics reach 2.0232 and 4.5209 (003: 2.006, 4.299; the alternation
-    /// alone stalled at 1.9707 and 3.8233); gtm-long's quartic is unchanged (3.3795 against
-    /// 3.3798), and on the short period the joint steps add under 1 s and change nothing.
-    OnStall,
-    /// From the first iteration (slower than the alternation far from a stall: from the
-    /// F/A-18 degree-2 fixture, 0.66-0.79 in the first 4 iterations at 60-80 s each).
-    Always,
-}
-
-/// How the gamma and beta steps search their level once a certificate is known.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum LevelSearch {
-    /// Bisection with a free multiplier (the seeds' way): about 8 SDPs per step.
-    Bisection,
-    /// One SDP for the largest level with the known multiplier held, then one feasibility
-    /// SDP with a free multiplier at a level part of the way there (to refresh the
-    /// multiplier and obtain a checked certificate): 2 SDPs per step.
-    Linear,
-}
-
-impl LevelSearch {
-    /// The search the command line uses when none is given: linear up to 2 states (fast,
-    /// and as good there), bisection above (measured to reach higher beta on the 4- and
-    /// 7-state models, where the linear search stalls early).
-    pub fn for_states(n: usize) -> LevelSearch {
-        if n > 2 {
-            LevelSearch::Bisection
-        } else {
-            LevelSearch::Linear
-        }
-    }
 }
 
 /// Moves from a known certificate towards a larger level: `max_fixed` gives the largest

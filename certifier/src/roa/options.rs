@@ -1,0 +1,329 @@
+//! The options of the region-of-attraction algorithms: every knob with its default, and
+//! their validation ([`RoaOptions::validate`]), which the command line runs before any work.
+
+use crate::error::{check_range, Error};
+use crate::sos::SolverSettings;
+
+/// Knobs of the ROA algorithms, with documented defaults.
+#[derive(Clone, Debug)]
+pub struct RoaOptions {
+    /// Lyapunov degrees run in sequence, each warm-started from the previous best V
+    /// (default `[2, 4]`).
+    pub degrees: Vec<u32>,
+    /// V-s iterations per degree at most (default 30).
+    pub max_iterations: usize,
+    /// A degree stops when beta grew by less than this fraction over `stall_window`
+    /// iterations (default 1e-3).
+    pub stall_rel_tol: f64,
+    /// See `stall_rel_tol` (default 3).
+    pub stall_window: usize,
+    /// `l1 = eps_l1 z'z` in `V - l1 in SOS` (default 1e-6).
+    pub eps_l1: f64,
+    /// `l2 = eps_l2 z'z` in the gamma containment (default 1e-6).
+    pub eps_l2: f64,
+    /// Every Gram matrix of the gamma and beta steps must satisfy `Q >= gram_margin I`
+    /// (default 0: interior-point solutions of these feasibility problems are interior).
+    pub gram_margin: f64,
+    /// The V step fixes beta at `beta* - backoff (beta* - beta_prev)` and then maximises the
+    /// Gram margins, so the new V is strictly feasible (default 0.25).
+    pub v_step_backoff: f64,
+    /// Relative tolerance of the gamma and beta bisections (default 2e-3).
+    pub bisect_rel_tol: f64,
+    /// When a degree starts from a lower-degree V, `degree_step_seed * (z'z)^(d/2)` is added
+    /// to it (default 1e-4).
+    pub degree_step_seed: f64,
+    /// How that top-degree term is formed (default [`DegreeSeed::Norm`]).
+    pub degree_seed: DegreeSeed,
+    /// Extra degree of the gamma-step multiplier s2 for V of degree > 2 (see
+    /// [`steps::s2_basis`]). `None` (default): 2 for models with at most
+    /// [`steps::S2_EXTRA_MAX_STATES`] states, else 0
+    /// (the Gram blocks grow too fast with more states).
+    pub s2_extra_degree: Option<u32>,
+    /// How the gamma and beta steps search their levels inside the iteration (default
+    /// [`LevelSearch::Linear`]; the first certificate of each degree always bisects).
+    pub level_search: LevelSearch,
+    /// When the iteration uses joint V-s2 steps instead of the V step (default
+    /// [`JointStep::OnStall`]).
+    pub joint_step: JointStep,
+    /// With [`JointStep::OnStall`], the alternation hands over to joint steps when beta grew
+    /// by less than this fraction over `stall_window` iterations (default 0.03).
+    pub joint_handover_rel_tol: f64,
+    /// Robust problems: the highest degree of V in the uncertain parameters (0, the default:
+    /// one V for every parameter value; 1 or 2: a parameter-dependent V(z, u) as in 001 Prog
+    /// 2, whose level set moves with the parameter).
+    pub v_param_degree: u32,
+    /// Solver settings.
+    pub solver: SolverSettings,
+}
+
+impl Default for RoaOptions {
+    fn default() -> Self {
+        RoaOptions {
+            degrees: vec![2, 4],
+            max_iterations: 30,
+            stall_rel_tol: 1e-3,
+            stall_window: 3,
+            eps_l1: 1e-6,
+            eps_l2: 1e-6,
+            gram_margin: 0.0,
+            v_step_backoff: 0.25,
+            bisect_rel_tol: 2e-3,
+            degree_step_seed: 1e-4,
+            degree_seed: DegreeSeed::Norm,
+            s2_extra_degree: None,
+            level_search: LevelSearch::Linear,
+            joint_step: JointStep::OnStall,
+            joint_handover_rel_tol: 0.03,
+            v_param_degree: 0,
+            solver: SolverSettings::default(),
+        }
+    }
+}
+
+/// The top-degree term added to a lower-degree V when the next degree starts from it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DegreeSeed {
+    /// `(z'z)^(d/2)`: the same in every direction.
+    Norm,
+    /// `V^(d / deg V)` (for a quadratic V and d = 4, `V^2`): V's own level sets, so that
+    /// `V + c V^2` certifies the same set as V at the level `gamma + c gamma^2`.
+    Power,
+    /// The form most compatible with the field's top-degree terms and the previous V's
+    /// multiplier ([`steps::top_degree_seed`], one SDP); [`DegreeSeed::Norm`] where that
+    /// does not apply or fails.
+    Fit,
+}
+
+/// When the V-s iteration replaces its V step by a joint step in V and s2 (see
+/// [`steps::joint_candidate`]), which can move along directions the alternation cannot.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JointStep {
+    /// Never.
+    Off,
+    /// Once the alternation slows down (`joint_handover_rel_tol`), until the joint steps
+    /// stall or converge; then the alternation again until it stalls. Measured 2026-12-15:
+    /// the F/A-18 quartics reach 2.0232 and 4.5209 (003: 2.006, 4.299; the alternation
+    /// alone stalled at 1.9707 and 3.8233); gtm-long's quartic is unchanged (3.3795 against
+    /// 3.3798), and on the short period the joint steps add under 1 s and change nothing.
+    OnStall,
+    /// From the first iteration (slower than the alternation far from a stall: from the
+    /// F/A-18 degree-2 fixture, 0.66-0.79 in the first 4 iterations at 60-80 s each).
+    Always,
+}
+
+/// How the gamma and beta steps search their level once a certificate is known.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LevelSearch {
+    /// Bisection with a free multiplier (the seeds' way): about 8 SDPs per step.
+    Bisection,
+    /// One SDP for the largest level with the known multiplier held, then one feasibility
+    /// SDP with a free multiplier at a level part of the way there (to refresh the
+    /// multiplier and obtain a checked certificate): 2 SDPs per step.
+    Linear,
+}
+
+impl LevelSearch {
+    /// The search the command line uses when none is given: linear up to 2 states (fast,
+    /// and as good there), bisection above (measured to reach higher beta on the 4- and
+    /// 7-state models, where the linear search stalls early).
+    pub fn for_states(n: usize) -> LevelSearch {
+        if n > 2 {
+            LevelSearch::Bisection
+        } else {
+            LevelSearch::Linear
+        }
+    }
+}
+
+/// Highest Lyapunov degree.
+pub const MAX_V_DEGREE: u32 = 8;
+
+/// Largest Gram block [`check_program_size`] lets through: beyond it one SDP takes hours
+/// and gigabytes (the largest the seeds need is 125).
+pub const MAX_GRAM: usize = 400;
+
+/// Most equality rows (coefficients matched) of one SOS constraint [`check_program_size`]
+/// lets through (the Schur complement is a dense square of this size).
+pub const MAX_ROWS: usize = 8000;
+
+impl RoaOptions {
+    /// Checks every option against its range; the error names the command-line flag and
+    /// the field.
+    pub fn validate(&self) -> Result<(), Error> {
+        if self.degrees.is_empty()
+            || self
+                .degrees
+                .iter()
+                .any(|d| *d < 2 || d % 2 == 1 || *d > MAX_V_DEGREE)
+            || self.degrees.windows(2).any(|w| w[0] >= w[1])
+        {
+            return Err(Error::InvalidOption {
+                option: "--degree (degrees)",
+                value: format!("{:?}", self.degrees),
+                expected: "even degrees from 2 to 8 in increasing order",
+            });
+        }
+        let count = |option, v: usize, lo: usize, hi: usize, expected| {
+            if (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(Error::InvalidOption {
+                    option,
+                    value: v.to_string(),
+                    expected,
+                })
+            }
+        };
+        count(
+            "--max-iter (max_iterations)",
+            self.max_iterations,
+            1,
+            100_000,
+            "from 1 to 100000",
+        )?;
+        count("stall_window", self.stall_window, 1, 100, "from 1 to 100")?;
+        check_range("stall_rel_tol", self.stall_rel_tol, 0.0, 0.5, "in [0, 0.5]")?;
+        check_range("eps_l1", self.eps_l1, 1e-12, 1e-2, "in [1e-12, 1e-2]")?;
+        check_range("eps_l2", self.eps_l2, 1e-12, 1e-2, "in [1e-12, 1e-2]")?;
+        check_range("gram_margin", self.gram_margin, 0.0, 1.0, "in [0, 1]")?;
+        check_range(
+            "--v-step-backoff (v_step_backoff)",
+            self.v_step_backoff,
+            0.0,
+            0.95,
+            "in [0, 0.95]",
+        )?;
+        check_range(
+            "--bisect-tol (bisect_rel_tol)",
+            self.bisect_rel_tol,
+            1e-6,
+            0.25,
+            "in [1e-6, 0.25] (a relative tolerance)",
+        )?;
+        check_range(
+            "degree_step_seed (the c of --degree-seed)",
+            self.degree_step_seed,
+            0.0,
+            1.0,
+            "in [0, 1]",
+        )?;
+        check_range(
+            "joint_handover_rel_tol",
+            self.joint_handover_rel_tol,
+            0.0,
+            1.0,
+            "in [0, 1]",
+        )?;
+        if let Some(e) = self.s2_extra_degree {
+            count(
+                "--s2-extra (s2_extra_degree)",
+                e as usize,
+                0,
+                8,
+                "from 0 to 8",
+            )?;
+        }
+        count(
+            "--param-degree (v_param_degree)",
+            self.v_param_degree as usize,
+            0,
+            2,
+            "0, 1 or 2",
+        )?;
+        self.solver.validate()
+    }
+}
+
+impl SolverSettings {
+    /// Checks the solver options against their ranges.
+    pub fn validate(&self) -> Result<(), Error> {
+        if !(1..=10_000).contains(&self.max_iter) {
+            return Err(Error::InvalidOption {
+                option: "--solver-max-iter (solver.max_iter)",
+                value: self.max_iter.to_string(),
+                expected: "from 1 to 10000",
+            });
+        }
+        check_range(
+            "--solver-tol (solver.tolerance)",
+            self.tolerance,
+            1e-14,
+            1e-3,
+            "in [1e-14, 1e-3]",
+        )?;
+        check_range(
+            "solver.time_limit",
+            self.time_limit,
+            1e-3,
+            1e7,
+            "in [0.001, 1e7] seconds",
+        )
+    }
+}
+
+/// `C(m + k, k)`, the number of monomials of degree at most `k` in `m` variables,
+/// saturating at `usize::MAX`.
+fn monomials_up_to(m: usize, k: usize) -> usize {
+    let mut c: u128 = 1;
+    for i in 1..=k as u128 {
+        c = c.saturating_mul(m as u128 + i) / i;
+        if c > usize::MAX as u128 {
+            return usize::MAX;
+        }
+    }
+    c as usize
+}
+
+/// The size of the largest SOS constraint the iteration will solve, from degrees alone.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ProgramSize {
+    /// The Lyapunov degree with the largest program.
+    pub degree: u32,
+    /// Gram block of the gamma containment (an upper bound: monomials up to half its
+    /// degree).
+    pub gram: usize,
+    /// Coefficients it matches (equality rows, an upper bound).
+    pub rows: usize,
+}
+
+/// The largest gamma containment of the run `opt` describes on `prob`
+/// (`s2 (V - gamma) - Vdot - l2`, whose degree is `max(deg s2 + deg V, deg V - 1 + deg f)`),
+/// or [`Error::ProgramTooLarge`] when it exceeds [`MAX_GRAM`] or [`MAX_ROWS`], with what
+/// would make it smaller. Computed from counts, without building anything, so it answers at
+/// once.
+pub fn check_program_size(prob: &super::Problem, opt: &RoaOptions) -> Result<ProgramSize, Error> {
+    let nv = prob.nvars();
+    let deg_f = prob.field_degree() as i64;
+    let extra = opt
+        .s2_extra_degree
+        .unwrap_or(super::steps::default_s2_extra(prob.n)) as i64;
+    let mut largest = ProgramSize {
+        degree: 0,
+        gram: 0,
+        rows: 0,
+    };
+    for &d in &opt.degrees {
+        let d = d as i64;
+        let vdot = d - 1 + deg_f;
+        let even = |x: i64| x + x.rem_euclid(2);
+        let s2 = even(vdot - d).max(2) + if d > 2 { extra } else { 0 };
+        let h = (s2 + d).max(vdot) + (opt.v_param_degree as i64);
+        let half = ((h + 1) / 2) as usize;
+        let gram = monomials_up_to(nv, half).saturating_sub(1);
+        let rows = monomials_up_to(nv, h as usize);
+        if gram > largest.gram {
+            largest = ProgramSize {
+                degree: d as u32,
+                gram,
+                rows,
+            };
+        }
+    }
+    if largest.gram > MAX_GRAM || largest.rows > MAX_ROWS {
+        return Err(Error::ProgramTooLarge(format!(
+            "at degree {} the gamma containment would have a Gram block of up to {} and {} equality rows (limits {MAX_GRAM} and {MAX_ROWS}): {} states, a field of degree {deg_f}, s2 extra degree {extra}; lower --degree or --s2-extra, or fit a field of lower degree",
+            largest.degree, largest.gram, largest.rows, prob.n
+        )));
+    }
+    Ok(largest)
+}
