@@ -1260,8 +1260,14 @@ fn run_certify_from(
             }
             // A long run keeps its best certificate on disk as it goes (atomically replaced),
             // so an interrupted run loses nothing and can go on with `--start`.
+            // A resumed run never replaces the certificate it started from by a lower one.
+            let floor = match start {
+                Start::Resume(c) => c.beta,
+                _ => 0.0,
+            };
             if let (Some(path), Some(best)) = (checkpoint, improved) {
                 let written = best.passes_checks()
+                    && best.beta_model() > floor
                     && build_certificate(&model, best)
                         .ok()
                         .and_then(|c| write_certificate(path, &c).ok())
@@ -1477,7 +1483,24 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         run_union(&mut run, which, &opt)?;
     }
     let mut written: Option<roaguard_shared::Certificate> = None;
-    if let Some(path) = &a.out {
+    let below_start = start.as_ref().filter(|c| {
+        run.result
+            .best
+            .as_ref()
+            .is_none_or(|b| !run.report.verified || b.beta_model() <= c.beta)
+    });
+    if let Some(c) = below_start {
+        // The new degrees did worse than the certificate the run started from: that one
+        // stays the result (it is still a certificate of this model).
+        if let Some(path) = &a.out {
+            write_certificate(path, c).map_err(|e| format!("{}: {e}", path.display()))?;
+            eprintln!(
+                "certificate written: {} (the starting certificate)",
+                path.display()
+            );
+            written = Some(c.clone());
+        }
+    } else if let Some(path) = &a.out {
         written = run.write_certificate(path)?;
         if let Some(cert) = &written {
             eprintln!(
@@ -1558,6 +1581,13 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         eprintln!("plot written: {}", path.display());
     }
     print_summary(&rep);
+    if let Some(c) = below_start {
+        println!(
+            "  result: the starting certificate (degree {}, beta {:.5}), which the run did not improve on",
+            c.v_degree_hi, c.beta
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
     let proved = match (&rep.exact_verification, a.verify) {
         (Some(v), _) => v.verified,
         (None, asked) => !asked,
@@ -1965,6 +1995,12 @@ fn print_summary(rep: &roaguard_certifier::report::CertifyReport) {
             m.beta_containment.min_eig,
             m.beta_containment.max_residual,
             m.beta_containment.basis_size
+        );
+    }
+    if rep.beta >= 0.99 * roaguard_certifier::roa::steps::MAX_BETA {
+        println!(
+            "  beta reached the largest level the search tries ({:e}, an ellipsoid 1e4 times the shape's): the region of attraction contains it and may be unbounded (a globally stable field)",
+            roaguard_certifier::roa::steps::MAX_BETA
         );
     }
 }

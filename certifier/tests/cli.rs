@@ -568,3 +568,36 @@ fn upgrade_converts_a_version_1_certificate() {
     assert!(stderr.contains("trim of 'alpha'"), "{stderr}");
     assert!(!dir.join("never.cert").exists());
 }
+
+/// Resuming to a higher degree that does worse than the starting certificate keeps the
+/// starting certificate (the file it came from is not overwritten by a lower beta).
+#[test]
+fn a_resumed_run_never_writes_a_lower_beta() {
+    let dir = scratch("resume-lower");
+    let file = dir.join("sp.cert");
+    std::fs::copy(sp_quartic_fixture(), &file).unwrap();
+    let before = std::fs::read(&file).unwrap();
+    let out = roaguard()
+        .args([
+            "certify",
+            "gtm-sp-cubic",
+            "--degree",
+            "6",
+            "--max-iter",
+            "1",
+            "--start",
+        ])
+        .arg(&file)
+        .arg("--out")
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert_success(&out);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    // One sextic iteration from the quartic lands below it (measured: 1.7546 < 1.7617).
+    assert!(
+        stdout.contains("result: the starting certificate"),
+        "{stdout}"
+    );
+    assert_eq!(std::fs::read(&file).unwrap(), before);
+}

@@ -114,3 +114,27 @@ fn wrong_model_is_reported() {
     let r = verify(&c, &other).unwrap();
     assert!(!r.fingerprint_matches && !r.verified);
 }
+
+/// A globally stable linear field: every level certifies, so the search runs up to its
+/// largest level (`MAX_BETA`) instead of growing without bound, and what the post-solve
+/// check accepts the exact verifier proves (before, beta 1.2e24 passed the float check,
+/// with a "margin" that was rounding noise, and the exact check refused it).
+#[test]
+fn a_globally_stable_field_stops_at_the_largest_level_and_verifies() {
+    use roaguard_certifier::certificate::build_certificate;
+    use roaguard_certifier::roa::{certify, steps::MAX_BETA, Problem, RoaOptions};
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/models/linear-global.toml");
+    let model = roaguard_models::modelfile::read_model_file(&path).unwrap();
+    let prob = Problem::new(&model, &model.default_shape().matrix).unwrap();
+    let opt = RoaOptions {
+        degrees: vec![2],
+        ..RoaOptions::default()
+    };
+    let best = certify(&prob, &opt, |_, _| {}).best.expect("certified");
+    assert!(best.passes_checks());
+    let beta = best.beta_model();
+    assert!(beta <= MAX_BETA && beta >= 0.99 * MAX_BETA, "beta = {beta}");
+    let cert = build_certificate(&model, &best).unwrap();
+    let r = verify(&cert, &model).unwrap();
+    assert!(r.verified, "{r:?}");
+}

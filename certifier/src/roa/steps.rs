@@ -35,6 +35,16 @@ impl StepStats {
     }
 }
 
+/// The largest level of `p = x'Nx` (model units) the beta steps try: `1e8` is an
+/// ellipsoid `1e4` times the shape's own in every direction, far beyond any aircraft
+/// model's validity. A run that reaches it has found no edge of the region of attraction
+/// (a globally stable field, for example), and certificates stay well scaled.
+pub const MAX_BETA: f64 = 1e8;
+
+/// The largest level of V the gamma steps try, relative to V's largest coefficient: above
+/// it the containment's multiplier would have to be smaller than the solver's accuracy.
+pub const MAX_GAMMA_RATIO: f64 = 1e6;
+
 /// A checked gamma-step solution: `-(gamma - V) s2 - (Vdot + l2)` is SOS, and `{V <= gamma}`
 /// lies inside each side constraint.
 #[derive(Clone, Debug)]
@@ -281,6 +291,9 @@ pub fn gamma_feasible(
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<GammaCert> {
+    if gamma > MAX_GAMMA_RATIO * v.max_abs_coeff() {
+        return None;
+    }
     let vdot_l2 = &v.lie_derivative(&prob.f) + &prob.norm_squared(opt.eps_l2);
     let mut prog = program(prob);
     let basis = s2_basis(prob, degree, s2_extra(prob, opt));
@@ -342,6 +355,9 @@ pub fn beta_feasible(
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<BetaCert> {
+    if beta * prob.scale > MAX_BETA {
+        return None;
+    }
     let mut prog = program(prob);
     let (s1, g1) = prog.new_sos_poly(s1_basis(prob, degree), Margin::Fixed(opt.gram_margin));
     let g_minus_v = (-v).add_const(gamma);

@@ -86,9 +86,19 @@ pub fn check_gram(p: &Poly, basis: &[Mono], q: &[f64]) -> ConstraintMargin {
         };
     };
     let max_res = (p - &gram_poly(basis, &projected, p.nvars())).max_abs_coeff();
+    // What floating point cannot see: the computed residual is exact only to the rounding
+    // of the sums that form it, and a symmetric eigensolver's eigenvalues to about
+    // k eps |Q|_F (backward stability). Both are charged against the margin, so that the
+    // check does not pass a Gram matrix whose margin is rounding noise (a level of 1e12
+    // with a "margin" of 1e-13, which the exact verifier then refuses).
+    let eps = f64::EPSILON;
+    let frobenius = projected.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let coeff_scale = p
+        .max_abs_coeff()
+        .max(projected.iter().fold(0.0, |m, v| m.max(v.abs())));
     ConstraintMargin {
-        min_eig: min_eigenvalue(&projected, k),
-        max_residual: max_res,
+        min_eig: min_eigenvalue(&projected, k) - 4.0 * k as f64 * eps * frobenius,
+        max_residual: max_res + 2.0 * (k as f64 + 1.0) * eps * coeff_scale,
         basis_size: k as u32,
     }
 }
@@ -135,7 +145,7 @@ mod tests {
         let q = [1.0, 1.0, 1.0, 2.0];
         let m = check_gram(&p, &basis, &q);
         assert!(m.passes(), "{m:?}");
-        assert!(m.max_residual < 1e-15);
+        assert!(m.max_residual < 1e-14);
         // A residual in a monomial the basis cannot reach fails.
         let p2 = &p + &Poly::constant(2, 1e-3);
         assert!(!check_gram(&p2, &basis, &q).passes());
@@ -143,6 +153,13 @@ mod tests {
         let q3 = [1.0, 2.0, 2.0, 1.0];
         let p3 = gram_poly(&basis, &q3, 2);
         assert!(!check_gram(&p3, &basis, &q3).passes());
+        // A margin below what rounding can resolve fails: eigenvalues of a matrix with
+        // entries of 1e12 are known to about 1e-3, so 1e-6 is noise.
+        let q4 = [1e12, 0.0, 0.0, 1e-6];
+        let p4 = gram_poly(&basis, &q4, 2);
+        assert!(!check_gram(&p4, &basis, &q4).passes());
+        let q5 = [1e12, 0.0, 0.0, 1.0];
+        assert!(check_gram(&gram_poly(&basis, &q5, 2), &basis, &q5).passes());
     }
 
     #[test]
