@@ -46,7 +46,7 @@ pub struct BoundOptions {
     /// Rays per parallel batch (the best level is updated between batches).
     pub batch: usize,
     /// Final time of the first simulation of a state (s); the second look runs
-    /// `max(10 t_end, 10 / sigma)`, sigma the slowest decay rate of the linearisation.
+    /// `max(10 t_end, 20 / sigma)`, sigma the slowest decay rate of the linearisation.
     pub t_end: f64,
     /// Share of the rays drawn near the best direction once one is known.
     pub local_fraction: f64,
@@ -153,26 +153,52 @@ pub struct MonteCarloBound {
     pub seed: u64,
 }
 
-/// A neighbourhood of the trim that lies in the region of attraction: the box
-/// `|x_i| <= radius` inside `{x'Px <= c}`, where `A'P + PA = -I` and on the ball
-/// `|x| <= r` the nonlinear terms `g = f - Ax` satisfy `2 |P| |g(x)| < |x|` (a bound
-/// from the coefficients: `|g_i(x)| <= sum |c| |x|^deg`), so `d/dt x'Px < 0` there.
+/// A neighbourhood of the trim that lies in the region of attraction: the level set
+/// `{x'Px < c}`, where `A'P + PA = -I` and `c = lambda_min(P) r^2`, with `r` such that on
+/// the ball `|x| <= r` the nonlinear terms `g = f - Ax` satisfy `2 |P| |g(x)| < |x| / 2`
+/// (a bound from the coefficients: `|g_i(x)| <= sum |c| |x|^deg`), so that
+/// `d/dt x'Px <= -|x|^2 / 2 < 0` on the level set, which lies in the ball.
 pub struct ReturnRegion {
-    /// Half-width of the box, model units.
-    pub radius: f64,
+    /// `P`, row-major.
+    pub p: Vec<f64>,
+    /// The level `c`.
+    pub level: f64,
 }
 
 impl ReturnRegion {
-    /// The region of `model` (whose trim must be exponentially stable).
+    /// The region of `model` (whose trim must be exponentially stable). The bound is taken
+    /// in balanced coordinates `y = D x` (`D` from the diagonal of the first `P`), so that
+    /// states in very different units do not make it needlessly small.
     pub fn of(model: &PolyModel) -> Result<ReturnRegion, Error> {
         let n = model.dim();
-        let a = model.linearization();
         let eye: Vec<f64> = (0..n * n)
             .map(|k| if k % (n + 1) == 0 { 1.0 } else { 0.0 })
             .collect();
-        let p = linear::lyapunov(&a, &eye, n).ok_or_else(|| {
-            Error::Other("the Lyapunov equation A'P + PA = -I has no solution".into())
-        })?;
+        let lyap = |a: &[f64]| {
+            linear::lyapunov(a, &eye, n).ok_or_else(|| {
+                Error::Other("the Lyapunov equation A'P + PA = -I has no solution".into())
+            })
+        };
+        let p_x = lyap(&model.linearization())?;
+        let d: Vec<f64> = (0..n).map(|i| p_x[i * n + i].max(1e-300).sqrt()).collect();
+        // f_y(y) = D f(D^-1 y).
+        let d_inv: Vec<f64> = (0..n * n)
+            .map(|k| {
+                if k % (n + 1) == 0 {
+                    1.0 / d[k / (n + 1)]
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let f_y: Vec<roaguard_models::Poly> = model
+            .f
+            .iter()
+            .enumerate()
+            .map(|(i, fi)| fi.linear_change(&d_inv).scale(d[i]))
+            .collect();
+        let a_y = roaguard_models::poly::jacobian_at(&f_y, &vec![0.0; n]);
+        let p = lyap(&a_y)?;
         let ev = linear::symmetric_eigenvalues(&p, n);
         let (lo, hi) = (ev[0], ev[n - 1]);
         if !(lo > 0.0 && hi.is_finite()) {
@@ -180,11 +206,9 @@ impl ReturnRegion {
                 "the linearisation's Lyapunov matrix is not positive definite".into(),
             ));
         }
-        // |g(x)| <= sqrt(sum_i (sum_k |c_ik| r^(d_ik - 2))^2) |x|^2 on |x| <= r.
+        // |g(y)| <= sqrt(sum_i (sum_k |c_ik| r^(d_ik - 2))^2) |y|^2 on |y| <= r.
         let g_bound = |r: f64| -> f64 {
-            model
-                .f
-                .iter()
+            f_y.iter()
                 .map(|fi| {
                     let s: f64 = fi
                         .terms()
@@ -196,16 +220,16 @@ impl ReturnRegion {
                 .sum::<f64>()
                 .sqrt()
         };
-        // Largest r (halving from 1e3) with 2 |P| C(r) r < 1/2.
+        // The largest r of a halving sequence from 1e3 with 2 |P| C(r) r < 1/2.
         let mut r = 1e3f64;
         while r > 1e-12 && 2.0 * hi * g_bound(r) * r >= 0.5 {
             r *= 0.5;
         }
-        // {x'Px <= lo r^2} lies in the ball of radius r; the box of half-width
-        // sqrt(lo r^2 / (n hi)) lies in that level set.
-        let c = lo * r * r;
+        // Back in x: y'P y = x' (D P D) x.
+        let p_back: Vec<f64> = (0..n * n).map(|k| d[k / n] * p[k] * d[k % n]).collect();
         Ok(ReturnRegion {
-            radius: (c / (n as f64 * hi)).sqrt(),
+            p: p_back,
+            level: lo * r * r,
         })
     }
 }
@@ -223,17 +247,46 @@ enum Fate {
 }
 
 /// Runs states and says whether they return (see the module docs).
-struct Judge<'a> {
+struct Judge {
     field: PolyField,
-    shape: &'a DMatrix<f64>,
+    shape: DMatrix<f64>,
     first: SimOptions,
     second: SimOptions,
 }
 
-impl Judge<'_> {
+impl Judge {
+    /// The judge for `model` with the shape `n_mat` (its `sqrt(p)` measures how far a
+    /// state is), first runs of `t_end` seconds.
+    fn new(model: &PolyModel, n_mat: DMatrix<f64>, t_end: f64) -> Result<Judge, Error> {
+        let n = model.dim();
+        let region = ReturnRegion::of(model)?;
+        let slowest = model
+            .eigenvalues()
+            .iter()
+            .map(|(re, _)| -re)
+            .fold(f64::INFINITY, f64::min);
+        let mut first = SimOptions::new(n);
+        first.t_end = t_end;
+        first.record = true;
+        first.max_steps = 20_000;
+        // Error control alone sets the step (the default 0.1 s cap only slows slow modes).
+        first.h_max = 1.0;
+        first.converge_radius = vec![0.0; n];
+        first.converge_level_set = Some((region.p, region.level));
+        let mut second = first.clone();
+        second.t_end = (10.0 * t_end).max(20.0 / slowest).min(1e6);
+        second.max_steps = 200_000;
+        Ok(Judge {
+            field: PolyField::new(&model.f),
+            shape: n_mat,
+            first,
+            second,
+        })
+    }
+
     fn p(&self, x: &[f64]) -> f64 {
         let v = DVector::from_column_slice(x);
-        (v.transpose() * self.shape * &v)[(0, 0)]
+        (v.transpose() * &self.shape * &v)[(0, 0)]
     }
 
     fn lowest<'b>(&self, traj: impl Iterator<Item = &'b Vec<f64>>) -> (Vec<f64>, f64) {
@@ -342,28 +395,7 @@ pub fn monte_carlo_bound(
         .ok_or("shape matrix N is singular")?
         .transpose();
     let l_t = chol.l().transpose();
-    let region = ReturnRegion::of(model)?;
-    let slowest = model
-        .eigenvalues()
-        .iter()
-        .map(|(re, _)| -re)
-        .fold(f64::INFINITY, f64::min);
-    let mut first = SimOptions::new(n);
-    first.t_end = opt.t_end;
-    first.record = true;
-    first.max_steps = 20_000;
-    // Error control alone sets the step (the default 0.1 s cap only slows slow modes).
-    first.h_max = 1.0;
-    first.converge_radius = vec![region.radius; n];
-    let mut second = first.clone();
-    second.t_end = (10.0 * opt.t_end).max(10.0 / slowest).min(1e6);
-    second.max_steps = 200_000;
-    let judge = Judge {
-        field: PolyField::new(&model.f),
-        shape: &n_mat,
-        first,
-        second,
-    };
+    let judge = Judge::new(model, n_mat, opt.t_end)?;
     // Unit direction (in the shape's whitened coordinates) of a deviation x.
     let direction = |x: &[f64]| -> Vec<f64> {
         let u = &l_t * DVector::from_column_slice(x);
@@ -525,4 +557,25 @@ pub fn monte_carlo_bound(
     out.wall_s = start.elapsed().as_secs_f64();
     out.sims_per_s = out.sims as f64 / out.wall_s.max(1e-9);
     Ok(out)
+}
+
+/// Whether the trajectory of `model` from `x0` (deviation from trim, model units) returns
+/// to the trim, by the rule `roaguard bound` uses: `Some(true)` when it enters the
+/// neighbourhood of [`ReturnRegion`], `Some(false)` when it escapes or settles away, `None`
+/// when it is still approaching at the end of the second look. `shape` (row-major `N`)
+/// measures the approach; `t_end` is the first run's horizon (s).
+pub fn returns_to_trim(
+    model: &PolyModel,
+    shape: &[f64],
+    x0: &[f64],
+    t_end: f64,
+) -> Result<Option<bool>, Error> {
+    let n = model.dim();
+    model.check_exponentially_stable()?;
+    let judge = Judge::new(model, DMatrix::from_row_slice(n, n, shape), t_end)?;
+    Ok(match judge.judge(x0).0 {
+        Fate::Returns => Some(true),
+        Fate::Leaves { .. } => Some(false),
+        Fate::Undecided => None,
+    })
 }

@@ -10,6 +10,7 @@ pub mod exact;
 pub mod plot;
 pub mod report;
 pub mod roa;
+pub mod shape;
 pub mod sos;
 pub mod sweep;
 pub mod verify;

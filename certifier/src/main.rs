@@ -17,6 +17,7 @@ use roaguard_certifier::roa::{
     certify, certify_from, check_program_size, DegreeSeed, JointStep, LevelSearch, Problem,
     RoaOptions,
 };
+use roaguard_certifier::shape::ShapeSpec;
 use roaguard_certifier::sos::{Backend, SolverSettings};
 use roaguard_certifier::verify::verify;
 use roaguard_models::modelfile::to_toml;
@@ -96,7 +97,7 @@ struct SweepArgs {
     /// Trim speeds in the model's speed unit: `a:b:step` or `v1,v2,...`.
     #[arg(long)]
     speeds: String,
-    /// Shape, as for `certify` (a shape name or diag:/radii:).
+    /// Shape, as for `certify` (a name, diag:, radii:, matrix: or file:).
     #[arg(long)]
     shape: Option<String>,
     /// Highest Lyapunov degree.
@@ -197,6 +198,9 @@ struct BoundArgs {
 
 #[derive(Args)]
 struct ModelsArgs {
+    /// One model to describe in full (a built-in name or a model file): its states, trim,
+    /// box, linearisation, eigenvalues and shapes. Default: list every built-in model.
+    model: Option<String>,
     /// Print the list as a JSON array.
     #[arg(long)]
     json: bool,
@@ -243,8 +247,9 @@ struct SimulateArgs {
 struct CertifyArgs {
     /// Built-in model name or model file.
     model: String,
-    /// Shape: a shape name of the model, `diag:n1,n2,...` (N's diagonal) or
-    /// `radii:r1,r2,...` (N = diag(r)^-2), in model units. Default: the paper's shape.
+    /// Shape N of p = x'Nx (model units): a shape name of the model, `diag:n1,n2,...`
+    /// (N's diagonal), `radii:r1,r2,...` (N = diag(r)^-2), `matrix:a,b;c,d` (rows) or
+    /// `file:PATH` (one row per line). Default: the model's first shape.
     #[arg(long)]
     shape: Option<String>,
     /// Highest Lyapunov degree; degrees 2, 4, ..., D are run, each warm-started from the
@@ -302,13 +307,13 @@ struct CertifyArgs {
     union: Option<String>,
     /// Models with uncertain parameters: also certify each of this many parameter values
     /// alone (evenly spaced over the interval), beside the robust result; with
-    /// `--bound-sims` each also gets a Monte Carlo upper bound.
-    #[arg(long, default_value_t = 3)]
-    grid: usize,
+    /// `--bound-sims` each also gets a Monte Carlo upper bound (default 3).
+    #[arg(long)]
+    grid: Option<usize>,
     /// Models with uncertain parameters: degree of V in the parameters (0: one common V;
-    /// 1 or 2: a parameter-dependent V, 001 Prog 2).
-    #[arg(long, default_value_t = 0)]
-    param_degree: u32,
+    /// 1 or 2: a parameter-dependent V, 001 Prog 2; default 0).
+    #[arg(long)]
+    param_degree: Option<u32>,
     /// Extra degree of the gamma-step multiplier s2 for V of degree > 2 (default: 2 for
     /// models with at most 4 states, else 0; larger means bigger SDPs).
     #[arg(long)]
@@ -404,7 +409,10 @@ fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
         }
         return Ok(ExitCode::SUCCESS);
     }
-    let models: Vec<PolyModel> = BUILTIN_NAMES.iter().filter_map(|n| builtin(n)).collect();
+    let models: Vec<PolyModel> = match &a.model {
+        Some(spec) => vec![load(spec)?],
+        None => BUILTIN_NAMES.iter().filter_map(|n| builtin(n)).collect(),
+    };
     if a.json {
         let arr: Vec<serde_json::Value> = models
             .iter()
@@ -438,7 +446,9 @@ fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
     }
     for m in &models {
         println!("{}  ({} states, degree {})", m.name, m.dim(), m.degree());
-        println!("    {}", m.description);
+        if !m.description.is_empty() {
+            println!("    {}", m.description);
+        }
         let states: Vec<String> = m
             .states
             .iter()
@@ -490,6 +500,12 @@ fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
                 .collect::<Vec<_>>()
                 .join(", ")
         );
+        if a.model.is_some() {
+            describe_model(m);
+        }
+    }
+    if a.model.is_some() {
+        return Ok(ExitCode::SUCCESS);
     }
     for name in roaguard_models::PARAMETRIC_NAMES {
         let Some(pm) = roaguard_models::builtin_parametric(name) else {
@@ -513,6 +529,38 @@ fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
         println!("    {}", pm.nominal.description);
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The details `roaguard models MODEL` adds: the linearisation, whether the trim is
+/// exponentially stable, and each shape matrix with its check.
+fn describe_model(m: &PolyModel) {
+    let n = m.dim();
+    let a = m.linearization();
+    println!("    linearisation A = df/dx at trim (rows):");
+    for i in 0..n {
+        let row: Vec<String> = (0..n).map(|j| format!("{:>12.6}", a[i * n + j])).collect();
+        println!("      {:<16} {}", m.states[i].name, row.join(" "));
+    }
+    match m.check_exponentially_stable() {
+        Ok(()) => println!(
+            "    the trim is exponentially stable (every eigenvalue has a negative real part)"
+        ),
+        Err(e) => println!("    NOT CERTIFIABLE: {e}"),
+    }
+    for s in &m.shapes {
+        let check = roaguard_certifier::shape::check_shape_matrix(&s.matrix, n);
+        println!(
+            "    shape {}: {}",
+            s.name,
+            match check {
+                Ok(()) => "symmetric, positive definite".to_string(),
+                Err(e) => format!("UNUSABLE ({e})"),
+            }
+        );
+    }
+    for p in &m.published {
+        println!("    published {} = {} ({})", p.key, p.value, p.source);
+    }
 }
 
 fn cmd_simulate(a: SimulateArgs) -> Result<ExitCode, String> {
@@ -546,6 +594,18 @@ fn cmd_simulate(a: SimulateArgs) -> Result<ExitCode, String> {
                     .into(),
             ),
         };
+    if let Some(v) = dx0.iter().find(|v| !v.is_finite()) {
+        return Err(format!(
+            "--x0/--dx0: every value must be a finite number, got {v}"
+        ));
+    }
+    roaguard_certifier::error::check_range(
+        "--t-end",
+        a.t_end,
+        1e-6,
+        1e7,
+        "in [1e-6, 1e7] seconds",
+    )?;
     let field = PolyField::new(&m.f);
     let mut opt = SimOptions::new(n);
     opt.t_end = a.t_end;
@@ -583,59 +643,11 @@ fn cmd_simulate(a: SimulateArgs) -> Result<ExitCode, String> {
 
 /// Resolves `--shape` to a name and a row-major matrix.
 fn resolve_shape(m: &PolyModel, spec: Option<&str>) -> Result<(String, Vec<f64>), String> {
-    let n = m.dim();
-    let Some(spec) = spec else {
-        let s = m.default_shape();
-        return Ok((s.name.clone(), s.matrix.clone()));
+    let spec: ShapeSpec = match spec {
+        Some(s) => s.parse()?,
+        None => ShapeSpec::Named(m.default_shape().name.clone()),
     };
-    let parse_list = |body: &str| -> Result<Vec<f64>, String> {
-        let v: Result<Vec<f64>, _> = body.split(',').map(|t| t.trim().parse::<f64>()).collect();
-        let v = v.map_err(|e| format!("--shape '{spec}': {e}"))?;
-        if v.len() != n {
-            return Err(format!(
-                "--shape '{spec}' has {} values, the model has {n} states",
-                v.len()
-            ));
-        }
-        if v.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
-            return Err(format!(
-                "--shape '{spec}': every value must be positive and finite"
-            ));
-        }
-        Ok(v)
-    };
-    let diag = |d: Vec<f64>| -> Vec<f64> {
-        (0..n * n)
-            .map(|k| {
-                if k % (n + 1) == 0 {
-                    d[k / (n + 1)]
-                } else {
-                    0.0
-                }
-            })
-            .collect()
-    };
-    if let Some(body) = spec.strip_prefix("diag:") {
-        return Ok(("custom".into(), diag(parse_list(body)?)));
-    }
-    if let Some(body) = spec.strip_prefix("radii:") {
-        return Ok((
-            "custom".into(),
-            diag(parse_list(body)?.iter().map(|r| 1.0 / (r * r)).collect()),
-        ));
-    }
-    match m.shape(spec) {
-        Some(s) => Ok((s.name.clone(), s.matrix.clone())),
-        None => Err(format!(
-            "model '{}' has no shape '{spec}' (shapes: {}; or give diag:... or radii:...)",
-            m.name,
-            m.shapes
-                .iter()
-                .map(|s| s.name.as_str())
-                .collect::<Vec<_>>()
-                .join(", ")
-        )),
-    }
+    Ok(spec.resolve(m)?)
 }
 
 /// The model a certificate names, or the one given with `--model`; an error when the
@@ -1398,6 +1410,25 @@ fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         return cmd_certify_robust(a, pm);
     }
     let mut model = load(&a.model)?;
+    for (flag, given) in [
+        ("--grid", a.grid.is_some()),
+        ("--param-degree", a.param_degree.is_some()),
+        ("--out-set", a.out_set.is_some()),
+    ] {
+        if given {
+            return Err(format!(
+                "{flag} applies to models with uncertain parameters ([[uncertain]] in a model file); '{}' has none",
+                model.name
+            ));
+        }
+    }
+    match a.union.as_deref() {
+        None | Some("auto") => {}
+        Some("002") => {
+            rounds_002(&model)?;
+        }
+        Some(other) => return Err(format!("--union must be 002 or auto, got '{other}'")),
+    }
     if a.inside_box {
         add_box_constraints(&mut model)?;
     }
@@ -1655,7 +1686,7 @@ fn cmd_certify_robust(a: CertifyArgs, mut pm: ParametricModel) -> Result<ExitCod
         level_search: level_search(&a.level_search, nominal.dim()),
         v_step_backoff: a.v_step_backoff,
         bisect_rel_tol: a.bisect_tol,
-        v_param_degree: a.param_degree,
+        v_param_degree: a.param_degree.unwrap_or(0),
         degree_seed,
         degree_step_seed,
         s2_extra_degree: a.s2_extra,
@@ -1676,7 +1707,7 @@ fn cmd_certify_robust(a: CertifyArgs, mut pm: ParametricModel) -> Result<ExitCod
     // hi; several: the nominal and the corners).
     let grid: Vec<Vec<f64>> = match pm.params.as_slice() {
         [p] => {
-            let k = a.grid.max(2);
+            let k = a.grid.unwrap_or(3).max(2);
             (0..k)
                 .map(|i| {
                     // Rounded to 12 digits, so that names like `NAME[xcg=0.23]` read back
@@ -1753,10 +1784,10 @@ fn cmd_certify_robust(a: CertifyArgs, mut pm: ParametricModel) -> Result<ExitCod
         .fold(f64::INFINITY, f64::min);
     rep.robust = Some(RobustSection {
         parameters: pm.params.clone(),
-        meaning: if a.param_degree == 0 {
+        meaning: if a.param_degree.unwrap_or(0) == 0 {
             "beta is certified with one V for every parameter value in the box: {x'Nx <= beta} lies in {V <= gamma}, on which Vdot < 0 for every parameter value; x is the deviation from the trim at that parameter value".into()
         } else {
-            format!("beta is certified with a V(x, theta) of degree {} in the parameters: for every parameter value theta in the box, {{x'Nx <= beta}} lies in {{V(., theta) <= gamma}}, on which Vdot < 0; x is the deviation from the trim at theta", a.param_degree)
+            format!("beta is certified with a V(x, theta) of degree {} in the parameters: for every parameter value theta in the box, {{x'Nx <= beta}} lies in {{V(., theta) <= gamma}}, on which Vdot < 0; x is the deviation from the trim at theta", a.param_degree.unwrap_or(0))
         },
         sphere_radius: (sphere && rep.verified).then(|| rep.beta.sqrt()),
         points,

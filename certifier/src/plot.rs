@@ -5,7 +5,7 @@
 
 use crate::roa::Problem;
 use plotters::prelude::*;
-use roaguard_models::sim::{simulate, Outcome, PolyField, SimOptions};
+use roaguard_models::sim::{simulate, PolyField, SimOptions};
 use roaguard_models::{Poly, PolyModel};
 use std::path::Path;
 
@@ -109,6 +109,23 @@ fn level_radius(
     None
 }
 
+/// A drawn trajectory: whether it returns to trim (`None`: undecided) and its points in
+/// display units.
+type Trajectory = (Option<bool>, Vec<(f64, f64)>);
+
+/// `a` and `b` printed with 4 decimals, or as many more (up to 12) as it takes for them to
+/// read differently when they differ.
+fn distinct(a: f64, b: Option<f64>) -> (String, String) {
+    let b = b.unwrap_or(a);
+    for d in 4..=12 {
+        let (x, y) = (format!("{a:.d$}"), format!("{b:.d$}"));
+        if x != y || a == b {
+            return (x, y);
+        }
+    }
+    (format!("{a:e}"), format!("{b:e}"))
+}
+
 /// Draws the slice figure to an SVG file.
 pub fn plot_slice(path: &Path, inp: &SliceInput) -> Result<(), String> {
     let m = inp.model;
@@ -146,7 +163,10 @@ pub fn plot_slice(path: &Path, inp: &SliceInput) -> Result<(), String> {
             .collect()
     });
     // Phase portrait for 2-state models.
-    let mut trajectories: Vec<(bool, Vec<(f64, f64)>)> = Vec::new();
+    // Each trajectory is drawn for 8 s, and coloured by whether it returns to trim as
+    // `roaguard bound` decides it (longer runs): green returns, red does not, grey
+    // undecided.
+    let mut trajectories: Vec<Trajectory> = Vec::new();
     if n == 2 {
         let field = PolyField::new(&m.f);
         let mut opt = SimOptions::new(2);
@@ -167,9 +187,11 @@ pub fn plot_slice(path: &Path, inp: &SliceInput) -> Result<(), String> {
             let u = ray_point(2, (i, j), th, 1.0);
             let x0 = ray_point(2, (i, j), th, ellipse_radius(shape, 2, &u, start_level));
             let res = simulate(&field, &x0, &opt);
-            let ok = res.outcome == Outcome::Converged
-                || res.outcome == Outcome::Undecided && res.x.iter().all(|v| v.abs() < 1e-3);
-            trajectories.push((ok, res.trajectory.iter().map(|(_, x)| to_disp(x)).collect()));
+            let fate = crate::bound::returns_to_trim(m, shape, &x0, 30.0).map_err(String::from)?;
+            trajectories.push((
+                fate,
+                res.trajectory.iter().map(|(_, x)| to_disp(x)).collect(),
+            ));
         }
     }
     let marks: Vec<(f64, f64)> = inp.divergent.iter().map(|d| to_disp(d)).collect();
@@ -202,6 +224,11 @@ pub fn plot_slice(path: &Path, inp: &SliceInput) -> Result<(), String> {
         .collect();
     let xmax = all.iter().map(|p| p.0.abs()).fold(0.0, f64::max) * 1.3;
     let ymax = all.iter().map(|p| p.1.abs()).fold(0.0, f64::max) * 1.3;
+    // Equal aspect: one display unit is as long on both axes (the plot area is 710 x 610
+    // pixels after margins and labels), so ellipses keep their shape.
+    let (plot_w, plot_h) = (820.0 - 40.0 - 70.0, 700.0 - 40.0 - 50.0 - 30.0);
+    let per_px = (2.0 * xmax / plot_w).max(2.0 * ymax / plot_h).max(1e-300);
+    let (xmax, ymax) = (per_px * plot_w / 2.0, per_px * plot_h / 2.0);
     let root = SVGBackend::new(path, (820, 700)).into_drawing_area();
     let err = |e: &dyn std::fmt::Display| format!("{}: cannot draw: {e}", path.display());
     root.fill(&WHITE).map_err(|e| err(&e))?;
@@ -223,11 +250,11 @@ pub fn plot_slice(path: &Path, inp: &SliceInput) -> Result<(), String> {
             .map(|(a, b)| (a.clamp(-xmax, xmax), b.clamp(-ymax, ymax)))
             .collect()
     };
-    for (ok, t) in &trajectories {
-        let color = if *ok {
-            RGBColor(120, 190, 120)
-        } else {
-            RGBColor(230, 120, 120)
+    for (fate, t) in &trajectories {
+        let color = match fate {
+            Some(true) => RGBColor(120, 190, 120),
+            Some(false) => RGBColor(230, 120, 120),
+            None => RGBColor(160, 160, 160),
         };
         chart
             .draw_series(LineSeries::new(clip(t), color.stroke_width(1)))
@@ -275,7 +302,10 @@ pub fn plot_slice(path: &Path, inp: &SliceInput) -> Result<(), String> {
     chart
         .draw_series(LineSeries::new(inner.clone(), BLACK.stroke_width(3)))
         .map_err(|e| err(&e))?
-        .label(format!("x'Nx = {:.4} (certified)", inp.beta))
+        .label(format!(
+            "x'Nx = {} (certified)",
+            distinct(inp.beta, inp.beta_upper).0
+        ))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(3)));
     if let Some(o) = &outer {
         let dashed: Vec<Vec<(f64, f64)>> = o.chunks(6).step_by(2).map(|c| c.to_vec()).collect();
@@ -285,8 +315,8 @@ pub fn plot_slice(path: &Path, inp: &SliceInput) -> Result<(), String> {
                 .map_err(|e| err(&e))?;
             if k == 0 {
                 s.label(format!(
-                    "x'Nx = {:.4} (upper bound)",
-                    inp.beta_upper.unwrap_or(0.0)
+                    "x'Nx = {} (upper bound)",
+                    distinct(inp.beta, inp.beta_upper).1
                 ))
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
             }
@@ -476,4 +506,20 @@ pub fn plot_sweep(
         .map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn legend_numbers_differ_when_the_levels_do() {
+        assert_eq!(
+            super::distinct(1.76171, Some(1.76172)),
+            ("1.76171".into(), "1.76172".into())
+        );
+        assert_eq!(super::distinct(1.7617, Some(1.9)).0, "1.7617");
+        assert_eq!(
+            super::distinct(2.0, None),
+            ("2.0000".into(), "2.0000".into())
+        );
+    }
 }

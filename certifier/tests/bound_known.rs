@@ -84,3 +84,27 @@ fn bad_options_are_refused_before_any_simulation() {
         assert_eq!(calls, 0);
     }
 }
+
+/// The rule the slice plot colours trajectories by: a slow return (gtm-long's phugoid,
+/// time constant 52 s, far beyond an 8 s plot) is a return, and settling at the other
+/// equilibrium is not.
+#[test]
+fn returns_to_trim_tells_slow_returns_from_other_equilibria() {
+    use roaguard_certifier::bound::returns_to_trim;
+    let long = roaguard_models::builtin("gtm-long").unwrap();
+    let shape = long.default_shape().matrix.clone();
+    assert_eq!(
+        returns_to_trim(&long, &shape, &[2.0, 0.0, 0.0, 0.02], 8.0).unwrap(),
+        Some(true)
+    );
+    let eq2 = model("eq2.toml");
+    let i = eq2.default_shape().matrix.clone();
+    assert_eq!(
+        returns_to_trim(&eq2, &i, &[0.99, 0.5], 8.0).unwrap(),
+        Some(true)
+    );
+    assert_eq!(
+        returns_to_trim(&eq2, &i, &[1.01, 0.5], 8.0).unwrap(),
+        Some(false)
+    );
+}

@@ -133,7 +133,10 @@ fn a_globally_stable_field_stops_at_the_largest_level_and_verifies() {
     let best = certify(&prob, &opt, |_, _| {}).best.expect("certified");
     assert!(best.passes_checks());
     let beta = best.beta_model();
-    assert!((0.99 * MAX_BETA..=MAX_BETA).contains(&beta), "beta = {beta}");
+    assert!(
+        (0.99 * MAX_BETA..=MAX_BETA).contains(&beta),
+        "beta = {beta}"
+    );
     let cert = build_certificate(&model, &best).unwrap();
     let r = verify(&cert, &model).unwrap();
     assert!(r.verified, "{r:?}");

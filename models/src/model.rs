@@ -378,18 +378,9 @@ impl PolyModel {
             if s.matrix.iter().any(|v| !v.is_finite()) {
                 return Err(format!("shape '{}' has a non-finite entry", s.name));
             }
-            for i in 0..n {
-                for j in 0..n {
-                    if (s.matrix[i * n + j] - s.matrix[j * n + i]).abs()
-                        > 1e-12 * s.matrix[i * n + j].abs().max(1.0)
-                    {
-                        return Err(format!("shape '{}' is not symmetric", s.name));
-                    }
-                }
-            }
-            if linear::sqrt_factor(&s.matrix, n).is_none() {
-                return Err(format!("shape '{}' is not positive definite", s.name));
-            }
+            // Symmetry and positive definiteness are checked where a shape is used
+            // (`roaguard_certifier::shape`), so that a model file with one bad shape can
+            // still be run with another.
         }
         if let Some(v) = &self.validity {
             if v.len() != n {

@@ -126,6 +126,9 @@ pub struct SimOptions {
     pub escape_radius: Vec<f64>,
     /// Convergence: the run has converged once `max_i |x_i| / converge_radius_i < 1`.
     pub converge_radius: Vec<f64>,
+    /// Convergence also once `x'Px < c` for this `(P row-major, c)` (a level set known to
+    /// lie in the region of attraction, for example).
+    pub converge_level_set: Option<(Vec<f64>, f64)>,
     /// Record every accepted step.
     pub record: bool,
     /// Give up (outcome [`Outcome::Undecided`]) after this many attempted steps: bounds the
@@ -144,6 +147,7 @@ impl SimOptions {
             h_max: 0.1,
             escape_radius: vec![1e3; n],
             converge_radius: vec![1e-6; n],
+            converge_level_set: None,
             record: false,
             max_steps: 200_000,
         }
@@ -163,6 +167,20 @@ pub struct SimResult {
     pub trajectory: Vec<(f64, Vec<f64>)>,
     /// Number of right-hand-side evaluations.
     pub evaluations: usize,
+}
+
+/// `x'Px` for a row-major `P`.
+fn quadratic(p: &[f64], x: &[f64]) -> f64 {
+    let n = x.len();
+    let mut s = 0.0;
+    for i in 0..n {
+        let mut row = 0.0;
+        for j in 0..n {
+            row += p[i * n + j] * x[j];
+        }
+        s += x[i] * row;
+    }
+    s
 }
 
 fn scaled_max(x: &[f64], r: &[f64]) -> f64 {
@@ -249,7 +267,12 @@ pub fn simulate(f: &dyn Dynamics, x0: &[f64], opt: &SimOptions) -> SimResult {
         if scaled_max(&x, &opt.escape_radius) > 1.0 {
             break Outcome::Diverged;
         }
-        if scaled_max(&x, &opt.converge_radius) < 1.0 {
+        if scaled_max(&x, &opt.converge_radius) < 1.0
+            || opt
+                .converge_level_set
+                .as_ref()
+                .is_some_and(|(p, c)| quadratic(p, &x) < *c)
+        {
             break Outcome::Converged;
         }
         if t >= opt.t_end || steps >= opt.max_steps {

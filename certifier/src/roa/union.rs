@@ -251,9 +251,9 @@ pub fn union_rounds(
 /// `[0.3491 0; 0 0.8727]` is N1 written by its radii (20 deg, 50 deg/s) and the others are
 /// matrices.
 pub fn rounds_002(model: &PolyModel) -> Result<Vec<Vec<ShapeSpec>>, String> {
-    if model.dim() != 2 {
+    if model.dim() != 2 || !model.name.starts_with("gtm-sp") {
         return Err(format!(
-            "--union 002: 002's rounds are for the 2-state short period, not {}",
+            "--union 002: 002's shapes (Table 1) are for the GTM short period (gtm-sp-cubic, gtm-sp-linear), not '{}'; use --union auto",
             model.name
         ));
     }
