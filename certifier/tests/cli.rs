@@ -601,3 +601,223 @@ fn a_resumed_run_never_writes_a_lower_beta() {
     );
     assert_eq!(std::fs::read(&file).unwrap(), before);
 }
+
+/// A two-state model file with the given right-hand sides (dimensionless, shape I).
+fn two_state_model(dir: &std::path::Path, name: &str, x1: &str, x2: &str) -> std::path::PathBuf {
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(
+        &path,
+        format!(
+            "format = 1\nname = \"{name}\"\n[[states]]\nname = \"x1\"\ntrim = 0.0\n[[states]]\nname = \"x2\"\ntrim = 0.0\n[dynamics]\nx1 = \"{x1}\"\nx2 = \"{x2}\"\n[[shapes]]\nname = \"I\"\ndiag = [1.0, 1.0]\n"
+        ),
+    )
+    .unwrap();
+    path
+}
+
+/// Every bad input of the defect report exits with code 2 and a message that names the
+/// value, before any SDP is solved (these ran for minutes, panicked or exited 1 before).
+#[test]
+fn bad_input_exits_2_before_any_work() {
+    let dir = scratch("bad-input");
+    let file =
+        |name: &str, x1: &str, x2: &str| two_state_model(&dir, name, x1, x2).display().to_string();
+    let vdp = file("vdp", "x2", "-x1 - x2 + x1^2*x2");
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec![
+                "certify".into(),
+                vdp.clone(),
+                "--degree".into(),
+                "2".into(),
+                "--bisect-tol".into(),
+                "2".into(),
+            ],
+            "--bisect-tol",
+        ),
+        (
+            vec![
+                "certify".into(),
+                vdp.clone(),
+                "--bisect-tol".into(),
+                "0.6".into(),
+            ],
+            "--bisect-tol",
+        ),
+        (
+            vec![
+                "certify".into(),
+                vdp.clone(),
+                "--bisect-tol".into(),
+                "nan".into(),
+            ],
+            "got NaN",
+        ),
+        (
+            vec![
+                "certify".into(),
+                vdp.clone(),
+                "--bisect-tol".into(),
+                "0".into(),
+            ],
+            "--bisect-tol",
+        ),
+        (
+            vec![
+                "certify".into(),
+                vdp.clone(),
+                "--bisect-tol".into(),
+                "1e-20".into(),
+            ],
+            "got 1e-20",
+        ),
+        (
+            vec![
+                "certify".into(),
+                vdp.clone(),
+                "--degree".into(),
+                "4".into(),
+                "--s2-extra".into(),
+                "100".into(),
+                "--max-iter".into(),
+                "1".into(),
+            ],
+            "--s2-extra",
+        ),
+        (
+            vec![
+                "certify".into(),
+                vdp.clone(),
+                "--v-step-backoff".into(),
+                "2".into(),
+            ],
+            "--v-step-backoff",
+        ),
+        (
+            vec![
+                "certify".into(),
+                vdp.clone(),
+                "--solver-tol".into(),
+                "nan".into(),
+            ],
+            "--solver-tol",
+        ),
+        (
+            vec!["certify".into(), vdp.clone(), "--grid".into(), "4".into()],
+            "--grid applies",
+        ),
+        (
+            vec![
+                "certify".into(),
+                vdp.clone(),
+                "--union".into(),
+                "002".into(),
+            ],
+            "GTM short period",
+        ),
+        (
+            vec![
+                "certify".into(),
+                vdp.clone(),
+                "--shape".into(),
+                "matrix:1,2;2,1".into(),
+            ],
+            "not positive definite",
+        ),
+        (
+            vec![
+                "certify".into(),
+                file("deg40", "-x1 + x2^40", "-x2"),
+                "--degree".into(),
+                "2".into(),
+            ],
+            "degree 40",
+        ),
+        (
+            vec!["certify".into(), file("unstable", "x1", "-x2")],
+            "not exponentially stable",
+        ),
+        (
+            vec!["certify".into(), file("saddle", "x1", "-x2 - x1")],
+            "not exponentially stable",
+        ),
+        (
+            vec!["certify".into(), file("centre", "x2", "-x1")],
+            "not exponentially stable",
+        ),
+        (
+            vec!["certify".into(), file("zero", "0", "0")],
+            "not exponentially stable",
+        ),
+        (
+            vec!["bound".into(), file("unstable-b", "x1", "-x2")],
+            "not exponentially stable",
+        ),
+        (
+            vec!["bound".into(), file("offset", "-x1 + 0.1", "-x2")],
+            "not an equilibrium",
+        ),
+        (
+            vec!["bound".into(), vdp.clone(), "--t-end".into(), "0".into()],
+            "--t-end",
+        ),
+        (
+            vec!["bound".into(), vdp.clone(), "--t-end".into(), "nan".into()],
+            "--t-end",
+        ),
+        (
+            vec![
+                "simulate".into(),
+                vdp.clone(),
+                "--dx0".into(),
+                "nan,0".into(),
+            ],
+            "finite",
+        ),
+    ];
+    for (args, says) in cases {
+        let out = roaguard().args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: expected '{says}' in: {err}");
+        assert!(
+            !err.contains("iteration"),
+            "{args:?} started solving: {err}"
+        );
+    }
+    // A duplicate state name, a typo'd field, a NaN trim and an over-long name fail when
+    // the file is read.
+    let text = std::fs::read_to_string(&vdp).unwrap();
+    for (from, to, says) in [
+        ("name = \"x2\"", "name = \"x1\"", "used twice"),
+        (
+            "trim = 0.0\n[[states]]",
+            "trim = 0.0\nvaild = [-1.0, 1.0]\n[[states]]",
+            "unknown field `vaild`",
+        ),
+        ("trim = 0.0", "trim = nan", "finite number"),
+        (
+            "name = \"vdp\"",
+            "name = \"a-model-name-longer-than-32-bytes\"",
+            "1 to 32 bytes",
+        ),
+    ] {
+        let bad = dir.join("bad.toml");
+        std::fs::write(&bad, text.replacen(from, to, 1)).unwrap();
+        let out = roaguard().arg("certify").arg(&bad).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{to}: {err}");
+        assert!(err.contains(says), "{to}: {err}");
+    }
+    // plot with a model the certificate is not for names both.
+    let out = roaguard()
+        .arg("plot")
+        .arg(sp_quartic_fixture())
+        .args(["--model", "gtm-long", "--out"])
+        .arg(dir.join("x.svg"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("not bound to model 'gtm-long'"), "{err}");
+}
