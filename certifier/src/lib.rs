@@ -7,6 +7,7 @@ pub mod certificate;
 pub mod coverage;
 pub mod error;
 pub mod exact;
+pub mod job;
 pub mod plot;
 pub mod report;
 pub mod roa;

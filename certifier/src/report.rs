@@ -74,6 +74,12 @@ pub struct PaperFigures {
 /// The JSON report of `roaguard certify`.
 #[derive(Clone, Debug, Serialize)]
 pub struct CertifyReport {
+    /// The roaguard version that wrote it.
+    pub roaguard_version: String,
+    /// The command line that made it (empty when made through the library).
+    pub command_line: Vec<String>,
+    /// The options it ran with, so that the run can be repeated from the report.
+    pub options: Option<crate::roa::RoaOptions>,
     /// Model name.
     pub model: String,
     /// Model fingerprint (hex).
@@ -222,6 +228,9 @@ pub fn build_report(
     };
     let verified = r.best.as_ref().is_some_and(|b| b.passes_checks());
     CertifyReport {
+        roaguard_version: crate::certificate::CERTIFIER_VERSION.into(),
+        command_line: Vec::new(),
+        options: None,
         model: model.name.clone(),
         model_fingerprint: format!("{:016x}", model.fingerprint()),
         degree,

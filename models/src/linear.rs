@@ -61,6 +61,15 @@ pub fn least_squares(a: &[f64], rows: usize, cols: usize, b: &[f64]) -> Vec<f64>
         .to_vec()
 }
 
+/// An eigenvalue `(re, im)` as `-1.2345` or `-1.2345+0.5000i`, with `digits` decimals.
+pub fn format_eigenvalue((re, im): (f64, f64), digits: usize) -> String {
+    if im == 0.0 {
+        format!("{re:.digits$}")
+    } else {
+        format!("{re:.digits$}{im:+.digits$}i")
+    }
+}
+
 /// Symmetric eigenvalues (ascending) of a row-major symmetric matrix.
 pub fn symmetric_eigenvalues(a: &[f64], n: usize) -> Vec<f64> {
     let m = to_dmatrix(a, n);

@@ -427,35 +427,25 @@ impl PolyModel {
     pub fn check_exponentially_stable(&self) -> Result<(), String> {
         let ev = self.eigenvalues();
         let scale = ev.iter().map(|(re, im)| re.hypot(*im)).fold(0.0, f64::max);
-        let bad: Vec<String> = ev
+        let show = |ev: &[(f64, f64)]| -> String {
+            ev.iter()
+                .map(|e| linear::format_eigenvalue(*e, 6))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let bad: Vec<(f64, f64)> = ev
             .iter()
+            .copied()
             .filter(|(re, _)| *re >= -1e-9 * scale.max(1e-300) || !re.is_finite())
-            .map(|(re, im)| {
-                if *im == 0.0 {
-                    format!("{re:.6}")
-                } else {
-                    format!("{re:.6}{im:+.6}i")
-                }
-            })
             .collect();
         if bad.is_empty() {
             return Ok(());
         }
-        let all: Vec<String> = ev
-            .iter()
-            .map(|(re, im)| {
-                if *im == 0.0 {
-                    format!("{re:.6}")
-                } else {
-                    format!("{re:.6}{im:+.6}i")
-                }
-            })
-            .collect();
         Err(format!(
             "the trim of model '{}' is not exponentially stable, so it has no certifiable region of attraction: the linearisation has eigenvalues with real part >= 0: {} (all eigenvalues: {})",
             self.name,
-            bad.join(", "),
-            all.join(", ")
+            show(&bad),
+            show(&ev)
         ))
     }
 }

@@ -467,7 +467,7 @@ fn certify_v(
 ) -> Option<(GammaCert, BetaCert, f64, f64)> {
     let t0 = Instant::now();
     let tol = opt.bisect_rel_tol;
-    let gc = match (known_g, opt.level_search) {
+    let gc = match (known_g, opt.level_search.resolve(prob.n)) {
         (Some(k), LevelSearch::Linear) => {
             let top = steps::gamma_max_fixed(prob, v, &k.s2, opt, st);
             linear_step(k.gamma, k, top, opt.v_step_backoff, |g| {
@@ -517,7 +517,7 @@ fn certify_v(
     let feasible_b = |b: f64, st: &mut StepStats| {
         steps::beta_feasible(prob, degree, v, &shape, gamma, b, opt, st)
     };
-    let bc = match (known_b, opt.level_search) {
+    let bc = match (known_b, opt.level_search.resolve(prob.n)) {
         // A known beta certificate is reused only if it was checked at this very gamma, so
         // that the recorded margins are always those of the recorded polynomials.
         (Some(k), LevelSearch::Linear) if k.gamma == gamma => {
@@ -733,13 +733,18 @@ fn iterate_degrees(
         // this degree's multiplier degrees.
         if v_start.degree() < degree {
             let round = || prob.norm_squared(1.0).pow(degree / 2);
-            let top = match opt.degree_seed {
-                DegreeSeed::Norm => round(),
-                DegreeSeed::Power => v_start.pow(degree / v_start.degree().max(1)),
-                DegreeSeed::Fit => fitted_seed(prob, &v_start, gamma_hint, degree, opt, &mut st)
-                    .unwrap_or_else(round),
+            let (top, c) = match opt.degree_seed.resolve(prob.n, opt.s2_extra_degree) {
+                DegreeSeed::Power(c) => (v_start.pow(degree / v_start.degree().max(1)), c),
+                DegreeSeed::Fit(c) => (
+                    fitted_seed(prob, &v_start, gamma_hint, degree, opt, &mut st)
+                        .unwrap_or_else(round),
+                    c,
+                ),
+                DegreeSeed::Norm(c) => (round(), c),
+                // `resolve` never returns Auto.
+                DegreeSeed::Auto => (round(), 1e-4),
             };
-            v_start = &v_start + &top.scale(opt.degree_step_seed);
+            v_start = &v_start + &top.scale(c);
         }
         let Some((gc0, bc0, _, _)) = certify_v(
             prob,
@@ -799,7 +804,7 @@ fn iterate_degrees(
             }) = step
             else {
                 if joint && opt.joint_step == JointStep::OnStall {
-                    eprintln!("degree {degree}: joint steps converged; back to the alternation");
+                    log::info!("degree {degree}: joint steps converged; back to the alternation");
                     (joint, joint_done) = (false, true);
                     recent = vec![cur.beta_model()];
                     accumulate(&mut st, &ist);
@@ -838,13 +843,13 @@ fn iterate_degrees(
                     && cur.beta_model() < old * (1.0 + opt.joint_handover_rel_tol);
                 let stalled = cur.beta_model() < old * (1.0 + opt.stall_rel_tol);
                 if handover {
-                    eprintln!(
+                    log::info!(
                         "degree {degree}: the alternation slowed down; joint V-s2 steps from here"
                     );
                     joint = true;
                     recent = vec![cur.beta_model()];
                 } else if stalled && joint && on_stall {
-                    eprintln!("degree {degree}: joint steps stalled; back to the alternation");
+                    log::info!("degree {degree}: joint steps stalled; back to the alternation");
                     (joint, joint_done) = (false, true);
                     recent = vec![cur.beta_model()];
                 } else if stalled {
@@ -972,7 +977,7 @@ fn joint_iteration(
     opt: &RoaOptions,
     ist: &mut StepStats,
 ) -> Option<IterationStep> {
-    let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
+    let debug = log::log_enabled!(log::Level::Debug);
     for _ in 0..JOINT_TRIES {
         let t0 = Instant::now();
         let candidate =
@@ -983,7 +988,7 @@ fn joint_iteration(
             continue;
         };
         if debug {
-            eprintln!(
+            log::debug!(
                 "joint candidate: linearised beta {b_lin} (from {}), radius {radius}",
                 cur.beta.beta
             );
@@ -1016,7 +1021,7 @@ fn joint_line_search(
     opt: &RoaOptions,
     ist: &mut StepStats,
 ) -> Option<IterationStep> {
-    let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
+    let debug = log::log_enabled!(log::Level::Debug);
     let (mut tg, mut tb) = (0.0, 0.0);
     for alpha in JOINT_LINE_SEARCH {
         let v = &cur.v + &(v1 - &cur.v).scale(alpha);
@@ -1027,7 +1032,7 @@ fn joint_line_search(
         tg += t_level.elapsed().as_secs_f64();
         let Some(at_level) = at_level else {
             if debug {
-                eprintln!("joint step at {alpha}: the level {} fails", cur.gamma.gamma);
+                log::debug!("joint step at {alpha}: the level {} fails", cur.gamma.gamma);
             }
             continue;
         };
@@ -1059,9 +1064,10 @@ fn joint_line_search(
             positivity,
         };
         if debug {
-            eprintln!(
+            log::debug!(
                 "joint step at {alpha}: beta {} (from {})",
-                next.beta.beta, cur.beta.beta
+                next.beta.beta,
+                cur.beta.beta
             );
         }
         if next.beta_model() > cur.beta_model() {
@@ -1098,9 +1104,9 @@ fn fitted_seed(
         .and_then(|gc| steps::top_degree_seed(prob, degree, &gc.s2, opt, st));
     match &fitted {
         Some((_, kappa)) => {
-            eprintln!("degree {degree} seed: fitted top-degree form, kappa {kappa:.3e}")
+            log::info!("degree {degree} seed: fitted top-degree form, kappa {kappa:.3e}")
         }
-        None => eprintln!(
+        None => log::info!(
             "degree {degree} seed: no fitted top-degree form here; using (z'z)^{}",
             degree / 2
         ),
@@ -1125,7 +1131,7 @@ fn rescale_epoch(cur: &Certified, opt: &RoaOptions, st: &mut StepStats) -> Optio
     let k = cur.beta.beta;
     let prob = cur.problem.rescaled(k);
     let v = cur.problem.rescale_v(&cur.v, k);
-    let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
+    let debug = log::log_enabled!(log::Level::Debug);
     let hint = Some(cur.gamma.gamma);
     let Some((gc, bc, _, _)) = certify_v(
         &prob,
@@ -1139,13 +1145,13 @@ fn rescale_epoch(cur: &Certified, opt: &RoaOptions, st: &mut StepStats) -> Optio
         st,
     ) else {
         if debug {
-            eprintln!("rescale by {k}: re-certification failed");
+            log::debug!("rescale by {k}: re-certification failed");
         }
         return None;
     };
     let pos = steps::positivity(&prob, &v, opt, st)?;
     if debug {
-        eprintln!(
+        log::debug!(
             "rescale by {k}: gamma {} beta_w {} beta {}",
             gc.gamma,
             bc.beta,

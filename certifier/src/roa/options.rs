@@ -1,11 +1,18 @@
 //! The options of the region-of-attraction algorithms: every knob with its default, and
 //! their validation ([`RoaOptions::validate`]), which the command line runs before any work.
+//! The command line's flags map one to one onto these fields (`roaguard certify --help`),
+//! and `RoaOptions::default()` is what `roaguard certify MODEL` runs. The `Auto` choices are
+//! resolved here, from the problem's size ([`LevelSearch::resolve`],
+//! [`DegreeSeed::resolve`]). Reports record the options they were made with (serde).
 
 use crate::error::{check_range, Error};
 use crate::sos::SolverSettings;
+use serde::{Deserialize, Serialize};
+use std::str::FromStr;
 
 /// Knobs of the ROA algorithms, with documented defaults.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct RoaOptions {
     /// Lyapunov degrees run in sequence, each warm-started from the previous best V
     /// (default `[2, 4]`).
@@ -29,18 +36,17 @@ pub struct RoaOptions {
     pub v_step_backoff: f64,
     /// Relative tolerance of the gamma and beta bisections (default 2e-3).
     pub bisect_rel_tol: f64,
-    /// When a degree starts from a lower-degree V, `degree_step_seed * (z'z)^(d/2)` is added
-    /// to it (default 1e-4).
-    pub degree_step_seed: f64,
-    /// How that top-degree term is formed (default [`DegreeSeed::Norm`]).
+    /// The top-degree term added to a lower-degree V when the next degree starts from it
+    /// (`--degree-seed`, default [`DegreeSeed::Auto`]).
     pub degree_seed: DegreeSeed,
     /// Extra degree of the gamma-step multiplier s2 for V of degree > 2 (see
     /// [`steps::s2_basis`]). `None` (default): 2 for models with at most
     /// [`steps::S2_EXTRA_MAX_STATES`] states, else 0
     /// (the Gram blocks grow too fast with more states).
     pub s2_extra_degree: Option<u32>,
-    /// How the gamma and beta steps search their levels inside the iteration (default
-    /// [`LevelSearch::Linear`]; the first certificate of each degree always bisects).
+    /// How the gamma and beta steps search their levels inside the iteration
+    /// (`--level-search`, default [`LevelSearch::Auto`]; the first certificate of each
+    /// degree always bisects).
     pub level_search: LevelSearch,
     /// When the iteration uses joint V-s2 steps instead of the V step (default
     /// [`JointStep::OnStall`]).
@@ -68,10 +74,9 @@ impl Default for RoaOptions {
             gram_margin: 0.0,
             v_step_backoff: 0.25,
             bisect_rel_tol: 2e-3,
-            degree_step_seed: 1e-4,
-            degree_seed: DegreeSeed::Norm,
+            degree_seed: DegreeSeed::Auto,
             s2_extra_degree: None,
-            level_search: LevelSearch::Linear,
+            level_search: LevelSearch::Auto,
             joint_step: JointStep::OnStall,
             joint_handover_rel_tol: 0.03,
             v_param_degree: 0,
@@ -80,40 +85,99 @@ impl Default for RoaOptions {
     }
 }
 
-/// The top-degree term added to a lower-degree V when the next degree starts from it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// The top-degree term `c q` added to a lower-degree V when the next degree starts from
+/// it, so that every Gram matrix of the new degree can be strictly positive definite.
+/// Written `norm:C`, `power:C`, `fit:C` or `auto` on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum DegreeSeed {
-    /// `(z'z)^(d/2)`: the same in every direction.
-    Norm,
-    /// `V^(d / deg V)` (for a quadratic V and d = 4, `V^2`): V's own level sets, so that
+    /// `fit:1e-6` where s2 has its minimal degree (more than
+    /// [`super::steps::S2_EXTRA_MAX_STATES`] states, or `s2_extra_degree = Some(0)`),
+    /// `norm:1e-4` elsewhere.
+    Auto,
+    /// `c (z'z)^(d/2)`: the same in every direction.
+    Norm(f64),
+    /// `c V^(d / deg V)` (for a quadratic V and d = 4, `V^2`): V's own level sets, so that
     /// `V + c V^2` certifies the same set as V at the level `gamma + c gamma^2`.
-    Power,
-    /// The form most compatible with the field's top-degree terms and the previous V's
-    /// multiplier ([`steps::top_degree_seed`], one SDP); [`DegreeSeed::Norm`] where that
-    /// does not apply or fails.
-    Fit,
+    Power(f64),
+    /// `c q`, q the form most compatible with the field's top-degree terms and the previous
+    /// V's multiplier ([`super::steps::top_degree_seed`], one SDP); `Norm` where that does
+    /// not apply or fails.
+    Fit(f64),
+}
+
+impl DegreeSeed {
+    /// `Auto` resolved for a problem with `n` states and the given s2 extra degree.
+    pub fn resolve(self, n: usize, s2_extra_degree: Option<u32>) -> DegreeSeed {
+        match self {
+            DegreeSeed::Auto => {
+                let extra = s2_extra_degree.unwrap_or_else(|| super::steps::default_s2_extra(n));
+                if extra == 0 {
+                    DegreeSeed::Fit(1e-6)
+                } else {
+                    DegreeSeed::Norm(1e-4)
+                }
+            }
+            other => other,
+        }
+    }
+
+    /// The coefficient `c` (`Auto`: none until resolved).
+    pub fn coefficient(self) -> Option<f64> {
+        match self {
+            DegreeSeed::Auto => None,
+            DegreeSeed::Norm(c) | DegreeSeed::Power(c) | DegreeSeed::Fit(c) => Some(c),
+        }
+    }
+}
+
+impl FromStr for DegreeSeed {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<DegreeSeed, Error> {
+        let bad = || Error::InvalidOption {
+            option: "--degree-seed (degree_seed)",
+            value: s.to_string(),
+            expected: "auto, or norm:C, power:C or fit:C with C in [0, 1]",
+        };
+        if s == "auto" {
+            return Ok(DegreeSeed::Auto);
+        }
+        let (kind, c) = s.split_once(':').ok_or_else(bad)?;
+        let c: f64 = c.parse().map_err(|_| bad())?;
+        if !(c.is_finite() && (0.0..=1.0).contains(&c)) {
+            return Err(bad());
+        }
+        match kind {
+            "norm" => Ok(DegreeSeed::Norm(c)),
+            "power" => Ok(DegreeSeed::Power(c)),
+            "fit" => Ok(DegreeSeed::Fit(c)),
+            _ => Err(bad()),
+        }
+    }
 }
 
 /// When the V-s iteration replaces its V step by a joint step in V and s2 (see
-/// [`steps::joint_candidate`]), which can move along directions the alternation cannot.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// [`super::steps::joint_candidate`]), which can move along directions the alternation
+/// cannot.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum JointStep {
     /// Never.
     Off,
     /// Once the alternation slows down (`joint_handover_rel_tol`), until the joint steps
-    /// stall or converge; then the alternation again until it stalls. Measured 2026-12-15:
-    /// the F/A-18 quartics reach 2.0232 and 4.5209 (003: 2.006, 4.299; the alternation
-    /// alone stalled at 1.9707 and 3.8233); gtm-long's quartic is unchanged (3.3795 against
-    /// 3.3798), and on the short period the joint steps add under 1 s and change nothing.
+    /// stall or converge; then the alternation again until it stalls.
     OnStall,
-    /// From the first iteration (slower than the alternation far from a stall: from the
-    /// F/A-18 degree-2 fixture, 0.66-0.79 in the first 4 iterations at 60-80 s each).
+    /// From the first iteration (slower than the alternation far from a stall).
     Always,
 }
 
 /// How the gamma and beta steps search their level once a certificate is known.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum LevelSearch {
+    /// [`LevelSearch::Linear`] up to 2 states, [`LevelSearch::Bisection`] above (where the
+    /// linear search stalls early).
+    Auto,
     /// Bisection with a free multiplier (the seeds' way): about 8 SDPs per step.
     Bisection,
     /// One SDP for the largest level with the known multiplier held, then one feasibility
@@ -123,14 +187,12 @@ pub enum LevelSearch {
 }
 
 impl LevelSearch {
-    /// The search the command line uses when none is given: linear up to 2 states (fast,
-    /// and as good there), bisection above (measured to reach higher beta on the 4- and
-    /// 7-state models, where the linear search stalls early).
-    pub fn for_states(n: usize) -> LevelSearch {
-        if n > 2 {
-            LevelSearch::Bisection
-        } else {
-            LevelSearch::Linear
+    /// `Auto` resolved for a problem with `n` states.
+    pub fn resolve(self, n: usize) -> LevelSearch {
+        match self {
+            LevelSearch::Auto if n > 2 => LevelSearch::Bisection,
+            LevelSearch::Auto => LevelSearch::Linear,
+            other => other,
         }
     }
 }
@@ -200,13 +262,15 @@ impl RoaOptions {
             0.25,
             "in [1e-6, 0.25] (a relative tolerance)",
         )?;
-        check_range(
-            "degree_step_seed (the c of --degree-seed)",
-            self.degree_step_seed,
-            0.0,
-            1.0,
-            "in [0, 1]",
-        )?;
+        if let Some(c) = self.degree_seed.coefficient() {
+            check_range(
+                "--degree-seed (degree_seed)",
+                c,
+                0.0,
+                1.0,
+                "a coefficient in [0, 1]",
+            )?;
+        }
         check_range(
             "joint_handover_rel_tol",
             self.joint_handover_rel_tol,

@@ -312,8 +312,8 @@ pub fn gamma_feasible(
     let sides = require_side(prob, &mut prog, v, gamma, degree, opt);
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
-    if std::env::var("ROAGUARD_DEBUG").is_ok() && out.solution().is_none() {
-        eprintln!("gamma {gamma} solve failed: {out:?}");
+    if log::log_enabled!(log::Level::Debug) && out.solution().is_none() {
+        log::debug!("gamma {gamma} solve failed: {out:?}");
     }
     let y = out.solution()?;
     let s2n = multiplier(&prog, g2, y);
@@ -331,8 +331,8 @@ pub fn gamma_feasible(
             }
         })
         .collect();
-    if std::env::var("ROAGUARD_DEBUG").is_ok() {
-        eprintln!("gamma {gamma} check {margin:?}");
+    if log::log_enabled!(log::Level::Debug) {
+        log::debug!("gamma {gamma} check {margin:?}");
     }
     (margin.passes() && side.iter().all(|c| c.margin.passes())).then_some(GammaCert {
         gamma,
@@ -647,13 +647,13 @@ pub fn v_step(
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<VStep> {
-    let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
+    let debug = log::log_enabled!(log::Level::Debug);
     // Phase 1: beta* with plain PSD Gram matrices.
     let VStepProgram { prog, beta, .. } = v_step_program(prob, degree, contain, gc, opt, None);
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
     if debug && out.solution().is_none() {
-        eprintln!("v_step phase 1 failed: {out:?}");
+        log::debug!("v_step phase 1 failed: {out:?}");
     }
     let b_star = out.solution().map(|y| y[beta]);
     // Phase 2: beta fixed part of the way back towards the previous (strictly feasible)
@@ -677,7 +677,9 @@ pub fn v_step(
                     .map(|t| (b, t))
                     .or(nearest_failure);
                 if debug {
-                    eprintln!("v_step at beta {b} failed (beta* {b_star:?}, previous {beta_prev})");
+                    log::debug!(
+                        "v_step at beta {b} failed (beta* {b_star:?}, previous {beta_prev})"
+                    );
                 }
             }
         }
@@ -694,7 +696,7 @@ pub fn v_step(
             return Some(better);
         }
         if debug {
-            eprintln!("v_step at the chord target {bc} failed too");
+            log::debug!("v_step at the chord target {bc} failed too");
         }
     }
     Some(vs)
@@ -781,8 +783,8 @@ pub fn joint_candidate(
     prog.minimize(AffExpr::var(beta, -1.0));
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
-    if std::env::var("ROAGUARD_DEBUG").is_ok() && out.solution().is_none() {
-        eprintln!("joint step failed: {out:?}");
+    if log::log_enabled!(log::Level::Debug) && out.solution().is_none() {
+        log::debug!("joint step failed: {out:?}");
     }
     let y = out.solution()?;
     let b = y[beta];
@@ -831,7 +833,7 @@ fn v_step_at(
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> (Option<VStep>, Option<f64>) {
-    let debug = std::env::var("ROAGUARD_DEBUG").is_ok();
+    let debug = log::log_enabled!(log::Level::Debug);
     let s2 = &gc.s2;
     let VStepProgram {
         prog,
@@ -844,7 +846,7 @@ fn v_step_at(
     let (out, _, secs) = prog.solve(&opt.solver);
     stats.record(&out, secs, max_gram(&prog));
     if debug && out.solution().is_none() {
-        eprintln!("v_step phase 2 failed: {out:?}");
+        log::debug!("v_step phase 2 failed: {out:?}");
     }
     let Some(y) = out.solution() else {
         return (None, None);
@@ -886,7 +888,7 @@ fn v_step_at(
         && m3.iter().all(|m| m.passes())
         && m4.iter().all(|m| m.passes());
     if debug {
-        eprintln!(
+        log::debug!(
             "v_step at beta {b}: t {} checks {m1:?} {m2:?} {m3:?}",
             t_solved.unwrap_or(0.0)
         );

@@ -155,7 +155,7 @@ pub fn solve(prog: &SosProgram, settings: &SolverSettings) -> SolveOutcome {
     };
     let log = reader.join().unwrap_or_default();
     if settings.verbose {
-        eprintln!("{log}");
+        log::info!("{log}");
     }
     let code = match status {
         Ok(st) => st.code().unwrap_or(-1),

@@ -22,7 +22,8 @@ use std::sync::{Once, OnceLock};
 use std::time::Instant;
 
 /// Which SDP solver runs a program.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Backend {
     /// Clarabel (linked in): exact KKT factorisation, cost cubic in the Gram blocks' `svec`
     /// length.
@@ -50,8 +51,8 @@ impl Backend {
                 let found = *CSDP_FOUND.get_or_init(|| {
                     let found = super::csdp::available();
                     if !found {
-                        eprintln!(
-                            "note: the `{}` program was not found (Debian package coinor-csdp), \
+                        log::warn!(
+                            "the `{}` program was not found (Debian package coinor-csdp), \
                              so SDPs with Gram blocks of {AUTO_CSDP_GRAM} or more go to Clarabel, \
                              which is 20-70x slower on them",
                             super::csdp::CSDP_PROGRAM
@@ -71,7 +72,8 @@ impl Backend {
 }
 
 /// Solver settings.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct SolverSettings {
     /// Which solver runs the programs (default [`Backend::Auto`]).
     pub backend: Backend,
@@ -192,7 +194,7 @@ impl SosProgram {
         let k = DUMPED.fetch_add(1, Ordering::Relaxed);
         let path = std::path::Path::new(&dir).join(format!("sdp-{k:04}.dat-s"));
         if let Err(e) = std::fs::write(&path, self.to_sdpa().0) {
-            eprintln!("warning: cannot write {}: {e}", path.display());
+            log::warn!("cannot write {}: {e}", path.display());
         }
     }
 
@@ -261,7 +263,7 @@ impl SosProgram {
             _ => self.solve_clarabel(rows, &cones, settings),
         };
         let elapsed = start.elapsed().as_secs_f64();
-        if std::env::var("ROAGUARD_DEBUG").is_ok() {
+        if log::log_enabled!(log::Level::Debug) {
             let status = match &outcome {
                 SolveOutcome::Solved {
                     objective,
@@ -271,7 +273,7 @@ impl SosProgram {
                 SolveOutcome::Failed(m) => format!("failed: {m}"),
                 SolveOutcome::SolverPanic(m) => format!("panicked: {m}"),
             };
-            eprintln!("sdp ({backend:?}): solve {elapsed:.3}s size {size:?} {status}");
+            log::debug!("sdp ({backend:?}): solve {elapsed:.3}s size {size:?} {status}");
         }
         (outcome, size, elapsed)
     }

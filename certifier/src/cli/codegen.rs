@@ -1,0 +1,28 @@
+//! `roaguard codegen`.
+
+use roaguard_certifier::certificate::write_atomic;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(clap::Args)]
+pub struct CodegenArgs {
+    /// Certificate file.
+    file: PathBuf,
+    /// Rust file to write (default: standard output).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn cmd_codegen(a: CodegenArgs) -> Result<ExitCode, String> {
+    let bytes = std::fs::read(&a.file).map_err(|e| format!("{}: {e}", a.file.display()))?;
+    let code = roaguard_monitor_codegen::rust_source(&bytes)
+        .map_err(|e| format!("{}: {e}", a.file.display()))?;
+    match &a.out {
+        Some(p) => {
+            write_atomic(p, code.as_bytes()).map_err(|e| format!("{}: {e}", p.display()))?;
+            log::info!("wrote {} (V and p of {})", p.display(), a.file.display());
+        }
+        None => print!("{code}"),
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,164 @@
+//! Flags shared by several subcommands, parsed into typed values before any work starts,
+//! and the one place where they become the library's [`RoaOptions`]
+//! ([`SolveFlags::options`]).
+
+use roaguard_certifier::error::Error;
+use roaguard_certifier::roa::{DegreeSeed, JointStep, LevelSearch, RoaOptions};
+use roaguard_certifier::shape::ShapeSpec;
+use roaguard_certifier::sos::{Backend, SolverSettings};
+
+/// `--level-search`.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum LevelSearchArg {
+    /// Linear up to 2 states, bisection above.
+    Auto,
+    /// 2 SDPs per step: the largest level with the known multiplier, then a fresh one.
+    Linear,
+    /// About 8 SDPs per step, the seeds' way.
+    Bisection,
+}
+
+/// `--joint-step`.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum JointStepArg {
+    /// Never.
+    Off,
+    /// Once the alternation slows down, until the joint steps converge.
+    OnStall,
+    /// From the first iteration.
+    Always,
+}
+
+/// `--sdp-solver`.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum SolverArg {
+    /// CSDP for programs with a Gram block of 40 or more when it is installed, else Clarabel.
+    Auto,
+    /// Clarabel (linked in).
+    Clarabel,
+    /// The `csdp` program (Debian package coinor-csdp).
+    Csdp,
+}
+
+/// `--union`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum UnionArg {
+    /// 002 Table 1's shapes (the GTM short period only).
+    #[value(name = "002")]
+    Paper002,
+    /// Shapes on rays through the shape's principal directions and diagonals.
+    Auto,
+}
+
+/// The knobs of the V-s iteration, shared by `certify`, `sweep` and `bench`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct SolveFlags {
+    /// Highest Lyapunov degree; degrees 2, 4, ..., D are run, each warm-started from the
+    /// previous best V.
+    #[arg(long, default_value_t = 4)]
+    pub degree: u32,
+    /// V-s iterations per degree at most (default 30; `bench` 100).
+    #[arg(long)]
+    pub max_iter: Option<usize>,
+    /// Level search in the gamma and beta steps.
+    #[arg(long, value_enum, default_value_t = LevelSearchArg::Auto)]
+    pub level_search: LevelSearchArg,
+    /// V step: fix beta at beta* - b (beta* - beta_prev) before maximising the Gram margin.
+    #[arg(long, default_value_t = RoaOptions::default().v_step_backoff)]
+    pub v_step_backoff: f64,
+    /// Replace the V step by a joint step in V and s2 (the bilinear term linearised, a
+    /// trust region on s2, every point certified from scratch).
+    #[arg(long, value_enum, default_value_t = JointStepArg::OnStall)]
+    pub joint_step: JointStepArg,
+    /// Relative tolerance of the gamma and beta bisections.
+    #[arg(long, default_value_t = RoaOptions::default().bisect_rel_tol)]
+    pub bisect_tol: f64,
+    /// Extra degree of the gamma-step multiplier s2 for V of degree > 2 (default: 2 for
+    /// models with at most 4 states, else 0; larger means bigger SDPs).
+    #[arg(long)]
+    pub s2_extra: Option<u32>,
+    /// Interior-point iteration limit of each SDP solve (a solve that reaches it is a
+    /// failed step).
+    #[arg(long, default_value_t = SolverSettings::default().max_iter)]
+    pub solver_max_iter: u32,
+    /// Feasibility and gap tolerance of each SDP solve.
+    #[arg(long, default_value_t = SolverSettings::default().tolerance)]
+    pub solver_tol: f64,
+    /// SDP solver.
+    #[arg(long, value_enum, default_value_t = SolverArg::Auto)]
+    pub sdp_solver: SolverArg,
+    /// When a degree starts from the previous degree's V, add `c (z'z)^(d/2)` (`norm:c`),
+    /// `c V^(d/deg V)` (`power:c`) or `c q` (`fit:c`, q fitted to the field's top-degree
+    /// terms; one extra SDP). `auto`: `fit:1e-6` where s2 has its minimal degree (more than
+    /// 4 states, or `--s2-extra 0`), `norm:1e-4` otherwise.
+    #[arg(long, default_value = "auto")]
+    pub degree_seed: DegreeSeed,
+}
+
+/// The degrees 2, 4, ..., `d`.
+pub fn degrees_up_to(d: u32) -> Result<Vec<u32>, Error> {
+    if !(2..=roaguard_certifier::roa::options::MAX_V_DEGREE).contains(&d) || d % 2 == 1 {
+        return Err(Error::InvalidOption {
+            option: "--degree",
+            value: d.to_string(),
+            expected: "an even number from 2 to 8",
+        });
+    }
+    Ok((1..=d / 2).map(|k| 2 * k).collect())
+}
+
+impl SolveFlags {
+    /// The library's options for these flags, validated; `max_iter` when `--max-iter` is
+    /// not given.
+    pub fn options_with(&self, max_iter: usize) -> Result<RoaOptions, Error> {
+        let backend = match self.sdp_solver {
+            SolverArg::Auto => Backend::Auto,
+            SolverArg::Clarabel => Backend::Clarabel,
+            SolverArg::Csdp => Backend::Csdp,
+        };
+        if backend == Backend::Csdp && !roaguard_certifier::sos::csdp::available() {
+            return Err(Error::Other(format!(
+                "--sdp-solver csdp: the `{}` program was not found on PATH (install the Debian \
+                 package coinor-csdp, or use --sdp-solver clarabel)",
+                roaguard_certifier::sos::csdp::CSDP_PROGRAM
+            )));
+        }
+        let opt = RoaOptions {
+            degrees: degrees_up_to(self.degree)?,
+            max_iterations: self.max_iter.unwrap_or(max_iter),
+            level_search: match self.level_search {
+                LevelSearchArg::Auto => LevelSearch::Auto,
+                LevelSearchArg::Linear => LevelSearch::Linear,
+                LevelSearchArg::Bisection => LevelSearch::Bisection,
+            },
+            v_step_backoff: self.v_step_backoff,
+            joint_step: match self.joint_step {
+                JointStepArg::Off => JointStep::Off,
+                JointStepArg::OnStall => JointStep::OnStall,
+                JointStepArg::Always => JointStep::Always,
+            },
+            bisect_rel_tol: self.bisect_tol,
+            s2_extra_degree: self.s2_extra,
+            degree_seed: self.degree_seed,
+            solver: SolverSettings {
+                backend,
+                max_iter: self.solver_max_iter,
+                tolerance: self.solver_tol,
+                ..SolverSettings::default()
+            },
+            ..RoaOptions::default()
+        };
+        opt.validate()?;
+        Ok(opt)
+    }
+
+    /// [`SolveFlags::options_with`] the library's default iteration limit.
+    pub fn options(&self) -> Result<RoaOptions, Error> {
+        self.options_with(RoaOptions::default().max_iterations)
+    }
+}
+
+/// `--shape` as given (a name, `diag:`, `radii:`, `matrix:` or `file:`).
+pub fn parse_shape(s: &str) -> Result<ShapeSpec, String> {
+    s.parse()
+}

@@ -1,0 +1,166 @@
+//! `roaguard sweep`.
+
+use super::common::resolve_shape;
+use super::flags::SolveFlags;
+use clap::Args;
+use roaguard_certifier::certificate::{read_certificate, write_atomic};
+use roaguard_certifier::job::{write_set, Job, Start};
+use roaguard_certifier::plot::plot_sweep;
+use roaguard_certifier::shape::ShapeSpec;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Args)]
+pub struct SweepArgs {
+    /// A built-in model that takes a trim speed as NAME@SPEED (gtm-sp-cubic, gtm-sp-linear,
+    /// gtm-long, gtm-long-cubic, gtm-design, rcam-long).
+    model: String,
+    /// Trim speeds in the model's speed unit: `a:b:step` or `v1,v2,...`.
+    #[arg(long)]
+    speeds: String,
+    /// Shape, as for `certify` (a name, diag:, radii:, matrix: or file:).
+    #[arg(long)]
+    #[arg(value_parser = super::flags::parse_shape)]
+    shape: Option<ShapeSpec>,
+    #[command(flatten)]
+    solve: SolveFlags,
+    /// Run only shard K of N (1-based), e.g. for Slurm or Kubernetes array jobs.
+    #[arg(long)]
+    shard: Option<String>,
+    /// Only assemble the set file and plot from certificates already in --out-dir.
+    #[arg(long)]
+    assemble: bool,
+    /// Output folder (certificates, reports, the set file and the plot).
+    #[arg(long)]
+    out_dir: PathBuf,
+}
+
+pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
+    use rayon::prelude::*;
+    use roaguard_certifier::sweep::{
+        bands, parse_shard, parse_speeds, point_file, point_model, shard_indices,
+    };
+    let speeds = parse_speeds(&a.speeds)?;
+    let opt = a.solve.options()?;
+    let degrees = opt.degrees.clone();
+    for v in &speeds {
+        if roaguard_models::builtin(&point_model(&a.model, *v)).is_none() {
+            return Err(format!(
+                "'{}' at trim speed {v}: not a built-in model that takes a trim speed (NAME@SPEED), or no level trim there",
+                a.model
+            ));
+        }
+    }
+    std::fs::create_dir_all(&a.out_dir)
+        .map_err(|e| format!("{}: cannot create: {e}", a.out_dir.display()))?;
+    if !a.assemble {
+        let shard = a
+            .shard
+            .as_deref()
+            .map(parse_shard)
+            .transpose()?
+            .unwrap_or((0, 1));
+        let mine = shard_indices(speeds.len(), shard);
+        log::info!(
+            "sweep {}: {} of {} trim speeds in this shard, degrees {:?}",
+            a.model,
+            mine.len(),
+            speeds.len(),
+            degrees
+        );
+        let results: Vec<Result<String, String>> = mine
+            .par_iter()
+            .map(|&i| {
+                let v = speeds[i];
+                let model = roaguard_models::builtin(&point_model(&a.model, v))
+                    .ok_or_else(|| format!("no model at {v}"))?;
+                let (shape_name, shape) = resolve_shape(&model, a.shape.as_ref())?;
+                let job = Job {
+                    model,
+                    shape_name,
+                    shape,
+                    options: opt.clone(),
+                    start: Start::Fresh,
+                    checkpoint: None,
+                };
+                let mut run = job.run(|_| {})?;
+                let path = point_file(&a.out_dir, &a.model, v, "cert");
+                let line = match run.write_certificate(&path)? {
+                    Some(_) => format!(
+                        "  {v}: beta = {:.5}, gamma = {:.5} -> {}",
+                        run.report.beta,
+                        run.report.gamma,
+                        path.display()
+                    ),
+                    None => format!("  {v}: NOT CERTIFIED (no result passed the post-solve check)"),
+                };
+                let rep = &run.report;
+                let json = serde_json::to_string_pretty(rep).map_err(|e| e.to_string())?;
+                let jp = point_file(&a.out_dir, &a.model, v, "json");
+                write_atomic(&jp, json.as_bytes()).map_err(|e| format!("{}: {e}", jp.display()))?;
+                log::info!("{line}");
+                Ok(line)
+            })
+            .collect();
+        for r in &results {
+            if let Err(e) = r {
+                return Err(e.clone());
+            }
+        }
+    }
+    // Assemble when every point's certificate is there (from this run or other shards).
+    let files: Vec<PathBuf> = speeds
+        .iter()
+        .map(|v| point_file(&a.out_dir, &a.model, *v, "cert"))
+        .collect();
+    let missing: Vec<&PathBuf> = files.iter().filter(|f| !f.exists()).collect();
+    if !missing.is_empty() {
+        log::info!(
+            "{} of {} certificates missing (other shards, or points that did not certify): {}; rerun with --assemble when they are there",
+            missing.len(),
+            files.len(),
+            missing.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+        );
+        return Ok(ExitCode::from(if a.shard.is_some() { 0 } else { 1 }));
+    }
+    let certs: Vec<Vec<u8>> = files
+        .iter()
+        .map(|f| std::fs::read(f).map_err(|e| format!("{}: {e}", f.display())))
+        .collect::<Result<_, _>>()?;
+    let set_path = a.out_dir.join(format!("{}.set", a.model));
+    let len = write_set(&set_path, &bands(&speeds), &certs)?;
+    let mut points = Vec::new();
+    for (v, f) in speeds.iter().zip(&files) {
+        let c = read_certificate(f)?;
+        points.push((*v, c.beta));
+    }
+    let unit = roaguard_models::builtin(&point_model(&a.model, speeds[0]))
+        .and_then(|m| {
+            let speed = |n: &str| n == "V" || n == "U";
+            m.states
+                .iter()
+                .find(|s| speed(&s.name))
+                .map(|s| s.unit.clone())
+                .or_else(|| {
+                    m.held_inputs
+                        .iter()
+                        .find(|h| speed(&h.name))
+                        .map(|h| h.unit.clone())
+                })
+        })
+        .unwrap_or_default();
+    let plot_path = a.out_dir.join(format!("{}-sweep.svg", a.model));
+    plot_sweep(
+        &plot_path,
+        &format!("{}: certified beta against trim speed", a.model),
+        &format!("trim speed ({unit})"),
+        &points,
+    )?;
+    println!(
+        "set written: {} ({} certificates, {len} bytes); plot: {}",
+        set_path.display(),
+        certs.len(),
+        plot_path.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,219 @@
+//! `roaguard verify`, `inspect` and `upgrade`.
+
+use super::common::load;
+use clap::Args;
+use roaguard_certifier::certificate::{
+    certificate_v, is_v1, read_certificate_file, upgrade_v1, write_atomic, write_certificate,
+};
+use roaguard_certifier::verify::verify;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Args)]
+pub struct VerifyArgs {
+    /// Certificate file.
+    file: PathBuf,
+    /// Built-in model name or model file (default: the built-in model the certificate names).
+    #[arg(long)]
+    model: Option<String>,
+    /// JSON report to write.
+    #[arg(long)]
+    report: Option<PathBuf>,
+}
+
+pub fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
+    let (cert, digest) = read_certificate_file(&a.file)?;
+    let spec = a
+        .model
+        .clone()
+        .unwrap_or_else(|| cert.model_name.to_string());
+    let model = load(&spec).map_err(|e| {
+        if a.model.is_none() {
+            format!(
+                "{e} (the certificate names model '{spec}'; pass --model FILE for a model file)"
+            )
+        } else {
+            e
+        }
+    })?;
+    let r = verify(&cert, &model)?;
+    println!(
+        "{}: model {} (fingerprint {:016x} {})",
+        a.file.display(),
+        r.model,
+        model.fingerprint(),
+        if r.fingerprint_matches {
+            "matches"
+        } else {
+            "DOES NOT MATCH"
+        }
+    );
+    for why in &r.binding {
+        println!("  not bound to the model: {why}");
+    }
+    for c in &r.conditions {
+        if c.verified {
+            println!(
+                "  {:<18} proved: Gram {} x {}, lambda_min >= {:.3e} (||E||_F = {:.1e}){}",
+                c.name,
+                c.basis_size,
+                c.basis_size,
+                c.min_eig_lower,
+                c.residual_frobenius,
+                if c.name == "positivity" {
+                    ""
+                } else {
+                    ", multiplier SOS"
+                }
+            );
+        } else {
+            println!(
+                "  {:<18} NOT PROVED: {}",
+                c.name,
+                c.failure.as_deref().unwrap_or("unknown")
+            );
+        }
+    }
+    println!(
+        "  {} (gamma = {}, beta = {}) in {:.2} s",
+        if r.verified {
+            "VERIFIED"
+        } else {
+            "NOT VERIFIED"
+        },
+        r.gamma,
+        r.beta,
+        r.wall_s
+    );
+    if r.verified {
+        println!(
+            "  certificate digest {digest:016x}: flight software pins this file with \
+             Monitor::load_pinned / roaguard_monitor_load_pinned (fingerprint {:016x})",
+            model.fingerprint()
+        );
+    }
+    if let Some(path) = &a.report {
+        let text = serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?;
+        write_atomic(path, text.as_bytes())
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    }
+    Ok(if r.verified {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+#[derive(Args)]
+pub struct UpgradeArgs {
+    /// Version 1 certificate file.
+    file: PathBuf,
+    /// Model name or model file (default: the name recorded in the certificate).
+    #[arg(long)]
+    model: Option<String>,
+    /// Where to write the converted certificate (default: replace FILE).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn cmd_upgrade(a: UpgradeArgs) -> Result<ExitCode, String> {
+    let bytes =
+        std::fs::read(&a.file).map_err(|e| format!("{}: cannot read: {e}", a.file.display()))?;
+    if !is_v1(&bytes) {
+        return Err(format!(
+            "{}: not a format version 1 certificate (nothing to upgrade)",
+            a.file.display()
+        ));
+    }
+    // The model name sits where it does in every version: right after the header.
+    let named = bytes
+        .get(roaguard_shared::HEADER_LEN..)
+        .and_then(|p| postcard::take_from_bytes::<heapless::String<32>>(p).ok())
+        .map(|(name, _)| name.to_string());
+    let spec = a.model.clone().or(named).ok_or_else(|| {
+        format!(
+            "{}: cannot read the model name; pass --model",
+            a.file.display()
+        )
+    })?;
+    let model = load(&spec)?;
+    let cert = upgrade_v1(&bytes, &model).map_err(|e| format!("{}: {e}", a.file.display()))?;
+    log::info!(
+        "upgrade: proving {} again against model '{}'",
+        a.file.display(),
+        model.name
+    );
+    let r = verify(&cert, &model)?;
+    if !r.verified {
+        for c in r.conditions.iter().filter(|c| !c.verified) {
+            log::info!(
+                "  {}: {}",
+                c.name,
+                c.failure.as_deref().unwrap_or("not proved")
+            );
+        }
+        println!("{}: NOT VERIFIED, nothing written", a.file.display());
+        return Ok(ExitCode::from(1));
+    }
+    let out = a.out.as_deref().unwrap_or(&a.file);
+    let n = write_certificate(out, &cert)
+        .map_err(|e| format!("cannot write {}: {e}", out.display()))?;
+    println!(
+        "{}: format version {} ({n} bytes), model fingerprint {:016x}, VERIFIED in {:.2} s",
+        out.display(),
+        roaguard_shared::FORMAT_VERSION,
+        cert.model_fingerprint(),
+        r.wall_s
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn cmd_inspect(file: &Path) -> Result<ExitCode, String> {
+    let (c, digest) = read_certificate_file(file)?;
+    println!(
+        "certificate {} ({}, digest {digest:016x})",
+        file.display(),
+        c.certifier_version
+    );
+    println!(
+        "  model {} fingerprint {:016x} (field digest {:016x})",
+        c.model_name,
+        c.model_fingerprint(),
+        c.field_digest
+    );
+    let states: Vec<String> = c
+        .state_names
+        .iter()
+        .zip(&c.state_units)
+        .zip(&c.trim)
+        .map(|((n, u), t)| format!("{n} [{u}] trim {t:.6}"))
+        .collect();
+    println!("  states: {}", states.join(", "));
+    println!(
+        "  V: degree {}..{}, {} terms; gamma = {:.6}",
+        c.v_degree_lo,
+        c.v_degree_hi,
+        c.v_coeffs.len(),
+        c.gamma
+    );
+    println!(
+        "  beta = {:.6} (level of x'Nx, x = deviation from trim)",
+        c.beta
+    );
+    for (name, m) in [
+        ("positivity", c.margin_positivity),
+        ("gamma", c.margin_gamma),
+        ("beta", c.margin_beta),
+    ] {
+        println!(
+            "  {name}: min eig {:.3e}, max residual {:.3e}, basis {}, passes {}",
+            m.min_eig,
+            m.max_residual,
+            m.basis_size,
+            m.passes()
+        );
+    }
+    let v = certificate_v(&c);
+    println!("  V(0) = {}", v.eval(&vec![0.0; c.dim()]));
+    Ok(ExitCode::SUCCESS)
+}
