@@ -103,16 +103,24 @@ pub fn write_certificate(path: &Path, c: &Certificate) -> std::io::Result<usize>
     Ok(bytes.len())
 }
 
-/// Writes `bytes` to `path` through a temporary file in the same folder.
+/// Writes `bytes` to `path` atomically: into a temporary file with a unique name in the same
+/// folder, synced to disk, then renamed over `path`. A reader sees the old file or the new
+/// one, never a half-written one, and two files written at once never share a temporary.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    if let Some(dir) = path.parent() {
-        if !dir.as_os_str().is_empty() {
-            std::fs::create_dir_all(dir)?;
-        }
-    }
-    let tmp = path.with_extension("tmp-roaguard");
-    std::fs::write(&tmp, bytes)?;
-    std::fs::rename(&tmp, path)
+    use std::io::Write;
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    std::fs::create_dir_all(dir)?;
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".roaguard-")
+        .suffix(".tmp")
+        .tempfile_in(dir)?;
+    tmp.write_all(bytes)?;
+    tmp.as_file().sync_all()?;
+    tmp.persist(path).map_err(|e| e.error)?;
+    Ok(())
 }
 
 /// Reads and validates a certificate file.
@@ -291,4 +299,30 @@ pub fn upgrade_v1(bytes: &[u8], model: &PolyModel) -> Result<Certificate, String
         ));
     }
     Ok(c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two files written at once in one folder (`x.cert`, `x.json`, which used to share the
+    /// temporary `x.tmp-roaguard`) both end up whole, and nothing temporary is left.
+    #[test]
+    fn concurrent_atomic_writes_do_not_share_a_temporary() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("x.cert"), dir.path().join("x.json"));
+        std::thread::scope(|s| {
+            for (path, byte) in [(&a, 1u8), (&b, 2u8)] {
+                s.spawn(move || {
+                    for k in 0..200 {
+                        write_atomic(path, &vec![byte; 1000 + k]).unwrap();
+                    }
+                });
+            }
+        });
+        assert_eq!(std::fs::read(&a).unwrap(), vec![1u8; 1199]);
+        assert_eq!(std::fs::read(&b).unwrap(), vec![2u8; 1199]);
+        let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+        assert_eq!(left.len(), 2);
+    }
 }

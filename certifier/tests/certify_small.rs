@@ -5,7 +5,7 @@
 use roaguard_certifier::certificate::{
     build_certificate, certificate_v, read_certificate, write_certificate,
 };
-use roaguard_certifier::roa::{certify, steps, Problem, RoaOptions};
+use roaguard_certifier::roa::{certify, steps, vstep, Problem, RoaOptions};
 use roaguard_models::sim::{simulate, Outcome, PolyField, SimOptions};
 
 /// The GTM short-period model with shape N1, and its problem.
@@ -212,14 +212,14 @@ fn degree_two_v_step_raises_beta() {
     let start = r.best.as_ref().expect("linear start certified");
     let prob = &start.problem;
     let shape = prob.shape_poly();
-    let contain = [steps::Containment {
+    let contain = [vstep::Containment {
         p: &shape,
         s1: &start.beta.s1,
         scale: 1.0,
     }];
     let mut st = steps::StepStats::default();
     let opt = RoaOptions::default();
-    let vs = steps::v_step(
+    let vs = vstep::v_step(
         prob,
         2,
         &contain,
@@ -353,13 +353,13 @@ fn joint_steps_certify_and_start_from_a_feasible_point() {
     // The current point (V, s2 unchanged) is feasible for the linearised program, so its
     // beta is at least the current one.
     let shape = joint.problem.shape_poly();
-    let contain = [steps::Containment {
+    let contain = [vstep::Containment {
         p: &shape,
         s1: &joint.beta.s1,
         scale: 1.0,
     }];
     let mut st = steps::StepStats::default();
-    let (_, b_lin) = steps::joint_candidate(
+    let (_, b_lin) = vstep::joint_candidate(
         &joint.problem,
         4,
         &joint.v,

@@ -15,8 +15,10 @@
 //! certificate reports), and every SOS condition is checked after the solve as for the
 //! single-shape iteration.
 
-use super::steps::{self, BetaCert, Containment, StepStats};
-use super::{certify_v, maximize_level, Certified, Problem, RoaOptions, UpSteps};
+use super::level::{self, certify_v, maximize_level, UpSteps};
+use super::steps::{self, BetaCert, StepStats};
+use super::vstep::{self, Containment};
+use super::{Certified, Problem, RoaOptions};
 use roaguard_models::{linear, Poly, PolyModel};
 
 /// A shape function `p(x) = (x - c)' N (x - c)` in model coordinates (deviation from trim,
@@ -137,7 +139,7 @@ fn beta_of(
         gamma,
         false,
         opt.bisect_rel_tol,
-        steps::LEVEL_UP_STEP,
+        level::LEVEL_UP_STEP,
     )
     .map(|(_, c)| c)
 }
@@ -170,7 +172,7 @@ pub fn union_rounds(
                 1.0,
                 false,
                 opt.bisect_rel_tol,
-                steps::LEVEL_UP_STEP,
+                level::LEVEL_UP_STEP,
             ) else {
                 break;
             };
@@ -195,7 +197,7 @@ pub fn union_rounds(
             for (b, c) in betas.iter_mut().zip(&certs) {
                 *b = c.as_ref().map_or(0.0, |c| c.beta);
             }
-            let Some(vs) = steps::v_step(prob, degree, &contain, &gc, 1.0, opt, &mut st) else {
+            let Some(vs) = vstep::v_step(prob, degree, &contain, &gc, 1.0, opt, &mut st) else {
                 break;
             };
             iterations += 1;

@@ -1,0 +1,675 @@
+//! The V-s iteration: beta_LIN, then each degree in turn, warm-started from the previous
+//! degree's V, alternating V steps (or joint V-s2 steps) with gamma and beta steps until beta
+//! stops growing.
+
+use super::level::{certify_v, UpSteps};
+use super::options::{DegreeSeed, JointStep, RoaOptions};
+use super::problem::Problem;
+use super::result::{Certified, IterationRecord, RoaResult};
+use super::steps::{self, BetaCert, GammaCert, StepStats};
+use super::vstep;
+use roaguard_models::{linear, Poly};
+use std::time::Instant;
+
+/// Runs beta_LIN and then the V-s iteration for each degree of `opt.degrees`, warm-starting
+/// each degree from the previous best V. `progress` is called after every iteration, with
+/// the new best result when that iteration improved it (for checkpoints).
+pub fn certify(
+    prob: &Problem,
+    opt: &RoaOptions,
+    mut progress: impl FnMut(&IterationRecord, Option<&Certified>),
+) -> RoaResult {
+    let start = Instant::now();
+    let n = prob.n;
+    let mut total = StepStats::default();
+    let mut history = Vec::new();
+    // V_LIN from the Lyapunov equation in model coordinates, rewritten in z.
+    let a_x = {
+        // A_x = T^-1 A_z T
+        let a_z = prob.linearization();
+        let mut tmp = vec![0.0; n * n];
+        let mut a = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                tmp[i * n + j] = (0..n).map(|k| a_z[i * n + k] * prob.t[k * n + j]).sum();
+            }
+        }
+        for i in 0..n {
+            for j in 0..n {
+                a[i * n + j] = (0..n).map(|k| prob.t_inv[i * n + k] * tmp[k * n + j]).sum();
+            }
+        }
+        a
+    };
+    let eye: Vec<f64> = (0..n * n)
+        .map(|k| if k % (n + 1) == 0 { 1.0 } else { 0.0 })
+        .collect();
+    let (mut beta_lin, mut gamma_lin) = (None, None);
+    let mut v0: Option<(Poly, f64)> = None;
+    let quad = |p: &[f64]| prob.quadratic(p);
+    // beta_LIN as the papers define it: A'P + PA = -I in model coordinates. The iteration
+    // then starts from the better of that V and the same construction in the scaled
+    // coordinates (better conditioned when the states have very different units).
+    // A robust problem adds a V that decreases along the linearisation for every parameter.
+    let candidates = [
+        linear::lyapunov(&a_x, &eye, n).map(|p| prob.to_scaled(&quad(&p))),
+        linear::lyapunov(&prob.linearization(), &eye, n).map(|p| quad(&p)),
+        (prob.n_params > 0)
+            .then(|| steps::robust_quadratic(prob, opt, &mut total))
+            .flatten(),
+    ];
+    for (k, cand) in candidates.into_iter().enumerate() {
+        let Some(vz) = cand else { continue };
+        // Unit largest coefficient, so the level search starts near the right scale.
+        let vz = vz.scale(1.0 / vz.max_abs_coeff().max(f64::MIN_POSITIVE));
+        let mut st = StepStats::default();
+        if let Some((gc, bc, tg, tb)) = certify_v(
+            prob,
+            2,
+            &vz,
+            None,
+            None,
+            None,
+            UpSteps::DEFAULT,
+            opt,
+            &mut st,
+        ) {
+            if k == 0 {
+                gamma_lin = Some(gc.gamma);
+                beta_lin = Some(bc.beta);
+            }
+            let rec = IterationRecord {
+                degree: 2,
+                iteration: 0,
+                gamma: gc.gamma,
+                beta: bc.beta,
+                best_beta: bc.beta.max(v0.as_ref().map_or(0.0, |v| v.1)),
+                t_gamma_s: tg,
+                t_beta_s: tb,
+                t_v_s: 0.0,
+                joint: false,
+                solves: st.solves,
+                max_gram: st.max_gram,
+            };
+            progress(&rec, None);
+            history.push(rec);
+            if v0.as_ref().is_none_or(|v| v.1 < bc.beta) {
+                v0 = Some((vz.scale(1.0 / gc.gamma), bc.beta));
+            }
+        }
+        accumulate(&mut total, &st);
+    }
+    let v0 = v0.map(|v| v.0);
+    let best = match v0 {
+        Some(v_start) => {
+            // No level hint for the first degree: on a globally stable field the hinted
+            // search's gentler upward steps stop at a level where the beta step then
+            // failed (toy-1d-rational without its side constraint, measured); the blind
+            // search's x4 steps do not. The first quadratic certificate is cheap anyway.
+            iterate_degrees(
+                prob,
+                v_start,
+                None,
+                opt,
+                &mut progress,
+                &mut history,
+                &mut total,
+            )
+        }
+        None => None,
+    };
+    RoaResult {
+        best,
+        beta_lin,
+        gamma_lin,
+        history,
+        solves: total.solves,
+        panics: total.panics,
+        wall_s: start.elapsed().as_secs_f64(),
+    }
+}
+
+/// The V-s iteration for each degree of `opt.degrees`, starting from `v_start` (in the
+/// coordinates of `prob`) and warm-starting each degree from the previous best V.
+/// Continues the V-s iteration from `v_start` (in `prob`'s coordinates, for example the V of
+/// a certificate with `prob` built from its transform): each degree of `opt.degrees` in turn,
+/// as [`certify`] does after its linear start. `beta_lin` is not computed. `gamma_hint` is a
+/// level of `v_start` known to certify (a resumed certificate's gamma), where the first
+/// gamma search starts (see [`certify_v`]).
+pub fn certify_from(
+    prob: &Problem,
+    v_start: &Poly,
+    gamma_hint: Option<f64>,
+    opt: &RoaOptions,
+    mut progress: impl FnMut(&IterationRecord, Option<&Certified>),
+) -> RoaResult {
+    let start = Instant::now();
+    let mut total = StepStats::default();
+    let mut history = Vec::new();
+    let best = iterate_degrees(
+        prob,
+        v_start.clone(),
+        gamma_hint,
+        opt,
+        &mut progress,
+        &mut history,
+        &mut total,
+    );
+    RoaResult {
+        best,
+        beta_lin: None,
+        gamma_lin: None,
+        history,
+        solves: total.solves,
+        panics: total.panics,
+        wall_s: start.elapsed().as_secs_f64(),
+    }
+}
+
+/// `gamma_hint`: a level of `v_start` known to certify, if any (see [`certify_v`]).
+fn iterate_degrees(
+    prob: &Problem,
+    mut v_start: Poly,
+    mut gamma_hint: Option<f64>,
+    opt: &RoaOptions,
+    progress: &mut impl FnMut(&IterationRecord, Option<&Certified>),
+    history: &mut Vec<IterationRecord>,
+    total: &mut StepStats,
+) -> Option<Certified> {
+    let mut best: Option<Certified> = None;
+    // Work in coordinates where the certified ellipsoid has size ~1 (conditioning).
+    let mut cur_prob = prob.clone();
+    let first_beta = history.iter().map(|h| h.beta).fold(0.0, f64::max);
+    if first_beta > 0.0 && !(0.25..=4.0).contains(&first_beta) {
+        v_start = cur_prob.rescale_v(&v_start, first_beta);
+        cur_prob = cur_prob.rescaled(first_beta);
+    }
+    for &degree in &opt.degrees {
+        let mut st = StepStats::default();
+        let prob = &cur_prob.clone();
+        // Start from the previous degree's V plus a small positive top-degree term, so that
+        // every Gram matrix of this degree can be strictly positive definite; certify it at
+        // this degree's multiplier degrees.
+        if v_start.degree() < degree {
+            let round = || prob.norm_squared(1.0).pow(degree / 2);
+            let (top, c) = match opt.degree_seed.resolve(prob.n, opt.s2_extra_degree) {
+                DegreeSeed::Power(c) => (v_start.pow(degree / v_start.degree().max(1)), c),
+                DegreeSeed::Fit(c) => (
+                    fitted_seed(prob, &v_start, gamma_hint, degree, opt, &mut st)
+                        .unwrap_or_else(round),
+                    c,
+                ),
+                DegreeSeed::Norm(c) => (round(), c),
+                // `resolve` never returns Auto.
+                DegreeSeed::Auto => (round(), 1e-4),
+            };
+            v_start = &v_start + &top.scale(c);
+        }
+        let Some((gc0, bc0, _, _)) = certify_v(
+            prob,
+            degree,
+            &v_start,
+            None,
+            None,
+            gamma_hint,
+            UpSteps::DEFAULT,
+            opt,
+            &mut st,
+        ) else {
+            accumulate(total, &st);
+            break;
+        };
+        let Some(pos0) = steps::positivity(prob, &v_start, opt, &mut st) else {
+            accumulate(total, &st);
+            break;
+        };
+        let mut cur = Certified {
+            problem: prob.clone(),
+            degree,
+            v: v_start.clone(),
+            gamma: gc0,
+            beta: bc0,
+            positivity: pos0,
+        };
+        normalize(prob, &mut cur, opt, &mut st);
+        consider(&mut best, &cur);
+        let mut recent: Vec<f64> = vec![cur.beta_model()];
+        let mut up = UpSteps::DEFAULT;
+        let mut joint = opt.joint_step == JointStep::Always;
+        // OnStall: the joint steps run once per degree, between two stretches of the
+        // alternation (the second one picks up what the joint steps leave).
+        let mut joint_done = false;
+        let mut radius = JOINT_RADIUS_START;
+        for it in 1..=opt.max_iterations {
+            let prob = &cur.problem.clone();
+            let mut ist = StepStats::default();
+            let shape = prob.shape_poly();
+            let contain = [vstep::Containment {
+                p: &shape,
+                s1: &cur.beta.s1,
+                scale: 1.0,
+            }];
+            let step = if joint {
+                joint_iteration(prob, degree, &cur, &contain, &mut radius, opt, &mut ist)
+            } else {
+                alternation_iteration(prob, degree, &cur, &contain, up, opt, &mut ist)
+            };
+            let Some(IterationStep {
+                next,
+                t_gamma_s: tg,
+                t_beta_s: tb,
+                t_v_s: tv,
+                up: next_up,
+            }) = step
+            else {
+                if joint && opt.joint_step == JointStep::OnStall {
+                    log::info!("degree {degree}: joint steps converged; back to the alternation");
+                    (joint, joint_done) = (false, true);
+                    recent = vec![cur.beta_model()];
+                    accumulate(&mut st, &ist);
+                    continue;
+                }
+                accumulate(&mut st, &ist);
+                break;
+            };
+            up = next_up;
+            cur = next;
+            normalize(prob, &mut cur, opt, &mut ist);
+            let improved = consider(&mut best, &cur);
+            let rec = IterationRecord {
+                degree,
+                iteration: it,
+                gamma: cur.gamma.gamma,
+                beta: cur.beta_model(),
+                best_beta: best.as_ref().map_or(0.0, |b| b.beta_model()),
+                t_gamma_s: tg,
+                t_beta_s: tb,
+                t_v_s: tv,
+                joint,
+                solves: ist.solves,
+                max_gram: ist.max_gram,
+            };
+            progress(&rec, best.as_ref().filter(|_| improved));
+            history.push(rec);
+            accumulate(&mut st, &ist);
+            recent.push(cur.beta_model());
+            if recent.len() > opt.stall_window {
+                let old = recent[recent.len() - 1 - opt.stall_window];
+                let on_stall = opt.joint_step == JointStep::OnStall;
+                let handover = on_stall
+                    && !joint
+                    && !joint_done
+                    && cur.beta_model() < old * (1.0 + opt.joint_handover_rel_tol);
+                let stalled = cur.beta_model() < old * (1.0 + opt.stall_rel_tol);
+                if handover {
+                    log::info!(
+                        "degree {degree}: the alternation slowed down; joint V-s2 steps from here"
+                    );
+                    joint = true;
+                    recent = vec![cur.beta_model()];
+                } else if stalled && joint && on_stall {
+                    log::info!("degree {degree}: joint steps stalled; back to the alternation");
+                    (joint, joint_done) = (false, true);
+                    recent = vec![cur.beta_model()];
+                } else if stalled {
+                    break;
+                }
+            }
+            if !(0.25..=4.0).contains(&cur.beta.beta) {
+                if let Some(moved) = rescale_epoch(&cur, opt, &mut st) {
+                    cur = moved;
+                    cur_prob = cur.problem.clone();
+                }
+            }
+        }
+        accumulate(total, &st);
+        if let Some(b) = &best {
+            v_start = b.v.clone();
+            gamma_hint = Some(b.gamma.gamma);
+            cur_prob = b.problem.clone();
+        }
+    }
+    best
+}
+
+/// One iteration's result: the new certified V and the times of its steps.
+struct IterationStep {
+    next: Certified,
+    t_gamma_s: f64,
+    t_beta_s: f64,
+    t_v_s: f64,
+    /// The first upward steps of the next iteration's level searches.
+    up: UpSteps,
+}
+
+/// One iteration of the seeds' alternation: the V step with `cur`'s multipliers, then the
+/// gamma and beta steps for the new V, searching upward from the levels the V step proved.
+fn alternation_iteration(
+    prob: &Problem,
+    degree: u32,
+    cur: &Certified,
+    contain: &[vstep::Containment<'_>],
+    up: UpSteps,
+    opt: &RoaOptions,
+    ist: &mut StepStats,
+) -> Option<IterationStep> {
+    let t0 = Instant::now();
+    let vs = vstep::v_step(prob, degree, contain, &cur.gamma, cur.beta.beta, opt, ist)?;
+    let tv = t0.elapsed().as_secs_f64();
+    // The V step proves (gamma, s2) and (beta, s1) still work for the new V: they are the
+    // lower ends of the next searches.
+    let known_g = GammaCert {
+        gamma: vs.gamma,
+        s2: cur.gamma.s2.clone(),
+        margin: vs.gamma_margin,
+        side: cur
+            .gamma
+            .side
+            .iter()
+            .zip(&vs.side_margins)
+            .map(|(c, m)| steps::SideCert {
+                s: c.s.clone(),
+                margin: *m,
+            })
+            .collect(),
+    };
+    let known_b = BetaCert {
+        beta: vs.beta,
+        gamma: vs.gamma,
+        s1: cur.beta.s1.clone(),
+        margin: vs.beta_margins[0],
+    };
+    let (g2, b2, tg, tb) = certify_v(
+        prob,
+        degree,
+        &vs.v,
+        Some(known_g),
+        Some(known_b),
+        None,
+        up,
+        opt,
+        ist,
+    )?;
+    let up = UpSteps::from_growth(
+        g2.gamma / vs.gamma - 1.0,
+        b2.beta / vs.beta - 1.0,
+        opt.bisect_rel_tol,
+    );
+    Some(IterationStep {
+        next: Certified {
+            problem: prob.clone(),
+            degree,
+            v: vs.v,
+            gamma: g2,
+            beta: b2,
+            positivity: vs.positivity,
+        },
+        t_gamma_s: tg,
+        t_beta_s: tb,
+        t_v_s: tv,
+        up,
+    })
+}
+
+/// The trust radius the first joint step starts with (see [`steps::joint_candidate`]).
+const JOINT_RADIUS_START: f64 = 0.25;
+
+/// How many joint candidates an iteration tries (each failure shrinks the trust radius).
+const JOINT_TRIES: usize = 3;
+
+/// The fractions of a joint candidate's move that [`joint_iteration`] tries, in order.
+const JOINT_LINE_SEARCH: [f64; 3] = [1.0, 0.5, 0.25];
+
+/// One joint iteration: a candidate V from [`steps::joint_candidate`] (V and s2 together,
+/// linearised), then a line search from `cur`'s V towards it ([`joint_line_search`]).
+/// When no point of the line passes, the trust radius is cut to a quarter and the
+/// candidate is solved again, [`JOINT_TRIES`] times in all. `None` when every try failed,
+/// or at once when the candidate's linearised beta is within the level search's tolerance
+/// of the current one (a smaller trust region cannot do better: the joint steps have
+/// converged).
+fn joint_iteration(
+    prob: &Problem,
+    degree: u32,
+    cur: &Certified,
+    contain: &[vstep::Containment<'_>],
+    radius: &mut f64,
+    opt: &RoaOptions,
+    ist: &mut StepStats,
+) -> Option<IterationStep> {
+    let debug = log::log_enabled!(log::Level::Debug);
+    for _ in 0..JOINT_TRIES {
+        let t0 = Instant::now();
+        let candidate =
+            vstep::joint_candidate(prob, degree, &cur.v, contain, &cur.gamma, *radius, opt, ist);
+        let t_v_s = t0.elapsed().as_secs_f64();
+        let Some((v1, b_lin)) = candidate else {
+            *radius *= 0.25;
+            continue;
+        };
+        if debug {
+            log::debug!(
+                "joint candidate: linearised beta {b_lin} (from {}), radius {radius}",
+                cur.beta.beta
+            );
+        }
+        if b_lin < cur.beta.beta * (1.0 + opt.bisect_rel_tol) {
+            return None;
+        }
+        if let Some(mut step) = joint_line_search(prob, degree, cur, &v1, radius, opt, ist) {
+            step.t_v_s = t_v_s;
+            return Some(step);
+        }
+        *radius *= 0.25;
+    }
+    None
+}
+
+/// The line search of [`joint_iteration`]: the points `V + alpha (v1 - V)` for each alpha
+/// of [`JOINT_LINE_SEARCH`], each certified from scratch by the gamma and beta steps and
+/// the positivity check (a point that fails at `cur`'s level is rejected after that one
+/// SDP). Returns the first point that certifies a larger beta than `cur`, and adapts the
+/// trust radius: doubled (at most 1) when the whole move passes, else shrunk to the
+/// fraction that passed. The step's `t_v_s` is left at 0 for the caller, which timed the
+/// candidate.
+fn joint_line_search(
+    prob: &Problem,
+    degree: u32,
+    cur: &Certified,
+    v1: &Poly,
+    radius: &mut f64,
+    opt: &RoaOptions,
+    ist: &mut StepStats,
+) -> Option<IterationStep> {
+    let debug = log::log_enabled!(log::Level::Debug);
+    let (mut tg, mut tb) = (0.0, 0.0);
+    for alpha in JOINT_LINE_SEARCH {
+        let v = &cur.v + &(v1 - &cur.v).scale(alpha);
+        // A point that loses the current level is where the linearisation broke down: one
+        // SDP says so, and the search only steps up from the level when it holds.
+        let t_level = Instant::now();
+        let at_level = steps::gamma_feasible(prob, degree, &v, cur.gamma.gamma, opt, ist);
+        tg += t_level.elapsed().as_secs_f64();
+        let Some(at_level) = at_level else {
+            if debug {
+                log::debug!("joint step at {alpha}: the level {} fails", cur.gamma.gamma);
+            }
+            continue;
+        };
+        let certified = certify_v(
+            prob,
+            degree,
+            &v,
+            Some(at_level),
+            None,
+            None,
+            UpSteps::DEFAULT,
+            opt,
+            ist,
+        );
+        let Some((gc, bc, g_s, b_s)) = certified else {
+            continue;
+        };
+        tg += g_s;
+        tb += b_s;
+        let Some(positivity) = steps::positivity(prob, &v, opt, ist) else {
+            continue;
+        };
+        let next = Certified {
+            problem: prob.clone(),
+            degree,
+            v,
+            gamma: gc,
+            beta: bc,
+            positivity,
+        };
+        if debug {
+            log::debug!(
+                "joint step at {alpha}: beta {} (from {})",
+                next.beta.beta,
+                cur.beta.beta
+            );
+        }
+        if next.beta_model() > cur.beta_model() {
+            *radius = if alpha == 1.0 {
+                (2.0 * *radius).min(1.0)
+            } else {
+                *radius * alpha
+            };
+            return Some(IterationStep {
+                next,
+                t_gamma_s: tg,
+                t_beta_s: tb,
+                t_v_s: 0.0,
+                up: UpSteps::DEFAULT,
+            });
+        }
+    }
+    None
+}
+
+/// [`DegreeSeed::Fit`]: re-solves the gamma step of `v_prev` (its own degree) at
+/// `gamma_prev` for its multiplier, and fits the top-degree form to it. `None` (with a
+/// message) when either step fails or does not apply.
+fn fitted_seed(
+    prob: &Problem,
+    v_prev: &Poly,
+    gamma_prev: Option<f64>,
+    degree: u32,
+    opt: &RoaOptions,
+    st: &mut StepStats,
+) -> Option<Poly> {
+    let fitted = gamma_prev
+        .and_then(|g| steps::gamma_feasible(prob, v_prev.degree(), v_prev, g, opt, st))
+        .and_then(|gc| steps::top_degree_seed(prob, degree, &gc.s2, opt, st));
+    match &fitted {
+        Some((_, kappa)) => {
+            log::info!("degree {degree} seed: fitted top-degree form, kappa {kappa:.3e}")
+        }
+        None => log::info!(
+            "degree {degree} seed: no fitted top-degree form here; using (z'z)^{}",
+            degree / 2
+        ),
+    }
+    fitted.map(|(q, _)| q)
+}
+
+/// Keeps `cur` if it certifies a larger beta than `best`; returns whether it did.
+fn consider(best: &mut Option<Certified>, cur: &Certified) -> bool {
+    let better = best
+        .as_ref()
+        .is_none_or(|b| b.beta_model() < cur.beta_model());
+    if better {
+        *best = Some(cur.clone());
+    }
+    better
+}
+
+/// Moves `cur` to coordinates in which its beta is 1, re-certifying everything there
+/// (`None` if that fails, and the caller keeps the old coordinates).
+fn rescale_epoch(cur: &Certified, opt: &RoaOptions, st: &mut StepStats) -> Option<Certified> {
+    let k = cur.beta.beta;
+    let prob = cur.problem.rescaled(k);
+    let v = cur.problem.rescale_v(&cur.v, k);
+    let debug = log::log_enabled!(log::Level::Debug);
+    let hint = Some(cur.gamma.gamma);
+    let Some((gc, bc, _, _)) = certify_v(
+        &prob,
+        cur.degree,
+        &v,
+        None,
+        None,
+        hint,
+        UpSteps::DEFAULT,
+        opt,
+        st,
+    ) else {
+        if debug {
+            log::debug!("rescale by {k}: re-certification failed");
+        }
+        return None;
+    };
+    let pos = steps::positivity(&prob, &v, opt, st)?;
+    if debug {
+        log::debug!(
+            "rescale by {k}: gamma {} beta_w {} beta {}",
+            gc.gamma,
+            bc.beta,
+            bc.beta * prob.scale
+        );
+    }
+    Some(Certified {
+        problem: prob,
+        degree: cur.degree,
+        v,
+        gamma: gc,
+        beta: bc,
+        positivity: pos,
+    })
+}
+
+/// Rescales V to level 1 when gamma has drifted outside [0.5, 2] (for conditioning), and
+/// re-checks every constraint on the rescaled polynomials so that the recorded margins are
+/// those of what is recorded. If a re-check fails, `cur` is left as it was.
+fn normalize(prob: &Problem, cur: &mut Certified, opt: &RoaOptions, st: &mut StepStats) {
+    let g = cur.gamma.gamma;
+    if (0.5..=2.0).contains(&g) {
+        return;
+    }
+    let v = cur.v.scale(1.0 / g);
+    if let Some(c) = certify_at(prob, cur.degree, &v, 1.0, cur.beta.beta, opt, st) {
+        *cur = c;
+    }
+}
+
+/// Certifies a given V at given levels, with fresh multipliers: positivity, the gamma
+/// containment at `gamma` and the beta containment of `p = z'z` at `beta` (in `prob`'s
+/// scaled units), each checked after its solve. `None` if any step fails.
+pub fn certify_at(
+    prob: &Problem,
+    degree: u32,
+    v: &Poly,
+    gamma: f64,
+    beta: f64,
+    opt: &RoaOptions,
+    st: &mut StepStats,
+) -> Option<Certified> {
+    let positivity = steps::positivity(prob, v, opt, st)?;
+    let gc = steps::gamma_feasible(prob, degree, v, gamma, opt, st)?;
+    let shape = prob.shape_poly();
+    let bc = steps::beta_feasible(prob, degree, v, &shape, gamma, beta, opt, st)?;
+    Some(Certified {
+        problem: prob.clone(),
+        degree,
+        v: v.clone(),
+        gamma: gc,
+        beta: bc,
+        positivity,
+    })
+}
+
+fn accumulate(total: &mut StepStats, s: &StepStats) {
+    total.solves += s.solves;
+    total.solver_s += s.solver_s;
+    total.panics += s.panics;
+    total.max_gram = total.max_gram.max(s.max_gram);
+}

@@ -1,0 +1,330 @@
+//! The level searches of the gamma and beta steps for a fixed V: bisection
+//! ([`maximize_level`]) or the linear step from a known certificate, and [`certify_v`],
+//! which runs the gamma step and then the beta step.
+
+use super::options::{LevelSearch, RoaOptions};
+use super::problem::Problem;
+use super::steps::{self, BetaCert, GammaCert, StepStats};
+use roaguard_models::Poly;
+use std::time::Instant;
+
+/// level with the known multiplier, `feasible` certifies a level with a fresh multiplier.
+fn linear_step<T>(
+    known_level: f64,
+    known: T,
+    max_fixed: Option<f64>,
+    backoff: f64,
+    mut feasible: impl FnMut(f64) -> Option<T>,
+) -> (f64, T) {
+    if let Some(top) = max_fixed.filter(|t| *t > known_level) {
+        let target = top - backoff * (top - known_level);
+        if let Some(c) = feasible(target) {
+            return (target, c);
+        }
+    }
+    match feasible(known_level) {
+        Some(c) => (known_level, c),
+        None => (known_level, known),
+    }
+}
+
+/// First upward steps (relative) of the gamma and beta searches from known levels
+/// ([`steps::maximize_level`]). The iteration sets them from the growth of the previous
+/// iteration, so that a level that barely moves costs two probes instead of six.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct UpSteps {
+    gamma: f64,
+    beta: f64,
+}
+
+impl UpSteps {
+    /// Without history: [`LEVEL_UP_STEP`] for both.
+    pub(crate) const DEFAULT: UpSteps = UpSteps {
+        gamma: LEVEL_UP_STEP,
+        beta: LEVEL_UP_STEP,
+    };
+
+    /// Twice the relative growth of each level in the last iteration (`new / known - 1`),
+    /// at least twice the bisection tolerance and at most 1.
+    pub(super) fn from_growth(gamma_growth: f64, beta_growth: f64, rel_tol: f64) -> UpSteps {
+        let step = |g: f64| {
+            if g.is_finite() {
+                (2.0 * g).clamp(2.0 * rel_tol, 1.0)
+            } else {
+                LEVEL_UP_STEP
+            }
+        };
+        UpSteps {
+            gamma: step(gamma_growth),
+            beta: step(beta_growth),
+        }
+    }
+}
+
+/// Gamma step then beta step for a fixed V, starting from known certificates when given
+/// (their levels are then lower bounds of the search), else by bisection. `gamma_hint`
+/// (without `known_g`): a level expected to be just below the optimum, for example that of
+/// the lower-degree V a new degree starts from. It is tried first, and when it certifies
+/// the search only steps up from it, which saves half the SDPs of a blind bracket. `up`:
+/// the first upward steps from known levels.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn certify_v(
+    prob: &Problem,
+    degree: u32,
+    v: &Poly,
+    known_g: Option<GammaCert>,
+    known_b: Option<BetaCert>,
+    gamma_hint: Option<f64>,
+    up: UpSteps,
+    opt: &RoaOptions,
+    st: &mut StepStats,
+) -> Option<(GammaCert, BetaCert, f64, f64)> {
+    let t0 = Instant::now();
+    let tol = opt.bisect_rel_tol;
+    let gc = match (known_g, opt.level_search.resolve(prob.n)) {
+        (Some(k), LevelSearch::Linear) => {
+            let top = steps::gamma_max_fixed(prob, v, &k.s2, opt, st);
+            linear_step(k.gamma, k, top, opt.v_step_backoff, |g| {
+                steps::gamma_feasible(prob, degree, v, g, opt, st)
+            })
+            .1
+        }
+        (Some(k), _) => {
+            // Search upward from the known level, whose old multiplier the V step proved
+            // for the new V. Only if nothing higher certifies is the known level re-solved:
+            // the alternation needs *fresh* multipliers for the new V (the old one is then
+            // the fallback).
+            let level = k.gamma;
+            let (found, cert) = maximize_level(
+                |g| steps::gamma_feasible(prob, degree, v, g, opt, st),
+                Some((level, k)),
+                level,
+                false,
+                tol,
+                up.gamma,
+            )?;
+            if found == level {
+                steps::gamma_feasible(prob, degree, v, level, opt, st).unwrap_or(cert)
+            } else {
+                cert
+            }
+        }
+        (None, _) => {
+            let known = gamma_hint
+                .and_then(|h| steps::gamma_feasible(prob, degree, v, h, opt, st).map(|c| (h, c)));
+            let hint_failed = gamma_hint.is_some() && known.is_none();
+            maximize_level(
+                |g| steps::gamma_feasible(prob, degree, v, g, opt, st),
+                known,
+                gamma_hint.unwrap_or(1.0),
+                hint_failed,
+                tol,
+                up.gamma,
+            )?
+            .1
+        }
+    };
+    let tg = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let gamma = gc.gamma;
+    let shape = prob.shape_poly();
+    let feasible_b = |b: f64, st: &mut StepStats| {
+        steps::beta_feasible(prob, degree, v, &shape, gamma, b, opt, st)
+    };
+    let bc = match (known_b, opt.level_search.resolve(prob.n)) {
+        // A known beta certificate is reused only if it was checked at this very gamma, so
+        // that the recorded margins are always those of the recorded polynomials.
+        (Some(k), LevelSearch::Linear) if k.gamma == gamma => {
+            let top = steps::beta_max_fixed(prob, v, &shape, gamma, &k.s1, opt, st);
+            linear_step(k.beta, k, top, opt.v_step_backoff, |b| feasible_b(b, st)).1
+        }
+        (known, _) => {
+            // A beta known at this gamma or a lower one is still a feasible level here
+            // ({V <= gamma_old} lies inside {V <= gamma}); it gets a fresh multiplier and
+            // the search steps up from it. Without one (or if that solve fails) the search
+            // brackets from the known beta, or from gamma, geometrically.
+            let start = known.as_ref().map_or(gamma, |k| k.beta);
+            let (known, start_failed) = match known.filter(|c| c.gamma <= gamma) {
+                Some(c) => match feasible_b(c.beta, st) {
+                    Some(fresh) => (Some((c.beta, fresh)), false),
+                    None if c.gamma == gamma => (Some((c.beta, c)), false),
+                    None => (None, true),
+                },
+                None => (None, false),
+            };
+            maximize_level(
+                |b| feasible_b(b, st),
+                known,
+                start,
+                start_failed,
+                tol,
+                up.beta,
+            )?
+            .1
+        }
+    };
+    Some((gc, bc, tg, t1.elapsed().as_secs_f64()))
+}
+
+/// The first upward step of [`maximize_level`] from a known level (relative) when nothing
+/// better is known.
+pub const LEVEL_UP_STEP: f64 = 0.05;
+
+/// Maximises a level by bisection. `feasible(level)` returns a certificate or `None`.
+/// Starts from a known feasible `(lo, cert)` when given and searches upward from it, first at
+/// `lo (1 + up_step)`, then with steps 4 times larger while those certify. Without one it
+/// starts from `start`, searching geometrically (factors of 4) in both directions; with
+/// `start` already known to fail (`start_failed`, e.g. a hint the caller tried) it searches
+/// only downwards from it, without solving it again, first at `start / (1 + up_step)`.
+/// Stops when the bracket is within `rel_tol` (relative).
+pub fn maximize_level<T>(
+    mut feasible: impl FnMut(f64) -> Option<T>,
+    known: Option<(f64, T)>,
+    start: f64,
+    start_failed: bool,
+    rel_tol: f64,
+    up_step: f64,
+) -> Option<(f64, T)> {
+    let (mut lo, mut best, mut hi) = match known {
+        Some((l, c)) => {
+            let mut hi = l * (1.0 + up_step);
+            let mut lo = l;
+            let mut best = c;
+            // Expand upward while feasible.
+            let mut grow = 0;
+            loop {
+                match feasible(hi) {
+                    Some(c) if grow < 12 => {
+                        lo = hi;
+                        best = c;
+                        hi = lo * (1.0 + up_step * 4f64.powi(grow + 1));
+                        grow += 1;
+                    }
+                    Some(c) => {
+                        return Some((hi, c));
+                    }
+                    None => break,
+                }
+            }
+            (lo, best, hi)
+        }
+        None => {
+            let mut x = start;
+            let first = if start_failed { None } else { feasible(x) };
+            match first {
+                Some(c) => {
+                    let mut lo = x;
+                    let mut best = c;
+                    let mut steps = 0;
+                    loop {
+                        x *= 4.0;
+                        steps += 1;
+                        match feasible(x) {
+                            Some(c) if steps < 20 => {
+                                lo = x;
+                                best = c;
+                            }
+                            Some(c) => return Some((x, c)),
+                            None => break (lo, best, x),
+                        }
+                    }
+                }
+                None => {
+                    // A failed hint is usually a slight overshoot: step down from it as
+                    // the upward search steps up (`up_step`, then 4 times larger). A blind
+                    // start divides by 4 at once.
+                    let mut hi = x;
+                    let mut steps = 0;
+                    loop {
+                        x = if start_failed {
+                            start / (1.0 + up_step * 4f64.powi(steps))
+                        } else {
+                            x / 4.0
+                        };
+                        steps += 1;
+                        if steps > 20 {
+                            return None;
+                        }
+                        if let Some(c) = feasible(x) {
+                            break (x, c, hi);
+                        }
+                        hi = x;
+                    }
+                }
+            }
+        }
+    };
+    while (hi - lo) > rel_tol * lo {
+        let mid = 0.5 * (lo + hi);
+        match feasible(mid) {
+            Some(c) => {
+                lo = mid;
+                best = c;
+            }
+            None => hi = mid,
+        }
+    }
+    Some((lo, best))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::maximize_level;
+
+    /// Runs [`maximize_level`] against "feasible up to 3": returns the level and the probes.
+    fn search(known: Option<f64>, start: f64, start_failed: bool, up: f64) -> (f64, Vec<f64>) {
+        let mut probes = Vec::new();
+        let found = maximize_level(
+            |x| {
+                probes.push(x);
+                (x <= 3.0).then_some(x)
+            },
+            known.map(|k| (k, k)),
+            start,
+            start_failed,
+            1e-3,
+            up,
+        );
+        let (level, cert) = found.expect("a feasible level exists");
+        assert_eq!(level, cert);
+        (level, probes)
+    }
+
+    #[test]
+    fn maximize_level_brackets_and_bisects() {
+        for (known, start, failed) in [
+            (None, 1.0, false),
+            (None, 20.0, true),
+            (Some(2.9), 0.0, false),
+        ] {
+            let (level, probes) = search(known, start, failed, 0.05);
+            assert!(
+                (3.0 * (1.0 - 1e-3)..=3.0).contains(&level),
+                "{level} from {probes:?}"
+            );
+            if failed {
+                assert!(
+                    !probes.contains(&start),
+                    "re-solved the failed start: {probes:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn maximize_level_steps_down_gently_from_a_failed_hint() {
+        // A hint 1% above the optimum: the first probe below it already certifies.
+        let (level, probes) = search(None, 3.03, true, 0.05);
+        assert!(level >= 3.0 * (1.0 - 1e-3), "{level}");
+        assert!((probes[0] - 3.03 / 1.05).abs() < 1e-12, "{probes:?}");
+        assert!(probes.len() <= 7, "{probes:?}");
+    }
+
+    #[test]
+    fn maximize_level_small_up_step_saves_probes_near_the_optimum() {
+        let (_, wide) = search(Some(2.999), 0.0, false, 0.05);
+        let (level, narrow) = search(Some(2.999), 0.0, false, 0.002);
+        assert!(level >= 2.999);
+        assert!(narrow.len() < wide.len(), "{narrow:?} against {wide:?}");
+    }
+}

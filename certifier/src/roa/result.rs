@@ -1,0 +1,87 @@
+//! What a certification returns: the certified result, its history, its statistics.
+
+use super::problem::Problem;
+use super::steps::{BetaCert, GammaCert};
+use roaguard_models::Poly;
+use roaguard_shared::ConstraintMargin;
+use serde::Serialize;
+
+/// One V-s iteration, for the history.
+#[derive(Clone, Debug, Serialize)]
+pub struct IterationRecord {
+    /// Lyapunov degree.
+    pub degree: u32,
+    /// Iteration within the degree (0: the starting V).
+    pub iteration: usize,
+    /// gamma of the (normalised) V.
+    pub gamma: f64,
+    /// Certified beta after this iteration.
+    pub beta: f64,
+    /// Best certified beta so far.
+    pub best_beta: f64,
+    /// Wall time of the gamma step (s).
+    pub t_gamma_s: f64,
+    /// Wall time of the beta step (s).
+    pub t_beta_s: f64,
+    /// Wall time of the V step (s), or of the joint candidate's SDPs.
+    pub t_v_s: f64,
+    /// Whether V came from a joint V-s2 step ([`JointStep`]) instead of the V step.
+    pub joint: bool,
+    /// SDPs solved in this iteration.
+    pub solves: usize,
+    /// Largest Gram block in this iteration.
+    pub max_gram: usize,
+}
+
+/// A certified result in the scaled coordinates of its own [`Problem`].
+#[derive(Clone, Debug)]
+pub struct Certified {
+    /// The coordinates the certificate is written in (`z = T x`, `p = s z'z`).
+    pub problem: Problem,
+    /// Lyapunov degree.
+    pub degree: u32,
+    /// V in `z`.
+    pub v: Poly,
+    /// Certified gamma-step solution.
+    pub gamma: GammaCert,
+    /// Certified beta-step solution.
+    pub beta: BetaCert,
+    /// Check of `V - l1 in SOS`.
+    pub positivity: ConstraintMargin,
+}
+
+impl Certified {
+    /// Whether every SOS condition passed its post-solve check (positivity, gamma and beta
+    /// containment).
+    pub fn passes_checks(&self) -> bool {
+        self.positivity.passes()
+            && self.gamma.margin.passes()
+            && self.gamma.side.iter().all(|c| c.margin.passes())
+            && self.beta.margin.passes()
+    }
+
+    /// Certified level of `p(x) = x'Nx` in model units (`s * beta_z`).
+    pub fn beta_model(&self) -> f64 {
+        self.beta.beta * self.problem.scale
+    }
+}
+
+/// The result of [`certify`].
+#[derive(Clone, Debug)]
+pub struct RoaResult {
+    /// The best certified result (every SOS condition checked), if any.
+    pub best: Option<Certified>,
+    /// beta from the linearisation's Lyapunov function (`A'P + PA = -I` in model
+    /// coordinates), if certified.
+    pub beta_lin: Option<f64>,
+    /// gamma of V_LIN (scaled to a largest coefficient of 1, in the scaled coordinates).
+    pub gamma_lin: Option<f64>,
+    /// Iteration history.
+    pub history: Vec<IterationRecord>,
+    /// SDPs solved in total.
+    pub solves: usize,
+    /// Solver panics contained.
+    pub panics: usize,
+    /// Wall time (s).
+    pub wall_s: f64,
+}
