@@ -117,11 +117,9 @@ pub(super) fn even_ceil(d: i64) -> u32 {
 }
 
 /// Models with at most this many states get `extra = 2` in [`s2_basis`] by default. With 4
-/// states and a quintic field the gamma-step Gram block is then 125 for quartic V (CSDP:
-/// 1-6 s a solve) and 209 for sextic V (10-20 s); with 7 states and a cubic field (the
-/// F/A-18) it would be 329 for quartic V (2-2.5 min), so larger models keep the minimal s2.
-/// Measured from the degree-2 fixtures: gtm-long's quartic reached 3.3775 with it against
-/// 3.1958 without, gtm-design's 1.86+ against a stall at 1.66.
+/// states and a quintic field the gamma-step Gram block is then 125 for quartic V and 209
+/// for sextic V; with 7 states and a cubic field (the F/A-18) it would be 329 for quartic
+/// V, so larger models keep the minimal s2.
 pub const S2_EXTRA_MAX_STATES: usize = 4;
 
 /// The default extra degree of s2 for a model with `n` states (see [`S2_EXTRA_MAX_STATES`]).

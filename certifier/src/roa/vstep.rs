@@ -46,11 +46,8 @@ pub struct VStep {
 /// Whether the V step frees the level gamma: exactly when every beta multiplier s1 is a
 /// constant c (a quadratic V). Then the beta constraint's constant term is `gamma - c beta`,
 /// and with gamma held the V step cannot move beta past `gamma / c`, the old beta: it would
-/// only re-centre V. With a non-constant s1 that bound is gone. Holding gamma there was
-/// measured to do better in the long run: on gtm-long, V of degree 4 with gamma free
-/// reached 2.571 after 10 iterations and 2.902 after 22, and with gamma held 1.698 and
-/// 3.130 after 23 (3.196 after 35). On the F/A-18 baseline quartic stalled at 1.9707, gamma
-/// free for every V gained 0.14% in 5 iterations before stalling again (2026-12-15).
+/// only re-centre V. With a non-constant s1 that bound is gone, and holding gamma does
+/// better over a whole run (the gamma step raises it between V steps).
 fn gamma_free(contain: &[Containment<'_>]) -> bool {
     contain.iter().all(|c| c.s1.degree() == 0)
 }

@@ -5,9 +5,8 @@
 //! Why a second solver: CSDP reduces each Newton step to the Schur complement on the
 //! equality rows (one per monomial), so its cost per iteration grows with the number of
 //! monomials, not with the cube of the Gram blocks' `svec` length as Clarabel's KKT
-//! factorisation does. On the F/A-18 quartic's gamma step (Gram blocks 7 and 119, 1,708
-//! rows) CSDP took 6.5 s and 37 MB where Clarabel took 100-200 s and 2.7 GB (measured here,
-//! 2026-12-15). Whatever solved it, a solution is only used after the post-solve check.
+//! factorisation does. Whatever solved it, a solution is only used after the post-solve
+//! check.
 
 use super::{SolveOutcome, SolverSettings, SosProgram};
 use std::io::Read;

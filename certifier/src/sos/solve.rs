@@ -78,13 +78,12 @@ pub struct SolverSettings {
     /// Which solver runs the programs (default [`Backend::Auto`]).
     pub backend: Backend,
     /// Interior-point iteration limit (default 80). Solves that succeed take 7-50
-    /// iterations on our SDPs; the ones that run to a limit of 200 are failures (numerical
-    /// trouble near infeasibility) and cost 4x as much, so a lower limit loses no result
-    /// (measured on gtm-design: same betas, 30% less time with 60).
+    /// iterations on these SDPs; the ones that run to a much higher limit are failures
+    /// (numerical trouble near infeasibility), so a lower limit loses no result.
     pub max_iter: u32,
     /// Wall-time limit per solve (s).
     pub time_limit: f64,
-    /// Use faer's sparse LDL (5-10x faster than QDLDL on SOS problems, measured).
+    /// Use faer's sparse LDL (several times faster than QDLDL on SOS problems).
     pub faer: bool,
     /// Print Clarabel's log.
     pub verbose: bool,
