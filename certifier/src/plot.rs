@@ -348,15 +348,32 @@ pub fn plot_slice(path: &Path, inp: &SliceInput) -> Result<(), String> {
             .label(what)
             .legend(|(x, y)| TriangleMarker::new((x + 10, y), 5, RED.filled()));
     }
+    finish(&mut chart, &root, SeriesLabelPosition::UpperRight, path)
+}
+
+/// Draws the legend at `pos` and writes the figure to `path`.
+fn finish<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<
+        'a,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    pos: SeriesLabelPosition,
+    path: &Path,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: &dyn std::fmt::Display| format!("{}: cannot draw: {e}", path.display());
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
+        .position(pos)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .draw()
         .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))?;
-    Ok(())
+    root.present().map_err(|e| err(&e))
 }
 
 /// One point of a convergence history: the iteration number counted over all degrees, the
@@ -454,15 +471,7 @@ pub fn plot_history(
             }
         }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))?;
-    Ok(())
+    finish(&mut chart, &root, SeriesLabelPosition::LowerRight, path)
 }
 
 /// Draws the certified beta of a sweep against the scheduling variable (trim speed).

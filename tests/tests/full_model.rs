@@ -38,6 +38,50 @@ struct Run {
 
 /// Runs `f` from the deviation `dx` (padded with zeros to `f`'s dimension) for `seconds` at
 /// 100 Hz, the monitor reading the first `trim.len()` states, until it leaves `bounded`.
+/// `count` deviations from trim that the monitor calls inside, drawn uniformly in the box
+/// `spread * radii / 2` (half-widths), drawing from the generator state `seed`.
+fn inside_upsets(
+    m: &Monitor,
+    trim: &[f64],
+    radii: &[f64],
+    spread: f64,
+    seed: &mut u64,
+    count: usize,
+) -> Vec<Vec<f64>> {
+    let mut out = Vec::new();
+    while out.len() < count {
+        let dx: Vec<f64> = radii
+            .iter()
+            .map(|r| (lcg(seed) - 0.5) * spread * r)
+            .collect();
+        let phys: Vec<f64> = dx.iter().zip(trim).map(|(d, t)| d + t).collect();
+        if m.check(&phys).verdict == Verdict::Inside {
+            out.push(dx);
+        }
+    }
+    out
+}
+
+/// The polynomial model from a certified upset stays bounded and inside the certified set
+/// for 30 s (scenario 1).
+fn assert_invariant(
+    poly: &dyn Dynamics,
+    m: &Monitor,
+    trim: &[f64],
+    dx: &[f64],
+    bounded: fn(&[f64]) -> bool,
+) {
+    let r = run(poly, m, trim, dx, 30.0, bounded);
+    assert!(
+        r.bounded,
+        "polynomial model left the bounds from certified {dx:?}"
+    );
+    assert!(
+        !r.verdicts.contains(&Verdict::Outside),
+        "polynomial model left the certified set from {dx:?}"
+    );
+}
+
 fn run(
     f: &dyn Dynamics,
     m: &Monitor,
@@ -139,27 +183,13 @@ fn polynomial_certificate_against_the_full_model() {
 
     // Upsets the monitor calls inside: random deviations in the D-scaled ball, kept when
     // the verdict at t = 0 is Inside.
+    let mut exact_bounded = 0;
     let mut seed = 5u64;
-    let (mut inside_runs, mut exact_bounded) = (0, 0);
-    while inside_runs < 40 {
-        let dx: Vec<f64> = (0..4)
-            .map(|i| (lcg(&mut seed) - 0.5) * 1.2 * radii[i])
-            .collect();
-        let phys: Vec<f64> = dx.iter().zip(&trim).map(|(d, t)| d + t).collect();
-        if m.check(&phys).verdict != Verdict::Inside {
-            continue;
-        }
-        inside_runs += 1;
+    let upsets = inside_upsets(&m, &trim, &radii, 1.2, &mut seed, 40);
+    let inside_runs = upsets.len();
+    for dx in upsets {
         // The polynomial model: the certified set is invariant (scenario 1 on this model).
-        let r = run(&poly, &m, &trim, &dx, 30.0, gtm_bounded);
-        assert!(
-            r.bounded,
-            "polynomial model left the bounds from certified {dx:?}"
-        );
-        assert!(
-            !r.verdicts.contains(&Verdict::Outside),
-            "polynomial model left the certified set from {dx:?}"
-        );
+        assert_invariant(&poly, &m, &trim, &dx, gtm_bounded);
         // The full model: measured, not required.
         if run(&exact, &m, &trim, &dx, 30.0, gtm_bounded).bounded {
             exact_bounded += 1;
@@ -209,26 +239,12 @@ fn f18_polynomial_certificate_against_the_full_model() {
     };
 
     // Upsets the monitor calls inside, from random deviations in the N-ball.
+    let (mut full_bounded, mut full_converged, mut full_flagged) = (0, 0, 0);
     let mut seed = 11u64;
-    let (mut inside_runs, mut full_bounded, mut full_converged, mut full_flagged) = (0, 0, 0, 0);
-    while inside_runs < 30 {
-        let dx: Vec<f64> = (0..7)
-            .map(|i| (lcg(&mut seed) - 0.5) * 2.0 * radii[i])
-            .collect();
-        let phys: Vec<f64> = dx.iter().zip(&trim).map(|(d, t)| d + t).collect();
-        if m.check(&phys).verdict != Verdict::Inside {
-            continue;
-        }
-        inside_runs += 1;
-        let r = run(&poly, &m, &trim, &dx, 30.0, f18_bounded);
-        assert!(
-            r.bounded,
-            "polynomial model left the bounds from certified {dx:?}"
-        );
-        assert!(
-            !r.verdicts.contains(&Verdict::Outside),
-            "polynomial model left the certified set from {dx:?}"
-        );
+    let upsets = inside_upsets(&m, &trim, &radii, 2.0, &mut seed, 30);
+    let inside_runs = upsets.len();
+    for dx in upsets {
+        assert_invariant(&poly, &m, &trim, &dx, f18_bounded);
         // The full model: measured, not required. A bounded run goes on for another 30 s
         // (60 s from the upset) before its distance to trim is measured.
         let r = run(&full, &m, &trim, &dx, 30.0, f18_bounded);

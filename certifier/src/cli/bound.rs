@@ -1,11 +1,11 @@
 //! `roaguard bound`.
 
 use super::common::{load, resolve_shape};
+use super::flags::ShapeFlag;
 use super::output::Bar;
 use clap::Args;
 use roaguard_certifier::bound::{monte_carlo_bound, BoundOptions};
 use roaguard_certifier::certificate::write_atomic;
-use roaguard_certifier::shape::ShapeSpec;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -13,10 +13,8 @@ use std::process::ExitCode;
 pub struct BoundArgs {
     /// Built-in model name or model file.
     model: String,
-    /// Shape, as for `certify`. Default: the paper's shape.
-    #[arg(long)]
-    #[arg(value_parser = super::flags::parse_shape)]
-    shape: Option<ShapeSpec>,
+    #[command(flatten)]
+    shape: ShapeFlag,
     /// Simulation budget.
     #[arg(long, default_value_t = 10_000)]
     sims: usize,
@@ -36,7 +34,7 @@ pub struct BoundArgs {
 
 pub fn cmd_bound(a: BoundArgs) -> Result<ExitCode, String> {
     let model = load(&a.model)?;
-    let (shape_name, shape) = resolve_shape(&model, a.shape.as_ref())?;
+    let (shape_name, shape) = resolve_shape(&model, a.shape.shape.as_ref())?;
     if let Some(b) = a.beta_start {
         if !(b.is_finite() && b > 0.0) {
             return Err(format!("--beta-start must be positive and finite, got {b}"));

@@ -2,6 +2,7 @@
 //! parameters.
 
 use super::common::{load, print_summary, resolve_shape};
+use super::flags::ShapeFlag;
 use super::flags::{SolveFlags, UnionArg};
 use super::output::{say, Spinner};
 use clap::Args;
@@ -14,7 +15,6 @@ use roaguard_certifier::job::{
 use roaguard_certifier::plot::{default_plane, plot_slice, SliceInput};
 use roaguard_certifier::roa::union::rounds_002;
 use roaguard_certifier::roa::{Problem, RoaOptions};
-use roaguard_certifier::shape::ShapeSpec;
 use roaguard_certifier::verify::verify;
 use roaguard_models::ParametricModel;
 use std::path::PathBuf;
@@ -24,12 +24,8 @@ use std::process::ExitCode;
 pub struct CertifyArgs {
     /// Built-in model name or model file.
     model: String,
-    /// Shape N of p = x'Nx (model units): a shape name of the model, `diag:n1,n2,...`
-    /// (N's diagonal), `radii:r1,r2,...` (N = diag(r)^-2), `matrix:a,b;c,d` (rows) or
-    /// `file:PATH` (one row per line). Default: the model's first shape.
-    #[arg(long)]
-    #[arg(value_parser = super::flags::parse_shape)]
-    shape: Option<ShapeSpec>,
+    #[command(flatten)]
+    shape: ShapeFlag,
     #[command(flatten)]
     solve: SolveFlags,
     /// Certificate file to write. During the run it holds the best result so far (replaced
@@ -104,7 +100,7 @@ pub fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
     if a.inside_box {
         add_box_constraints(&mut model)?;
     }
-    let (mut shape_name, mut shape) = resolve_shape(&model, a.shape.as_ref())?;
+    let (mut shape_name, mut shape) = resolve_shape(&model, a.shape.shape.as_ref())?;
     let start = match &a.start {
         None => None,
         Some(path) => {
@@ -119,7 +115,7 @@ pub fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
                     why.join("; ")
                 ));
             }
-            if a.shape.is_some() && shape != c.shape.as_slice() {
+            if a.shape.shape.is_some() && shape != c.shape.as_slice() {
                 return Err(format!(
                     "--start {}: the certificate's shape differs from --shape {}",
                     path.display(),
@@ -323,7 +319,7 @@ pub fn cmd_certify_robust(a: CertifyArgs, mut pm: ParametricModel) -> Result<Exi
         add_box_constraints(&mut pm.nominal)?;
     }
     let nominal = pm.nominal.clone();
-    let (shape_name, shape) = resolve_shape(&nominal, a.shape.as_ref())?;
+    let (shape_name, shape) = resolve_shape(&nominal, a.shape.shape.as_ref())?;
     let opt = RoaOptions {
         v_param_degree: a.param_degree.unwrap_or(0),
         ..a.solve.options()?

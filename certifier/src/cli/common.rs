@@ -113,3 +113,13 @@ pub fn print_summary(rep: &roaguard_certifier::report::CertifyReport) {
         );
     }
 }
+
+/// A certificate file and the model it is bound to (`model`, or the one the file names).
+pub fn certificate_and_model(
+    file: &Path,
+    model: Option<&str>,
+) -> Result<(roaguard_shared::Certificate, PolyModel), String> {
+    let cert = roaguard_certifier::certificate::read_certificate(file)?;
+    let model = certificate_model(&cert, model)?;
+    Ok((cert, model))
+}

@@ -158,6 +158,16 @@ impl SolveFlags {
     }
 }
 
+/// `--shape`, shared by `certify`, `bound` and `sweep`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ShapeFlag {
+    /// Shape N of p = x'Nx (model units): a shape name of the model, `diag:n1,n2,...`
+    /// (N's diagonal), `radii:r1,r2,...` (N = diag(r)^-2), `matrix:a,b;c,d` (rows) or
+    /// `file:PATH` (one row per line). Default: the model's first shape.
+    #[arg(long, value_parser = parse_shape)]
+    pub shape: Option<ShapeSpec>,
+}
+
 /// `--shape` as given (a name, `diag:`, `radii:`, `matrix:` or `file:`).
 pub fn parse_shape(s: &str) -> Result<ShapeSpec, String> {
     s.parse()

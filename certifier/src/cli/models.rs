@@ -93,19 +93,23 @@ pub fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
         if !m.description.is_empty() {
             println!("    {}", m.description);
         }
-        let states: Vec<String> = m
+        let list = |items: &mut dyn Iterator<Item = (&str, &str, f64)>| {
+            items
+                .map(|(name, unit, trim)| format!("{name} [{unit}] = {trim:.6}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let mut states = m
             .states
             .iter()
-            .map(|s| format!("{} [{}] = {:.6}", s.name, s.unit, s.trim))
-            .collect();
-        println!("    trim: {}", states.join(", "));
+            .map(|s| (s.name.as_str(), s.unit.as_str(), s.trim));
+        println!("    trim: {}", list(&mut states));
         if !m.held_inputs.is_empty() {
-            let h: Vec<String> = m
+            let mut held = m
                 .held_inputs
                 .iter()
-                .map(|h| format!("{} [{}] = {:.6}", h.name, h.unit, h.trim))
-                .collect();
-            println!("    held: {}", h.join(", "));
+                .map(|h| (h.name.as_str(), h.unit.as_str(), h.trim));
+            println!("    held: {}", list(&mut held));
         }
         let ev: Vec<String> = m
             .eigenvalues()

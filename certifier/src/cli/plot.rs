@@ -1,8 +1,8 @@
 //! `roaguard plot` and `coverage`.
 
-use super::common::{certificate_model, parse_plane, read_json};
+use super::common::{certificate_and_model, parse_plane, read_json};
 use clap::Args;
-use roaguard_certifier::certificate::{certificate_v, read_certificate, write_atomic};
+use roaguard_certifier::certificate::{certificate_v, write_atomic};
 use roaguard_certifier::coverage::coverage;
 use roaguard_certifier::plot::{plot_history, plot_slice, HistoryPoint, SliceInput};
 use roaguard_certifier::roa::Problem;
@@ -35,8 +35,7 @@ pub struct PlotArgs {
 }
 
 pub fn cmd_plot(a: PlotArgs) -> Result<ExitCode, String> {
-    let cert = read_certificate(&a.file)?;
-    let model = certificate_model(&cert, a.model.as_deref())?;
+    let (cert, model) = certificate_and_model(&a.file, a.model.as_deref())?;
     let problem = Problem::with_transform(&model, &cert.transform, &cert.shape, 1.0)?;
     let plane = parse_plane(&model, a.plane.as_deref())?;
     // The Monte Carlo bound comes from --bound, or else from a certify report made with
@@ -133,8 +132,7 @@ pub struct CoverageArgs {
 }
 
 pub fn cmd_coverage(a: CoverageArgs) -> Result<ExitCode, String> {
-    let cert = read_certificate(&a.file)?;
-    let model = certificate_model(&cert, a.model.as_deref())?;
+    let (cert, model) = certificate_and_model(&a.file, a.model.as_deref())?;
     let plane = parse_plane(&model, a.plane.as_deref())?;
     let c = coverage(&model, &cert, plane, a.grid)?;
     println!(

@@ -1,12 +1,12 @@
 //! `roaguard sweep`.
 
 use super::common::resolve_shape;
+use super::flags::ShapeFlag;
 use super::flags::SolveFlags;
 use clap::Args;
 use roaguard_certifier::certificate::{read_certificate, write_atomic};
 use roaguard_certifier::job::{write_set, Job, Start};
 use roaguard_certifier::plot::plot_sweep;
-use roaguard_certifier::shape::ShapeSpec;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -18,10 +18,8 @@ pub struct SweepArgs {
     /// Trim speeds in the model's speed unit: `a:b:step` or `v1,v2,...`.
     #[arg(long)]
     speeds: String,
-    /// Shape, as for `certify` (a name, diag:, radii:, matrix: or file:).
-    #[arg(long)]
-    #[arg(value_parser = super::flags::parse_shape)]
-    shape: Option<ShapeSpec>,
+    #[command(flatten)]
+    shape: ShapeFlag,
     #[command(flatten)]
     solve: SolveFlags,
     /// Run only shard K of N (1-based), e.g. for Slurm or Kubernetes array jobs.
@@ -74,7 +72,7 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
                 let v = speeds[i];
                 let model = roaguard_models::builtin(&point_model(&a.model, v))
                     .ok_or_else(|| format!("no model at {v}"))?;
-                let (shape_name, shape) = resolve_shape(&model, a.shape.as_ref())?;
+                let (shape_name, shape) = resolve_shape(&model, a.shape.shape.as_ref())?;
                 let job = Job {
                     model,
                     shape_name,
