@@ -371,15 +371,15 @@ pub fn monte_carlo_bound(
     shape: &[f64],
     opt: &BoundOptions,
     mut progress: impl FnMut(usize, Option<f64>),
-) -> Result<MonteCarloBound, String> {
+) -> Result<MonteCarloBound, Error> {
     opt.validate()?;
     let n = model.dim();
     if shape.len() != n * n {
-        return Err(format!(
+        return Err(Error::Other(format!(
             "shape has {} entries, expected {}",
             shape.len(),
             n * n
-        ));
+        )));
     }
     model.validate()?;
     model.check_exponentially_stable()?;

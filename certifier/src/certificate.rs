@@ -1,5 +1,6 @@
 //! Turning a certified ROA result into the shared certificate file, and back.
 
+use crate::error::Error;
 use crate::roa::Certified;
 use roaguard_models::{Mono, Poly, PolyModel};
 use roaguard_shared::{decode, encode, graded_lex_count, CertError, Certificate, MAX_TERMS};
@@ -35,17 +36,17 @@ pub fn poly_from_dense(n: usize, lo: u32, hi: u32, coeffs: &[f64]) -> Poly {
 }
 
 /// Builds the certificate of `cert` for `model` (checked margins included).
-pub fn build_certificate(model: &PolyModel, cert: &Certified) -> Result<Certificate, String> {
+pub fn build_certificate(model: &PolyModel, cert: &Certified) -> Result<Certificate, Error> {
     let prob = &cert.problem;
     let n = model.dim();
     let lo = cert.v.min_degree();
     let hi = cert.v.degree();
     let coeffs = dense_coefficients(&cert.v, lo, hi);
     if coeffs.len() > MAX_TERMS {
-        return Err(format!(
+        return Err(Error::Other(format!(
             "V has {} terms, the certificate format holds at most {MAX_TERMS}",
             coeffs.len()
-        ));
+        )));
     }
     let (vlo, vhi): (Vec<f64>, Vec<f64>) = match &model.validity {
         Some(b) => b.iter().map(|iv| (iv.lo, iv.hi)).unzip(),
@@ -124,21 +125,21 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 }
 
 /// Reads and validates a certificate file.
-pub fn read_certificate(path: &Path) -> Result<Certificate, String> {
+pub fn read_certificate(path: &Path) -> Result<Certificate, Error> {
     read_certificate_file(path).map(|(c, _)| c)
 }
 
 /// Reads and validates a certificate file; returns it with its [`certificate_digest`].
 ///
 /// [`certificate_digest`]: roaguard_shared::certificate_digest
-pub fn read_certificate_file(path: &Path) -> Result<(Certificate, u64), String> {
+pub fn read_certificate_file(path: &Path) -> Result<(Certificate, u64), Error> {
     let bytes = std::fs::read(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
     if is_v1(&bytes) {
-        return Err(format!(
+        return Err(Error::Other(format!(
             "{}: a format version 1 certificate, whose fingerprint does not cover its own trim and validity box; convert it with `roaguard upgrade {}` (checks it against its model and proves it again)",
             path.display(),
             path.display()
-        ));
+        )));
     }
     let c = decode(&bytes).map_err(|e: CertError| format!("{}: {e}", path.display()))?;
     Ok((c, roaguard_shared::certificate_digest(&bytes)))
@@ -258,23 +259,23 @@ pub fn is_v1(bytes: &[u8]) -> bool {
 /// CRC are checked, the version 1 fingerprint must be `model`'s, and every field copied
 /// from the model (trim, box, names, units) must be the model's. V, the levels and the
 /// shape are carried over unchanged (the caller proves them again with `verify`).
-pub fn upgrade_v1(bytes: &[u8], model: &PolyModel) -> Result<Certificate, String> {
+pub fn upgrade_v1(bytes: &[u8], model: &PolyModel) -> Result<Certificate, Error> {
     if !is_v1(bytes) {
         return Err("not a version 1 certificate file".into());
     }
     let len = u32::from_le_bytes([bytes[6], bytes[7], bytes[8], bytes[9]]) as usize;
     let end = roaguard_shared::HEADER_LEN + len;
     if bytes.len() != end + roaguard_shared::TRAILER_LEN {
-        return Err(format!(
+        return Err(Error::Other(format!(
             "the length field says {len} payload bytes, the file has {}",
             bytes
                 .len()
                 .saturating_sub(roaguard_shared::HEADER_LEN + roaguard_shared::TRAILER_LEN)
-        ));
+        )));
     }
     let stored = u32::from_le_bytes([bytes[end], bytes[end + 1], bytes[end + 2], bytes[end + 3]]);
     if roaguard_shared::crc32(&bytes[..end]) != stored {
-        return Err(CertError::CrcMismatch.to_string());
+        return Err(CertError::CrcMismatch.into());
     }
     // Version 1 has the layout of version 2, with the v1 fingerprint where the field
     // digest is now.
@@ -282,21 +283,21 @@ pub fn upgrade_v1(bytes: &[u8], model: &PolyModel) -> Result<Certificate, String
         .map_err(|_| CertError::Malformed.to_string())?;
     c.validate().map_err(|e| e.to_string())?;
     if c.field_digest != fingerprint_v1(model) {
-        return Err(format!(
+        return Err(Error::Other(format!(
             "the certificate's version 1 fingerprint {:016x} is not model '{}''s {:016x}",
             c.field_digest,
             model.name,
             fingerprint_v1(model)
-        ));
+        )));
     }
     c.field_digest = model.field_digest();
     let why = binding_mismatches(&c, model);
     if !why.is_empty() {
-        return Err(format!(
+        return Err(Error::Other(format!(
             "the certificate is not bound to model '{}': {}",
             model.name,
             why.join("; ")
-        ));
+        )));
     }
     Ok(c)
 }

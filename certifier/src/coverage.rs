@@ -8,6 +8,7 @@
 //! contradict the certificate and is reported (it must never happen).
 
 use crate::certificate::certificate_v;
+use crate::error::Error;
 use rayon::prelude::*;
 use roaguard_models::sim::{simulate, Outcome, PolyField, SimOptions};
 use roaguard_models::PolyModel;
@@ -47,7 +48,7 @@ pub fn coverage(
     cert: &Certificate,
     plane: (usize, usize),
     grid: usize,
-) -> Result<Coverage, String> {
+) -> Result<Coverage, Error> {
     let n = model.dim();
     let bx = model
         .validity

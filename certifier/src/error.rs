@@ -1,7 +1,7 @@
 //! The certifier's error type: what went wrong and the file, field or value at fault.
 
 /// An error of the certifier library. The command line prints it and exits with code 2.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, Clone, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
     /// An option out of its range. `option` names the command-line flag and, in brackets,
@@ -18,9 +18,42 @@ pub enum Error {
     /// The SOS program would be too large to solve in reasonable time and memory.
     #[error("{0}")]
     ProgramTooLarge(String),
+    /// A certificate file that does not decode or validate.
+    #[error("{0}")]
+    Certificate(roaguard_shared::CertError),
+    /// A file that cannot be read or written, with its path.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// What the system said.
+        source: std::sync::Arc<std::io::Error>,
+    },
     /// Anything else, with its message.
     #[error("{0}")]
     Other(String),
+}
+
+impl From<roaguard_shared::CertError> for Error {
+    fn from(e: roaguard_shared::CertError) -> Self {
+        Error::Certificate(e)
+    }
+}
+
+impl From<&str> for Error {
+    fn from(s: &str) -> Self {
+        Error::Other(s.to_string())
+    }
+}
+
+impl Error {
+    /// An I/O error on `path`.
+    pub fn io(path: &std::path::Path, e: std::io::Error) -> Error {
+        Error::Io {
+            path: path.display().to_string(),
+            source: std::sync::Arc::new(e),
+        }
+    }
 }
 
 impl From<String> for Error {

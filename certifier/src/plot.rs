@@ -3,6 +3,7 @@
 //! 2-state models a phase portrait of converging and diverging trajectories (000 Fig 8).
 //! Angles and rates are drawn in degrees and deg/s.
 
+use crate::error::Error;
 use crate::roa::Problem;
 use plotters::prelude::*;
 use roaguard_models::sim::{simulate, PolyField, SimOptions};
@@ -127,7 +128,7 @@ fn distinct(a: f64, b: Option<f64>) -> (String, String) {
 }
 
 /// Draws the slice figure to an SVG file.
-pub fn plot_slice(path: &Path, inp: &SliceInput) -> Result<(), String> {
+pub fn plot_slice(path: &Path, inp: &SliceInput) -> Result<(), Error> {
     let m = inp.model;
     let n = m.dim();
     let (i, j) = inp.plane;
@@ -361,7 +362,7 @@ fn finish<'a, DB: DrawingBackend + 'a>(
     root: &DrawingArea<DB, plotters::coord::Shift>,
     pos: SeriesLabelPosition,
     path: &Path,
-) -> Result<(), String>
+) -> Result<(), Error>
 where
     DB::ErrorType: 'static,
 {
@@ -373,7 +374,7 @@ where
         .border_style(BLACK)
         .draw()
         .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))
+    root.present().map_err(|e| Error::Other(err(&e)))
 }
 
 /// One point of a convergence history: the iteration number counted over all degrees, the
@@ -397,10 +398,13 @@ pub fn plot_history(
     points: &[HistoryPoint],
     beta_upper: Option<f64>,
     beta_paper: Option<f64>,
-) -> Result<(), String> {
+) -> Result<(), Error> {
     let err = |e: &dyn std::fmt::Display| format!("{}: cannot draw: {e}", path.display());
     if points.is_empty() {
-        return Err(format!("{}: no iterations to draw", path.display()));
+        return Err(Error::Other(format!(
+            "{}: no iterations to draw",
+            path.display()
+        )));
     }
     let last = points.iter().map(|p| p.step).max().unwrap_or(1) as f64;
     let top = points
@@ -480,10 +484,13 @@ pub fn plot_sweep(
     title: &str,
     x_label: &str,
     points: &[(f64, f64)],
-) -> Result<(), String> {
+) -> Result<(), Error> {
     let err = |e: &dyn std::fmt::Display| format!("{}: cannot draw: {e}", path.display());
     if points.is_empty() {
-        return Err(format!("{}: no points to draw", path.display()));
+        return Err(Error::Other(format!(
+            "{}: no points to draw",
+            path.display()
+        )));
     }
     let (xmin, xmax) = points
         .iter()

@@ -143,9 +143,13 @@ impl ShapeSpec {
 
 /// `Ok` when the row-major `m` is `n x n`, finite, symmetric (to 1e-12 relative) and
 /// positive definite.
-pub fn check_shape_matrix(m: &[f64], n: usize) -> Result<(), String> {
+pub fn check_shape_matrix(m: &[f64], n: usize) -> Result<(), Error> {
     if m.len() != n * n {
-        return Err(format!("{} entries, expected {}", m.len(), n * n));
+        return Err(Error::Other(format!(
+            "{} entries, expected {}",
+            m.len(),
+            n * n
+        )));
     }
     if m.iter().any(|v| !v.is_finite()) {
         return Err("an entry is not finite".into());
@@ -154,9 +158,9 @@ pub fn check_shape_matrix(m: &[f64], n: usize) -> Result<(), String> {
         for j in 0..i {
             let (a, b) = (m[i * n + j], m[j * n + i]);
             if (a - b).abs() > 1e-12 * a.abs().max(b.abs()).max(1.0) {
-                return Err(format!(
+                return Err(Error::Other(format!(
                     "not symmetric: entry ({i},{j}) is {a}, ({j},{i}) is {b}"
-                ));
+                )));
             }
         }
     }

@@ -10,6 +10,7 @@
 //! (half a step beyond the ends): a scheduling choice, as in any gain-scheduled design, not
 //! part of the proof.
 
+use crate::error::Error;
 use std::path::{Path, PathBuf};
 
 /// Trim speeds from `a:b:step` (inclusive) or a comma-separated list; sorted, distinct.
@@ -41,7 +42,7 @@ pub fn parse_speeds(spec: &str) -> Result<Vec<f64>, String> {
 }
 
 /// `K/N` (1-based) as `(K - 1, N)`.
-pub fn parse_shard(spec: &str) -> Result<(usize, usize), String> {
+pub fn parse_shard(spec: &str) -> Result<(usize, usize), Error> {
     let bad = || format!("--shard '{spec}': expected K/N with 1 <= K <= N");
     let (k, n) = spec.split_once('/').ok_or_else(bad)?;
     let (k, n): (usize, usize) = (
@@ -49,7 +50,7 @@ pub fn parse_shard(spec: &str) -> Result<(usize, usize), String> {
         n.trim().parse().map_err(|_| bad())?,
     );
     if k == 0 || k > n {
-        return Err(bad());
+        return Err(bad().into());
     }
     Ok((k - 1, n))
 }

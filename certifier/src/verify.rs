@@ -19,6 +19,7 @@
 //! `m'(S + dI)m` with `S` the PSD projection of the solver's block and `d > 0`, proved
 //! positive definite the same way.
 
+use crate::error::Error;
 use crate::exact::{gram_qpoly, inverse, positive_definite, rational, to_f64, QPoly, Rational};
 use crate::roa::steps::{s1_basis, s2_basis};
 use crate::roa::{Problem, RoaOptions};
@@ -88,14 +89,14 @@ struct ExactProblem {
     t_inv: Vec<Rational>,
 }
 
-fn exact_problem(cert: &Certificate, model: &PolyModel) -> Result<ExactProblem, String> {
+fn exact_problem(cert: &Certificate, model: &PolyModel) -> Result<ExactProblem, Error> {
     let n = cert.dim();
     if model.dim() != n {
-        return Err(format!(
+        return Err(Error::Other(format!(
             "the certificate has {n} states, model '{}' has {}",
             model.name,
             model.dim()
-        ));
+        )));
     }
     let t: Vec<Rational> = cert.transform.iter().map(|v| rational(*v)).collect();
     let t_inv = inverse(&t, n).ok_or("the certificate's transform T is singular")?;
@@ -267,7 +268,7 @@ fn failed(name: &str, why: &str) -> ConditionCheck {
 }
 
 /// Verifies `cert` against `model` (see the module docs).
-pub fn verify(cert: &Certificate, model: &PolyModel) -> Result<VerifyReport, String> {
+pub fn verify(cert: &Certificate, model: &PolyModel) -> Result<VerifyReport, Error> {
     let start = Instant::now();
     let binding = crate::certificate::binding_mismatches(cert, model);
     let fingerprint_matches = binding.is_empty() && cert.model_fingerprint() == model.fingerprint();

@@ -80,7 +80,7 @@ fn bad_options_are_refused_before_any_simulation() {
     ] {
         let mut calls = 0;
         let e = monte_carlo_bound(&m, &[1.0], &opt, |_, _| calls += 1).unwrap_err();
-        assert!(e.contains("must be"), "{e}");
+        assert!(e.to_string().contains("must be"), "{e}");
         assert_eq!(calls, 0);
     }
 }

@@ -148,7 +148,7 @@ fn non_equilibrium_origin_is_rejected() {
     let mut model = roaguard_models::builtin("toy-2d").unwrap();
     model.f[0] = model.f[0].add_const(1e-3);
     let e = Problem::new(&model, &model.shapes[0].matrix).unwrap_err();
-    assert!(e.contains("not an exact equilibrium"), "{e}");
+    assert!(e.to_string().contains("not an exact equilibrium"), "{e}");
 }
 
 /// The union method (002) on the short period: two rounds of 002 Table 1 from a quartic

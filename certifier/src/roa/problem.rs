@@ -1,5 +1,6 @@
 //! The problem a certification solves: a model's field and a shape in scaled coordinates.
 
+use crate::error::Error;
 use roaguard_models::{linear, ParametricModel, Poly, PolyModel};
 
 /// A model and a shape, in the scaled coordinates `z = T x` with `p = z'z`.
@@ -31,7 +32,7 @@ pub struct Problem {
 
 impl Problem {
     /// Builds the scaled problem for `model` and the row-major shape matrix `shape`.
-    pub fn new(model: &PolyModel, shape: &[f64]) -> Result<Problem, String> {
+    pub fn new(model: &PolyModel, shape: &[f64]) -> Result<Problem, Error> {
         let n = model.dim();
         if let Some((i, c)) = model
             .f
@@ -40,10 +41,10 @@ impl Problem {
             .map(|(i, p)| (i, p.coeff(roaguard_models::Mono::ONE)))
             .find(|(_, c)| *c != 0.0)
         {
-            return Err(format!(
+            return Err(Error::Other(format!(
                 "the origin is not an exact equilibrium: the right-hand side of '{}' has the constant term {c:e}; shift the model to its trim",
                 model.states[i].name
-            ));
+            )));
         }
         model.check_exponentially_stable()?;
         let (t, t_inv) = shape_transform(shape, n)?;
@@ -52,7 +53,7 @@ impl Problem {
 
     /// The robust problem of a parametric model: every condition must hold for all
     /// normalised parameters `u` in `[-1, 1]^m` (see [`roaguard_models::parametric`]).
-    pub fn parametric(model: &ParametricModel, shape: &[f64]) -> Result<Problem, String> {
+    pub fn parametric(model: &ParametricModel, shape: &[f64]) -> Result<Problem, Error> {
         model.validate()?;
         model.nominal.check_exponentially_stable()?;
         let (t, t_inv) = shape_transform(shape, model.dim())?;
@@ -72,16 +73,16 @@ impl Problem {
         t: &[f64],
         shape: &[f64],
         scale: f64,
-    ) -> Result<Problem, String> {
+    ) -> Result<Problem, Error> {
         let n = model.dim();
         if t.len() != n * n || shape.len() != n * n {
-            return Err(format!(
+            return Err(Error::Other(format!(
                 "model '{}' has {n} states, so the transform and the shape need {} entries each; they have {} and {} (is it the certificate's model?)",
                 model.name,
                 n * n,
                 t.len(),
                 shape.len()
-            ));
+            )));
         }
         model.check_exponentially_stable()?;
         let t_inv = linear::inverse(t, n).ok_or("the transform T is singular")?;
@@ -104,14 +105,14 @@ impl Problem {
         t_inv: Vec<f64>,
         shape: &[f64],
         scale: f64,
-    ) -> Result<Problem, String> {
+    ) -> Result<Problem, Error> {
         let n = f_x.len();
         let nv = n + n_params;
         if let Some(p) = f_x.iter().find(|p| p.nvars() != nv) {
-            return Err(format!(
+            return Err(Error::Other(format!(
                 "the field has {} variables, expected {nv}",
                 p.nvars()
-            ));
+            )));
         }
         let mut f_full = f_x.to_vec();
         f_full.extend((0..n_params).map(|_| Poly::zero(nv)));
@@ -243,13 +244,13 @@ fn side_polys(model: &PolyModel) -> Vec<Poly> {
 }
 
 /// `T` (the upper-triangular factor with `T'T = N`) and `T^-1` of a shape matrix.
-fn shape_transform(shape: &[f64], n: usize) -> Result<(Vec<f64>, Vec<f64>), String> {
+fn shape_transform(shape: &[f64], n: usize) -> Result<(Vec<f64>, Vec<f64>), Error> {
     if shape.len() != n * n {
-        return Err(format!(
+        return Err(Error::Other(format!(
             "the shape matrix has {} entries, expected {}",
             shape.len(),
             n * n
-        ));
+        )));
     }
     let t = linear::sqrt_factor(shape, n).ok_or("the shape matrix is not positive definite")?;
     let t_inv = linear::inverse(&t, n).ok_or("the shape matrix is singular")?;
