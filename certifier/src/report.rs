@@ -110,6 +110,8 @@ pub struct CertifyReport {
     pub margins: Option<Margins>,
     /// Iteration history.
     pub history: Vec<IterationRecord>,
+    /// Why each degree stopped.
+    pub stops: Vec<crate::roa::DegreeStop>,
     /// SDPs solved.
     pub sdp_solves: usize,
     /// Solver panics contained (each counted as a failed step).
@@ -246,6 +248,7 @@ pub fn build_report(
         verified,
         margins,
         history: r.history.clone(),
+        stops: r.stops.clone(),
         sdp_solves: r.solves,
         solver_panics: r.panics,
         sdp_max_gram: r.history.iter().map(|h| h.max_gram).max().unwrap_or(0),

@@ -376,3 +376,21 @@ fn joint_steps_certify_and_start_from_a_feasible_point() {
         joint.beta.beta
     );
 }
+
+/// A degree stops when beta has converged, and says so; an iteration limit that cuts a
+/// degree short while beta still grows is reported as such (the command line then prints
+/// the command that goes on).
+#[test]
+fn each_degree_says_why_it_stopped() {
+    use roaguard_certifier::roa::StopReason;
+    let tol = RoaOptions::default().stall_rel_tol;
+    let (_, _, r) = run(vec![2], 3);
+    let s = r.stops[0];
+    assert_eq!((s.degree, s.reason), (2, StopReason::IterationLimit));
+    assert!(s.growth.unwrap() > 0.1 && s.cut_short(tol), "{s:?}");
+    let (_, _, r) = run(vec![2], RoaOptions::default().max_iterations);
+    let s = r.stops[0];
+    assert_eq!(s.reason, StopReason::Converged, "{s:?}");
+    assert!(s.growth.unwrap() < tol && !s.cut_short(tol), "{s:?}");
+    assert!((s.beta - r.best.unwrap().beta_model()).abs() < 1e-12);
+}

@@ -267,6 +267,7 @@ pub fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         log::info!("plot written: {}", path.display());
     }
     print_summary(&rep);
+    print_stops(&rep, &opt, &a);
     if let Some(c) = below_start {
         println!(
             "  result: the starting certificate (degree {}, beta {:.5}), which the run did not improve on",
@@ -492,4 +493,53 @@ fn run_with_progress(job: Job<'_>) -> Result<Run, String> {
     });
     drop(spinner);
     Ok(run?)
+}
+
+/// Why each degree stopped; where the iteration limit cut a degree short while beta still
+/// grew, the command that goes on from the certificate.
+fn print_stops(rep: &roaguard_certifier::report::CertifyReport, opt: &RoaOptions, a: &CertifyArgs) {
+    use roaguard_certifier::roa::StopReason;
+    for s in &rep.stops {
+        let why = match s.reason {
+            StopReason::Converged => "converged".to_string(),
+            StopReason::StepFailed => "no further step certified".to_string(),
+            StopReason::NoFirstCertificate => "no first certificate at this degree".to_string(),
+            StopReason::IterationLimit => format!("iteration limit ({})", opt.max_iterations),
+        };
+        let growth = s.growth.map_or(String::new(), |g| {
+            format!(
+                ", beta grew {:.2}% over the last {} iterations",
+                100.0 * g,
+                opt.stall_window
+            )
+        });
+        println!("  degree {}: {why} at beta {:.5}{growth}", s.degree, s.beta);
+        let last = rep.stops.last().is_some_and(|l| l.degree == s.degree);
+        if s.cut_short(opt.stall_rel_tol) && !last {
+            println!(
+                "  degree {} was cut short while beta still grew (a larger --max-iter gives it more)",
+                s.degree
+            );
+        } else if s.cut_short(opt.stall_rel_tol) {
+            let resume = match &a.out {
+                Some(out) => format!(
+                    "roaguard certify {} --start {} --degree {} --max-iter {}",
+                    a.model,
+                    out.display(),
+                    s.degree,
+                    2 * opt.max_iterations
+                ),
+                None => format!(
+                    "roaguard certify {} --degree {} --max-iter {} (add --out FILE to keep and resume it)",
+                    a.model,
+                    a.solve.degree,
+                    2 * opt.max_iterations
+                ),
+            };
+            println!(
+                "  degree {} was cut short while beta still grew; go on with: {resume}",
+                s.degree
+            );
+        }
+    }
 }

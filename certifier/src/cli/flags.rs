@@ -57,7 +57,8 @@ pub struct SolveFlags {
     /// previous best V.
     #[arg(long, default_value_t = 4)]
     pub degree: u32,
-    /// V-s iterations per degree at most (default 30; `bench` 100).
+    /// V-s iterations per degree at most (default 100); a degree normally stops earlier,
+    /// when beta has converged.
     #[arg(long)]
     pub max_iter: Option<usize>,
     /// Level search in the gamma and beta steps.

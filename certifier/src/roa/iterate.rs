@@ -5,7 +5,7 @@
 use super::level::{certify_v, UpSteps};
 use super::options::{DegreeSeed, JointStep, RoaOptions};
 use super::problem::Problem;
-use super::result::{Certified, IterationRecord, RoaResult};
+use super::result::{Certified, DegreeStop, IterationRecord, RoaResult, StopReason};
 use super::steps::{self, BetaCert, GammaCert, StepStats};
 use super::vstep;
 use roaguard_models::{linear, Poly};
@@ -100,21 +100,18 @@ pub fn certify(
         accumulate(&mut total, &st);
     }
     let v0 = v0.map(|v| v.0);
+    let mut log = RunLog {
+        history,
+        total,
+        stops: Vec::new(),
+    };
     let best = match v0 {
         Some(v_start) => {
             // No level hint for the first degree: on a globally stable field the hinted
             // search's gentler upward steps stop at a level where the beta step then
             // failed (toy-1d-rational without its side constraint, measured); the blind
             // search's x4 steps do not. The first quadratic certificate is cheap anyway.
-            iterate_degrees(
-                prob,
-                v_start,
-                None,
-                opt,
-                &mut progress,
-                &mut history,
-                &mut total,
-            )
+            iterate_degrees(prob, v_start, None, opt, &mut progress, &mut log)
         }
         None => None,
     };
@@ -122,10 +119,11 @@ pub fn certify(
         best,
         beta_lin,
         gamma_lin,
-        history,
-        solves: total.solves,
-        panics: total.panics,
+        history: log.history,
+        solves: log.total.solves,
+        panics: log.total.panics,
         wall_s: start.elapsed().as_secs_f64(),
+        stops: log.stops,
     }
 }
 
@@ -144,26 +142,37 @@ pub fn certify_from(
     mut progress: impl FnMut(&IterationRecord, Option<&Certified>),
 ) -> RoaResult {
     let start = Instant::now();
-    let mut total = StepStats::default();
-    let mut history = Vec::new();
+    let mut log = RunLog {
+        history: Vec::new(),
+        total: StepStats::default(),
+        stops: Vec::new(),
+    };
     let best = iterate_degrees(
         prob,
         v_start.clone(),
         gamma_hint,
         opt,
         &mut progress,
-        &mut history,
-        &mut total,
+        &mut log,
     );
     RoaResult {
         best,
         beta_lin: None,
         gamma_lin: None,
-        history,
-        solves: total.solves,
-        panics: total.panics,
+        history: log.history,
+        solves: log.total.solves,
+        panics: log.total.panics,
         wall_s: start.elapsed().as_secs_f64(),
+        stops: log.stops,
     }
+}
+
+/// What a run accumulates over its degrees: the history, the solver statistics and why each
+/// degree stopped.
+struct RunLog {
+    history: Vec<IterationRecord>,
+    total: StepStats,
+    stops: Vec<DegreeStop>,
 }
 
 /// `gamma_hint`: a level of `v_start` known to certify, if any (see [`certify_v`]).
@@ -173,9 +182,13 @@ fn iterate_degrees(
     mut gamma_hint: Option<f64>,
     opt: &RoaOptions,
     progress: &mut impl FnMut(&IterationRecord, Option<&Certified>),
-    history: &mut Vec<IterationRecord>,
-    total: &mut StepStats,
+    log: &mut RunLog,
 ) -> Option<Certified> {
+    let RunLog {
+        history,
+        total,
+        stops,
+    } = log;
     let mut best: Option<Certified> = None;
     // Work in coordinates where the certified ellipsoid has size ~1 (conditioning).
     let mut cur_prob = prob.clone();
@@ -217,10 +230,22 @@ fn iterate_degrees(
             &mut st,
         ) else {
             accumulate(total, &st);
+            stops.push(DegreeStop::new(
+                degree,
+                StopReason::NoFirstCertificate,
+                0.0,
+                None,
+            ));
             break;
         };
         let Some(pos0) = steps::positivity(prob, &v_start, opt, &mut st) else {
             accumulate(total, &st);
+            stops.push(DegreeStop::new(
+                degree,
+                StopReason::NoFirstCertificate,
+                0.0,
+                None,
+            ));
             break;
         };
         let mut cur = Certified {
@@ -240,6 +265,8 @@ fn iterate_degrees(
         // alternation (the second one picks up what the joint steps leave).
         let mut joint_done = false;
         let mut radius = JOINT_RADIUS_START;
+        let mut reason = StopReason::IterationLimit;
+        let mut betas = vec![cur.beta_model()];
         for it in 1..=opt.max_iterations {
             let prob = &cur.problem.clone();
             let mut ist = StepStats::default();
@@ -270,6 +297,7 @@ fn iterate_degrees(
                     continue;
                 }
                 accumulate(&mut st, &ist);
+                reason = StopReason::StepFailed;
                 break;
             };
             up = next_up;
@@ -293,6 +321,7 @@ fn iterate_degrees(
             history.push(rec);
             accumulate(&mut st, &ist);
             recent.push(cur.beta_model());
+            betas.push(cur.beta_model());
             if recent.len() > opt.stall_window {
                 let old = recent[recent.len() - 1 - opt.stall_window];
                 let on_stall = opt.joint_step == JointStep::OnStall;
@@ -312,6 +341,7 @@ fn iterate_degrees(
                     (joint, joint_done) = (false, true);
                     recent = vec![cur.beta_model()];
                 } else if stalled {
+                    reason = StopReason::Converged;
                     break;
                 }
             }
@@ -323,6 +353,13 @@ fn iterate_degrees(
             }
         }
         accumulate(total, &st);
+        // How much beta still grew over the last `stall_window` iterations.
+        let growth = (betas.len() > opt.stall_window).then(|| {
+            let old = betas[betas.len() - 1 - opt.stall_window];
+            betas[betas.len() - 1] / old - 1.0
+        });
+        let at_degree = betas.iter().copied().fold(0.0, f64::max);
+        stops.push(DegreeStop::new(degree, reason, at_degree, growth));
         if let Some(b) = &best {
             v_start = b.v.clone();
             gamma_hint = Some(b.gamma.gamma);

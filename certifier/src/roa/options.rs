@@ -17,7 +17,8 @@ pub struct RoaOptions {
     /// Lyapunov degrees run in sequence, each warm-started from the previous best V
     /// (default `[2, 4]`).
     pub degrees: Vec<u32>,
-    /// V-s iterations per degree at most (default 30).
+    /// V-s iterations per degree at most (default 100): a limit, not the stopping rule; a
+    /// degree normally stops when beta has converged (`stall_rel_tol`).
     pub max_iterations: usize,
     /// A degree stops when beta grew by less than this fraction over `stall_window`
     /// iterations (default 1e-3).
@@ -66,7 +67,7 @@ impl Default for RoaOptions {
     fn default() -> Self {
         RoaOptions {
             degrees: vec![2, 4],
-            max_iterations: 30,
+            max_iterations: 100,
             stall_rel_tol: 1e-3,
             stall_window: 3,
             eps_l1: 1e-6,

@@ -84,4 +84,51 @@ pub struct RoaResult {
     pub panics: usize,
     /// Wall time (s).
     pub wall_s: f64,
+    /// Why each degree stopped, in order.
+    pub stops: Vec<DegreeStop>,
+}
+
+/// Why a degree's V-s iteration stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StopReason {
+    /// beta grew by less than `stall_rel_tol` over `stall_window` iterations.
+    Converged,
+    /// `max_iterations` ran out (beta may still be growing: see [`DegreeStop::growth`]).
+    IterationLimit,
+    /// No step could improve on the current certificate (every retry failed).
+    StepFailed,
+    /// The degree's first certificate could not be found (later degrees are not run).
+    NoFirstCertificate,
+}
+
+/// How one degree ended.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct DegreeStop {
+    /// The Lyapunov degree.
+    pub degree: u32,
+    /// Why it stopped.
+    pub reason: StopReason,
+    /// The best beta at this degree (model units; 0 when none).
+    pub beta: f64,
+    /// beta's relative growth over the last `stall_window` iterations, when that many ran.
+    pub growth: Option<f64>,
+}
+
+impl DegreeStop {
+    /// A record.
+    pub fn new(degree: u32, reason: StopReason, beta: f64, growth: Option<f64>) -> DegreeStop {
+        DegreeStop {
+            degree,
+            reason,
+            beta,
+            growth,
+        }
+    }
+
+    /// Whether a limit stopped the degree while beta was still growing by more than the
+    /// convergence tolerance `stall_rel_tol`.
+    pub fn cut_short(&self, stall_rel_tol: f64) -> bool {
+        self.reason == StopReason::IterationLimit && self.growth.is_none_or(|g| g >= stall_rel_tol)
+    }
 }
