@@ -169,7 +169,17 @@ fn prove_sos(p: &QPoly, basis: &[Mono], q: &[f64]) -> Proof {
     }
     // Float projection first (shrinks the residual), then everything exact.
     let proj = project_onto_coefficients(&p.to_poly(), basis, q).unwrap_or_else(|| q.to_vec());
-    let qq: Vec<Rational> = proj.iter().map(|v| rational(*v)).collect();
+    let lam = min_eigenvalue(&proj, k);
+    if lam.is_nan() || lam <= 0.0 {
+        return fail(format!(
+            "the Gram matrix is not positive definite (lambda_min ~ {lam:.3e})"
+        ));
+    }
+    // Entries on a common dyadic grid fine enough that the rounding (absorbed into E like
+    // any residual) costs at most 1/1000 of the margin: the exact elimination then works on
+    // integers of a bounded size, so its cost is predictable.
+    let grid = dyadic_grid(lam * 1e-3 / k as f64, &proj);
+    let qq: Vec<Rational> = proj.iter().map(|v| rational(on_grid(*v, grid))).collect();
     let residual = p.sub(&gram_qpoly(basis, &qq, n));
     let mut count: BTreeMap<Mono, usize> = BTreeMap::new();
     for a in basis {
@@ -187,15 +197,9 @@ fn prove_sos(p: &QPoly, basis: &[Mono], q: &[f64]) -> Proof {
         };
         e_frob2 += r * r / Rational::from_integer((*c as i64).into());
     }
-    let lam = min_eigenvalue(&proj, k);
-    if lam.is_nan() || lam <= 0.0 {
-        return fail(format!(
-            "the Gram matrix is not positive definite (lambda_min ~ {lam:.3e})"
-        ));
-    }
     let e_frob = to_f64(&e_frob2).sqrt();
     for frac in [0.5, 0.1, 0.01] {
-        let c = lam * frac;
+        let c = on_grid(lam * frac, grid);
         let c_q = rational(c);
         if e_frob2 > &c_q * &c_q {
             continue;
@@ -218,6 +222,25 @@ fn prove_sos(p: &QPoly, basis: &[Mono], q: &[f64]) -> Proof {
     ))
 }
 
+/// The largest power of two at most `fine`, or `None` when the entries of `m` would need
+/// more than 52 bits on it (then the entries are used as they are).
+fn dyadic_grid(fine: f64, m: &[f64]) -> Option<f64> {
+    let top = m.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    if !(fine.is_finite() && fine > 0.0) || top / fine >= 2f64.powi(52) {
+        return None;
+    }
+    Some(2f64.powi(fine.log2().floor() as i32))
+}
+
+/// `v` rounded to the nearest multiple of `grid` (exact in f64: `grid` is a power of two and
+/// the quotient fits 52 bits); `v` itself without a grid.
+fn on_grid(v: f64, grid: Option<f64>) -> f64 {
+    match grid {
+        Some(g) => (v / g).round() * g,
+        None => v,
+    }
+}
+
 /// An exact SOS multiplier `m'(S + dI)m` from a solver block, with its PD proof.
 fn exact_multiplier(basis: &[Mono], block: &[f64], n: usize) -> (QPoly, bool) {
     let k = basis.len();
@@ -227,7 +250,11 @@ fn exact_multiplier(basis: &[Mono], block: &[f64], n: usize) -> (QPoly, bool) {
         .fold(0.0, f64::max)
         .max(1e-300);
     let d = 1e-12 * scale;
-    let mut sq: Vec<Rational> = s.iter().map(|v| rational(*v)).collect();
+    // The multiplier is whatever the rounded matrix is; the grid only has to keep it
+    // positive definite, which `d / 4k` does (the rounding moves eigenvalues by less).
+    let grid = dyadic_grid(d / (4.0 * k as f64), &s);
+    let d = on_grid(d, grid);
+    let mut sq: Vec<Rational> = s.iter().map(|v| rational(on_grid(*v, grid))).collect();
     for i in 0..k {
         sq[i * k + i] += rational(d);
     }

@@ -34,8 +34,10 @@ fn committed_certificates_verify() {
         let r = verify(&c, &model).unwrap();
         assert!(r.verified, "{f}: {r:?}");
         for cond in &r.conditions {
+            // The Gram matrix is rounded to a grid worth at most 1/1000 of its margin before
+            // the exact step, so the correction E is small against the margin proved.
             assert!(
-                cond.min_eig_lower > 0.0 && cond.residual_frobenius < 1e-12,
+                cond.min_eig_lower > 0.0 && cond.residual_frobenius < 1e-2 * cond.min_eig_lower,
                 "{f}: {cond:?}"
             );
         }
