@@ -3,15 +3,21 @@
 # Clarabel's SDP support links (libopenblas-dev), the CSDP solver program for large SDPs
 # (coinor-csdp, `--sdp-solver csdp|auto`) and a C compiler for the C ABI test (gcc,
 # libc6-dev). With --embedded also the emulated flight computer: the thumbv7em-none-eabihf
-# Rust target, qemu-system-arm and binutils-arm-none-eabi (sizes). Safe to run again.
+# Rust target, qemu-system-arm and binutils-arm-none-eabi (sizes). With --python a Python 3
+# with venv and pip, for the Python package (python/). Safe to run again.
 # Needs root (or sudo) for apt.
 set -euo pipefail
 embedded=0
+python=0
 [ "${1:-}" = "--embedded" ] && embedded=1
+[ "${1:-}" = "--python" ] && python=1
 need=()
 for pkg in libopenblas-dev coinor-csdp gcc libc6-dev; do
   dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
 done
+if [ $python = 1 ] && ! python3 -c "import venv, ensurepip" >/dev/null 2>&1; then
+  need+=(python3 python3-venv python3-pip python3-dev)
+fi
 if [ $embedded = 1 ]; then
   for pkg in qemu-system-arm binutils-arm-none-eabi; do
     dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")

@@ -11,10 +11,11 @@ use crate::report::{build_report, markdown, CertifyReport};
 use crate::roa::union::{rounds_002, rounds_auto, union_rounds};
 use crate::roa::{
     certify, certify_at, certify_from, check_program_size, steps::StepStats, Certified,
-    IterationRecord, Problem, ProgramSize, RoaOptions, RoaResult,
+    IterationRecord, Problem, Proceed, ProgramSize, RoaOptions, RoaResult,
 };
 use roaguard_models::{ParametricModel, PolyModel};
 use roaguard_shared::Certificate;
+use std::ops::ControlFlow;
 use std::path::Path;
 
 /// Where a job starts.
@@ -82,8 +83,9 @@ pub struct Run {
 
 impl Job<'_> {
     /// Validates the options, checks the program's size, and runs. Errors come before any
-    /// SDP is solved.
-    pub fn run(self, mut events: impl FnMut(Event<'_>)) -> Result<Run, Error> {
+    /// SDP is solved. `events` returns `()`, or a `ControlFlow` whose `Break` (after an
+    /// iteration) stops the run there with the best certificate so far as its result.
+    pub fn run<R: Proceed>(self, mut events: impl FnMut(Event<'_>) -> R) -> Result<Run, Error> {
         let Job {
             model,
             shape_name,
@@ -106,12 +108,14 @@ impl Job<'_> {
             Start::Resume(c) => c.beta,
             _ => 0.0,
         };
-        events(Event::Started {
+        // A stop asked for before the first iteration takes effect at the first one.
+        let mut stop = events(Event::Started {
             size,
             degree: opt.degrees[0],
-        });
-        let on_iteration = |rec: &IterationRecord, improved: Option<&Certified>| {
-            events(Event::Iteration(rec));
+        })
+        .stops();
+        let mut on_iteration = |rec: &IterationRecord, improved: Option<&Certified>| {
+            stop |= events(Event::Iteration(rec)).stops();
             if let (Some(path), Some(best)) = (checkpoint, improved) {
                 let written = best.passes_checks()
                     && best.beta_model() > floor
@@ -120,11 +124,17 @@ impl Job<'_> {
                         .and_then(|c| write_certificate(path, &c).ok())
                         .is_some();
                 if written {
-                    events(Event::Checkpoint {
+                    stop |= events(Event::Checkpoint {
                         path,
                         beta: best.beta_model(),
-                    });
+                    })
+                    .stops();
                 }
+            }
+            if stop {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
             }
         };
         let result = match start {
@@ -133,9 +143,9 @@ impl Job<'_> {
                 &crate::certificate::certificate_v(c),
                 Some(c.gamma),
                 &opt,
-                on_iteration,
+                &mut on_iteration,
             ),
-            Start::Fresh | Start::Robust(_) => certify(&problem, &opt, on_iteration),
+            Start::Fresh | Start::Robust(_) => certify(&problem, &opt, &mut on_iteration),
         };
         let mut report = build_report(&model, &shape_name, &problem.shape, &opt.degrees, &result);
         report.options = Some(opt);

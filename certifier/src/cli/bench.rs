@@ -2,10 +2,10 @@
 //! written with the machine, the date and the commit to a results file.
 
 use super::common::{load, resolve_shape};
-use super::flags::degrees_up_to;
 use clap::Args;
 use roaguard_certifier::certificate::write_atomic;
 use roaguard_certifier::job::{Job, Start};
+use roaguard_certifier::roa::options::degrees_up_to;
 use roaguard_certifier::roa::RoaOptions;
 use roaguard_certifier::shape::ShapeSpec;
 use std::fmt::Write;

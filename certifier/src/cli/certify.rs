@@ -505,6 +505,7 @@ fn print_stops(rep: &roaguard_certifier::report::CertifyReport, opt: &RoaOptions
             StopReason::StepFailed => "no further step certified".to_string(),
             StopReason::NoFirstCertificate => "no first certificate at this degree".to_string(),
             StopReason::IterationLimit => format!("iteration limit ({})", opt.max_iterations),
+            StopReason::Interrupted => "interrupted".to_string(),
         };
         let growth = s.growth.map_or(String::new(), |g| {
             format!(

@@ -3,6 +3,7 @@
 //! ([`SolveFlags::options`]).
 
 use roaguard_certifier::error::Error;
+use roaguard_certifier::roa::options::degrees_up_to;
 use roaguard_certifier::roa::{DegreeSeed, JointStep, LevelSearch, RoaOptions};
 use roaguard_certifier::shape::ShapeSpec;
 use roaguard_certifier::sos::{Backend, SolverSettings};
@@ -94,18 +95,6 @@ pub struct SolveFlags {
     /// 4 states, or `--s2-extra 0`), `norm:1e-4` otherwise.
     #[arg(long, default_value = "auto")]
     pub degree_seed: DegreeSeed,
-}
-
-/// The degrees 2, 4, ..., `d`.
-pub fn degrees_up_to(d: u32) -> Result<Vec<u32>, Error> {
-    if !(2..=roaguard_certifier::roa::options::MAX_V_DEGREE).contains(&d) || d % 2 == 1 {
-        return Err(Error::InvalidOption {
-            option: "--degree",
-            value: d.to_string(),
-            expected: "an even number from 2 to 8",
-        });
-    }
-    Ok((1..=d / 2).map(|k| 2 * k).collect())
 }
 
 impl SolveFlags {

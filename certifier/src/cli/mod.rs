@@ -5,6 +5,7 @@
 mod bench;
 mod bound;
 mod certify;
+mod check;
 mod codegen;
 mod common;
 mod flags;
@@ -50,6 +51,8 @@ enum Command {
         /// Certificate file.
         file: PathBuf,
     },
+    /// The flight monitor's verdicts for states read from a CSV file.
+    Check(check::CheckArgs),
     /// Monte Carlo upper bound: search for upsets that do not return to trim.
     Bound(bound::BoundArgs),
     /// Prove a certificate's claims in exact arithmetic (exit code 0 only when verified).
@@ -82,6 +85,7 @@ pub fn main() -> ExitCode {
         Command::Inspect { file } => verify::cmd_inspect(&file),
         Command::Bench(a) => bench::cmd_bench(a),
         Command::Bound(a) => bound::cmd_bound(a),
+        Command::Check(a) => check::cmd_check(a),
         Command::Verify(a) => verify::cmd_verify(a),
         Command::Plot(a) => plot::cmd_plot(a),
         Command::Coverage(a) => plot::cmd_coverage(a),

@@ -5,7 +5,7 @@
 use super::level::{certify_v, UpSteps};
 use super::options::{DegreeSeed, JointStep, RoaOptions};
 use super::problem::Problem;
-use super::result::{Certified, DegreeStop, IterationRecord, RoaResult, StopReason};
+use super::result::{Certified, DegreeStop, IterationRecord, Proceed, RoaResult, StopReason};
 use super::steps::{self, BetaCert, GammaCert, StepStats};
 use super::vstep;
 use roaguard_models::{linear, Poly};
@@ -13,11 +13,12 @@ use std::time::Instant;
 
 /// Runs beta_LIN and then the V-s iteration for each degree of `opt.degrees`, warm-starting
 /// each degree from the previous best V. `progress` is called after every iteration, with
-/// the new best result when that iteration improved it (for checkpoints).
-pub fn certify(
+/// the new best result when that iteration improved it (for checkpoints); it returns `()`,
+/// or a `ControlFlow` that can stop the run there ([`Proceed`]).
+pub fn certify<R: Proceed>(
     prob: &Problem,
     opt: &RoaOptions,
-    mut progress: impl FnMut(&IterationRecord, Option<&Certified>),
+    mut progress: impl FnMut(&IterationRecord, Option<&Certified>) -> R,
 ) -> RoaResult {
     let start = Instant::now();
     let n = prob.n;
@@ -58,8 +59,12 @@ pub fn certify(
             .then(|| steps::robust_quadratic(prob, opt, &mut total))
             .flatten(),
     ];
+    let mut interrupted = false;
     for (k, cand) in candidates.into_iter().enumerate() {
         let Some(vz) = cand else { continue };
+        if interrupted {
+            break;
+        }
         // Unit largest coefficient, so the level search starts near the right scale.
         let vz = vz.scale(1.0 / vz.max_abs_coeff().max(f64::MIN_POSITIVE));
         let mut st = StepStats::default();
@@ -91,7 +96,7 @@ pub fn certify(
                 solves: st.solves,
                 max_gram: st.max_gram,
             };
-            progress(&rec, None);
+            interrupted = progress(&rec, None).stops();
             history.push(rec);
             if v0.as_ref().is_none_or(|v| v.1 < bc.beta) {
                 v0 = Some((vz.scale(1.0 / gc.gamma), bc.beta));
@@ -105,7 +110,11 @@ pub fn certify(
         total,
         stops: Vec::new(),
     };
-    let best = match v0 {
+    if interrupted {
+        log.stops
+            .push(DegreeStop::new(2, StopReason::Interrupted, 0.0, None));
+    }
+    let best = match v0.filter(|_| !interrupted) {
         Some(v_start) => {
             // No level hint for the first degree: on a globally stable field the hinted
             // search's gentler upward steps stop at a level where the beta step then
@@ -134,12 +143,12 @@ pub fn certify(
 /// as [`certify`] does after its linear start. `beta_lin` is not computed. `gamma_hint` is a
 /// level of `v_start` known to certify (a resumed certificate's gamma), where the first
 /// gamma search starts (see [`certify_v`]).
-pub fn certify_from(
+pub fn certify_from<R: Proceed>(
     prob: &Problem,
     v_start: &Poly,
     gamma_hint: Option<f64>,
     opt: &RoaOptions,
-    mut progress: impl FnMut(&IterationRecord, Option<&Certified>),
+    mut progress: impl FnMut(&IterationRecord, Option<&Certified>) -> R,
 ) -> RoaResult {
     let start = Instant::now();
     let mut log = RunLog {
@@ -176,12 +185,12 @@ struct RunLog {
 }
 
 /// `gamma_hint`: a level of `v_start` known to certify, if any (see [`certify_v`]).
-fn iterate_degrees(
+fn iterate_degrees<R: Proceed>(
     prob: &Problem,
     mut v_start: Poly,
     mut gamma_hint: Option<f64>,
     opt: &RoaOptions,
-    progress: &mut impl FnMut(&IterationRecord, Option<&Certified>),
+    progress: &mut impl FnMut(&IterationRecord, Option<&Certified>) -> R,
     log: &mut RunLog,
 ) -> Option<Certified> {
     let RunLog {
@@ -317,9 +326,14 @@ fn iterate_degrees(
                 solves: ist.solves,
                 max_gram: ist.max_gram,
             };
-            progress(&rec, best.as_ref().filter(|_| improved));
+            let stop = progress(&rec, best.as_ref().filter(|_| improved)).stops();
             history.push(rec);
             accumulate(&mut st, &ist);
+            if stop {
+                reason = StopReason::Interrupted;
+                betas.push(cur.beta_model());
+                break;
+            }
             recent.push(cur.beta_model());
             betas.push(cur.beta_model());
             if recent.len() > opt.stall_window {
@@ -360,6 +374,9 @@ fn iterate_degrees(
         });
         let at_degree = betas.iter().copied().fold(0.0, f64::max);
         stops.push(DegreeStop::new(degree, reason, at_degree, growth));
+        if reason == StopReason::Interrupted {
+            break;
+        }
         if let Some(b) = &best {
             v_start = b.v.clone();
             gamma_hint = Some(b.gamma.gamma);

@@ -27,4 +27,4 @@ pub use options::{
     check_program_size, DegreeSeed, JointStep, LevelSearch, ProgramSize, RoaOptions,
 };
 pub use problem::Problem;
-pub use result::{Certified, DegreeStop, IterationRecord, RoaResult, StopReason};
+pub use result::{Certified, DegreeStop, IterationRecord, Proceed, RoaResult, StopReason};

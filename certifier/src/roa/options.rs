@@ -392,3 +392,103 @@ pub fn check_program_size(prob: &super::Problem, opt: &RoaOptions) -> Result<Pro
     }
     Ok(largest)
 }
+
+/// The degrees 2, 4, ..., `d` (`--degree D`).
+pub fn degrees_up_to(d: u32) -> Result<Vec<u32>, Error> {
+    if !(2..=MAX_V_DEGREE).contains(&d) || d % 2 == 1 {
+        return Err(Error::InvalidOption {
+            option: "--degree (degree)",
+            value: d.to_string(),
+            expected: "an even number from 2 to 8",
+        });
+    }
+    Ok((1..=d / 2).map(|k| 2 * k).collect())
+}
+
+impl RoaOptions {
+    /// The defaults with `overrides` applied and validated: what a front end other than the
+    /// command line (the Python interface, a JSON configuration) passes as named options.
+    /// Keys are the fields of [`RoaOptions`] (`solver` a table of [`SolverSettings`]
+    /// fields), plus `degree` (`D` for `degrees = [2, 4, ..., D]`, as `--degree`); enum
+    /// values are written as on the command line (`"bisection"`, `"on-stall"`, `"csdp"`,
+    /// `"norm:1e-4"`). An unknown key is an error that lists the known ones.
+    pub fn from_overrides(
+        overrides: &serde_json::Map<String, serde_json::Value>,
+    ) -> Result<RoaOptions, Error> {
+        use serde_json::Value;
+        let defaults =
+            serde_json::to_value(RoaOptions::default()).map_err(|e| Error::Other(e.to_string()))?;
+        let Value::Object(mut merged) = defaults else {
+            return Err(Error::Other("options do not serialise to a table".into()));
+        };
+        let known = |table: &serde_json::Map<String, Value>, extra: &[&str]| {
+            let mut k: Vec<String> = table.keys().cloned().collect();
+            k.extend(extra.iter().map(|s| s.to_string()));
+            k.sort();
+            k.join(", ")
+        };
+        let mut degree_seed = None;
+        for (key, value) in overrides {
+            match (key.as_str(), value) {
+                ("degree", v) => {
+                    let d = v
+                        .as_u64()
+                        .and_then(|d| u32::try_from(d).ok())
+                        .ok_or_else(|| Error::InvalidOption {
+                            option: "degree",
+                            value: v.to_string(),
+                            expected: "an even number from 2 to 8",
+                        })?;
+                    let degrees = degrees_up_to(d)?;
+                    merged.insert("degrees".into(), serde_json::json!(degrees));
+                }
+                ("degree_seed", Value::String(s)) => degree_seed = Some(s.parse::<DegreeSeed>()?),
+                ("solver", Value::Object(table)) => {
+                    let Some(Value::Object(solver)) = merged.get_mut("solver") else {
+                        return Err(Error::Other("solver settings missing".into()));
+                    };
+                    for (k, v) in table {
+                        if !solver.contains_key(k) {
+                            return Err(Error::Other(format!(
+                                "unknown solver option '{k}' (solver options: {})",
+                                known(solver, &[])
+                            )));
+                        }
+                        solver.insert(k.clone(), v.clone());
+                    }
+                }
+                (k, v) => {
+                    if !merged.contains_key(k) {
+                        return Err(Error::Other(format!(
+                            "unknown option '{k}' (options: {})",
+                            known(&merged, &["degree"])
+                        )));
+                    }
+                    merged.insert(k.to_string(), v.clone());
+                }
+            }
+        }
+        let mut opt: RoaOptions = match serde_json::from_value(Value::Object(merged.clone())) {
+            Ok(o) => o,
+            Err(e) => {
+                // Name the option at fault: the first one that fails alone.
+                let at_fault = overrides.keys().find(|k| {
+                    let mut one = serde_json::to_value(RoaOptions::default()).unwrap_or_default();
+                    if let (Value::Object(t), Some(v)) = (&mut one, merged.get(k.as_str())) {
+                        t.insert(k.to_string(), v.clone());
+                    }
+                    serde_json::from_value::<RoaOptions>(one).is_err()
+                });
+                return Err(Error::Other(match at_fault {
+                    Some(k) => format!("option '{k}': {e}"),
+                    None => format!("options: {e}"),
+                }));
+            }
+        };
+        if let Some(seed) = degree_seed {
+            opt.degree_seed = seed;
+        }
+        opt.validate()?;
+        Ok(opt)
+    }
+}

@@ -100,6 +100,28 @@ pub enum StopReason {
     StepFailed,
     /// The degree's first certificate could not be found (later degrees are not run).
     NoFirstCertificate,
+    /// The progress callback asked the run to stop (Ctrl-C in the Python interface); later
+    /// degrees are not run, and the best certificate so far is the result.
+    Interrupted,
+}
+
+/// What a progress callback returns: `()` to go on, or a [`std::ops::ControlFlow`] whose
+/// `Break` stops the run after the iteration just reported ([`StopReason::Interrupted`]).
+pub trait Proceed {
+    /// Whether the run stops here.
+    fn stops(self) -> bool;
+}
+
+impl Proceed for () {
+    fn stops(self) -> bool {
+        false
+    }
+}
+
+impl Proceed for std::ops::ControlFlow<()> {
+    fn stops(self) -> bool {
+        self.is_break()
+    }
 }
 
 /// How one degree ended.
