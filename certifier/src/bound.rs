@@ -365,12 +365,13 @@ struct RayResult {
 }
 
 /// The Monte Carlo search for `model` and shape `shape` (row-major `N`, model units).
-/// `progress(sims, beta)` is called after every batch.
-pub fn monte_carlo_bound(
+/// `progress(sims, beta)` is called after every batch; it returns `()`, or a `ControlFlow`
+/// whose `Break` ends the search there (what was found so far is still an upper bound).
+pub fn monte_carlo_bound<R: crate::roa::Proceed>(
     model: &PolyModel,
     shape: &[f64],
     opt: &BoundOptions,
-    mut progress: impl FnMut(usize, Option<f64>),
+    mut progress: impl FnMut(usize, Option<f64>) -> R,
 ) -> Result<MonteCarloBound, Error> {
     opt.validate()?;
     let n = model.dim();
@@ -544,7 +545,10 @@ pub fn monte_carlo_bound(
             None if !found_any => ceiling *= 4.0,
             None => {}
         }
-        progress(out.sims, out.beta_mc);
+        if progress(out.sims, out.beta_mc).stops() {
+            log::warn!("Monte Carlo search stopped after {} simulations", out.sims);
+            break;
+        }
         if ceiling > 1e12 {
             break;
         }

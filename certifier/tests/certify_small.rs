@@ -394,3 +394,64 @@ fn each_degree_says_why_it_stopped() {
     assert!(s.growth.unwrap() < tol && !s.cut_short(tol), "{s:?}");
     assert!((s.beta - r.best.unwrap().beta_model()).abs() < 1e-12);
 }
+
+/// A progress callback that returns `Break` stops the run after that iteration: the best
+/// certificate so far is the result, later degrees are not run, and the stop says why.
+#[test]
+fn a_break_from_progress_stops_the_run_with_the_best_so_far() {
+    use roaguard_certifier::roa::StopReason;
+    use std::ops::ControlFlow;
+    let (_, prob) = short_period_n1();
+    let opt = RoaOptions {
+        degrees: vec![2, 4],
+        ..RoaOptions::default()
+    };
+    let mut seen = 0;
+    let r = certify(&prob, &opt, |rec, _| {
+        seen += 1;
+        if rec.degree == 2 && rec.iteration == 2 {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    });
+    let last = r.history.last().unwrap();
+    assert_eq!((last.degree, last.iteration), (2, 2));
+    assert_eq!(r.history.len(), seen);
+    assert_eq!(r.stops.len(), 1);
+    assert_eq!(r.stops[0].reason, StopReason::Interrupted);
+    let best = r.best.expect("a certificate after two iterations");
+    assert_eq!(best.degree, 2);
+    assert!(best.passes_checks());
+}
+
+/// Options given by name (the Python interface, JSON): the defaults with the overrides,
+/// `degree` as `--degree`, enum values as on the command line; an unknown or ill-typed
+/// option is an error that names it.
+#[test]
+fn options_by_name_are_the_one_options_type() {
+    use roaguard_certifier::roa::{DegreeSeed, LevelSearch};
+    let map = |v: serde_json::Value| v.as_object().unwrap().clone();
+    let o = RoaOptions::from_overrides(&map(serde_json::json!({
+        "degree": 6, "level_search": "bisection", "degree_seed": "power:0.5",
+        "solver": {"max_iter": 60}
+    })))
+    .unwrap();
+    assert_eq!(o.degrees, vec![2, 4, 6]);
+    assert_eq!(o.level_search, LevelSearch::Bisection);
+    assert_eq!(o.degree_seed, DegreeSeed::Power(0.5));
+    assert_eq!(o.solver.max_iter, 60);
+    assert_eq!(
+        RoaOptions::from_overrides(&map(serde_json::json!({}))).unwrap(),
+        RoaOptions::default()
+    );
+    let err = |v| RoaOptions::from_overrides(&map(v)).unwrap_err().to_string();
+    assert!(err(serde_json::json!({"max_iter": 3})).contains("unknown option 'max_iter'"));
+    assert!(err(serde_json::json!({"max_iter": 3})).contains("max_iterations"));
+    assert!(
+        err(serde_json::json!({"solver": {"tol": 1.0}})).contains("unknown solver option 'tol'")
+    );
+    assert!(err(serde_json::json!({"level_search": "up"})).contains("option 'level_search'"));
+    assert!(err(serde_json::json!({"degree": 5})).contains("--degree"));
+    assert!(err(serde_json::json!({"bisect_rel_tol": 2.0})).contains("bisect"));
+}

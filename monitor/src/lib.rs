@@ -92,6 +92,20 @@ pub enum Verdict {
     Invalid,
 }
 
+impl Verdict {
+    /// The verdict's code in the C ABI (`ROAGUARD_INVALID` 0, `ROAGUARD_INSIDE` 1,
+    /// `ROAGUARD_OUTSIDE` 2, `ROAGUARD_OUT_OF_VALIDITY` 3), also used by the Python
+    /// interface and the host tools.
+    pub const fn code(self) -> u8 {
+        match self {
+            Verdict::Invalid => 0,
+            Verdict::Inside => 1,
+            Verdict::Outside => 2,
+            Verdict::OutOfValidity => 3,
+        }
+    }
+}
+
 /// A verdict with margins.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Check {

@@ -18,7 +18,7 @@ import json
 import os
 import sys
 from dataclasses import dataclass, field
-from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, Generic, List, NamedTuple, Optional, Sequence, Tuple, TypeVar, Union
 
 import numpy as np
 
@@ -49,6 +49,22 @@ __all__ = [
 
 PathLike = Union[str, "os.PathLike[str]"]
 ShapeLike = Union[None, str, Sequence[Sequence[float]], np.ndarray]
+
+
+T = TypeVar("T")
+
+
+class _Native(Generic[T]):
+    """A read-only attribute read from the wrapped native object (``self._native``)."""
+
+    def __init__(self, attr: str, doc: str):
+        self.attr = attr
+        self.__doc__ = doc
+
+    def __get__(self, obj: Any, owner: Any = None) -> T:
+        if obj is None:
+            return self  # type: ignore[return-value]
+        return getattr(obj._native, self.attr)
 
 
 def builtin_models() -> List[str]:
@@ -200,13 +216,9 @@ class Model:
         )
 
     # -- data ---------------------------------------------------------------------------
-    @property
-    def name(self) -> str:
-        return self._native.name
+    name = _Native[str]("name", "The model's name (part of the fingerprint, written into certificates).")
 
-    @property
-    def description(self) -> str:
-        return self._native.description
+    description = _Native[str]("description", "One line about the model.")
 
     @property
     def states(self) -> List[str]:
@@ -222,25 +234,18 @@ class Model:
         """The number of states."""
         return len(self._native.states)
 
-    @property
-    def trim(self) -> np.ndarray:
-        """The trim, physical units."""
-        return self._native.trim
+    trim = _Native[np.ndarray]("trim", "The trim, physical units.")
 
-    @property
-    def box(self) -> Optional[Tuple[np.ndarray, np.ndarray]]:
-        """The validity box ``(lo, hi)``, physical units, or ``None``."""
-        return self._native.box
+    box = _Native[Optional[Tuple[np.ndarray, np.ndarray]]](
+        "box", "The validity box ``(lo, hi)``, physical units, or ``None``."
+    )
 
-    @property
-    def fingerprint(self) -> int:
-        """The model fingerprint certificates are bound to (``roaguard models`` prints it
-        in hex)."""
-        return self._native.fingerprint
+    fingerprint = _Native[int](
+        "fingerprint",
+        "The model fingerprint certificates are bound to (``roaguard models`` prints it in hex).",
+    )
 
-    @property
-    def degree(self) -> int:
-        return self._native.degree
+    degree = _Native[int]("degree", "The highest degree of the field.")
 
     @property
     def shapes(self) -> Dict[str, np.ndarray]:
@@ -283,7 +288,9 @@ class Model:
         t, x, _ = self._native.simulate(np.asarray(x0, dtype=float), float(t_end), deviation)
         return t, x
 
-    def returns_to_trim(self, x0: Sequence[float], t_end: float = 60.0, *, deviation: bool = False) -> Optional[bool]:
+    def returns_to_trim(
+        self, x0: Sequence[float], t_end: float = 60.0, *, deviation: bool = False
+    ) -> Optional[bool]:
         """Whether the upset from ``x0`` converges to trim within ``t_end`` (``None``:
         undecided)."""
         _, _, outcome = self._native.simulate(np.asarray(x0, dtype=float), float(t_end), deviation)
@@ -298,7 +305,9 @@ def _native_shape(shape: ShapeLike) -> Any:
         return shape
     a = np.asarray(shape, dtype=float)
     if a.ndim != 2:
-        raise InputError(f"shape must be a name, a spec string or an n x n matrix, got an array of shape {a.shape}")
+        raise InputError(
+            f"shape must be a name, a spec string or an n x n matrix, got an array of shape {a.shape}"
+        )
     return a.tolist()
 
 
@@ -404,9 +413,37 @@ class BoundResult:
     raw: Dict[str, Any] = field(repr=False)
 
 
-def bound(model: Model, shape: ShapeLike = None, *, sims: int = 10_000, seed: int = 1) -> BoundResult:
-    """The Monte Carlo upper bound on beta for ``shape`` (as ``roaguard bound``)."""
-    raw = json.loads(_roaguard.bound(model._native, _native_shape(shape), int(sims), int(seed)))
+def _bound_printer() -> Callable[[int, Optional[float]], None]:
+    import time
+
+    state = {"t": time.monotonic(), "beta": None}
+
+    def show(sims: int, beta: Optional[float]) -> None:
+        now = time.monotonic()
+        if beta != state["beta"] or now - state["t"] > 2.0:
+            shown = "none found yet" if beta is None else f"{beta:.5f}"
+            print(f"Monte Carlo: {sims} simulations, bound {shown}", file=sys.stderr, flush=True)
+            state.update(t=now, beta=beta)
+
+    return show
+
+
+def bound(
+    model: Model,
+    shape: ShapeLike = None,
+    *,
+    sims: int = 10_000,
+    seed: int = 1,
+    progress: Union[bool, Callable[[int, Optional[float]], None]] = True,
+) -> BoundResult:
+    """The Monte Carlo upper bound on beta for ``shape`` (as ``roaguard bound``).
+
+    ``progress=True`` prints the bound as it improves (stderr), a callable receives
+    ``(sims, beta)`` after each batch. Ctrl-C ends the search early; what was found is
+    still an upper bound.
+    """
+    callback = _bound_printer() if progress is True else (progress or None)
+    raw = json.loads(_roaguard.bound(model._native, _native_shape(shape), int(sims), int(seed), callback))
     arr = lambda v: None if v is None else np.asarray(v, dtype=float)  # noqa: E731
     return BoundResult(
         beta_mc=raw.get("beta_mc"),
@@ -467,23 +504,13 @@ class Certificate:
         self._native.save(os.fspath(path))
 
     # -- claims -------------------------------------------------------------------------
-    @property
-    def beta(self) -> float:
-        """The certified level of ``p(x) = x'Nx``."""
-        return self._native.beta
+    beta = _Native[float]("beta", "The certified level of ``p(x) = x'Nx``.")
 
-    @property
-    def gamma(self) -> float:
-        """The certified level of V."""
-        return self._native.gamma
+    gamma = _Native[float]("gamma", "The certified level of V.")
 
-    @property
-    def degree(self) -> int:
-        return self._native.degree
+    degree = _Native[int]("degree", "The degree of V.")
 
-    @property
-    def model_name(self) -> str:
-        return self._native.model_name
+    model_name = _Native[str]("model_name", "The name of the model the certificate is for.")
 
     @property
     def states(self) -> List[str]:
@@ -493,38 +520,25 @@ class Certificate:
     def units(self) -> List[str]:
         return list(self._native.units)
 
-    @property
-    def trim(self) -> np.ndarray:
-        return self._native.trim
+    trim = _Native[np.ndarray]("trim", "The trim, physical units.")
 
-    @property
-    def transform(self) -> np.ndarray:
-        """``T``: V is written in ``z = T (x_phys - trim)``."""
-        return self._native.transform
+    transform = _Native[np.ndarray]("transform", "``T``: V is written in ``z = T (x_phys - trim)``.")
 
-    @property
-    def shape(self) -> np.ndarray:
-        """``N`` (shifted coordinates, model units)."""
-        return self._native.shape
+    shape = _Native[np.ndarray]("shape", "``N`` (shifted coordinates, model units).")
 
-    @property
-    def box(self) -> Optional[Tuple[np.ndarray, np.ndarray]]:
-        return self._native.box
+    box = _Native[Optional[Tuple[np.ndarray, np.ndarray]]](
+        "box", "The validity box ``(lo, hi)``, physical units, or ``None``."
+    )
 
-    @property
-    def fingerprint(self) -> int:
-        """The model fingerprint recomputed from the file."""
-        return self._native.fingerprint
+    fingerprint = _Native[int]("fingerprint", "The model fingerprint recomputed from the file.")
 
-    @property
-    def digest(self) -> int:
-        """The certificate digest to pin the monitor to (``roaguard verify`` prints it)."""
-        return self._native.digest
+    digest = _Native[int](
+        "digest", "The certificate digest to pin the monitor to (``roaguard verify`` prints it)."
+    )
 
-    @property
-    def interrupted(self) -> bool:
-        """Whether Ctrl-C stopped the run (this is then its best certificate so far)."""
-        return self._native.interrupted
+    interrupted = _Native[bool](
+        "interrupted", "Whether Ctrl-C stopped the run (this is then its best certificate so far)."
+    )
 
     @property
     def margins(self) -> Dict[str, Dict[str, float]]:
@@ -685,17 +699,11 @@ class Monitor:
             source = os.fspath(source)
         self._native = _roaguard.Monitor(source, fingerprint, digest)
 
-    @property
-    def dim(self) -> int:
-        return self._native.dim
+    dim = _Native[int]("dim", "The number of states.")
 
-    @property
-    def gamma(self) -> float:
-        return self._native.gamma
+    gamma = _Native[float]("gamma", "The certified level of V.")
 
-    @property
-    def beta(self) -> float:
-        return self._native.beta
+    beta = _Native[float]("beta", "The certified level of ``p(x) = x'Nx``.")
 
     def error_bound(self, f32: bool = False) -> float:
         """The rounding-error bound on V charged by the double (or single) precision check."""

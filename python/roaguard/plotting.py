@@ -67,7 +67,7 @@ def plot_slice(
     n = len(cert.states)
     shape = cert.shape
     outer = beta_upper if beta_upper is not None else cert.beta
-    ext = _ellipse(shape, max(outer, cert.beta) * 1.6, i, j)
+    ext = _ellipse(shape, max(outer, cert.beta) * 4.0, i, j)
     hi = np.abs(ext).max(axis=0)
     xs = np.linspace(-hi[0], hi[0], grid)
     ys = np.linspace(-hi[1], hi[1], grid)
@@ -77,17 +77,30 @@ def plot_slice(
     pts[:, j] += gy.ravel()
     v = cert.evaluate_v(pts).reshape(gx.shape)
     if ax is None:
-        fig, ax = plt.subplots(figsize=(6.4, 5.2))
+        fig, ax = plt.subplots(figsize=(6.4, 6.4), layout="constrained")
     else:
         fig = ax.figure
     t0 = cert.trim
     ax.contourf(gx + t0[i], gy + t0[j], v, levels=[-np.inf, cert.gamma], colors=["#cfe3f5"])
     ax.contour(gx + t0[i], gy + t0[j], v, levels=[cert.gamma], colors=["#1f5f99"], linewidths=1.2)
     e = _ellipse(shape, cert.beta, i, j)
-    ax.plot(e[:, 0] + t0[i], e[:, 1] + t0[j], color="#0b7a3b", lw=1.6, label=f"certified x'Nx = beta ({cert.beta:.4g})")
+    ax.plot(
+        e[:, 0] + t0[i],
+        e[:, 1] + t0[j],
+        color="#0b7a3b",
+        lw=1.6,
+        label=f"certified x'Nx = beta ({cert.beta:.4g})",
+    )
     if beta_upper is not None:
         b = _ellipse(shape, beta_upper, i, j)
-        ax.plot(b[:, 0] + t0[i], b[:, 1] + t0[j], "--", color="#b03a2e", lw=1.2, label=f"Monte Carlo bound ({beta_upper:.4g})")
+        ax.plot(
+            b[:, 0] + t0[i],
+            b[:, 1] + t0[j],
+            "--",
+            color="#b03a2e",
+            lw=1.2,
+            label=f"Monte Carlo bound ({beta_upper:.4g})",
+        )
     if trajectories > 0:
         ring = _ellipse(shape, cert.beta * 1.15, i, j, k=trajectories + 1)[:-1]
         for r in ring:
@@ -106,8 +119,14 @@ def plot_slice(
     u = cert.units
     ax.set_xlabel(f"{cert.states[i]} [{u[i]}]")
     ax.set_ylabel(f"{cert.states[j]} [{u[j]}]")
-    ax.set_title(f"{cert.model_name}: certified region (degree {cert.degree}), slice through trim" if n > 2 else f"{cert.model_name}: certified region (degree {cert.degree})")
-    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(
+        f"{cert.model_name}: certified region (degree {cert.degree}), slice through trim"
+        if n > 2
+        else f"{cert.model_name}: certified region (degree {cert.degree})"
+    )
+    if cert.units[i] == cert.units[j]:
+        ax.set_aspect("equal")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, fontsize=8, frameon=False)
     return fig
 
 
@@ -119,7 +138,7 @@ def plot_history(cert: "Certificate", *, ax: Any = None) -> Any:
     if not hist:
         raise InputError("the certificate has no history (it was loaded from a file, not certified here)")
     if ax is None:
-        fig, ax = plt.subplots(figsize=(6.4, 3.6))
+        fig, ax = plt.subplots(figsize=(6.4, 3.6), layout="constrained")
     else:
         fig = ax.figure
     for d in sorted({h["degree"] for h in hist}):

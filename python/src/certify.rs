@@ -2,7 +2,7 @@
 //! `Certificate`, a certificate file's contents.
 
 use crate::errors::{input, raise, Kind, OrRaise};
-use crate::model::PyModel;
+use crate::model::{box_arrays, matrix, BoxArrays, PyModel};
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::PyKeyboardInterrupt;
 use pyo3::prelude::*;
@@ -86,11 +86,6 @@ impl PyCertificate {
     pub fn bytes(&self) -> &[u8] {
         &self.bytes
     }
-}
-
-fn matrix<'py>(py: Python<'py>, m: &[f64], n: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let rows: Vec<Vec<f64>> = m.chunks(n.max(1)).map(<[f64]>::to_vec).collect();
-    PyArray2::from_vec2(py, &rows).map_err(|e| input(e.to_string()))
 }
 
 #[pymethods]
@@ -204,17 +199,12 @@ impl PyCertificate {
 
     /// The validity box `(lo, hi)`, physical units, or `None`.
     #[getter]
-    #[allow(clippy::type_complexity)]
-    fn r#box<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> Option<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
-        (!self.cert.validity_lo.is_empty()).then(|| {
-            (
-                self.cert.validity_lo.to_vec().into_pyarray(py),
-                self.cert.validity_hi.to_vec().into_pyarray(py),
-            )
-        })
+    fn r#box<'py>(&self, py: Python<'py>) -> BoxArrays<'py> {
+        box_arrays(
+            py,
+            self.cert.validity_lo.to_vec(),
+            self.cert.validity_hi.to_vec(),
+        )
     }
 
     /// The post-solve margins recorded in the file: `{condition: (min_eig, max_residual)}`.
@@ -376,15 +366,18 @@ pub fn certify(
     Ok(PyCertificate::new(cert, Some(report), interrupted))
 }
 
-/// The Monte Carlo upper bound on beta (`roaguard bound`), as JSON.
+/// The Monte Carlo upper bound on beta (`roaguard bound`), as JSON. `progress(sims, beta)`
+/// is called after each batch of simulations; Ctrl-C ends the search there (what was found
+/// is still an upper bound).
 #[pyfunction]
-#[pyo3(signature = (model, shape = None, sims = 10_000, seed = 1))]
+#[pyo3(signature = (model, shape = None, sims = 10_000, seed = 1, progress = None))]
 pub fn bound(
     py: Python<'_>,
     model: &PyModel,
     shape: Option<ShapeArg>,
     sims: usize,
     seed: u64,
+    progress: Option<Py<PyAny>>,
 ) -> PyResult<String> {
     let (_, shape) = resolve_shape(model, shape)?;
     let opt = BoundOptions {
@@ -394,9 +387,31 @@ pub fn bound(
     };
     opt.validate().or_raise()?;
     let m = &model.inner;
+    let mut stopped_by: Option<PyErr> = None;
     let mc = py
-        .detach(|| monte_carlo_bound(m, &shape, &opt, |_, _| {}))
+        .detach(|| {
+            monte_carlo_bound(m, &shape, &opt, |done, beta| {
+                Python::attach(|py| {
+                    let called = match &progress {
+                        Some(cb) => cb.call1(py, (done, beta)).map(|_| ()),
+                        None => Ok(()),
+                    };
+                    match called.and_then(|_| py.check_signals()) {
+                        Ok(()) => ControlFlow::Continue(()),
+                        Err(e) => {
+                            stopped_by.get_or_insert(e);
+                            ControlFlow::Break(())
+                        }
+                    }
+                })
+            })
+        })
         .or_raise()?;
+    if let Some(e) = stopped_by {
+        if !e.is_instance_of::<PyKeyboardInterrupt>(py) || mc.beta_mc.is_none() {
+            return Err(e);
+        }
+    }
     serde_json::to_string(&mc).map_err(|e| input(e.to_string()))
 }
 
@@ -414,6 +429,7 @@ pub fn verify(py: Python<'_>, cert: &PyCertificate, model: &PyModel) -> PyResult
 #[pyfunction]
 #[pyo3(signature = (cert, model, path, beta_upper = None))]
 pub fn slice_svg(
+    py: Python<'_>,
     cert: &PyCertificate,
     model: &PyModel,
     path: PathBuf,
@@ -447,6 +463,7 @@ pub fn slice_svg(
         ),
         union_shapes: Vec::new(),
     };
-    plot_slice(&path, &input).or_raise()?;
+    let (path, input) = (&path, &input);
+    py.detach(|| plot_slice(path, input)).or_raise()?;
     Ok(())
 }

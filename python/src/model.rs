@@ -46,7 +46,16 @@ pub fn state_vector(model: &PolyModel, x: &[f64], what: &str) -> PyResult<Vec<f6
     Ok(x.to_vec())
 }
 
-fn matrix<'py>(py: Python<'py>, m: &[f64], n: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
+/// A validity box as NumPy arrays `(lo, hi)`, or `None`.
+pub type BoxArrays<'py> = Option<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)>;
+
+/// `(lo, hi)` as NumPy arrays; `None` for an empty box (no box given).
+pub fn box_arrays(py: Python<'_>, lo: Vec<f64>, hi: Vec<f64>) -> BoxArrays<'_> {
+    (!lo.is_empty()).then(|| (lo.into_pyarray(py), hi.into_pyarray(py)))
+}
+
+/// A row-major `n x n` matrix as a NumPy array.
+pub fn matrix<'py>(py: Python<'py>, m: &[f64], n: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let rows: Vec<Vec<f64>> = m.chunks(n.max(1)).map(<[f64]>::to_vec).collect();
     PyArray2::from_vec2(py, &rows).map_err(|e| input(e.to_string()))
 }
@@ -56,6 +65,16 @@ impl PyModel {
     /// A built-in model by name (`gtm-sp-cubic`, `gtm-design@140`, ...).
     #[staticmethod]
     fn builtin(name: &str) -> PyResult<PyModel> {
+        if catalog::builtin_parametric(name).is_some() {
+            return Err(input(format!(
+                "'{name}' has uncertain parameters: its robust analysis runs from the command \
+                 line (roaguard certify {name}); a fixed parameter value is a model here, \
+                 for example '{name}[{}]'",
+                catalog::builtin_parametric(name)
+                    .map(|p| format!("{}={}", p.params[0].name, p.params[0].nominal))
+                    .unwrap_or_default()
+            )));
+        }
         match catalog::builtin(name) {
             Some(m) => checked(m),
             None => Err(input(format!(
@@ -114,17 +133,13 @@ impl PyModel {
 
     /// The validity box `(lo, hi)`, physical units, or `None`.
     #[getter]
-    #[allow(clippy::type_complexity)]
-    fn r#box<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> Option<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
-        self.inner.validity.as_ref().map(|b| {
-            (
-                b.iter().map(|i| i.lo).collect::<Vec<_>>().into_pyarray(py),
-                b.iter().map(|i| i.hi).collect::<Vec<_>>().into_pyarray(py),
-            )
-        })
+    fn r#box<'py>(&self, py: Python<'py>) -> BoxArrays<'py> {
+        let b = self.inner.validity.as_deref().unwrap_or_default();
+        box_arrays(
+            py,
+            b.iter().map(|i| i.lo).collect(),
+            b.iter().map(|i| i.hi).collect(),
+        )
     }
 
     /// The model fingerprint the monitor binds certificates to.

@@ -5,7 +5,7 @@ use crate::certify::PyCertificate;
 use crate::errors::{input, raise, Kind};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
-use roaguard_monitor::{Check, LoadError, Monitor, Verdict};
+use roaguard_monitor::{Check, LoadError, Monitor};
 use std::path::PathBuf;
 
 /// What a certificate comes as: a `Certificate`, the file's bytes, or its path.
@@ -14,16 +14,6 @@ pub enum Source<'py> {
     Certificate(PyRef<'py, PyCertificate>),
     Bytes(Vec<u8>),
     Path(PathBuf),
-}
-
-/// The C ABI's code of a verdict (0 invalid, 1 inside, 2 outside, 3 out of validity).
-fn code(v: Verdict) -> u8 {
-    match v {
-        Verdict::Invalid => 0,
-        Verdict::Inside => 1,
-        Verdict::Outside => 2,
-        Verdict::OutOfValidity => 3,
-    }
 }
 
 fn load_error(what: &str, e: LoadError) -> PyErr {
@@ -39,18 +29,19 @@ pub struct PyMonitor {
 
 impl PyMonitor {
     fn checked(&self, x: &[f64], f32: bool) -> Check {
-        if f32 {
-            let mut buf = [0f32; roaguard_shared::MAX_STATES];
-            let n = x.len().min(buf.len());
-            for (b, v) in buf.iter_mut().zip(x) {
-                *b = *v as f32;
+        if !f32 {
+            return self.inner.check(x);
+        }
+        let mut buf = [0f32; roaguard_shared::MAX_STATES];
+        match buf.get_mut(..x.len()) {
+            Some(head) => {
+                for (b, v) in head.iter_mut().zip(x) {
+                    *b = *v as f32;
+                }
+                self.inner.check_f32(head)
             }
-            if x.len() > buf.len() {
-                return self.inner.check(x);
-            }
-            self.inner.check_f32(&buf[..n])
-        } else {
-            self.inner.check(x)
+            // Longer than any certificate: the monitor's own verdict for a wrong length.
+            None => self.inner.check(x),
         }
     }
 
@@ -162,7 +153,7 @@ impl PyMonitor {
             self.refuse_invalid(x, None)?;
         }
         let c = self.checked(x, f32);
-        Ok((code(c.verdict), c.v_ratio, c.p_ratio))
+        Ok((c.verdict.code(), c.v_ratio, c.p_ratio))
     }
 
     /// Every row of `states` (physical units): arrays of verdict codes, `V/gamma` and
@@ -200,7 +191,7 @@ impl PyMonitor {
                 self.refuse_invalid(&x, Some(r))?;
             }
             let c = self.checked(&x, f32);
-            verdicts.push(code(c.verdict));
+            verdicts.push(c.verdict.code());
             v.push(c.v_ratio);
             p.push(c.p_ratio);
         }

@@ -55,7 +55,9 @@ def cli() -> str:
     for cand in [os.environ.get("ROAGUARD_BIN"), REPO / "target/release/roaguard", shutil.which("roaguard")]:
         if cand and Path(cand).is_file():
             return str(cand)
-    raise RuntimeError("the roaguard command line was not found: build it (cargo build --release) or set ROAGUARD_BIN")
+    raise RuntimeError(
+        "the roaguard command line was not found: build it (cargo build --release) or set ROAGUARD_BIN"
+    )
 
 
 @pytest.fixture(scope="module")
@@ -128,7 +130,15 @@ def test_monitor_matches_the_rust_api_bit_for_bit(sp_cert, tmp_path, f32) -> Non
     with open(csv, "w") as fh:
         fh.write("alpha,q\n")
         fh.writelines(f"{float(a)!r},{float(b)!r}\n" for a, b in states)
-    args = [cli(), "check", str(cert_path), "--states", str(csv), "--fingerprint", f"{sp_cert.fingerprint:016x}"]
+    args = [
+        cli(),
+        "check",
+        str(cert_path),
+        "--states",
+        str(csv),
+        "--fingerprint",
+        f"{sp_cert.fingerprint:016x}",
+    ]
     out = subprocess.run(args + (["--f32"] if f32 else []), check=True, capture_output=True, text=True).stdout
     rows = [line.split(",") for line in out.strip().splitlines()[1:]]
     rust_verdict = np.array([int(r[0]) for r in rows])
@@ -158,7 +168,18 @@ def test_python_certificate_is_read_by_the_command_line(sp_cert, tmp_path) -> No
 def test_command_line_certificate_is_read_by_python(tmp_path) -> None:
     path, report = tmp_path / "from-cli.cert", tmp_path / "from-cli.json"
     subprocess.run(
-        [cli(), "-q", "certify", "gtm-sp-cubic", "--degree", "2", "--out", str(path), "--report", str(report)],
+        [
+            cli(),
+            "-q",
+            "certify",
+            "gtm-sp-cubic",
+            "--degree",
+            "2",
+            "--out",
+            str(path),
+            "--report",
+            str(report),
+        ],
         check=True,
         capture_output=True,
     )
@@ -166,7 +187,9 @@ def test_command_line_certificate_is_read_by_python(tmp_path) -> None:
     assert cert.beta == json.loads(report.read_text())["beta"]
     assert cert.verify().verified
     assert cert.to_bytes() == path.read_bytes()
-    mon = roaguard.Monitor(path, fingerprint=roaguard.Model.builtin("gtm-sp-cubic").fingerprint, digest=cert.digest)
+    mon = roaguard.Monitor(
+        path, fingerprint=roaguard.Model.builtin("gtm-sp-cubic").fingerprint, digest=cert.digest
+    )
     assert mon.check(cert.trim).verdict == Verdict.INSIDE
 
 
@@ -234,10 +257,14 @@ def test_bad_options_are_clear_errors_before_any_work(builtin_sp) -> None:
         roaguard.Options(solver={"tol": 1e-3})
     with pytest.raises(InputError, match="no built-in model 'gtm-sp-cubik'"):
         roaguard.Model.builtin("gtm-sp-cubik")
+    with pytest.raises(InputError, match="uncertain parameters.*rcam-sp-xcg\\[xcg="):
+        roaguard.Model.builtin("rcam-sp-xcg")
 
 
 def test_options_are_the_rust_options() -> None:
-    o = roaguard.Options(degree=6, level_search="bisection", degree_seed="norm:1e-4", solver={"backend": "clarabel"})
+    o = roaguard.Options(
+        degree=6, level_search="bisection", degree_seed="norm:1e-4", solver={"backend": "clarabel"}
+    )
     assert o.degrees == [2, 4, 6]
     assert o.level_search == "bisection" and o.solver["backend"] == "clarabel"
     assert o.degree_seed == {"Norm": 1e-4}
@@ -279,7 +306,9 @@ def test_simulate_returns_numpy_arrays(builtin_sp) -> None:
 
 
 def test_bound_lies_above_the_certificate(sp_cert, builtin_sp) -> None:
-    b = roaguard.bound(builtin_sp, "N1", sims=400)
+    seen = []
+    b = roaguard.bound(builtin_sp, "N1", sims=400, progress=lambda n, beta: seen.append((n, beta)))
+    assert seen and seen[-1][0] == b.sims
     assert b.beta_mc is not None and b.beta_mc >= sp_cert.beta
     assert builtin_sp.returns_to_trim(b.x_div_physical) is not True
 
@@ -292,7 +321,10 @@ def test_model_from_file_and_strings(tmp_path, builtin_sp) -> None:
     assert m.degree == 3 and list(m.shapes) == ["box"]
     with pytest.raises(InputError, match="sin"):
         roaguard.Model.from_expressions(["x1", "x2"], ["-x2", "sin(x1)"])
-    assert [str(e) for e in m.to_sympy()] == ["-1.0*x2", str(sp.expand(sp.sympify("1.0*x1**2*x2 + 1.0*x1 - 1.0*x2")))]
+    assert [str(e) for e in m.to_sympy()] == [
+        "-1.0*x2",
+        str(sp.expand(sp.sympify("1.0*x1**2*x2 + 1.0*x1 - 1.0*x2"))),
+    ]
 
 
 def test_pictures(sp_cert, builtin_sp, tmp_path) -> None:

@@ -3,7 +3,7 @@
 //! and Python interfaces).
 
 use clap::Args;
-use roaguard_monitor::{Monitor, Verdict};
+use roaguard_monitor::Monitor;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -34,16 +34,6 @@ pub struct CheckArgs {
 fn parse_hex(s: &str) -> Result<u64, String> {
     u64::from_str_radix(s.trim_start_matches("0x"), 16)
         .map_err(|_| format!("'{s}' is not a hexadecimal fingerprint"))
-}
-
-/// The C ABI's code of a verdict.
-pub fn verdict_code(v: Verdict) -> u8 {
-    match v {
-        Verdict::Invalid => 0,
-        Verdict::Inside => 1,
-        Verdict::Outside => 2,
-        Verdict::OutOfValidity => 3,
-    }
 }
 
 pub fn cmd_check(a: CheckArgs) -> Result<ExitCode, String> {
@@ -82,7 +72,7 @@ pub fn cmd_check(a: CheckArgs) -> Result<ExitCode, String> {
         };
         out.push_str(&format!(
             "{},{:?},{:?}\n",
-            verdict_code(c.verdict),
+            c.verdict.code(),
             c.v_ratio,
             c.p_ratio
         ));

@@ -21,7 +21,7 @@ use core::panic::PanicInfo;
 use cortex_m::peripheral::{syst::SystClkSource, SYST};
 use cortex_m_rt::{entry, exception, ExceptionFrame};
 use cortex_m_semihosting::{debug, hprintln};
-use roaguard_monitor::{CompiledV, Monitor, Verdict};
+use roaguard_monitor::{CompiledV, Monitor};
 use roaguard_shared::{decode, decode_into, graded_lex_count, Certificate};
 
 // Each certificate (bytes written by build.rs: a committed fixture) with its V as
@@ -62,15 +62,6 @@ unsafe fn HardFault(_frame: &ExceptionFrame) -> ! {
     debug::exit(debug::EXIT_FAILURE);
     loop {
         cortex_m::asm::wfi();
-    }
-}
-
-fn code(v: Verdict) -> u8 {
-    match v {
-        Verdict::Invalid => 0,
-        Verdict::Inside => 1,
-        Verdict::Outside => 2,
-        Verdict::OutOfValidity => 3,
     }
 }
 
@@ -118,8 +109,8 @@ fn replay(
             x[i] = f64::from_le_bytes(r[8 * i..8 * i + 8].try_into().unwrap_or([0; 8]));
             x32[i] = x[i] as f32;
         }
-        let v64 = code(m.check(&x[..n]).verdict);
-        let v32 = code(m.check_f32(&x32[..n]).verdict);
+        let v64 = m.check(&x[..n]).verdict.code();
+        let v32 = m.check_f32(&x32[..n]).verdict.code();
         if v64 != r[8 * n] || v32 != r[8 * n + 1] {
             if bad < 5 {
                 hprintln!(
