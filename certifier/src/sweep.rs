@@ -123,3 +123,51 @@ mod tests {
         assert_eq!(bands(&[50.0]), vec![(49.5, 50.5)]);
     }
 }
+
+/// Why a sweep point's files in `dir` are not a finished point for `model` and `options`:
+/// `None` when its certificate decodes, is bound to the point's model and its report was
+/// made with these options (a point a resumed shard need not compute again).
+pub fn point_not_done(
+    dir: &Path,
+    base: &str,
+    speed: f64,
+    model: &roaguard_models::PolyModel,
+    options: &crate::roa::RoaOptions,
+) -> Option<String> {
+    let cert_path = point_file(dir, base, speed, "cert");
+    if !cert_path.exists() {
+        return Some(format!("{}: missing", cert_path.display()));
+    }
+    let cert = match crate::certificate::read_certificate(&cert_path) {
+        Ok(c) => c,
+        Err(e) => {
+            return Some(format!(
+                "{}: not a valid certificate ({e})",
+                cert_path.display()
+            ))
+        }
+    };
+    let why = crate::certificate::binding_mismatches(&cert, model);
+    if !why.is_empty() {
+        return Some(format!(
+            "{}: not for model '{}' ({})",
+            cert_path.display(),
+            model.name,
+            why.join("; ")
+        ));
+    }
+    let report_path = point_file(dir, base, speed, "json");
+    let made_with = std::fs::read_to_string(&report_path)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|j| j.get("options").cloned())
+        .and_then(|o| serde_json::from_value::<crate::roa::RoaOptions>(o).ok());
+    match made_with {
+        Some(o) if &o == options => None,
+        Some(_) => Some(format!(
+            "{}: made with other options",
+            report_path.display()
+        )),
+        None => Some(format!("{}: missing or unreadable", report_path.display())),
+    }
+}

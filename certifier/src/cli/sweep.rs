@@ -36,8 +36,9 @@ pub struct SweepArgs {
 pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
     use rayon::prelude::*;
     use roaguard_certifier::sweep::{
-        bands, parse_shard, parse_speeds, point_file, point_model, shard_indices,
+        bands, parse_shard, parse_speeds, point_file, point_model, point_not_done, shard_indices,
     };
+    use std::sync::atomic::{AtomicUsize, Ordering};
     let speeds = parse_speeds(&a.speeds)?;
     let opt = a.solve.options()?;
     let degrees = opt.degrees.clone();
@@ -66,12 +67,23 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
             speeds.len(),
             degrees
         );
+        let kept = AtomicUsize::new(0);
         let results: Vec<Result<String, String>> = mine
             .par_iter()
             .map(|&i| {
                 let v = speeds[i];
                 let model = roaguard_models::builtin(&point_model(&a.model, v))
                     .ok_or_else(|| format!("no model at {v}"))?;
+                // A point finished by an earlier run (this shard killed, or run again) is
+                // kept; a missing, corrupt or stale one is computed (again).
+                match point_not_done(&a.out_dir, &a.model, v, &model, &opt) {
+                    None => {
+                        kept.fetch_add(1, Ordering::Relaxed);
+                        return Ok(format!("  {v}: already done"));
+                    }
+                    Some(why) if why.ends_with(": missing") => {}
+                    Some(why) => log::warn!("  {v}: {why}; computing it again"),
+                }
                 let (shape_name, shape) = resolve_shape(&model, a.shape.shape.as_ref())?;
                 let job = Job {
                     model,
@@ -105,19 +117,33 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
                 return Err(e.clone());
             }
         }
+        log::info!(
+            "{} of {} points already done, {} computed",
+            kept.load(Ordering::Relaxed),
+            mine.len(),
+            mine.len() - kept.load(Ordering::Relaxed)
+        );
     }
     // Assemble when every point's certificate is there (from this run or other shards).
     let files: Vec<PathBuf> = speeds
         .iter()
         .map(|v| point_file(&a.out_dir, &a.model, *v, "cert"))
         .collect();
-    let missing: Vec<&PathBuf> = files.iter().filter(|f| !f.exists()).collect();
-    if !missing.is_empty() {
+    // Every point must be there and valid: a missing or invalid one is named, and no set
+    // is written.
+    let not_done: Vec<String> = speeds
+        .iter()
+        .filter_map(|v| {
+            let model = roaguard_models::builtin(&point_model(&a.model, *v))?;
+            point_not_done(&a.out_dir, &a.model, *v, &model, &opt).map(|why| format!("{v}: {why}"))
+        })
+        .collect();
+    if !not_done.is_empty() {
         log::info!(
-            "{} of {} certificates missing (other shards, or points that did not certify): {}; rerun with --assemble when they are there",
-            missing.len(),
+            "{} of {} points not done (other shards, or points that did not certify); rerun with --assemble when they are there:\n  {}",
+            not_done.len(),
             files.len(),
-            missing.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+            not_done.join("\n  ")
         );
         return Ok(ExitCode::from(if a.shard.is_some() { 0 } else { 1 }));
     }

@@ -150,9 +150,27 @@ thread_local! {
 }
 static QUIET_HOOK: Once = Once::new();
 
+extern "C" {
+    /// OpenBLAS's own thread-count setting (libopenblas, which Clarabel's SDP path links).
+    fn openblas_set_num_threads(num_threads: std::os::raw::c_int);
+}
+
+static ONE_BLAS_THREAD: Once = Once::new();
+
+/// Runs OpenBLAS on one thread (once per process), whatever `OPENBLAS_NUM_THREADS` says: a
+/// multi-threaded BLAS sums in an order that depends on the thread count, so the same
+/// program would give different certificates (bit for bit) on different machines or under
+/// different schedulers. The Gram blocks here are small; the parallelism that pays is across
+/// solves.
+pub fn single_threaded_blas() {
+    // SAFETY: a plain setter of OpenBLAS's global thread count, with no pointers.
+    ONE_BLAS_THREAD.call_once(|| unsafe { openblas_set_num_threads(1) });
+}
+
 /// Installs (once) a panic hook that stays silent for panics inside a Clarabel solve, which
 /// are contained and reported as failed steps; other panics print as usual.
 fn install_quiet_panic_hook() {
+    single_threaded_blas();
     QUIET_HOOK.call_once(|| {
         let previous = std::panic::take_hook();
         std::panic::set_hook(Box::new(move |info| {
