@@ -95,35 +95,6 @@ pub fn point_file(dir: &Path, base: &str, speed: f64, ext: &str) -> PathBuf {
     dir.join(format!("{}.{ext}", point_model(base, speed)))
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn speeds_shards_and_bands() {
-        assert_eq!(parse_speeds("30:40:5").unwrap(), vec![30.0, 35.0, 40.0]);
-        assert_eq!(
-            parse_speeds("45, 35,40,40").unwrap(),
-            vec![35.0, 40.0, 45.0]
-        );
-        assert!(parse_speeds("40:30:5").is_err());
-        assert!(parse_speeds("30:40:0").is_err());
-        assert!(parse_speeds("-5,10").is_err());
-        assert!(parse_speeds("abc").unwrap_err().contains("--speeds"));
-        assert_eq!(parse_shard("2/3").unwrap(), (1, 3));
-        assert!(parse_shard("0/3").is_err() && parse_shard("4/3").is_err());
-        // Every point is in exactly one shard.
-        let mut all: Vec<usize> = (0..3).flat_map(|k| shard_indices(10, (k, 3))).collect();
-        all.sort();
-        assert_eq!(all, (0..10).collect::<Vec<_>>());
-        assert_eq!(
-            bands(&[30.0, 40.0, 45.0]),
-            vec![(25.0, 35.0), (35.0, 42.5), (42.5, 47.5)]
-        );
-        assert_eq!(bands(&[50.0]), vec![(49.5, 50.5)]);
-    }
-}
-
 /// Why a sweep point's files in `dir` are not a finished point for `model` and `options`:
 /// `None` when its certificate decodes, is bound to the point's model and its report was
 /// made with these options (a point a resumed shard need not compute again).
@@ -169,5 +140,34 @@ pub fn point_not_done(
             report_path.display()
         )),
         None => Some(format!("{}: missing or unreadable", report_path.display())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn speeds_shards_and_bands() {
+        assert_eq!(parse_speeds("30:40:5").unwrap(), vec![30.0, 35.0, 40.0]);
+        assert_eq!(
+            parse_speeds("45, 35,40,40").unwrap(),
+            vec![35.0, 40.0, 45.0]
+        );
+        assert!(parse_speeds("40:30:5").is_err());
+        assert!(parse_speeds("30:40:0").is_err());
+        assert!(parse_speeds("-5,10").is_err());
+        assert!(parse_speeds("abc").unwrap_err().contains("--speeds"));
+        assert_eq!(parse_shard("2/3").unwrap(), (1, 3));
+        assert!(parse_shard("0/3").is_err() && parse_shard("4/3").is_err());
+        // Every point is in exactly one shard.
+        let mut all: Vec<usize> = (0..3).flat_map(|k| shard_indices(10, (k, 3))).collect();
+        all.sort();
+        assert_eq!(all, (0..10).collect::<Vec<_>>());
+        assert_eq!(
+            bands(&[30.0, 40.0, 45.0]),
+            vec![(25.0, 35.0), (35.0, 42.5), (42.5, 47.5)]
+        );
+        assert_eq!(bands(&[50.0]), vec![(49.5, 50.5)]);
     }
 }
