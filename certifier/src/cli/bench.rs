@@ -3,11 +3,12 @@
 
 use super::common::{load, resolve_shape};
 use clap::Args;
-use roaguard_certifier::certificate::write_atomic;
+use roaguard_certifier::certificate::{build_certificate, write_atomic};
 use roaguard_certifier::job::{Job, Start};
 use roaguard_certifier::roa::options::degrees_up_to;
 use roaguard_certifier::roa::RoaOptions;
 use roaguard_certifier::shape::ShapeSpec;
+use roaguard_certifier::verify::verify;
 use std::fmt::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -83,8 +84,10 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
         ("f18-revised", "N", 4, 4.299, "7.4 h"),
     ];
     let mut table = String::from(
-        "| model | shape | degrees | our beta | paper beta | paper MC ceiling | iterations | wall s | paper time | verified |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "| model | shape | degrees | our beta | paper beta | paper MC ceiling | iterations | SDPs | certify s | paper time | post-solve check | exact proof (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
+    let (mut total_certify, mut total_proof, mut total_sdps, mut proved, mut count) =
+        (0.0, 0.0, 0usize, 0usize, 0usize);
     let header = provenance();
     log::info!(
         "bench: {} rows (results in {})",
@@ -116,8 +119,29 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
         log::info!("bench: {name} {shape} degrees {degrees:?}");
         let run = job.run(|_| {})?;
         let rep = &run.report;
+        // The exact proof of the row's certificate, from the file's contents and the model
+        // alone (what `roaguard verify` does).
+        let proof = match (&run.result.best, rep.verified) {
+            (Some(best), true) => {
+                let cert = build_certificate(&run.model, best)?;
+                let bytes = roaguard_certifier::certificate::to_bytes(&cert);
+                let decoded =
+                    roaguard_shared::decode(&bytes).map_err(|e| e.message().to_string())?;
+                log::info!("bench: proving {name} {shape} exactly");
+                let v = verify(&decoded, &run.model)?;
+                Some((v.verified, v.wall_s))
+            }
+            _ => None,
+        };
+        count += 1;
+        total_certify += rep.wall_s;
+        total_sdps += rep.sdp_solves;
+        if let Some((ok, t)) = proof {
+            total_proof += t;
+            proved += usize::from(ok);
+        }
         let row = format!(
-            "| {name} | {shape} | {} | {:.4} | {paper} | {} | {} | {:.1} | {ptime} | {} |",
+            "| {name} | {shape} | {} | {:.4} | {paper} | {} | {} | {} | {:.1} | {ptime} | {} | {} |",
             degrees
                 .iter()
                 .map(|d| d.to_string())
@@ -126,14 +150,23 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
             rep.beta,
             mc.map_or("-".into(), |m| m.to_string()),
             rep.iterations,
+            rep.sdp_solves,
             rep.wall_s,
-            rep.verified
+            if rep.verified { "passed" } else { "FAILED" },
+            match proof {
+                Some((true, t)) => format!("proved ({t:.1})"),
+                Some((false, t)) => format!("NOT PROVED ({t:.1})"),
+                None => "no certificate".into(),
+            }
         );
         println!("{row}");
         let _ = writeln!(table, "{row}");
+        let total = format!(
+            "| total ({count} rows) | | | | | | | {total_sdps} | {total_certify:.1} | | | {proved} of {count} proved ({total_proof:.1}) |\n"
+        );
         // Written after every row, so that an interrupted bench keeps what it measured.
         let text = format!(
-            "# roaguard bench\n\n{header}- command: `{}`\n\n{table}",
+            "# roaguard bench\n\n{header}- command: `{}`\n\n{table}{total}",
             std::env::args().collect::<Vec<_>>().join(" ")
         );
         write_atomic(&a.out, text.as_bytes()).map_err(|e| format!("{}: {e}", a.out.display()))?;
