@@ -309,7 +309,7 @@ fn sweep_in_two_shards_assembles_a_certificate_set() {
         String::from_utf8_lossy(&out.stderr).to_string() + &String::from_utf8_lossy(&out.stdout)
     };
     let first = run(&["--shard", "1/2"]);
-    assert!(first.contains("1 of 2 certificates missing"), "{first}");
+    assert!(first.contains("1 of 2 points not done"), "{first}");
     assert!(!dir.join("gtm-sp-cubic.set").exists());
     let second = run(&["--shard", "2/2"]);
     assert!(second.contains("set written"), "{second}");
