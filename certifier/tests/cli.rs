@@ -316,9 +316,9 @@ fn sweep_in_two_shards_assembles_a_certificate_set() {
     let set = std::fs::read(dir.join("gtm-sp-cubic.set")).unwrap();
     let entries: Vec<_> = roaguard_shared::set::decode_set(&set).unwrap().collect();
     assert_eq!(entries.len(), 2);
-    assert_eq!((entries[0].0, entries[0].1), (35.0, 45.0));
-    assert_eq!((entries[1].0, entries[1].1), (45.0, 55.0));
-    let c40 = roaguard_shared::decode(entries[0].2).unwrap();
+    assert_eq!(entries[0].band(), (35.0, 45.0));
+    assert_eq!(entries[1].band(), (45.0, 55.0));
+    let c40 = roaguard_shared::decode(entries[0].cert).unwrap();
     assert_eq!(c40.model_name.as_str(), "gtm-sp-cubic@40");
     assert!(dir.join("gtm-sp-cubic-sweep.svg").exists());
     // Bad shard and speed specifications are clear errors.
@@ -460,7 +460,7 @@ fn robust_certify_from_a_model_file_with_uncertain_parameters() {
     let bytes = std::fs::read(set_dir.join("toy-1d-param.set")).unwrap();
     let bands: Vec<(f64, f64)> = roaguard_shared::set::decode_set(&bytes)
         .unwrap()
-        .map(|(lo, hi, _)| (lo, hi))
+        .map(|e| e.band())
         .collect();
     assert_eq!(bands.len(), 3);
     assert_eq!(bands[0], (0.5, 0.75));

@@ -1,9 +1,15 @@
-//! A certificate set indexed by a scheduling variable (e.g. airspeed), for gain-scheduled
-//! envelopes: each certificate covers a band `[lo, hi)` of the variable, bands never
-//! overlap, and a check uses the certificate of the band the variable is in.
+//! A certificate set indexed by scheduling variables, for gain-scheduled envelopes: each
+//! certificate covers a cell of the variables (a band `[lo, hi)` of one variable such as
+//! airspeed, or a box `[lo_1, hi_1) x [lo_2, hi_2) ...` of up to
+//! [`MAX_SCHED_DIMS`](roaguard_shared::set::MAX_SCHED_DIMS) of them, such as airspeed and
+//! centre of gravity), cells never overlap, and a check uses the certificate of the cell the
+//! variables are in. A sweep's cells are the nearest-grid-point cells of its grid (each
+//! boundary halfway between grid values), so a check uses the certificate computed at the
+//! nearest grid point: a scheduling choice, not a claim about points between them. Outside
+//! every cell no certificate vouches for the state.
 
 use crate::{Check, LoadError, Monitor, Verdict};
-use roaguard_shared::set::decode_set;
+use roaguard_shared::set::{decode_set, Cell, MAX_SCHED_DIMS};
 use roaguard_shared::CertError;
 
 /// Why a certificate could not be added to a [`ScheduledSet`].
@@ -15,6 +21,9 @@ pub enum ScheduleError {
     InvalidBand,
     /// The band overlaps one already in the set.
     Overlap,
+    /// The cell has another number of scheduling variables than the set's first cell (or
+    /// none, or more than [`MAX_SCHED_DIMS`]).
+    Dimensions,
 }
 
 impl ScheduleError {
@@ -24,16 +33,19 @@ impl ScheduleError {
             ScheduleError::Full => "scheduled set is full",
             ScheduleError::InvalidBand => "scheduling band must satisfy lo < hi",
             ScheduleError::Overlap => "scheduling band overlaps another band",
+            ScheduleError::Dimensions => "scheduling cell has the wrong number of variables",
         }
     }
 }
 
-/// Up to `K` monitors, each valid for a band of the scheduling variable.
+/// Up to `K` monitors, each valid for a cell of the scheduling variables.
 #[derive(Clone, Debug)]
 pub struct ScheduledSet<const K: usize> {
-    bands: [(f64, f64); K],
+    cells: [Cell; K],
     monitors: [Option<Monitor>; K],
     len: usize,
+    /// The number of scheduling variables (0 while empty).
+    dims: usize,
 }
 
 impl<const K: usize> Default for ScheduledSet<K> {
@@ -46,9 +58,10 @@ impl<const K: usize> ScheduledSet<K> {
     /// An empty set.
     pub const fn new() -> Self {
         ScheduledSet {
-            bands: [(0.0, 0.0); K],
+            cells: [[(0.0, 0.0); MAX_SCHED_DIMS]; K],
             monitors: [const { None }; K],
             len: 0,
+            dims: 0,
         }
     }
 
@@ -62,64 +75,117 @@ impl<const K: usize> ScheduledSet<K> {
         self.len == 0
     }
 
+    /// The number of scheduling variables (0 while empty).
+    pub fn dims(&self) -> usize {
+        self.dims
+    }
+
     /// Adds `monitor` for the band `lo <= s < hi` of the scheduling variable `s` (in the
     /// units the caller schedules with, e.g. m/s of airspeed).
     pub fn insert(&mut self, lo: f64, hi: f64, monitor: Monitor) -> Result<(), ScheduleError> {
-        if lo.is_nan() || hi.is_nan() || lo >= hi {
+        self.insert_cell(&[(lo, hi)], monitor)
+    }
+
+    /// Adds `monitor` for the cell `lo_k <= s_k < hi_k` of the scheduling variables, one
+    /// `(lo_k, hi_k)` per variable; every cell of a set has the same number of variables.
+    pub fn insert_cell(
+        &mut self,
+        cell: &[(f64, f64)],
+        monitor: Monitor,
+    ) -> Result<(), ScheduleError> {
+        let d = cell.len();
+        if d == 0 || d > MAX_SCHED_DIMS || (self.len > 0 && d != self.dims) {
+            return Err(ScheduleError::Dimensions);
+        }
+        if cell
+            .iter()
+            .any(|(lo, hi)| lo.is_nan() || hi.is_nan() || lo >= hi)
+        {
             return Err(ScheduleError::InvalidBand);
         }
-        let used = self.bands.get(..self.len).unwrap_or(&[]);
-        if used.iter().any(|(a, b)| lo < *b && *a < hi) {
+        let used = self.cells.get(..self.len).unwrap_or(&[]);
+        let overlaps = |c: &Cell| {
+            c.iter()
+                .zip(cell)
+                .all(|((a, b), (lo, hi))| *lo < *b && *a < *hi)
+        };
+        if used.iter().any(overlaps) {
             return Err(ScheduleError::Overlap);
         }
         match (
-            self.bands.get_mut(self.len),
+            self.cells.get_mut(self.len),
             self.monitors.get_mut(self.len),
         ) {
-            (Some(band), Some(slot)) => {
-                *band = (lo, hi);
+            (Some(slot_cell), Some(slot)) => {
+                for (c, v) in slot_cell.iter_mut().zip(cell) {
+                    *c = *v;
+                }
                 *slot = Some(monitor);
                 self.len += 1;
+                self.dims = d;
                 Ok(())
             }
             _ => Err(ScheduleError::Full),
         }
     }
 
-    /// The monitor whose band contains `s`, if any.
+    /// The monitor whose band contains `s`, if any (a set on one variable).
     pub fn select(&self, s: f64) -> Option<&Monitor> {
-        let used = self.bands.get(..self.len).unwrap_or(&[]);
-        let k = used.iter().position(|(a, b)| s >= *a && s < *b)?;
+        self.select_at(&[s])
+    }
+
+    /// The monitor whose cell contains the scheduling point `s` (one value per variable),
+    /// if any.
+    pub fn select_at(&self, s: &[f64]) -> Option<&Monitor> {
+        if s.len() != self.dims {
+            return None;
+        }
+        let used = self.cells.get(..self.len).unwrap_or(&[]);
+        let k = used
+            .iter()
+            .position(|c| c.iter().zip(s).all(|((a, b), v)| *v >= *a && *v < *b))?;
         self.monitors.get(k).and_then(Option::as_ref)
     }
 
     /// Checks `x` (f64) against the certificate of the band containing `s`. A NaN `s` is
     /// `Invalid`; an `s` in no band is `OutOfValidity` (no certificate vouches for it).
     pub fn check(&self, s: f64, x: &[f64]) -> Check {
+        self.check_at(&[s], x)
+    }
+
+    /// As [`ScheduledSet::check`], in single precision.
+    pub fn check_f32(&self, s: f32, x: &[f32]) -> Check {
+        self.check_at_f32(&[s as f64], x)
+    }
+
+    /// Checks `x` (f64) against the certificate of the cell containing the scheduling point
+    /// `s`. A NaN or infinite `s`, or one with the wrong number of variables, is `Invalid`;
+    /// an `s` in no cell is `OutOfValidity`.
+    pub fn check_at(&self, s: &[f64], x: &[f64]) -> Check {
         match self.pick(s) {
             Ok(m) => m.check(x),
             Err(c) => c,
         }
     }
 
-    /// As [`ScheduledSet::check`], in single precision.
-    pub fn check_f32(&self, s: f32, x: &[f32]) -> Check {
-        match self.pick(s as f64) {
+    /// As [`ScheduledSet::check_at`], in single precision.
+    pub fn check_at_f32(&self, s: &[f64], x: &[f32]) -> Check {
+        match self.pick(s) {
             Ok(m) => m.check_f32(x),
             Err(c) => c,
         }
     }
 
-    fn pick(&self, s: f64) -> Result<&Monitor, Check> {
+    fn pick(&self, s: &[f64]) -> Result<&Monitor, Check> {
         let none = |verdict| Check {
             verdict,
             v_ratio: f64::NAN,
             p_ratio: f64::NAN,
         };
-        if !s.is_finite() {
+        if s.iter().any(|v| !v.is_finite()) || (self.len > 0 && s.len() != self.dims) {
             return Err(none(Verdict::Invalid));
         }
-        self.select(s).ok_or(none(Verdict::OutOfValidity))
+        self.select_at(s).ok_or(none(Verdict::OutOfValidity))
     }
 }
 
@@ -150,9 +216,10 @@ impl<const K: usize> ScheduledSet<K> {
     pub fn load(bytes: &[u8]) -> Result<Self, SetLoadError> {
         let entries = decode_set(bytes).map_err(SetLoadError::File)?;
         let mut set = ScheduledSet::new();
-        for (index, (lo, hi, cert)) in entries.enumerate() {
-            let m = Monitor::load(cert).map_err(|error| SetLoadError::Entry { index, error })?;
-            set.insert(lo, hi, m)
+        for (index, e) in entries.enumerate() {
+            let m = Monitor::load(e.cert).map_err(|error| SetLoadError::Entry { index, error })?;
+            let cell = e.cell.get(..e.dims).unwrap_or(&[]);
+            set.insert_cell(cell, m)
                 .map_err(|error| SetLoadError::Band { index, error })?;
         }
         Ok(set)

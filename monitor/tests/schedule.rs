@@ -94,3 +94,97 @@ fn loads_a_set_file_and_refuses_damaged_ones() {
         Err(SetLoadError::File(roaguard_shared::CertError::BadMagic))
     ));
 }
+
+/// A set on two scheduling variables (airspeed x centre of gravity, say): a 2 x 2 grid of
+/// cells, each with its own certificate; the cell containing the scheduling point decides,
+/// a point off the grid is out of validity, a NaN or a point with the wrong number of
+/// variables is invalid; overlapping cells and mixed dimensions are refused; the file's
+/// every bit is covered by a CRC.
+#[test]
+fn selects_by_cell_in_two_variables() {
+    use roaguard_monitor::SetLoadError;
+    use roaguard_shared::set::{decode_set, encode_set_cells};
+    let speeds = [(40.0, 45.0), (45.0, 50.0)];
+    let xcg = [(0.15, 0.25), (0.25, 0.35)];
+    let cells: Vec<[(f64, f64); 2]> = speeds
+        .iter()
+        .flat_map(|s| xcg.iter().map(move |c| [*s, *c]))
+        .collect();
+    // The degree-6 certificate (larger beta) only in the cell (45-50, 0.25-0.35).
+    let entries: Vec<(&[(f64, f64)], &[u8])> = cells
+        .iter()
+        .enumerate()
+        .map(|(k, c)| (c.as_slice(), if k == 3 { DEG6 } else { DEG4 }))
+        .collect();
+    let mut buf = vec![0u8; 8192];
+    let len = encode_set_cells(2, &entries, &mut buf).unwrap();
+    let bytes = &buf[..len];
+    assert_eq!(decode_set(bytes).unwrap().dims(), 2);
+    let set: ScheduledSet<4> = ScheduledSet::load(bytes).unwrap();
+    assert_eq!((set.len(), set.dims()), (4, 2));
+    let deg4 = Monitor::load(DEG4).unwrap();
+    let deg6 = Monitor::load(DEG6).unwrap();
+    // A state the degree-6 certificate vouches for and the degree-4 one does not.
+    let trim = 0.04926621529090903;
+    let x = (0..200 * 200)
+        .map(|k| {
+            let (i, j) = ((k / 200) as f64 / 200.0, (k % 200) as f64 / 200.0);
+            [trim - 0.08 + 0.9 * i, -1.2 + 2.4 * j]
+        })
+        .find(|x| {
+            deg6.check(x).verdict == Verdict::Inside && deg4.check(x).verdict == Verdict::Outside
+        })
+        .expect("a state between the two certificates' sets");
+    assert_eq!(set.check_at(&[47.0, 0.30], &x).verdict, Verdict::Inside);
+    assert_eq!(set.check_at(&[47.0, 0.20], &x).verdict, Verdict::Outside);
+    assert_eq!(set.check_at(&[42.0, 0.30], &x).verdict, Verdict::Outside);
+    assert_eq!(
+        set.check_at(&[47.0, 0.30], &x),
+        deg6.check(&x),
+        "the cell's certificate decides, bit for bit"
+    );
+    // Cells are [lo, hi): the upper edge of the grid is outside it.
+    assert_eq!(set.check_at(&[45.0, 0.25], &x).verdict, Verdict::Inside);
+    for off in [[39.9, 0.2], [50.0, 0.2], [47.0, 0.35], [47.0, 0.1]] {
+        assert_eq!(
+            set.check_at(&off, &x).verdict,
+            Verdict::OutOfValidity,
+            "{off:?}"
+        );
+    }
+    assert_eq!(set.check_at(&[f64::NAN, 0.2], &x).verdict, Verdict::Invalid);
+    assert_eq!(set.check_at(&[47.0], &x).verdict, Verdict::Invalid);
+    assert_eq!(set.check(47.0, &x).verdict, Verdict::Invalid);
+    assert_eq!(
+        set.check_at_f32(&[47.0, 0.30], &[x[0] as f32, x[1] as f32]),
+        deg6.check_f32(&[x[0] as f32, x[1] as f32])
+    );
+    for i in 0..len {
+        let mut b = bytes.to_vec();
+        b[i] ^= 0x10;
+        assert!(ScheduledSet::<4>::load(&b).is_err(), "flip at {i} loaded");
+    }
+    // Overlapping cells, and a cell with another number of variables.
+    let overlapping = [[(40.0, 45.0), (0.15, 0.25)], [(44.0, 50.0), (0.20, 0.30)]];
+    let e: Vec<(&[(f64, f64)], &[u8])> = overlapping.iter().map(|c| (c.as_slice(), DEG4)).collect();
+    let len = encode_set_cells(2, &e, &mut buf).unwrap();
+    assert!(matches!(
+        ScheduledSet::<4>::load(&buf[..len]),
+        Err(SetLoadError::Band {
+            index: 1,
+            error: ScheduleError::Overlap
+        })
+    ));
+    // Side by side in one variable, overlapping in the other: disjoint, so accepted.
+    let apart = [[(40.0, 45.0), (0.15, 0.25)], [(45.0, 50.0), (0.20, 0.30)]];
+    let e: Vec<(&[(f64, f64)], &[u8])> = apart.iter().map(|c| (c.as_slice(), DEG4)).collect();
+    let len = encode_set_cells(2, &e, &mut buf).unwrap();
+    assert_eq!(ScheduledSet::<4>::load(&buf[..len]).unwrap().len(), 2);
+    let mut mixed: ScheduledSet<4> = ScheduledSet::new();
+    mixed.insert(40.0, 45.0, deg4.clone()).unwrap();
+    assert_eq!(
+        mixed.insert_cell(&[(45.0, 50.0), (0.1, 0.2)], deg4),
+        Err(ScheduleError::Dimensions)
+    );
+    assert!(encode_set_cells(2, &[(&[(40.0, 45.0)][..], DEG4)], &mut buf).is_err());
+}
