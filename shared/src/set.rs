@@ -25,6 +25,10 @@ const SET_HEADER_CELLS: usize = 12;
 /// A cell of the scheduling variables: `[lo_k, hi_k)` for the first `dims` of them.
 pub type Cell = [(f64, f64); MAX_SCHED_DIMS];
 
+/// An entry to encode: its cell (one `(lo, hi)` per scheduling variable) and the
+/// certificate file's bytes.
+pub type CellEntry<'a> = (&'a [(f64, f64)], &'a [u8]);
+
 /// One entry of a set file.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SetEntry<'a> {
@@ -75,7 +79,7 @@ pub fn encode_set(entries: &[(f64, f64, &[u8])], out: &mut [u8]) -> Result<usize
 /// cell `dims` pairs `(lo, hi)`) into `out` (format version 2); returns the length.
 pub fn encode_set_cells(
     dims: usize,
-    entries: &[(&[(f64, f64)], &[u8])],
+    entries: &[CellEntry<'_>],
     out: &mut [u8],
 ) -> Result<usize, CertError> {
     if dims == 0 || dims > MAX_SCHED_DIMS || entries.iter().any(|(c, _)| c.len() != dims) {
