@@ -103,7 +103,7 @@ fn loads_a_set_file_and_refuses_damaged_ones() {
 #[test]
 fn selects_by_cell_in_two_variables() {
     use roaguard_monitor::SetLoadError;
-    use roaguard_shared::set::{decode_set, encode_set_cells};
+    use roaguard_shared::set::{decode_set, encode_set_cells, CellEntry};
     let speeds = [(40.0, 45.0), (45.0, 50.0)];
     let xcg = [(0.15, 0.25), (0.25, 0.35)];
     let cells: Vec<[(f64, f64); 2]> = speeds
@@ -111,7 +111,7 @@ fn selects_by_cell_in_two_variables() {
         .flat_map(|s| xcg.iter().map(move |c| [*s, *c]))
         .collect();
     // The degree-6 certificate (larger beta) only in the cell (45-50, 0.25-0.35).
-    let entries: Vec<(&[(f64, f64)], &[u8])> = cells
+    let entries: Vec<CellEntry> = cells
         .iter()
         .enumerate()
         .map(|(k, c)| (c.as_slice(), if k == 3 { DEG6 } else { DEG4 }))
@@ -166,7 +166,7 @@ fn selects_by_cell_in_two_variables() {
     }
     // Overlapping cells, and a cell with another number of variables.
     let overlapping = [[(40.0, 45.0), (0.15, 0.25)], [(44.0, 50.0), (0.20, 0.30)]];
-    let e: Vec<(&[(f64, f64)], &[u8])> = overlapping.iter().map(|c| (c.as_slice(), DEG4)).collect();
+    let e: Vec<CellEntry> = overlapping.iter().map(|c| (c.as_slice(), DEG4)).collect();
     let len = encode_set_cells(2, &e, &mut buf).unwrap();
     assert!(matches!(
         ScheduledSet::<4>::load(&buf[..len]),
@@ -177,7 +177,7 @@ fn selects_by_cell_in_two_variables() {
     ));
     // Side by side in one variable, overlapping in the other: disjoint, so accepted.
     let apart = [[(40.0, 45.0), (0.15, 0.25)], [(45.0, 50.0), (0.20, 0.30)]];
-    let e: Vec<(&[(f64, f64)], &[u8])> = apart.iter().map(|c| (c.as_slice(), DEG4)).collect();
+    let e: Vec<CellEntry> = apart.iter().map(|c| (c.as_slice(), DEG4)).collect();
     let len = encode_set_cells(2, &e, &mut buf).unwrap();
     assert_eq!(ScheduledSet::<4>::load(&buf[..len]).unwrap().len(), 2);
     let mut mixed: ScheduledSet<4> = ScheduledSet::new();
