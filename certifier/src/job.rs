@@ -284,6 +284,26 @@ pub fn write_set(path: &Path, bands: &[(f64, f64)], certs: &[Vec<u8>]) -> Result
     Ok(len)
 }
 
+/// Writes a certificate set file scheduled on several variables: `certs[i]` on the cell
+/// `cells[i]` (one `(lo, hi)` per variable; format version 2; atomically). Returns its size.
+pub fn write_set_cells(
+    path: &Path,
+    cells: &[Vec<(f64, f64)>],
+    certs: &[Vec<u8>],
+) -> Result<usize, Error> {
+    let dims = cells.first().map_or(1, Vec::len);
+    let entries: Vec<roaguard_shared::set::CellEntry<'_>> = cells
+        .iter()
+        .zip(certs)
+        .map(|(c, b)| (c.as_slice(), b.as_slice()))
+        .collect();
+    let mut buf = vec![0u8; certs.iter().map(|c| c.len() + 16 * dims + 4).sum::<usize>() + 64];
+    let len = roaguard_shared::set::encode_set_cells(dims, &entries, &mut buf)
+        .map_err(|e| e.message().to_string())?;
+    write_atomic(path, &buf[..len]).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(len)
+}
+
 /// The parameter values a robust job also certifies alone: one parameter, `k` values from
 /// its interval's lower end to its upper end (rounded to 12 significant digits, so that
 /// names like `NAME[xcg=0.23]` read back as exactly the value certified); several, the

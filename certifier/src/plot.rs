@@ -6,6 +6,7 @@
 use crate::error::Error;
 use crate::roa::Problem;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use roaguard_models::sim::{simulate, PolyField, SimOptions};
 use roaguard_models::{Poly, PolyModel};
 use std::path::Path;
@@ -519,6 +520,156 @@ pub fn plot_sweep(
         .map_err(|e| err(&e))?;
     chart
         .draw_series(points.iter().map(|p| Circle::new(*p, 4, BLUE.filled())))
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
+
+/// The certified beta over a two-variable envelope as a heat map (SVG): one cell per grid
+/// point, coloured by beta (light to dark blue, the scale in the legend), its value
+/// printed in it; a point that did not certify is a grey cell with a cross.
+/// `betas[i][j]` belongs to `xs[i]`, `ys[j]` (`None`: not certified).
+pub fn plot_envelope(
+    path: &Path,
+    title: &str,
+    labels: (&str, &str),
+    xs: &[f64],
+    ys: &[f64],
+    betas: &[Vec<Option<f64>>],
+) -> Result<(), Error> {
+    let err = |e: &dyn std::fmt::Display| format!("{}: cannot draw: {e}", path.display());
+    if xs.is_empty()
+        || ys.is_empty()
+        || betas.len() != xs.len()
+        || betas.iter().any(|r| r.len() != ys.len())
+    {
+        return Err(Error::Other(format!(
+            "{}: the grid and its betas disagree",
+            path.display()
+        )));
+    }
+    let edges = |v: &[f64]| -> Vec<f64> {
+        let b = crate::sweep::bands(v);
+        let mut e: Vec<f64> = b.iter().map(|c| c.0).collect();
+        e.push(b.last().map_or(0.0, |c| c.1));
+        e
+    };
+    let (ex, ey) = (edges(xs), edges(ys));
+    let known: Vec<f64> = betas.iter().flatten().flatten().copied().collect();
+    let (lo, hi) = known
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(*v), b.max(*v))
+        });
+    let shade = |b: f64| {
+        let t = if hi > lo { (b - lo) / (hi - lo) } else { 0.5 };
+        let mix = |a: f64, z: f64| (a + (z - a) * t).round() as u8;
+        RGBColor(mix(222.0, 8.0), mix(235.0, 48.0), mix(247.0, 107.0))
+    };
+    let root = SVGBackend::new(path, (860, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let (main, legend) = root.split_horizontally(740);
+    let mut chart = ChartBuilder::on(&main)
+        .caption(title, ("sans-serif", 19))
+        .margin(20)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(ex[0]..ex[ex.len() - 1], ey[0]..ey[ey.len() - 1])
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(labels.0)
+        .y_desc(labels.1)
+        .draw()
+        .map_err(|e| err(&e))?;
+    for (i, row) in betas.iter().enumerate() {
+        for (j, beta) in row.iter().enumerate() {
+            let (x0, x1, y0, y1) = (ex[i], ex[i + 1], ey[j], ey[j + 1]);
+            let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+            match beta {
+                Some(b) => {
+                    chart
+                        .draw_series(std::iter::once(Rectangle::new(
+                            [(x0, y0), (x1, y1)],
+                            shade(*b).filled(),
+                        )))
+                        .map_err(|e| err(&e))?;
+                    let t = if hi > lo { (b - lo) / (hi - lo) } else { 0.5 };
+                    let ink = if t > 0.55 { WHITE } else { BLACK };
+                    chart
+                        .draw_series(std::iter::once(Text::new(
+                            format!("{b:.3}"),
+                            (cx, cy),
+                            ("sans-serif", 14)
+                                .into_font()
+                                .color(&ink)
+                                .pos(Pos::new(HPos::Center, VPos::Center)),
+                        )))
+                        .map_err(|e| err(&e))?;
+                }
+                None => {
+                    let grey = RGBColor(200, 200, 200);
+                    chart
+                        .draw_series(std::iter::once(Rectangle::new(
+                            [(x0, y0), (x1, y1)],
+                            grey.filled(),
+                        )))
+                        .map_err(|e| err(&e))?;
+                    let dark = RGBColor(150, 30, 30).stroke_width(2);
+                    chart
+                        .draw_series([
+                            PathElement::new(vec![(x0, y0), (x1, y1)], dark),
+                            PathElement::new(vec![(x0, y1), (x1, y0)], dark),
+                        ])
+                        .map_err(|e| err(&e))?;
+                }
+            }
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(x0, y0), (x1, y1)],
+                    WHITE.stroke_width(1),
+                )))
+                .map_err(|e| err(&e))?;
+        }
+    }
+    // The colour scale, with the failed-cell key below it.
+    let style = ("sans-serif", 13).into_font();
+    let steps = 40;
+    for k in 0..steps {
+        let t = k as f64 / (steps - 1) as f64;
+        let y = 460 - k * 9;
+        legend
+            .draw(&Rectangle::new(
+                [(20, y - 9), (44, y)],
+                shade(lo + t * (hi - lo)).filled(),
+            ))
+            .map_err(|e| err(&e))?;
+    }
+    let fmt = |v: f64| {
+        if v.is_finite() {
+            format!("{v:.3}")
+        } else {
+            "-".into()
+        }
+    };
+    legend
+        .draw(&Text::new(fmt(hi), (50, 95), style.clone()))
+        .map_err(|e| err(&e))?;
+    legend
+        .draw(&Text::new(fmt(lo), (50, 452), style.clone()))
+        .map_err(|e| err(&e))?;
+    legend
+        .draw(&Text::new("beta", (20, 80), style.clone()))
+        .map_err(|e| err(&e))?;
+    legend
+        .draw(&Rectangle::new(
+            [(20, 490), (44, 506)],
+            RGBColor(200, 200, 200).filled(),
+        ))
+        .map_err(|e| err(&e))?;
+    legend
+        .draw(&Text::new("failed", (50, 494), style))
         .map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))?;
     Ok(())

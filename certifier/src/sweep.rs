@@ -1,5 +1,7 @@
-//! Envelope sweeps: one certificate per trim speed, assembled into a certificate set file
-//! the monitor's [`ScheduledSet`](../../roaguard_monitor/struct.ScheduledSet.html) loads.
+//! Envelope sweeps: one certificate per trim point (a trim speed, or a speed and a second
+//! scheduling variable such as the flight-path angle or the centre of gravity), assembled
+//! into a certificate set file the monitor's
+//! [`ScheduledSet`](../../roaguard_monitor/struct.ScheduledSet.html) loads.
 //!
 //! Each trim point is an independent job, so a sweep can be split into shards (`K/N`: the
 //! points whose index is `K-1` modulo `N`) and run by a batch scheduler's array jobs; the
@@ -13,9 +15,10 @@
 use crate::error::Error;
 use std::path::{Path, PathBuf};
 
-/// Trim speeds from `a:b:step` (inclusive) or a comma-separated list; sorted, distinct.
-pub fn parse_speeds(spec: &str) -> Result<Vec<f64>, String> {
-    let bad = |why: &str| format!("--speeds '{spec}': {why} (expected a:b:step or v1,v2,...)");
+/// Values from `a:b:step` (inclusive) or a comma-separated list; sorted, distinct. `flag`
+/// names the option in errors.
+pub fn parse_values(spec: &str, flag: &str) -> Result<Vec<f64>, String> {
+    let bad = |why: &str| format!("{flag} '{spec}': {why} (expected a:b:step or v1,v2,...)");
     let mut v: Vec<f64> = if let Some((a, rest)) = spec.split_once(':') {
         let (b, step) = rest.split_once(':').ok_or_else(|| bad("missing step"))?;
         let parse = |s: &str| s.trim().parse::<f64>().map_err(|e| bad(&e.to_string()));
@@ -24,21 +27,132 @@ pub fn parse_speeds(spec: &str) -> Result<Vec<f64>, String> {
             return Err(bad("need a <= b, step > 0 and at most 1000 points"));
         }
         let n = ((b - a) / step + 1e-9).floor() as usize;
-        (0..=n).map(|k| a + step * k as f64).collect()
+        // Rounded to 12 significant digits, so that 0.1 steps read back as written.
+        (0..=n)
+            .map(|k| {
+                let x = a + step * k as f64;
+                roaguard_models::poly::format_sig(x, 12)
+                    .parse()
+                    .unwrap_or(x)
+            })
+            .collect()
     } else {
         spec.split(',')
             .map(|s| s.trim().parse::<f64>().map_err(|e| bad(&e.to_string())))
             .collect::<Result<_, _>>()?
     };
-    if v.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
-        return Err(bad("speeds must be positive"));
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(bad("values must be finite"));
     }
     v.sort_by(f64::total_cmp);
     v.dedup();
     if v.is_empty() {
-        return Err(bad("no speeds"));
+        return Err(bad("no values"));
     }
     Ok(v)
+}
+
+/// Trim speeds from `a:b:step` (inclusive) or a comma-separated list; sorted, distinct.
+pub fn parse_speeds(spec: &str) -> Result<Vec<f64>, String> {
+    let v = parse_values(spec, "--speeds")?;
+    if v.iter().any(|x| *x <= 0.0) {
+        return Err(format!("--speeds '{spec}': speeds must be positive"));
+    }
+    Ok(v)
+}
+
+/// A sweep's grid: the trim speeds, and optionally a second scheduling variable with its
+/// values (`fpa` in degrees for the GTM short period, `xcg` in cbar for the RCAM models
+/// with uncertain centre of gravity). Points are speed-major.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Grid {
+    /// Trim speeds (the model's speed unit).
+    pub speeds: Vec<f64>,
+    /// The second variable's name and values.
+    pub second: Option<(String, Vec<f64>)>,
+}
+
+/// One point of a [`Grid`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GridPoint {
+    /// Trim speed.
+    pub speed: f64,
+    /// The second variable's value.
+    pub second: Option<f64>,
+}
+
+impl Grid {
+    /// `--speeds` and, when given, `--second NAME=VALUES`.
+    pub fn parse(speeds: &str, second: Option<&str>) -> Result<Grid, String> {
+        let speeds = parse_speeds(speeds)?;
+        let second = match second {
+            None => None,
+            Some(spec) => {
+                let (name, values) = spec.split_once('=').ok_or_else(|| {
+                    format!("--second '{spec}': expected NAME=VALUES, e.g. fpa=-2:2:2 or xcg=0.15:0.31:0.08")
+                })?;
+                let name = name.trim();
+                if !matches!(name, "fpa" | "xcg") {
+                    return Err(format!(
+                        "--second '{spec}': no scheduling variable '{name}' (fpa: flight-path angle in degrees, GTM short period; xcg: centre of gravity in cbar, rcam-sp-xcg and rcam-long-xcg)"
+                    ));
+                }
+                Some((name.to_string(), parse_values(values, "--second")?))
+            }
+        };
+        Ok(Grid { speeds, second })
+    }
+
+    /// The number of scheduling variables (1 or 2).
+    pub fn dims(&self) -> usize {
+        1 + usize::from(self.second.is_some())
+    }
+
+    /// Every point, speed-major.
+    pub fn points(&self) -> Vec<GridPoint> {
+        let seconds: Vec<Option<f64>> = match &self.second {
+            None => vec![None],
+            Some((_, w)) => w.iter().map(|x| Some(*x)).collect(),
+        };
+        self.speeds
+            .iter()
+            .flat_map(|&speed| {
+                seconds
+                    .iter()
+                    .map(move |&second| GridPoint { speed, second })
+            })
+            .collect()
+    }
+
+    /// Each point's cell: per variable, its band of values nearer to it than to its
+    /// neighbours (half a step beyond the ends; see [`bands`]).
+    pub fn cells(&self) -> Vec<Vec<(f64, f64)>> {
+        let vb = bands(&self.speeds);
+        let wb = self.second.as_ref().map(|(_, w)| bands(w));
+        vb.iter()
+            .flat_map(|v| match &wb {
+                None => vec![vec![*v]],
+                Some(wb) => wb.iter().map(|w| vec![*v, *w]).collect(),
+            })
+            .collect()
+    }
+
+    /// The model name of a point, as the catalog spells it (`gtm-sp-cubic@45`,
+    /// `gtm-sp-cubic@45[fpa=2]`, `rcam-sp-xcg@85[xcg=0.23]`).
+    pub fn point_model(&self, base: &str, p: GridPoint) -> String {
+        match (&self.second, p.second) {
+            (Some((name, _)), Some(w)) => format!("{base}@{}[{name}={w}]", p.speed),
+            _ => point_model(base, p.speed),
+        }
+    }
+
+    /// The file of a point in the output folder (`gtm-sp-cubic@45_fpa=2.cert`).
+    pub fn point_file(&self, dir: &Path, base: &str, p: GridPoint, ext: &str) -> PathBuf {
+        match (&self.second, p.second) {
+            (Some((name, _)), Some(w)) => dir.join(format!("{base}@{}_{name}={w}.{ext}", p.speed)),
+            _ => point_file(dir, base, p.speed, ext),
+        }
+    }
 }
 
 /// `K/N` (1-based) as `(K - 1, N)`.
@@ -95,21 +209,20 @@ pub fn point_file(dir: &Path, base: &str, speed: f64, ext: &str) -> PathBuf {
     dir.join(format!("{}.{ext}", point_model(base, speed)))
 }
 
-/// Why a sweep point's files in `dir` are not a finished point for `model` and `options`:
-/// `None` when its certificate decodes, is bound to the point's model and its report was
-/// made with these options (a point a resumed shard need not compute again).
+/// Why a sweep point's files (`cert_path`, and its report `report_path`) are not a
+/// finished point for `model` and `options`: `None` when the certificate decodes, is bound
+/// to the point's model and its report was made with these options (a point a resumed
+/// shard need not compute again).
 pub fn point_not_done(
-    dir: &Path,
-    base: &str,
-    speed: f64,
+    cert_path: &Path,
+    report_path: &Path,
     model: &roaguard_models::PolyModel,
     options: &crate::roa::RoaOptions,
 ) -> Option<String> {
-    let cert_path = point_file(dir, base, speed, "cert");
     if !cert_path.exists() {
         return Some(format!("{}: missing", cert_path.display()));
     }
-    let cert = match crate::certificate::read_certificate(&cert_path) {
+    let cert = match crate::certificate::read_certificate(cert_path) {
         Ok(c) => c,
         Err(e) => {
             return Some(format!(
@@ -127,8 +240,7 @@ pub fn point_not_done(
             why.join("; ")
         ));
     }
-    let report_path = point_file(dir, base, speed, "json");
-    let made_with = std::fs::read_to_string(&report_path)
+    let made_with = std::fs::read_to_string(report_path)
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
         .and_then(|j| j.get("options").cloned())

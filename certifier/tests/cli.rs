@@ -821,3 +821,85 @@ fn bad_input_exits_2_before_any_work() {
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("not bound to model 'gtm-long'"), "{err}");
 }
+
+/// A two-variable envelope (trim speed x flight-path angle of the GTM short period): one
+/// certificate per grid point, a version-2 set of nearest-grid-point cells, a heat map; the
+/// monitor's set gives each cell its own certificate's verdicts bit for bit, at states inside
+/// and outside that certificate, and refuses scheduling points off the grid.
+#[test]
+fn two_variable_envelope_sweep_and_its_set() {
+    use roaguard_monitor::{Monitor, ScheduledSet, Verdict};
+    let dir = scratch("cli-envelope");
+    let out = roaguard()
+        .args(["-q", "sweep", "gtm-sp-cubic", "--speeds", "40,50"])
+        .args([
+            "--second",
+            "fpa=-2,2",
+            "--degree",
+            "2",
+            "--max-iter",
+            "4",
+            "--out-dir",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert_success(&out);
+    let svg = std::fs::read_to_string(dir.join("gtm-sp-cubic-sweep.svg")).unwrap();
+    assert!(svg.contains("flight-path angle"));
+    let bytes = std::fs::read(dir.join("gtm-sp-cubic.set")).unwrap();
+    let entries: Vec<_> = roaguard_shared::set::decode_set(&bytes).unwrap().collect();
+    assert_eq!(entries.len(), 4);
+    let set: ScheduledSet<8> = ScheduledSet::load(&bytes).unwrap();
+    assert_eq!(set.dims(), 2);
+    // Speed-major: (40, -2), (40, 2), (50, -2), (50, 2); cells split halfway (45 m/s, 0 deg).
+    let grid = [(40.0, -2.0), (40.0, 2.0), (50.0, -2.0), (50.0, 2.0)];
+    for (e, (v, g)) in entries.iter().zip(grid) {
+        let c = roaguard_shared::decode(e.cert).unwrap();
+        assert_eq!(c.model_name.as_str(), format!("gtm-sp-cubic@{v}[fpa={g}]"));
+        assert!(e.cell[0].0 < v && v < e.cell[0].1 && e.cell[1].0 < g && g < e.cell[1].1);
+        let own = Monitor::load(e.cert).unwrap();
+        let trim = [c.trim[0], c.trim[1]];
+        // A state inside this certificate's set, and one outside it (along alpha).
+        let inside = [trim[0] + 0.02, trim[1]];
+        let outside = (1..200)
+            .map(|k| [trim[0] + 0.01 * k as f64, trim[1]])
+            .find(|x| own.check(x).verdict == Verdict::Outside)
+            .unwrap();
+        for s in [[v, g], [v + 4.0, g + 1.5], [v - 4.0, g - 1.5]] {
+            assert_eq!(set.check_at(&s, &inside), own.check(&inside), "{s:?}");
+            assert_eq!(set.check_at(&s, &outside), own.check(&outside), "{s:?}");
+        }
+        assert_eq!(own.check(&inside).verdict, Verdict::Inside);
+    }
+    for off in [[34.0, 0.0], [56.0, 0.0], [45.0, -4.5], [45.0, 4.5]] {
+        assert_eq!(
+            set.check_at(&off, &[0.05, 0.0]).verdict,
+            Verdict::OutOfValidity,
+            "{off:?}"
+        );
+    }
+    // An unknown second variable, and a model that cannot be trimmed in it, are clear
+    // errors before any work.
+    for (model, second, says) in [
+        ("gtm-sp-cubic", "mass=1,2", "no scheduling variable 'mass'"),
+        ("gtm-design", "fpa=0,2", "gtm-design@"),
+    ] {
+        let out = roaguard()
+            .args([
+                "sweep",
+                model,
+                "--speeds",
+                "150,160",
+                "--second",
+                second,
+                "--out-dir",
+            ])
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2));
+        assert!(String::from_utf8_lossy(&out.stderr).contains(says));
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -38,30 +38,65 @@ pub fn builtin_parametric(name: &str) -> Option<crate::ParametricModel> {
 /// The built-in model `name`, or `None`. A parametric built-in at fixed parameter values
 /// in its box is `NAME[p=v,...]` (`rcam-sp-xcg[xcg=0.15]`). The GTM models also take a trim speed,
 /// `NAME@SPEED` in the model's speed unit (`gtm-sp-cubic@40` is trimmed at 40 m/s,
-/// `gtm-design@140` at 140 ft/s), for envelope sweeps.
+/// `gtm-design@140` at 140 ft/s), for envelope sweeps; the two RCAM models with uncertain
+/// centre of gravity take both (`rcam-sp-xcg@85[xcg=0.25]`), and the GTM short period a
+/// flight-path angle in degrees (`gtm-sp-cubic@45[fpa=3]`, climbing), for two-variable
+/// envelopes.
 pub fn builtin(name: &str) -> Option<PolyModel> {
-    // A parametric built-in at fixed parameters: `rcam-sp-xcg[xcg=0.15]`.
-    if let Some((base, rest)) = name.split_once('[') {
-        let pm = builtin_parametric(base)?;
-        let body = rest.strip_suffix(']')?;
-        let mut theta: Vec<f64> = pm.params.iter().map(|p| p.nominal).collect();
-        for item in body.split(',') {
-            let (k, v) = item.split_once('=')?;
-            let i = pm.params.iter().position(|p| p.name == k.trim())?;
-            theta[i] = v.trim().parse().ok().filter(|v: &f64| v.is_finite())?;
+    let (head, fixed) = match name.split_once('[') {
+        Some((h, rest)) => (h, Some(rest.strip_suffix(']')?)),
+        None => (name, None),
+    };
+    let (base, speed) = match head.split_once('@') {
+        Some((b, s)) => (
+            b,
+            Some(
+                s.parse::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite() && *v > 0.0)?,
+            ),
+        ),
+        None => (head, None),
+    };
+    // A trim that does not converge, or a trim point that is not an equilibrium, is no
+    // model to certify.
+    let converged = |m: PolyModel| (m.equilibrium_residual() < 1e-9).then_some(m);
+    if let Some(body) = fixed {
+        let pm = match (base, speed) {
+            (b, None) => builtin_parametric(b),
+            ("rcam-sp-xcg", Some(v)) => Some(crate::rcam::xcg_model_at(true, v)),
+            ("rcam-long-xcg", Some(v)) => Some(crate::rcam::xcg_model_at(false, v)),
+            _ => None,
+        };
+        if let Some(pm) = pm {
+            let mut theta: Vec<f64> = pm.params.iter().map(|p| p.nominal).collect();
+            for item in body.split(',') {
+                let (k, v) = item.split_once('=')?;
+                let i = pm.params.iter().position(|p| p.name == k.trim())?;
+                theta[i] = v.trim().parse().ok().filter(|v: &f64| v.is_finite())?;
+            }
+            let inside = pm
+                .params
+                .iter()
+                .zip(&theta)
+                .all(|(p, t)| (p.range.lo..=p.range.hi).contains(t));
+            return inside.then(|| pm.at(&theta)).and_then(converged);
         }
-        let inside = pm
-            .params
-            .iter()
-            .zip(&theta)
-            .all(|(p, t)| (p.range.lo..=p.range.hi).contains(t));
-        return inside.then(|| pm.at(&theta));
-    }
-    if let Some((base, speed)) = name.split_once('@') {
-        let v: f64 = speed
+        let (k, g) = body.split_once('=')?;
+        let g: f64 = g
+            .trim()
             .parse()
             .ok()
-            .filter(|v: &f64| v.is_finite() && *v > 0.0)?;
+            .filter(|g: &f64| g.is_finite() && g.abs() <= 15.0)?;
+        let damping = match (base, k.trim()) {
+            ("gtm-sp-cubic", "fpa") => Damping::Cubic,
+            ("gtm-sp-linear", "fpa") => Damping::Linear,
+            _ => return None,
+        };
+        let v = speed.unwrap_or(crate::gtm::V_TRIM);
+        return converged(crate::gtm::short_period_trim(damping, v, g));
+    }
+    if let Some(v) = speed {
         let m = match base {
             "gtm-sp-cubic" => short_period_at(Damping::Cubic, v),
             "gtm-sp-linear" => short_period_at(Damping::Linear, v),
@@ -71,9 +106,7 @@ pub fn builtin(name: &str) -> Option<PolyModel> {
             "rcam-long" => crate::rcam::longitudinal_at(v),
             _ => return None,
         };
-        // A trim that does not converge, or a trim point that is not stable, is no model
-        // to certify.
-        return (m.equilibrium_residual() < 1e-9).then_some(m);
+        return converged(m);
     }
     Some(match name {
         "gtm-sp-cubic" => short_period(Damping::Cubic),

@@ -11,8 +11,8 @@
 //! are built by substitution, trimmed by a Newton solve for level flight at V = 45 m/s.
 
 use crate::model::{
-    drop_trim_residual, level_flight_trim, HeldInput, Interval, PolyModel, Published, Shape,
-    StateInfo,
+    climb_trim, drop_trim_residual, level_flight_trim, HeldInput, Interval, PolyModel, Published,
+    Shape, StateInfo,
 };
 use crate::parse::{parse_poly, Scope};
 use crate::poly::Poly;
@@ -167,8 +167,15 @@ pub fn short_period(damping: Damping) -> PolyModel {
 /// sweeps). Named `gtm-sp-cubic@<v>` (or `-linear`) unless `v` is 45 m/s; the papers'
 /// figures are attached only at 45 m/s.
 pub fn short_period_at(damping: Damping, v: f64) -> PolyModel {
+    short_period_trim(damping, v, 0.0)
+}
+
+/// The short-period model trimmed at airspeed `v` (m/s) on a straight flight path at
+/// `fpa_deg` degrees (positive climbing; `theta = alpha + fpa`), for two-variable envelope
+/// sweeps. Named `gtm-sp-cubic@<v>[fpa=<deg>]` unless `fpa_deg` is 0.
+pub fn short_period_trim(damping: Damping, v: f64, fpa_deg: f64) -> PolyModel {
     let f = open_loop(damping);
-    let (trim, _) = level_trim(&f, v);
+    let (trim, _) = climb_trim(&f, v, fpa_deg.to_radians(), [0.04924, 0.04892, 14.33]);
     // Hold V, theta and both inputs: substitute constants, keep (alpha, q).
     let n6 = 6;
     let subs: Vec<Poly> = (0..n6)
@@ -204,7 +211,11 @@ pub fn short_period_at(damping: Damping, v: f64) -> PolyModel {
     };
     PolyModel {
         side: Vec::new(),
-        name: trimmed_name(name, v, V_TRIM),
+        name: if fpa_deg == 0.0 {
+            trimmed_name(name, v, V_TRIM)
+        } else {
+            format!("{}[fpa={fpa_deg}]", trimmed_name(name, v, V_TRIM))
+        },
         description: desc.into(),
         source: "000 Appendix A.2 at the trim of Eq 16".into(),
         states: vec![state(IALPHA, &trim), state(IQ, &trim)],
@@ -220,7 +231,11 @@ pub fn short_period_at(damping: Damping, v: f64) -> PolyModel {
             Shape::from_radii("N2", &radii_to_deg(&[(10.0, "deg"), (50.0, "deg/s")])),
         ],
         validity: Some(ALPHA_Q_VALIDITY.to_vec()),
-        published: if v == V_TRIM { pubs } else { Vec::new() },
+        published: if v == V_TRIM && fpa_deg == 0.0 {
+            pubs
+        } else {
+            Vec::new()
+        },
     }
 }
 

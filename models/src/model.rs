@@ -474,7 +474,13 @@ pub fn drop_trim_residual(f: Vec<Poly>) -> Vec<Poly> {
 /// `(alpha, input_1, input_2)` solving `f1 = f2 = f3 = 0` by Newton from `guess`. Returns the
 /// full 6-vector and the residual (max-abs).
 pub fn level_flight_trim(f: &[Poly], speed: f64, guess: [f64; 3]) -> (Vec<f64>, f64) {
-    let point = |u: &[f64]| vec![speed, u[0], 0.0, u[0], u[1], u[2]];
+    climb_trim(f, speed, 0.0, guess)
+}
+
+/// As [`level_flight_trim`], on a straight flight path at angle `fpa` (rad, positive
+/// climbing): `theta = alpha + fpa`.
+pub fn climb_trim(f: &[Poly], speed: f64, fpa: f64, guess: [f64; 3]) -> (Vec<f64>, f64) {
+    let point = |u: &[f64]| vec![speed, u[0], 0.0, u[0] + fpa, u[1], u[2]];
     let g = |u: &[f64]| {
         let x = point(u);
         vec![f[0].eval(&x), f[1].eval(&x), f[2].eval(&x)]

@@ -559,6 +559,18 @@ pub fn longitudinal_xcg() -> ParametricModel {
         .expect("parametric model")
 }
 
+/// `rcam-sp-xcg` (`short_period`) or `rcam-long-xcg` with the controller designed and the
+/// model fitted at trim speed `v_trim` (m/s): named `NAME@V`; fixed at a centre of gravity
+/// with [`ParametricModel::at`] (`NAME@V[xcg=C]`), for speed x centre-of-gravity envelopes.
+pub fn xcg_model_at(short_period: bool, v_trim: f64) -> ParametricModel {
+    let variant = if short_period {
+        Variant::ShortPeriod
+    } else {
+        Variant::Longitudinal
+    };
+    build(variant, v_trim, true).1.expect("parametric model")
+}
+
 /// `rcam-long@V`: the 6-state model trimmed at `v_trim` m/s (001 Fig 13 sweeps it).
 pub fn longitudinal_at(v_trim: f64) -> PolyModel {
     build(Variant::Longitudinal, v_trim, false).0

@@ -5,19 +5,29 @@ use super::flags::ShapeFlag;
 use super::flags::SolveFlags;
 use clap::Args;
 use roaguard_certifier::certificate::{read_certificate, write_atomic};
-use roaguard_certifier::job::{write_set, Job, Start};
-use roaguard_certifier::plot::plot_sweep;
+use roaguard_certifier::job::{write_set, write_set_cells, Job, Start};
+use roaguard_certifier::plot::{plot_envelope, plot_sweep};
+use roaguard_certifier::sweep::bands;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Args)]
 pub struct SweepArgs {
     /// A built-in model that takes a trim speed as NAME@SPEED (gtm-sp-cubic, gtm-sp-linear,
-    /// gtm-long, gtm-long-cubic, gtm-design, rcam-long).
+    /// gtm-long, gtm-long-cubic, gtm-design, rcam-long), or with `--second` a trim point in
+    /// two variables (gtm-sp-cubic, gtm-sp-linear with fpa; rcam-sp-xcg, rcam-long-xcg with
+    /// xcg).
     model: String,
     /// Trim speeds in the model's speed unit: `a:b:step` or `v1,v2,...`.
     #[arg(long)]
     speeds: String,
+    /// A second scheduling variable and its values, for a two-variable envelope:
+    /// `fpa=VALUES` (flight-path angle in degrees, climbing positive; gtm-sp-cubic,
+    /// gtm-sp-linear) or `xcg=VALUES` (centre of gravity in cbar, 0.15 to 0.31; rcam-sp-xcg,
+    /// rcam-long-xcg). The set file then has one cell per grid point and the plot is a
+    /// heat map.
+    #[arg(long)]
+    second: Option<String>,
     #[command(flatten)]
     shape: ShapeFlag,
     #[command(flatten)]
@@ -35,23 +45,32 @@ pub struct SweepArgs {
 
 pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
     use rayon::prelude::*;
-    use roaguard_certifier::sweep::{
-        bands, parse_shard, parse_speeds, point_file, point_model, point_not_done, shard_indices,
-    };
+    use roaguard_certifier::sweep::{parse_shard, point_not_done, shard_indices, Grid};
     use std::sync::atomic::{AtomicUsize, Ordering};
-    let speeds = parse_speeds(&a.speeds)?;
+    let grid = Grid::parse(&a.speeds, a.second.as_deref())?;
+    let points = grid.points();
     let opt = a.solve.options()?;
     let degrees = opt.degrees.clone();
-    for v in &speeds {
-        if roaguard_models::builtin(&point_model(&a.model, *v)).is_none() {
-            return Err(format!(
-                "'{}' at trim speed {v}: not a built-in model that takes a trim speed (NAME@SPEED), or no level trim there",
-                a.model
-            ));
-        }
-    }
+    // Every point's model, before any work: a grid point the catalog cannot trim is an
+    // error that names it.
+    let models: Vec<roaguard_models::PolyModel> = points
+        .iter()
+        .map(|p| {
+            let name = grid.point_model(&a.model, *p);
+            roaguard_models::builtin(&name).ok_or_else(|| {
+                format!(
+                    "'{name}': not a built-in model that takes this trim point (NAME@SPEED for the GTM models and rcam-long; NAME@SPEED[fpa=DEG] for gtm-sp-cubic and gtm-sp-linear; NAME@SPEED[xcg=C] for rcam-sp-xcg and rcam-long-xcg, C in [0.15, 0.31]), or no trim there"
+                )
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    let shapes: Vec<(String, Vec<f64>)> = models
+        .iter()
+        .map(|m| resolve_shape(m, a.shape.shape.as_ref()))
+        .collect::<Result<_, _>>()?;
     std::fs::create_dir_all(&a.out_dir)
         .map_err(|e| format!("{}: cannot create: {e}", a.out_dir.display()))?;
+    let files = |p, ext| grid.point_file(&a.out_dir, &a.model, p, ext);
     if !a.assemble {
         let shard = a
             .shard
@@ -59,55 +78,55 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
             .map(parse_shard)
             .transpose()?
             .unwrap_or((0, 1));
-        let mine = shard_indices(speeds.len(), shard);
+        let mine = shard_indices(points.len(), shard);
         log::info!(
-            "sweep {}: {} of {} trim speeds in this shard, degrees {:?}",
+            "sweep {}: {} of {} grid points in this shard, degrees {:?}",
             a.model,
             mine.len(),
-            speeds.len(),
+            points.len(),
             degrees
         );
         let kept = AtomicUsize::new(0);
         let results: Vec<Result<String, String>> = mine
             .par_iter()
             .map(|&i| {
-                let v = speeds[i];
-                let model = roaguard_models::builtin(&point_model(&a.model, v))
-                    .ok_or_else(|| format!("no model at {v}"))?;
+                let (p, model) = (points[i], &models[i]);
+                let (cert_path, json_path) = (files(p, "cert"), files(p, "json"));
                 // A point finished by an earlier run (this shard killed, or run again) is
                 // kept; a missing, corrupt or stale one is computed (again).
-                match point_not_done(&a.out_dir, &a.model, v, &model, &opt) {
+                match point_not_done(&cert_path, &json_path, model, &opt) {
                     None => {
                         kept.fetch_add(1, Ordering::Relaxed);
-                        return Ok(format!("  {v}: already done"));
+                        return Ok(format!("  {}: already done", model.name));
                     }
                     Some(why) if why.ends_with(": missing") => {}
-                    Some(why) => log::warn!("  {v}: {why}; computing it again"),
+                    Some(why) => log::warn!("  {}: {why}; computing it again", model.name),
                 }
-                let (shape_name, shape) = resolve_shape(&model, a.shape.shape.as_ref())?;
                 let job = Job {
-                    model,
-                    shape_name,
-                    shape,
+                    model: model.clone(),
+                    shape_name: shapes[i].0.clone(),
+                    shape: shapes[i].1.clone(),
                     options: opt.clone(),
                     start: Start::Fresh,
                     checkpoint: None,
                 };
                 let mut run = job.run(|_| {})?;
-                let path = point_file(&a.out_dir, &a.model, v, "cert");
-                let line = match run.write_certificate(&path)? {
+                let line = match run.write_certificate(&cert_path)? {
                     Some(_) => format!(
-                        "  {v}: beta = {:.5}, gamma = {:.5} -> {}",
+                        "  {}: beta = {:.5}, gamma = {:.5} -> {}",
+                        model.name,
                         run.report.beta,
                         run.report.gamma,
-                        path.display()
+                        cert_path.display()
                     ),
-                    None => format!("  {v}: NOT CERTIFIED (no result passed the post-solve check)"),
+                    None => format!(
+                        "  {}: NOT CERTIFIED (no result passed the post-solve check)",
+                        model.name
+                    ),
                 };
-                let rep = &run.report;
-                let json = serde_json::to_string_pretty(rep).map_err(|e| e.to_string())?;
-                let jp = point_file(&a.out_dir, &a.model, v, "json");
-                write_atomic(&jp, json.as_bytes()).map_err(|e| format!("{}: {e}", jp.display()))?;
+                let json = serde_json::to_string_pretty(&run.report).map_err(|e| e.to_string())?;
+                write_atomic(&json_path, json.as_bytes())
+                    .map_err(|e| format!("{}: {e}", json_path.display()))?;
                 log::info!("{line}");
                 Ok(line)
             })
@@ -124,62 +143,87 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
             mine.len() - kept.load(Ordering::Relaxed)
         );
     }
-    // Assemble when every point's certificate is there (from this run or other shards).
-    let files: Vec<PathBuf> = speeds
-        .iter()
-        .map(|v| point_file(&a.out_dir, &a.model, *v, "cert"))
-        .collect();
     // Every point must be there and valid: a missing or invalid one is named, and no set
     // is written.
-    let not_done: Vec<String> = speeds
+    let status: Vec<Option<String>> = points
         .iter()
-        .filter_map(|v| {
-            let model = roaguard_models::builtin(&point_model(&a.model, *v))?;
-            point_not_done(&a.out_dir, &a.model, *v, &model, &opt).map(|why| format!("{v}: {why}"))
-        })
+        .zip(&models)
+        .map(|(p, m)| point_not_done(&files(*p, "cert"), &files(*p, "json"), m, &opt))
         .collect();
+    let not_done: Vec<String> = status
+        .iter()
+        .zip(&models)
+        .filter_map(|(s, m)| s.as_ref().map(|why| format!("{}: {why}", m.name)))
+        .collect();
+    let plot_path = a.out_dir.join(format!("{}-sweep.svg", a.model));
+    let unit = speed_unit(&models[0]);
+    if let Some((name, values)) = &grid.second {
+        // The heat map shows failed points too, so it is drawn whatever is missing.
+        let betas: Vec<Vec<Option<f64>>> = grid
+            .speeds
+            .iter()
+            .enumerate()
+            .map(|(i, _)| {
+                (0..values.len())
+                    .map(|j| {
+                        let k = i * values.len() + j;
+                        status[k]
+                            .is_none()
+                            .then(|| read_certificate(&files(points[k], "cert")).ok())
+                            .flatten()
+                            .map(|c| c.beta)
+                    })
+                    .collect()
+            })
+            .collect();
+        let label = match name.as_str() {
+            "fpa" => "flight-path angle (deg)".to_string(),
+            "xcg" => "centre of gravity (cbar)".to_string(),
+            other => other.to_string(),
+        };
+        plot_envelope(
+            &plot_path,
+            &format!("{}: certified beta over the envelope", a.model),
+            (&format!("trim speed ({unit})"), &label),
+            &grid.speeds,
+            values,
+            &betas,
+        )?;
+    }
     if !not_done.is_empty() {
         log::info!(
             "{} of {} points not done (other shards, or points that did not certify); rerun with --assemble when they are there:\n  {}",
             not_done.len(),
-            files.len(),
+            points.len(),
             not_done.join("\n  ")
         );
         return Ok(ExitCode::from(if a.shard.is_some() { 0 } else { 1 }));
     }
-    let certs: Vec<Vec<u8>> = files
+    let certs: Vec<Vec<u8>> = points
         .iter()
-        .map(|f| std::fs::read(f).map_err(|e| format!("{}: {e}", f.display())))
+        .map(|p| {
+            let f = files(*p, "cert");
+            std::fs::read(&f).map_err(|e| format!("{}: {e}", f.display()))
+        })
         .collect::<Result<_, _>>()?;
     let set_path = a.out_dir.join(format!("{}.set", a.model));
-    let len = write_set(&set_path, &bands(&speeds), &certs)?;
-    let mut points = Vec::new();
-    for (v, f) in speeds.iter().zip(&files) {
-        let c = read_certificate(f)?;
-        points.push((*v, c.beta));
+    let len = if grid.dims() == 1 {
+        write_set(&set_path, &bands(&grid.speeds), &certs)?
+    } else {
+        write_set_cells(&set_path, &grid.cells(), &certs)?
+    };
+    if grid.second.is_none() {
+        let mut line = Vec::new();
+        for p in &points {
+            line.push((p.speed, read_certificate(&files(*p, "cert"))?.beta));
+        }
+        plot_sweep(
+            &plot_path,
+            &format!("{}: certified beta against trim speed", a.model),
+            &format!("trim speed ({unit})"),
+            &line,
+        )?;
     }
-    let unit = roaguard_models::builtin(&point_model(&a.model, speeds[0]))
-        .and_then(|m| {
-            let speed = |n: &str| n == "V" || n == "U";
-            m.states
-                .iter()
-                .find(|s| speed(&s.name))
-                .map(|s| s.unit.clone())
-                .or_else(|| {
-                    m.held_inputs
-                        .iter()
-                        .find(|h| speed(&h.name))
-                        .map(|h| h.unit.clone())
-                })
-        })
-        .unwrap_or_default();
-    let plot_path = a.out_dir.join(format!("{}-sweep.svg", a.model));
-    plot_sweep(
-        &plot_path,
-        &format!("{}: certified beta against trim speed", a.model),
-        &format!("trim speed ({unit})"),
-        &points,
-    )?;
     println!(
         "set written: {} ({} certificates, {len} bytes); plot: {}",
         set_path.display(),
@@ -187,4 +231,20 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
         plot_path.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The unit of the model's speed (a state or a held input named V or U).
+fn speed_unit(m: &roaguard_models::PolyModel) -> String {
+    let speed = |n: &str| n == "V" || n == "U";
+    m.states
+        .iter()
+        .find(|s| speed(&s.name))
+        .map(|s| s.unit.clone())
+        .or_else(|| {
+            m.held_inputs
+                .iter()
+                .find(|h| speed(&h.name))
+                .map(|h| h.unit.clone())
+        })
+        .unwrap_or_default()
 }
