@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The Slurm test: a single-node cluster on this machine (local-cluster.sh), a 4-task array
 # sweep of the GTM short period submitted with submit.sh, its assembly after it (afterok),
-# and the assembled set compared byte for byte with the set a single-process sweep writes.
+# and the assembled set compared byte for byte with the set a single-process sweep writes;
+# the same for a two-variable envelope (speed x flight-path angle, 3 tasks).
 # Then a killed shard: one point's certificate removed and another corrupted, the task run
 # again, and the count of points it did not recompute. Prints "SKIPPED: slurm unavailable"
 # (exit 0) where the daemons cannot start.
@@ -30,6 +31,11 @@ echo "== the same sweep in one process"
 "$ROAGUARD" -q sweep "$model" --speeds "$speeds" --out-dir "$work/single" "${flags[@]}"
 cmp "$work/slurm/$model.set" "$work/single/$model.set"
 echo "the set from Slurm is byte for byte the single-process set ($(stat -c %s "$work/single/$model.set") bytes)"
+echo "== a two-variable envelope (trim speed x flight-path angle) on Slurm, 3 tasks"
+(cd "$work" && bash "$root/scripts/slurm/submit.sh" --tasks 3 --wait "$model" 40,50 "$work/slurm2" --second fpa=-2,0,2 "${flags[@]}")
+"$ROAGUARD" -q sweep "$model" --speeds 40,50 --second fpa=-2,0,2 --out-dir "$work/single2" "${flags[@]}"
+cmp "$work/slurm2/$model.set" "$work/single2/$model.set"
+echo "the two-variable set from Slurm is byte for byte the single-process set ($(stat -c %s "$work/single2/$model.set") bytes)"
 echo "== a shard killed while it runs, then run again on Slurm"
 killed=$work/killed
 mkdir -p "$killed"
