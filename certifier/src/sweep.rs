@@ -62,7 +62,7 @@ pub fn parse_speeds(spec: &str) -> Result<Vec<f64>, String> {
 }
 
 /// A sweep's grid: the trim speeds, and optionally a second scheduling variable with its
-/// values (`fpa` in degrees for the GTM short period, `xcg` in cbar for the RCAM models
+/// values (`fpa` in degrees for the GTM short-period and longitudinal models, `xcg` in cbar for the RCAM models
 /// with uncertain centre of gravity). Points are speed-major.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Grid {
@@ -94,7 +94,7 @@ impl Grid {
                 let name = name.trim();
                 if !matches!(name, "fpa" | "xcg") {
                     return Err(format!(
-                        "--second '{spec}': no scheduling variable '{name}' (fpa: flight-path angle in degrees, GTM short period; xcg: centre of gravity in cbar, rcam-sp-xcg and rcam-long-xcg)"
+                        "--second '{spec}': no scheduling variable '{name}' (fpa: flight-path angle in degrees, the GTM short-period and longitudinal models; xcg: centre of gravity in cbar, rcam-sp-xcg and rcam-long-xcg)"
                     ));
                 }
                 Some((name.to_string(), parse_values(values, "--second")?))

@@ -39,8 +39,8 @@ pub fn builtin_parametric(name: &str) -> Option<crate::ParametricModel> {
 /// in its box is `NAME[p=v,...]` (`rcam-sp-xcg[xcg=0.15]`). The GTM models also take a trim speed,
 /// `NAME@SPEED` in the model's speed unit (`gtm-sp-cubic@40` is trimmed at 40 m/s,
 /// `gtm-design@140` at 140 ft/s), for envelope sweeps; the two RCAM models with uncertain
-/// centre of gravity take both (`rcam-sp-xcg@85[xcg=0.25]`), and the GTM short period a
-/// flight-path angle in degrees (`gtm-sp-cubic@45[fpa=3]`, climbing), for two-variable
+/// centre of gravity take both (`rcam-sp-xcg@85[xcg=0.25]`), and the GTM short-period and
+/// longitudinal models a flight-path angle in degrees (`gtm-sp-cubic@45[fpa=3]`, climbing), for two-variable
 /// envelopes.
 pub fn builtin(name: &str) -> Option<PolyModel> {
     let (head, fixed) = match name.split_once('[') {
@@ -88,13 +88,18 @@ pub fn builtin(name: &str) -> Option<PolyModel> {
             .parse()
             .ok()
             .filter(|g: &f64| g.is_finite() && g.abs() <= 15.0)?;
-        let damping = match (base, k.trim()) {
-            ("gtm-sp-cubic", "fpa") => Damping::Cubic,
-            ("gtm-sp-linear", "fpa") => Damping::Linear,
+        if k.trim() != "fpa" {
+            return None;
+        }
+        let v = speed.unwrap_or(crate::gtm::V_TRIM);
+        let m = match base {
+            "gtm-sp-cubic" => crate::gtm::short_period_trim(Damping::Cubic, v, g),
+            "gtm-sp-linear" => crate::gtm::short_period_trim(Damping::Linear, v, g),
+            "gtm-long" => crate::gtm::longitudinal_trim(Damping::Linear, v, g),
+            "gtm-long-cubic" => crate::gtm::longitudinal_trim(Damping::Cubic, v, g),
             _ => return None,
         };
-        let v = speed.unwrap_or(crate::gtm::V_TRIM);
-        return converged(crate::gtm::short_period_trim(damping, v, g));
+        return converged(m);
     }
     if let Some(v) = speed {
         let m = match base {

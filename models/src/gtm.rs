@@ -248,8 +248,15 @@ pub fn longitudinal(damping: Damping) -> PolyModel {
 
 /// The 4-state closed loop trimmed at airspeed `v` (m/s); named as [`short_period_at`].
 pub fn longitudinal_at(damping: Damping, v: f64) -> PolyModel {
+    longitudinal_trim(damping, v, 0.0)
+}
+
+/// The longitudinal closed loop trimmed at airspeed `v` (m/s) on a straight flight path at
+/// `fpa_deg` degrees (climbing positive; `theta = alpha + fpa`, thrust held at that trim),
+/// for two-variable envelope sweeps. Named `gtm-long@<v>[fpa=<deg>]` unless `fpa_deg` is 0.
+pub fn longitudinal_trim(damping: Damping, v: f64, fpa_deg: f64) -> PolyModel {
     let f = open_loop(damping);
-    let (trim, _) = level_trim(&f, v);
+    let (trim, _) = climb_trim(&f, v, fpa_deg.to_radians(), [0.04924, 0.04892, 14.33]);
     let n6 = 6;
     let subs: Vec<Poly> = (0..n6)
         .map(|i| match i {
@@ -289,7 +296,11 @@ pub fn longitudinal_at(damping: Damping, v: f64) -> PolyModel {
     };
     PolyModel {
         side: Vec::new(),
-        name: trimmed_name(name, v, V_TRIM),
+        name: if fpa_deg == 0.0 {
+            trimmed_name(name, v, V_TRIM)
+        } else {
+            format!("{}[fpa={fpa_deg}]", trimmed_name(name, v, V_TRIM))
+        },
         description: desc.into(),
         source: "000 Appendix A.2, Eq 37, Sec 4.2".into(),
         states: (IV..=ITHETA).map(|i| state(i, &trim)).collect(),
@@ -309,7 +320,11 @@ pub fn longitudinal_at(damping: Damping, v: f64) -> PolyModel {
                 }))
                 .collect(),
         ),
-        published: if v == V_TRIM { pubs } else { Vec::new() },
+        published: if v == V_TRIM && fpa_deg == 0.0 {
+            pubs
+        } else {
+            Vec::new()
+        },
     }
 }
 
@@ -416,5 +431,49 @@ mod tests {
             assert!(m.equilibrium_residual() < 1e-9);
             assert!(m.eigenvalues().iter().all(|e| e.0 < 0.0));
         }
+    }
+
+    /// A climbing or descending trim is an equilibrium with `theta = alpha + fpa`, needs
+    /// more throttle climbing than descending, and at 0 degrees is the level model itself
+    /// (the same fingerprint); the catalog spells it `NAME@V[fpa=DEG]`.
+    #[test]
+    fn flight_path_angle_trims() {
+        for (build, base) in [
+            (
+                short_period_trim as fn(Damping, f64, f64) -> PolyModel,
+                "gtm-sp-cubic",
+            ),
+            (longitudinal_trim, "gtm-long-cubic"),
+        ] {
+            let level = build(Damping::Cubic, 45.0, 0.0);
+            assert_eq!(
+                level.fingerprint(),
+                crate::builtin(base).unwrap().fingerprint()
+            );
+            let throttle = |m: &PolyModel| {
+                m.held_inputs
+                    .iter()
+                    .find(|h| h.name == "delta_th")
+                    .map(|h| h.trim)
+                    .unwrap()
+            };
+            let up = build(Damping::Cubic, 45.0, 3.0);
+            let down = build(Damping::Cubic, 45.0, -3.0);
+            assert!(up.equilibrium_residual() < 1e-9 && down.equilibrium_residual() < 1e-9);
+            assert!(throttle(&up) > throttle(&level) && throttle(&level) > throttle(&down));
+            let named = crate::builtin(&format!("{base}@45[fpa=3]")).unwrap();
+            assert_eq!(named.fingerprint(), up.fingerprint());
+            assert_eq!(named.name, format!("{base}[fpa=3]"));
+        }
+        let sp = crate::builtin("gtm-sp-cubic@45[fpa=3]").unwrap();
+        let theta = sp
+            .held_inputs
+            .iter()
+            .find(|h| h.name == "theta")
+            .unwrap()
+            .trim;
+        assert!((theta - sp.states[0].trim - 3f64.to_radians()).abs() < 1e-12);
+        assert!(crate::builtin("gtm-sp-cubic@45[fpa=30]").is_none());
+        assert!(crate::builtin("gtm-design@150[fpa=2]").is_none());
     }
 }

@@ -15,15 +15,15 @@ use std::process::ExitCode;
 pub struct SweepArgs {
     /// A built-in model that takes a trim speed as NAME@SPEED (gtm-sp-cubic, gtm-sp-linear,
     /// gtm-long, gtm-long-cubic, gtm-design, rcam-long), or with `--second` a trim point in
-    /// two variables (gtm-sp-cubic, gtm-sp-linear with fpa; rcam-sp-xcg, rcam-long-xcg with
-    /// xcg).
+    /// two variables (the GTM short-period and longitudinal models with fpa; rcam-sp-xcg,
+    /// rcam-long-xcg with xcg).
     model: String,
     /// Trim speeds in the model's speed unit: `a:b:step` or `v1,v2,...`.
     #[arg(long)]
     speeds: String,
     /// A second scheduling variable and its values, for a two-variable envelope:
     /// `fpa=VALUES` (flight-path angle in degrees, climbing positive; gtm-sp-cubic,
-    /// gtm-sp-linear) or `xcg=VALUES` (centre of gravity in cbar, 0.15 to 0.31; rcam-sp-xcg,
+    /// gtm-sp-linear, gtm-long, gtm-long-cubic) or `xcg=VALUES` (centre of gravity in cbar, 0.15 to 0.31; rcam-sp-xcg,
     /// rcam-long-xcg). The set file then has one cell per grid point and the plot is a
     /// heat map.
     #[arg(long)]
@@ -59,7 +59,7 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
             let name = grid.point_model(&a.model, *p);
             roaguard_models::builtin(&name).ok_or_else(|| {
                 format!(
-                    "'{name}': not a built-in model that takes this trim point (NAME@SPEED for the GTM models and rcam-long; NAME@SPEED[fpa=DEG] for gtm-sp-cubic and gtm-sp-linear; NAME@SPEED[xcg=C] for rcam-sp-xcg and rcam-long-xcg, C in [0.15, 0.31]), or no trim there"
+                    "'{name}': not a built-in model that takes this trim point (NAME@SPEED for the GTM models and rcam-long; NAME@SPEED[fpa=DEG] for gtm-sp-cubic, gtm-sp-linear, gtm-long and gtm-long-cubic; NAME@SPEED[xcg=C] for rcam-sp-xcg and rcam-long-xcg, C in [0.15, 0.31]), or no trim there"
                 )
             })
         })
