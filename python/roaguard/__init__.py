@@ -67,6 +67,22 @@ class _Native(Generic[T]):
         return getattr(obj._native, self.attr)
 
 
+class _States:
+    """The state names and units of a model or certificate (``self._native``)."""
+
+    _native: Any
+
+    @property
+    def states(self) -> List[str]:
+        """State names, in order."""
+        return list(self._native.states)
+
+    @property
+    def units(self) -> List[str]:
+        """State units, in order (``"1"`` for dimensionless states)."""
+        return list(self._native.units)
+
+
 def builtin_models() -> List[str]:
     """The names of the built-in models (the GTM models also take ``NAME@SPEED``)."""
     return list(_roaguard.builtin_names())
@@ -83,7 +99,7 @@ def _toml_float(v: float) -> str:
     return repr(v)
 
 
-class Model:
+class Model(_States):
     """A closed-loop polynomial model ``xdot = f(x)`` at a trim.
 
     Build one with :meth:`builtin`, :meth:`load` (a model file), :meth:`from_toml`
@@ -219,15 +235,6 @@ class Model:
     name = _Native[str]("name", "The model's name (part of the fingerprint, written into certificates).")
 
     description = _Native[str]("description", "One line about the model.")
-
-    @property
-    def states(self) -> List[str]:
-        """State names, in order."""
-        return list(self._native.states)
-
-    @property
-    def units(self) -> List[str]:
-        return list(self._native.units)
 
     @property
     def n(self) -> int:
@@ -469,7 +476,7 @@ class VerifyReport:
         return self.verified
 
 
-class Certificate:
+class Certificate(_States):
     """A region-of-attraction certificate: ``V``, its level ``gamma``, the shape ``N`` and
     its level ``beta``, bound to one model. :func:`certify` returns one; :meth:`load` reads
     a file written by Python or by the command line."""
@@ -511,14 +518,6 @@ class Certificate:
     degree = _Native[int]("degree", "The degree of V.")
 
     model_name = _Native[str]("model_name", "The name of the model the certificate is for.")
-
-    @property
-    def states(self) -> List[str]:
-        return list(self._native.states)
-
-    @property
-    def units(self) -> List[str]:
-        return list(self._native.units)
 
     trim = _Native[np.ndarray]("trim", "The trim, physical units.")
 
