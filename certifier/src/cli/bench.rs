@@ -4,7 +4,7 @@
 use super::common::{load, resolve_shape};
 use clap::Args;
 use roaguard_certifier::certificate::{build_certificate, write_atomic};
-use roaguard_certifier::job::{Job, Start};
+use roaguard_certifier::job::{Event, Job, Start};
 use roaguard_certifier::roa::options::degrees_up_to;
 use roaguard_certifier::roa::RoaOptions;
 use roaguard_certifier::shape::ShapeSpec;
@@ -84,7 +84,7 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
         ("f18-revised", "N", 4, 4.299, "7.4 h"),
     ];
     let mut table = String::from(
-        "| model | shape | degrees | our beta | paper beta | paper MC ceiling | iterations | SDPs | certify s | paper time | post-solve check | exact proof (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| model | shape | degrees | our beta | paper beta | paper MC ceiling | iterations | SDPs | largest Gram: bound / solved | rows (bound) | certify s | paper time | post-solve check | exact proof (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let (mut total_certify, mut total_proof, mut total_sdps, mut proved, mut count) =
         (0.0, 0.0, 0usize, 0usize, 0usize);
@@ -117,7 +117,14 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
             checkpoint: None,
         };
         log::info!("bench: {name} {shape} degrees {degrees:?}");
-        let run = job.run(|_| {})?;
+        // The largest program's size as planned (Gram blocks from every monomial up to half
+        // the degree; rows from every coefficient), beside the largest block solved.
+        let mut planned = None;
+        let run = job.run(|event| {
+            if let Event::Started { size, .. } = event {
+                planned = Some(size);
+            }
+        })?;
         let rep = &run.report;
         // The exact proof of the row's certificate, from the file's contents and the model
         // alone (what `roaguard verify` does).
@@ -141,7 +148,7 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
             proved += usize::from(ok);
         }
         let row = format!(
-            "| {name} | {shape} | {} | {:.4} | {paper} | {} | {} | {} | {:.1} | {ptime} | {} | {} |",
+            "| {name} | {shape} | {} | {:.4} | {paper} | {} | {} | {} | {} / {} | {} | {:.1} | {ptime} | {} | {} |",
             degrees
                 .iter()
                 .map(|d| d.to_string())
@@ -151,6 +158,9 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
             mc.map_or("-".into(), |m| m.to_string()),
             rep.iterations,
             rep.sdp_solves,
+            planned.map_or("-".into(), |p| p.gram.to_string()),
+            rep.sdp_max_gram,
+            planned.map_or("-".into(), |p| p.rows.to_string()),
             rep.wall_s,
             if rep.verified { "passed" } else { "FAILED" },
             match proof {
@@ -162,7 +172,7 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
         println!("{row}");
         let _ = writeln!(table, "{row}");
         let total = format!(
-            "| total ({count} rows) | | | | | | | {total_sdps} | {total_certify:.1} | | | {proved} of {count} proved ({total_proof:.1}) |\n"
+            "| total ({count} rows) | | | | | | | {total_sdps} | | | {total_certify:.1} | | | {proved} of {count} proved ({total_proof:.1}) |\n"
         );
         // Written after every row, so that an interrupted bench keeps what it measured.
         let text = format!(
