@@ -69,6 +69,17 @@ impl FromStr for ShapeSpec {
 }
 
 impl ShapeSpec {
+    /// `spec` resolved for `model`, or the model's default (first) shape when there is none.
+    pub fn resolve_or_default(
+        spec: Option<&ShapeSpec>,
+        model: &PolyModel,
+    ) -> Result<(String, Vec<f64>), Error> {
+        match spec {
+            Some(s) => s.resolve(model),
+            None => ShapeSpec::Named(model.default_shape().name.clone()).resolve(model),
+        }
+    }
+
     /// The shape's name (as reports show it) and `N` row-major for `model`, checked: `n x n`,
     /// finite, symmetric and positive definite.
     pub fn resolve(&self, model: &PolyModel) -> Result<(String, Vec<f64>), Error> {

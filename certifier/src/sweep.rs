@@ -142,7 +142,7 @@ impl Grid {
     pub fn point_model(&self, base: &str, p: GridPoint) -> String {
         match (&self.second, p.second) {
             (Some((name, _)), Some(w)) => format!("{base}@{}[{name}={w}]", p.speed),
-            _ => point_model(base, p.speed),
+            _ => format!("{base}@{}", p.speed),
         }
     }
 
@@ -150,7 +150,7 @@ impl Grid {
     pub fn point_file(&self, dir: &Path, base: &str, p: GridPoint, ext: &str) -> PathBuf {
         match (&self.second, p.second) {
             (Some((name, _)), Some(w)) => dir.join(format!("{base}@{}_{name}={w}.{ext}", p.speed)),
-            _ => point_file(dir, base, p.speed, ext),
+            _ => dir.join(format!("{base}@{}.{ext}", p.speed)),
         }
     }
 }
@@ -199,33 +199,44 @@ pub fn bands(speeds: &[f64]) -> Vec<(f64, f64)> {
         .collect()
 }
 
-/// The model name of the sweep point at `speed`, as the catalog spells it.
-pub fn point_model(base: &str, speed: f64) -> String {
-    format!("{base}@{speed}")
+/// Whether a sweep point is finished, from its files.
+pub enum PointStatus {
+    /// Its certificate decodes, is bound to the point's model, and its report was made with
+    /// the same options: a resumed shard need not compute it again.
+    Done(Box<roaguard_shared::Certificate>),
+    /// No certificate file.
+    Missing(PathBuf),
+    /// A file is there but does not finish the point (corrupt, another model, stale
+    /// options, no report): the reason.
+    Invalid(String),
 }
 
-/// The certificate file of a point in the output folder.
-pub fn point_file(dir: &Path, base: &str, speed: f64, ext: &str) -> PathBuf {
-    dir.join(format!("{}.{ext}", point_model(base, speed)))
+impl PointStatus {
+    /// Why the point is not done (`None` when it is).
+    pub fn reason(&self) -> Option<String> {
+        match self {
+            PointStatus::Done(_) => None,
+            PointStatus::Missing(p) => Some(format!("{}: missing", p.display())),
+            PointStatus::Invalid(why) => Some(why.clone()),
+        }
+    }
 }
 
-/// Why a sweep point's files (`cert_path`, and its report `report_path`) are not a
-/// finished point for `model` and `options`: `None` when the certificate decodes, is bound
-/// to the point's model and its report was made with these options (a point a resumed
-/// shard need not compute again).
-pub fn point_not_done(
+/// The status of a sweep point whose certificate is `cert_path` and report `report_path`,
+/// for `model` and `options`.
+pub fn point_status(
     cert_path: &Path,
     report_path: &Path,
     model: &roaguard_models::PolyModel,
     options: &crate::roa::RoaOptions,
-) -> Option<String> {
+) -> PointStatus {
     if !cert_path.exists() {
-        return Some(format!("{}: missing", cert_path.display()));
+        return PointStatus::Missing(cert_path.to_path_buf());
     }
     let cert = match crate::certificate::read_certificate(cert_path) {
         Ok(c) => c,
         Err(e) => {
-            return Some(format!(
+            return PointStatus::Invalid(format!(
                 "{}: not a valid certificate ({e})",
                 cert_path.display()
             ))
@@ -233,7 +244,7 @@ pub fn point_not_done(
     };
     let why = crate::certificate::binding_mismatches(&cert, model);
     if !why.is_empty() {
-        return Some(format!(
+        return PointStatus::Invalid(format!(
             "{}: not for model '{}' ({})",
             cert_path.display(),
             model.name,
@@ -246,12 +257,12 @@ pub fn point_not_done(
         .and_then(|j| j.get("options").cloned())
         .and_then(|o| serde_json::from_value::<crate::roa::RoaOptions>(o).ok());
     match made_with {
-        Some(o) if &o == options => None,
-        Some(_) => Some(format!(
+        Some(o) if &o == options => PointStatus::Done(Box::new(cert)),
+        Some(_) => PointStatus::Invalid(format!(
             "{}: made with other options",
             report_path.display()
         )),
-        None => Some(format!("{}: missing or unreadable", report_path.display())),
+        None => PointStatus::Invalid(format!("{}: missing or unreadable", report_path.display())),
     }
 }
 

@@ -240,6 +240,18 @@ const B4: [f64; 7] = [
     1.0 / 40.0,
 ];
 
+/// One recorded upset of a polynomial field, as `roaguard simulate` and the Python
+/// interface give it: from the deviation `dx0` for `t_end` seconds, every accepted step
+/// recorded, converged once within 1e-9 of trim in every state.
+pub fn trajectory(f: &[Poly], dx0: &[f64], t_end: f64) -> SimResult {
+    let n = dx0.len();
+    let mut opt = SimOptions::new(n);
+    opt.t_end = t_end;
+    opt.record = true;
+    opt.converge_radius = vec![1e-9; n];
+    simulate(&PolyField::new(f), dx0, &opt)
+}
+
 /// Integrates `xdot = f(x)` from `x0` with Dormand-Prince 5(4) and step-size control,
 /// stopping early on convergence or divergence.
 #[allow(clippy::needless_range_loop)]

@@ -28,15 +28,15 @@ pub enum ShapeArg {
 }
 
 fn resolve_shape(model: &PyModel, shape: Option<ShapeArg>) -> PyResult<(String, Vec<f64>)> {
-    let m = &model.inner;
     let spec = match shape {
-        None => ShapeSpec::Named(m.default_shape().name.clone()),
-        Some(ShapeArg::Spec(s)) => s
-            .parse()
-            .map_err(|e: String| input(format!("shape: {e}")))?,
-        Some(ShapeArg::Rows(r)) => ShapeSpec::Matrix(r),
+        None => None,
+        Some(ShapeArg::Spec(s)) => Some(
+            s.parse()
+                .map_err(|e: String| input(format!("shape: {e}")))?,
+        ),
+        Some(ShapeArg::Rows(r)) => Some(ShapeSpec::Matrix(r)),
     };
-    spec.resolve(m).or_raise()
+    ShapeSpec::resolve_or_default(spec.as_ref(), &model.inner).or_raise()
 }
 
 /// The options for `options_json` (a JSON table of overrides), validated.
@@ -280,6 +280,25 @@ fn event_dict<'py>(py: Python<'py>, event: &Event<'_>) -> PyResult<Bound<'py, Py
     Ok(d)
 }
 
+/// One progress event of a detached run: attaches to the interpreter, runs `call` (the
+/// progress callback) and Python's signal handlers (Ctrl-C), and asks the run to stop when
+/// either raised; the first exception is kept in `stopped_by` for after the run.
+fn poll(
+    stopped_by: &mut Option<PyErr>,
+    call: impl FnOnce(Python<'_>) -> PyResult<()>,
+) -> ControlFlow<()> {
+    if stopped_by.is_some() {
+        return ControlFlow::Break(());
+    }
+    Python::attach(|py| match call(py).and_then(|_| py.check_signals()) {
+        Ok(()) => ControlFlow::Continue(()),
+        Err(e) => {
+            *stopped_by = Some(e);
+            ControlFlow::Break(())
+        }
+    })
+}
+
 /// Certifies `model`'s region of attraction: the command line's `certify` (the same job,
 /// options and checks). `progress(event)` is called with a dict per event; Ctrl-C (or an
 /// exception in `progress`) stops the run after the current iteration. With `out`, the
@@ -307,23 +326,11 @@ pub fn certify(
     };
     let run = py.detach(|| {
         job.run(|event| {
-            Python::attach(|py| {
-                if stopped_by.is_some() {
-                    return ControlFlow::Break(());
-                }
-                let called = match &progress {
-                    Some(cb) => event_dict(py, &event)
-                        .and_then(|d| cb.call1(py, (d,)))
-                        .map(|_| ()),
-                    None => Ok(()),
-                };
-                match called.and_then(|_| py.check_signals()) {
-                    Ok(()) => ControlFlow::Continue(()),
-                    Err(e) => {
-                        stopped_by = Some(e);
-                        ControlFlow::Break(())
-                    }
-                }
+            poll(&mut stopped_by, |py| match &progress {
+                Some(cb) => event_dict(py, &event)
+                    .and_then(|d| cb.call1(py, (d,)))
+                    .map(|_| ()),
+                None => Ok(()),
             })
         })
     });
@@ -391,18 +398,9 @@ pub fn bound(
     let mc = py
         .detach(|| {
             monte_carlo_bound(m, &shape, &opt, |done, beta| {
-                Python::attach(|py| {
-                    let called = match &progress {
-                        Some(cb) => cb.call1(py, (done, beta)).map(|_| ()),
-                        None => Ok(()),
-                    };
-                    match called.and_then(|_| py.check_signals()) {
-                        Ok(()) => ControlFlow::Continue(()),
-                        Err(e) => {
-                            stopped_by.get_or_insert(e);
-                            ControlFlow::Break(())
-                        }
-                    }
+                poll(&mut stopped_by, |py| match &progress {
+                    Some(cb) => cb.call1(py, (done, beta)).map(|_| ()),
+                    None => Ok(()),
                 })
             })
         })

@@ -4,7 +4,7 @@
 use crate::errors::input;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
-use roaguard_models::sim::{simulate, PolyField, SimOptions};
+use roaguard_models::sim::trajectory;
 use roaguard_models::{catalog, load_model, modelfile, PolyModel};
 use std::path::PathBuf;
 
@@ -225,15 +225,7 @@ impl PyModel {
         } else {
             x0.iter().zip(&trim).map(|(x, t)| x - t).collect()
         };
-        let n = m.dim();
-        let r = py.detach(|| {
-            let field = PolyField::new(&m.f);
-            let mut opt = SimOptions::new(n);
-            opt.t_end = t_end;
-            opt.record = true;
-            opt.converge_radius = vec![1e-9; n];
-            simulate(&field, &dx0, &opt)
-        });
+        let r = py.detach(|| trajectory(&m.f, &dx0, t_end));
         let t: Vec<f64> = r.trajectory.iter().map(|(t, _)| *t).collect();
         let rows: Vec<Vec<f64>> = r
             .trajectory

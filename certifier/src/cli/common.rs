@@ -16,8 +16,7 @@ pub fn resolve_shape(
     m: &PolyModel,
     spec: Option<&ShapeSpec>,
 ) -> Result<(String, Vec<f64>), String> {
-    let default = ShapeSpec::Named(m.default_shape().name.clone());
-    Ok(spec.unwrap_or(&default).resolve(m)?)
+    Ok(ShapeSpec::resolve_or_default(spec, m)?)
 }
 
 /// The model a certificate names, or the one given with `--model`; an error when the

@@ -3,7 +3,7 @@
 use super::common::load;
 use clap::Args;
 use roaguard_certifier::certificate::write_atomic;
-use roaguard_models::sim::{simulate, PolyField, SimOptions};
+use roaguard_models::sim::trajectory;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -73,12 +73,7 @@ pub fn cmd_simulate(a: SimulateArgs) -> Result<ExitCode, String> {
         1e7,
         "in [1e-6, 1e7] seconds",
     )?;
-    let field = PolyField::new(&m.f);
-    let mut opt = SimOptions::new(n);
-    opt.t_end = a.t_end;
-    opt.record = true;
-    opt.converge_radius = vec![1e-9; n];
-    let r = simulate(&field, &dx0, &opt);
+    let r = trajectory(&m.f, &dx0, a.t_end);
     let mut csv = format!(
         "t,{}\n",
         m.states

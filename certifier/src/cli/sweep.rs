@@ -4,7 +4,7 @@ use super::common::resolve_shape;
 use super::flags::ShapeFlag;
 use super::flags::SolveFlags;
 use clap::Args;
-use roaguard_certifier::certificate::{read_certificate, write_atomic};
+use roaguard_certifier::certificate::write_atomic;
 use roaguard_certifier::job::{write_set, write_set_cells, Job, Start};
 use roaguard_certifier::plot::{plot_envelope, plot_sweep};
 use roaguard_certifier::sweep::bands;
@@ -45,7 +45,7 @@ pub struct SweepArgs {
 
 pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
     use rayon::prelude::*;
-    use roaguard_certifier::sweep::{parse_shard, point_not_done, shard_indices, Grid};
+    use roaguard_certifier::sweep::{parse_shard, point_status, shard_indices, Grid, PointStatus};
     use std::sync::atomic::{AtomicUsize, Ordering};
     let grid = Grid::parse(&a.speeds, a.second.as_deref())?;
     let points = grid.points();
@@ -94,13 +94,15 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
                 let (cert_path, json_path) = (files(p, "cert"), files(p, "json"));
                 // A point finished by an earlier run (this shard killed, or run again) is
                 // kept; a missing, corrupt or stale one is computed (again).
-                match point_not_done(&cert_path, &json_path, model, &opt) {
-                    None => {
+                match point_status(&cert_path, &json_path, model, &opt) {
+                    PointStatus::Done(_) => {
                         kept.fetch_add(1, Ordering::Relaxed);
                         return Ok(format!("  {}: already done", model.name));
                     }
-                    Some(why) if why.ends_with(": missing") => {}
-                    Some(why) => log::warn!("  {}: {why}; computing it again", model.name),
+                    PointStatus::Missing(_) => {}
+                    PointStatus::Invalid(why) => {
+                        log::warn!("  {}: {why}; computing it again", model.name)
+                    }
                 }
                 let job = Job {
                     model: model.clone(),
@@ -145,15 +147,19 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
     }
     // Every point must be there and valid: a missing or invalid one is named, and no set
     // is written.
-    let status: Vec<Option<String>> = points
+    let status: Vec<PointStatus> = points
         .iter()
         .zip(&models)
-        .map(|(p, m)| point_not_done(&files(*p, "cert"), &files(*p, "json"), m, &opt))
+        .map(|(p, m)| point_status(&files(*p, "cert"), &files(*p, "json"), m, &opt))
         .collect();
+    let beta = |k: usize| match &status[k] {
+        PointStatus::Done(c) => Some(c.beta),
+        _ => None,
+    };
     let not_done: Vec<String> = status
         .iter()
         .zip(&models)
-        .filter_map(|(s, m)| s.as_ref().map(|why| format!("{}: {why}", m.name)))
+        .filter_map(|(s, m)| s.reason().map(|why| format!("{}: {why}", m.name)))
         .collect();
     let plot_path = a.out_dir.join(format!("{}-sweep.svg", a.model));
     let unit = speed_unit(&models[0]);
@@ -165,14 +171,7 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
             .enumerate()
             .map(|(i, _)| {
                 (0..values.len())
-                    .map(|j| {
-                        let k = i * values.len() + j;
-                        status[k]
-                            .is_none()
-                            .then(|| read_certificate(&files(points[k], "cert")).ok())
-                            .flatten()
-                            .map(|c| c.beta)
-                    })
+                    .map(|j| beta(i * values.len() + j))
                     .collect()
             })
             .collect();
@@ -213,10 +212,11 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
         write_set_cells(&set_path, &grid.cells(), &certs)?
     };
     if grid.second.is_none() {
-        let mut line = Vec::new();
-        for p in &points {
-            line.push((p.speed, read_certificate(&files(*p, "cert"))?.beta));
-        }
+        let line: Vec<(f64, f64)> = points
+            .iter()
+            .enumerate()
+            .filter_map(|(k, p)| Some((p.speed, beta(k)?)))
+            .collect();
         plot_sweep(
             &plot_path,
             &format!("{}: certified beta against trim speed", a.model),

@@ -227,7 +227,8 @@ fn iterate_degrees<R: Proceed>(
             };
             v_start = &v_start + &top.scale(c);
         }
-        let Some((gc0, bc0, _, _)) = certify_v(
+        // The degree's first certificate: its levels, then V's positivity.
+        let first = certify_v(
             prob,
             degree,
             &v_start,
@@ -237,17 +238,11 @@ fn iterate_degrees<R: Proceed>(
             UpSteps::DEFAULT,
             opt,
             &mut st,
-        ) else {
-            accumulate(total, &st);
-            stops.push(DegreeStop::new(
-                degree,
-                StopReason::NoFirstCertificate,
-                0.0,
-                None,
-            ));
-            break;
-        };
-        let Some(pos0) = steps::positivity(prob, &v_start, opt, &mut st) else {
+        )
+        .and_then(|(g, b, _, _)| {
+            steps::positivity(prob, &v_start, opt, &mut st).map(|p| (g, b, p))
+        });
+        let Some((gc0, bc0, pos0)) = first else {
             accumulate(total, &st);
             stops.push(DegreeStop::new(
                 degree,
