@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Installs what a fresh Debian machine lacks for roaguard: the system BLAS/LAPACK that
-# Clarabel's SDP support links (libopenblas-dev), the CSDP solver program for large SDPs
-# (coinor-csdp, `--sdp-solver csdp|auto`) and a C compiler for the C ABI test (gcc,
-# libc6-dev). With --embedded also the emulated flight computer: the thumbv7em-none-eabihf
+# Clarabel's SDP support links (libopenblas-dev), the CSDP solver's C library, linked in at
+# build time (libsdp-dev), its program (coinor-csdp, `--sdp-solver csdp-program`) and a C
+# compiler for the C ABI test and the CSDP shim (gcc, libc6-dev). With --embedded also the emulated flight computer: the thumbv7em-none-eabihf
 # Rust target, qemu-system-arm and binutils-arm-none-eabi (sizes). With --python a Python 3
 # with venv and pip, for the Python package (python/). Safe to run again.
 # Needs root (or sudo) for apt.
@@ -12,7 +12,7 @@ python=0
 [ "${1:-}" = "--embedded" ] && embedded=1
 [ "${1:-}" = "--python" ] && python=1
 need=()
-for pkg in libopenblas-dev coinor-csdp gcc libc6-dev; do
+for pkg in libopenblas-dev coinor-csdp libsdp-dev gcc libc6-dev; do
   dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
 done
 if [ $python = 1 ] && ! python3 -c "import venv, ensurepip" >/dev/null 2>&1; then

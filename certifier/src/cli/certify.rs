@@ -516,7 +516,7 @@ fn print_stops(rep: &roaguard_certifier::report::CertifyReport, opt: &RoaOptions
         });
         println!("  degree {}: {why} at beta {:.5}{growth}", s.degree, s.beta);
         let last = rep.stops.last().is_some_and(|l| l.degree == s.degree);
-        if s.cut_short(opt.stall_rel_tol) && !last {
+        if s.cut_short(opt.warm_start_stall_rel_tol) && !last {
             println!(
                 "  degree {} was cut short while beta still grew (a larger --max-iter gives it more)",
                 s.degree

@@ -33,12 +33,16 @@ pub enum JointStepArg {
 /// `--sdp-solver`.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 pub enum SolverArg {
-    /// CSDP for programs with a Gram block of 40 or more when it is installed, else Clarabel.
+    /// CSDP for programs with a Gram block of 24 or more (in process; 40 or more with the
+    /// `csdp` program when the library is not linked), else Clarabel.
     Auto,
     /// Clarabel (linked in).
     Clarabel,
-    /// The `csdp` program (Debian package coinor-csdp).
+    /// CSDP: its C library in process (Debian package libsdp-dev, at build time), else the
+    /// `csdp` program (coinor-csdp).
     Csdp,
+    /// CSDP as the `csdp` program on an SDPA file (for comparisons).
+    CsdpProgram,
 }
 
 /// `--union`.
@@ -62,6 +66,10 @@ pub struct SolveFlags {
     /// when beta has converged.
     #[arg(long)]
     pub max_iter: Option<usize>,
+    /// The last degree has converged when beta grew by less than this fraction over the
+    /// last 3 iterations (the degrees below it, which only start the next, at 1e-3).
+    #[arg(long, default_value_t = RoaOptions::default().stall_rel_tol)]
+    pub stall_tol: f64,
     /// Level search in the gamma and beta steps.
     #[arg(long, value_enum, default_value_t = LevelSearchArg::Auto)]
     pub level_search: LevelSearchArg,
@@ -105,8 +113,11 @@ impl SolveFlags {
             SolverArg::Auto => Backend::Auto,
             SolverArg::Clarabel => Backend::Clarabel,
             SolverArg::Csdp => Backend::Csdp,
+            SolverArg::CsdpProgram => Backend::CsdpProgram,
         };
-        if backend == Backend::Csdp && !roaguard_certifier::sos::csdp::available() {
+        let program_needed = backend == Backend::CsdpProgram
+            || (backend == Backend::Csdp && !roaguard_certifier::sos::csdp::library_linked());
+        if program_needed && !roaguard_certifier::sos::csdp::available() {
             return Err(Error::Other(format!(
                 "--sdp-solver csdp: the `{}` program was not found on PATH (install the Debian \
                  package coinor-csdp, or use --sdp-solver clarabel)",
@@ -116,6 +127,7 @@ impl SolveFlags {
         let opt = RoaOptions {
             degrees: degrees_up_to(self.degree)?,
             max_iterations: self.max_iter.unwrap_or(max_iter),
+            stall_rel_tol: self.stall_tol,
             level_search: match self.level_search {
                 LevelSearchArg::Auto => LevelSearch::Auto,
                 LevelSearchArg::Linear => LevelSearch::Linear,

@@ -208,6 +208,11 @@ fn iterate_degrees<R: Proceed>(
     }
     for &degree in &opt.degrees {
         let mut st = StepStats::default();
+        let stall_tol = if Some(&degree) == opt.degrees.last() {
+            opt.stall_rel_tol
+        } else {
+            opt.warm_start_stall_rel_tol
+        };
         let prob = &cur_prob.clone();
         // Start from the previous degree's V plus a small positive top-degree term, so that
         // every Gram matrix of this degree can be strictly positive definite; certify it at
@@ -338,7 +343,7 @@ fn iterate_degrees<R: Proceed>(
                     && !joint
                     && !joint_done
                     && cur.beta_model() < old * (1.0 + opt.joint_handover_rel_tol);
-                let stalled = cur.beta_model() < old * (1.0 + opt.stall_rel_tol);
+                let stalled = cur.beta_model() < old * (1.0 + stall_tol);
                 if handover {
                     log::info!(
                         "degree {degree}: the alternation slowed down; joint V-s2 steps from here"

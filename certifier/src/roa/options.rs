@@ -20,9 +20,13 @@ pub struct RoaOptions {
     /// V-s iterations per degree at most (default 100): a limit, not the stopping rule; a
     /// degree normally stops when beta has converged (`stall_rel_tol`).
     pub max_iterations: usize,
-    /// A degree stops when beta grew by less than this fraction over `stall_window`
-    /// iterations (default 1e-3).
+    /// The last degree stops when beta grew by less than this fraction over
+    /// `stall_window` iterations (default 3e-4: with 1e-3 the F/A-18 quadratic stopped
+    /// 0.05% short of where a few more iterations take it).
     pub stall_rel_tol: f64,
+    /// The same for the degrees below the last, which only start the next one (default
+    /// 1e-3).
+    pub warm_start_stall_rel_tol: f64,
     /// See `stall_rel_tol` (default 3).
     pub stall_window: usize,
     /// `l1 = eps_l1 z'z` in `V - l1 in SOS` (default 1e-6).
@@ -68,7 +72,8 @@ impl Default for RoaOptions {
         RoaOptions {
             degrees: vec![2, 4],
             max_iterations: 100,
-            stall_rel_tol: 1e-3,
+            stall_rel_tol: 3e-4,
+            warm_start_stall_rel_tol: 1e-3,
             stall_window: 3,
             eps_l1: 1e-6,
             eps_l2: 1e-6,
@@ -246,6 +251,13 @@ impl RoaOptions {
         )?;
         count("stall_window", self.stall_window, 1, 100, "from 1 to 100")?;
         check_range("stall_rel_tol", self.stall_rel_tol, 0.0, 0.5, "in [0, 0.5]")?;
+        check_range(
+            "warm_start_stall_rel_tol",
+            self.warm_start_stall_rel_tol,
+            0.0,
+            0.5,
+            "in [0, 0.5]",
+        )?;
         check_range("eps_l1", self.eps_l1, 1e-12, 1e-2, "in [1e-12, 1e-2]")?;
         check_range("eps_l2", self.eps_l2, 1e-12, 1e-2, "in [1e-12, 1e-2]")?;
         check_range("gram_margin", self.gram_margin, 0.0, 1.0, "in [0, 1]")?;

@@ -1,6 +1,8 @@
-//! Solving an [`SosProgram`] with CSDP (COIN-OR's primal-dual interior-point SDP solver,
-//! Debian package `coinor-csdp`), run as the `csdp` program on the SDPA file of
-//! [`super::sdpa`].
+//! Solving an [`SosProgram`] with CSDP (COIN-OR's primal-dual interior-point SDP solver):
+//! in the certifier's own process through CSDP's C library ([`solve_in_process`], when the
+//! build found Debian's `libsdp-dev`), or as the `csdp` program (package `coinor-csdp`) on
+//! the SDPA file of [`super::sdpa`] ([`solve_program`]). Both solve the same SDPA problem
+//! with the same parameters; the library path writes no files and starts no process.
 //!
 //! Why a second solver: CSDP reduces each Newton step to the Schur complement on the
 //! equality rows (one per monomial), so its cost per iteration grows with the number of
@@ -38,11 +40,15 @@ impl Drop for Scratch {
     }
 }
 
+/// CSDP's infeasibility thresholds (`pinftol`, `dinftol`; CSDP's defaults).
+const INFEASIBILITY_TOL: f64 = 1.0e8;
+
 /// CSDP's parameter file: its defaults, with our tolerance and iteration limit.
 fn parameters(settings: &SolverSettings) -> String {
     let tol = settings.tolerance;
+    let inf = INFEASIBILITY_TOL;
     format!(
-        "axtol={tol:e}\natytol={tol:e}\nobjtol={tol:e}\npinftol=1.0e8\ndinftol=1.0e8\n\
+        "axtol={tol:e}\natytol={tol:e}\nobjtol={tol:e}\npinftol={inf:e}\ndinftol={inf:e}\n\
          maxiter={}\nminstepfrac=0.90\nmaxstepfrac=0.97\nminstepp=1.0e-8\nminstepd=1.0e-8\n\
          usexzgap=1\ntweakgap=0\naffine=0\nprintlevel=1\nperturbobj=1\nfastmode=0\n",
         settings.max_iter
@@ -62,6 +68,7 @@ fn status_name(code: i32) -> &'static str {
         7 => "LackOfProgress",
         8 => "Singular",
         9 => "NaNOrInf",
+        10 => "TimeLimit",
         _ => "UnknownExit",
     }
 }
@@ -98,10 +105,247 @@ fn iterations(log: &str) -> u32 {
         .unwrap_or(0)
 }
 
-/// Solves `prog` with CSDP. Exit codes 0 (solved) and 3 (partial success: a solution, not
-/// to full accuracy) give [`SolveOutcome::Solved`]; the post-solve check is the arbiter.
-/// Everything else, including a run past `settings.time_limit`, is a failed step.
+/// True when this build links CSDP's C library (the in-process path).
+pub const fn library_linked() -> bool {
+    cfg!(csdp_library)
+}
+
+/// Solves `prog` with CSDP: in process when the library is linked and the program fits in
+/// memory ([`in_process_fits`]), else with the `csdp` program.
 pub fn solve(prog: &SosProgram, settings: &SolverSettings) -> SolveOutcome {
+    #[cfg(csdp_library)]
+    {
+        let (problem, layout) = prog.to_sdpa_problem();
+        if in_process_fits(&problem) {
+            return library::solve(prog, &problem, &layout, settings);
+        }
+        log::info!(
+            "an SDP with {} rows needs more memory than is free for CSDP in process \
+             (which would end the run if an allocation failed): solving it with the `{CSDP_PROGRAM}` program",
+            problem.rhs.len()
+        );
+    }
+    solve_program(prog, settings)
+}
+
+/// CSDP's memory for an SDPA problem (bytes, an upper estimate): the dense Schur complement
+/// (`rows^2` doubles) and about 25 block-diagonal matrices of the blocks' size (X, Z, their
+/// inverses and Cholesky factors, steps, work and best iterates).
+pub fn memory_estimate(problem: &super::sdpa::SdpaProblem) -> f64 {
+    let rows = problem.rhs.len() as f64;
+    let blocks: f64 = problem
+        .blocks
+        .iter()
+        .map(|&k| if k < 0 { -k as f64 } else { (k * k) as f64 })
+        .sum();
+    8.0 * (rows * rows + 25.0 * blocks)
+}
+
+/// The memory available to this process (bytes, from `/proc/meminfo`), if known.
+fn memory_available() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024.0)
+}
+
+/// True when CSDP's estimated memory ([`memory_estimate`]) is at most half of what is
+/// available (or the available memory is unknown). CSDP ends the process when an
+/// allocation fails, so larger programs go to the `csdp` program, whose end is contained.
+pub fn in_process_fits(problem: &super::sdpa::SdpaProblem) -> bool {
+    memory_available().is_none_or(|free| memory_estimate(problem) <= 0.5 * free)
+}
+
+/// CSDP's C library (libsdp.a) in process, through `csrc/csdp_inprocess.c`.
+#[cfg(csdp_library)]
+mod library {
+    use super::super::sdpa::{SdpaLayout, SdpaProblem};
+    use super::super::{SolveOutcome, SolverSettings, SosProgram};
+    use std::os::raw::{c_double, c_int, c_long};
+    use std::sync::Mutex;
+
+    /// The parameters the shim passes to CSDP (`struct roaguard_csdp_settings`).
+    #[repr(C)]
+    struct Settings {
+        axtol: c_double,
+        atytol: c_double,
+        objtol: c_double,
+        pinftol: c_double,
+        dinftol: c_double,
+        maxiter: c_int,
+        printlevel: c_int,
+        time_limit_s: c_double,
+    }
+
+    extern "C" {
+        #[allow(clippy::too_many_arguments)]
+        fn roaguard_csdp_solve(
+            n_rows: c_int,
+            n_blocks: c_int,
+            block_sizes: *const c_int,
+            rhs: *const c_double,
+            n_entries: c_long,
+            mat: *const c_int,
+            blk: *const c_int,
+            row: *const c_int,
+            col: *const c_int,
+            val: *const c_double,
+            settings: *const Settings,
+            x_out: *mut c_double,
+            pobj: *mut c_double,
+            dobj: *mut c_double,
+            iterations: *mut c_int,
+        ) -> c_int;
+    }
+
+    /// CSDP keeps static workspaces and the shim process-wide parameters: one solve at a
+    /// time.
+    static CSDP: Mutex<()> = Mutex::new(());
+
+    /// Solves the SDPA form of `prog` with CSDP in process. Codes 0 and 3 are solutions (the
+    /// post-solve check judges them); everything else is a failed step.
+    pub(super) fn solve(
+        prog: &SosProgram,
+        problem: &SdpaProblem,
+        layout: &SdpaLayout,
+        settings: &SolverSettings,
+    ) -> SolveOutcome {
+        let too_big = |what: &str| SolveOutcome::Failed(format!("SDP too large for CSDP: {what}"));
+        let Ok(n_rows) = c_int::try_from(problem.rhs.len()) else {
+            return too_big("rows");
+        };
+        let Some(block_sizes) = problem
+            .blocks
+            .iter()
+            .map(|&k| c_int::try_from(k).ok())
+            .collect::<Option<Vec<c_int>>>()
+        else {
+            return too_big("block size");
+        };
+        if n_rows == 0 || block_sizes.is_empty() {
+            return SolveOutcome::Failed("empty SDP".into());
+        }
+        let n = problem.entries.len();
+        let (mut mat, mut blk, mut row, mut col, mut val) = (
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+        );
+        for (&(m, b, i, j), &v) in &problem.entries {
+            let (Ok(m), Ok(b), Ok(i), Ok(j)) = (
+                c_int::try_from(m),
+                c_int::try_from(b),
+                c_int::try_from(i),
+                c_int::try_from(j),
+            ) else {
+                return too_big("index");
+            };
+            mat.push(m);
+            blk.push(b);
+            row.push(i);
+            col.push(j);
+            val.push(v);
+        }
+        let x_len: usize = problem
+            .blocks
+            .iter()
+            .map(|&k| {
+                if k < 0 {
+                    k.unsigned_abs() as usize
+                } else {
+                    (k * k) as usize
+                }
+            })
+            .sum();
+        let mut x = vec![0.0; x_len];
+        let tol = settings.tolerance;
+        let params = Settings {
+            axtol: tol,
+            atytol: tol,
+            objtol: tol,
+            pinftol: super::INFEASIBILITY_TOL,
+            dinftol: super::INFEASIBILITY_TOL,
+            maxiter: c_int::try_from(settings.max_iter).unwrap_or(c_int::MAX),
+            printlevel: c_int::from(settings.verbose),
+            time_limit_s: settings.time_limit,
+        };
+        let (mut pobj, mut dobj, mut iterations) = (0.0, 0.0, 0);
+        // Results must not depend on the machine's core count (see the Clarabel path).
+        super::super::solve::single_threaded_blas();
+        let code = {
+            // A panic elsewhere while holding the lock leaves CSDP's state as it was after
+            // a finished solve, so a poisoned lock is still usable.
+            let _one = CSDP.lock().unwrap_or_else(|p| p.into_inner());
+            // SAFETY: every array is valid for the length passed with it (the entries' five
+            // arrays for `n`, `block_sizes` for its length, `rhs` for `n_rows`), the
+            // entries are sorted and 1-based with i <= j within their blocks (as the
+            // BTreeMap of `to_sdpa_problem` keeps them), and `x` holds k*k values per
+            // matrix block and k per diagonal block, as the shim writes them. The mutex
+            // keeps CSDP's static state to one solve at a time.
+            unsafe {
+                roaguard_csdp_solve(
+                    n_rows,
+                    block_sizes.len() as c_int,
+                    block_sizes.as_ptr(),
+                    problem.rhs.as_ptr(),
+                    n as c_long,
+                    mat.as_ptr(),
+                    blk.as_ptr(),
+                    row.as_ptr(),
+                    col.as_ptr(),
+                    val.as_ptr(),
+                    &params,
+                    x.as_mut_ptr(),
+                    &mut pobj,
+                    &mut dobj,
+                    &mut iterations,
+                )
+            }
+        };
+        if code != 0 && code != 3 {
+            return SolveOutcome::Failed(if code < 0 {
+                "CSDP: malformed SDP or out of memory".to_string()
+            } else {
+                super::status_name(code).to_string()
+            });
+        }
+        // X's upper triangles, 1-based, as a solution file lists them.
+        let mut entries = Vec::new();
+        let mut at = 0;
+        for (b, &k) in problem.blocks.iter().enumerate() {
+            if k < 0 {
+                let k = k.unsigned_abs() as usize;
+                for i in 0..k {
+                    entries.push((b + 1, i + 1, i + 1, x[at + i]));
+                }
+                at += k;
+            } else {
+                let k = k as usize;
+                for j in 0..k {
+                    for i in 0..=j {
+                        entries.push((b + 1, i + 1, j + 1, x[at + j * k + i]));
+                    }
+                }
+                at += k * k;
+            }
+        }
+        let y = layout.decision(prog, &entries);
+        let objective = prog.objective.eval(&y);
+        SolveOutcome::Solved {
+            y,
+            objective,
+            iterations: iterations.max(0) as u32,
+        }
+    }
+}
+
+/// Solves `prog` with the `csdp` program on an SDPA file in a scratch folder. Exit codes 0
+/// (solved) and 3 (partial success: a solution, not to full accuracy) give
+/// [`SolveOutcome::Solved`]; the post-solve check is the arbiter. Everything else,
+/// including a run past `settings.time_limit`, is a failed step.
+pub fn solve_program(prog: &SosProgram, settings: &SolverSettings) -> SolveOutcome {
     let dir = std::env::temp_dir().join(format!(
         "roaguard-csdp-{}-{}",
         std::process::id(),
@@ -210,6 +454,89 @@ mod tests {
             "x^4 coefficient {}",
             q[k * k - 1]
         );
+    }
+
+    /// A program with two Gram blocks, a free scalar that survives elimination (a Gram
+    /// margin) and a `>= 0` row, so that the SDPA form has an LP block: the minimum of a
+    /// bivariate quartic with a best margin on a second certificate.
+    fn two_block_program() -> SosProgram {
+        let p = Poly::from_terms(
+            2,
+            &[
+                (vec![4, 0], 1.0),
+                (vec![0, 4], 2.0),
+                (vec![2, 2], 0.5),
+                (vec![1, 1], -1.0),
+                (vec![2, 0], -1.0),
+                (vec![0, 0], 3.0),
+            ],
+        );
+        let (mut prog, t) = lower_bound_program(&p);
+        let m = prog.new_scalar();
+        let q = Poly::from_terms(
+            2,
+            &[(vec![2, 0], 2.0), (vec![0, 2], 1.0), (vec![0, 0], 1.0)],
+        );
+        prog.require_sos("q", AffPoly::from_poly(&q), Margin::Var(m));
+        let mut cap = AffExpr::var(m, -1.0);
+        cap.constant = 0.5;
+        prog.require_nonnegative(cap);
+        let mut objective = AffExpr::var(t, -1.0);
+        objective.add_var(m, -1e-3);
+        prog.minimize(objective);
+        prog
+    }
+
+    #[test]
+    fn the_library_and_the_program_solve_alike() {
+        if !super::library_linked() {
+            assert!(
+                !std::path::Path::new("/usr/include/csdp/declarations.h").exists(),
+                "libsdp-dev is installed but the build did not link CSDP's library"
+            );
+            return;
+        }
+        let prog = two_block_program();
+        let settings = csdp_settings();
+        let (lib, _, _) = prog.solve(&settings);
+        let program = SolverSettings {
+            backend: Backend::CsdpProgram,
+            ..settings
+        };
+        let (exe, _, _) = prog.solve(&program);
+        let (a, b) = (
+            lib.solution().expect("library"),
+            exe.solution().expect("program"),
+        );
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(b) {
+            assert!(
+                (x - y).abs() <= 1e-9 * (1.0 + y.abs()),
+                "{a:?} against {b:?}"
+            );
+        }
+        // The margin is capped at 0.5 by the `>= 0` row.
+        assert!(a.iter().any(|v| (v - 0.5).abs() < 1e-6), "{a:?}");
+    }
+
+    #[test]
+    fn the_library_stops_at_the_time_limit() {
+        if !super::library_linked() {
+            return;
+        }
+        let prog = two_block_program();
+        let settings = SolverSettings {
+            time_limit: 1e-12,
+            ..csdp_settings()
+        };
+        let (out, _, _) = prog.solve(&settings);
+        match out {
+            SolveOutcome::Failed(m) => assert_eq!(m, "TimeLimit"),
+            other => panic!("{other:?}"),
+        }
+        // The next solve starts clean.
+        let (out, _, _) = prog.solve(&csdp_settings());
+        assert!(out.solution().is_some(), "{out:?}");
     }
 
     #[test]

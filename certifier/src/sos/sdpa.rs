@@ -110,6 +110,13 @@ impl SosProgram {
     /// The program in SDPA sparse format (see the module documentation for the layout), and
     /// the layout that maps a solution back.
     pub fn to_sdpa(&self) -> (String, SdpaLayout) {
+        let (problem, layout) = self.to_sdpa_problem();
+        (problem.to_text(self.grams.len()), layout)
+    }
+
+    /// The program in SDPA's primal form (see the module documentation for the layout), and
+    /// the layout that maps a solution back.
+    pub fn to_sdpa_problem(&self) -> (SdpaProblem, SdpaLayout) {
         let n = self.n_decision;
         let mut slot: Vec<Option<Slot>> = vec![None; n];
         for (g, block) in self.grams.iter().enumerate() {
@@ -193,35 +200,54 @@ impl SosProgram {
         for (var, c) in &objective.linear {
             w.put(0, *var, -c);
         }
-        let entries = w.map;
-        let mut out = String::new();
-        let _ = writeln!(
-            out,
-            "\"roaguard SOS program: {} Gram blocks\"",
-            self.grams.len()
-        );
-        let _ = writeln!(out, "{}", rows.len());
-        let mut blocks: Vec<usize> = self.grams.iter().map(|g| g.size()).collect();
-        let _ = writeln!(out, "{}", blocks.len() + usize::from(lp_len > 0));
-        let mut sizes: Vec<String> = blocks.iter().map(|k| k.to_string()).collect();
+        let mut blocks: Vec<i64> = self.grams.iter().map(|g| g.size() as i64).collect();
+        let mut layout_blocks: Vec<usize> = self.grams.iter().map(|g| g.size()).collect();
         if lp_len > 0 {
-            sizes.push(format!("-{lp_len}"));
-            blocks.push(lp_len);
-        }
-        let _ = writeln!(out, "{}", sizes.join(" "));
-        let rhs: Vec<String> = rhs.iter().map(|v| format!("{v:.17e}")).collect();
-        let _ = writeln!(out, "{}", rhs.join(" "));
-        for ((mat, block, i, j), v) in &entries {
-            let _ = writeln!(out, "{mat} {block} {i} {j} {v:.17e}");
+            blocks.push(-(lp_len as i64));
+            layout_blocks.push(lp_len);
         }
         (
-            out,
+            SdpaProblem {
+                rhs,
+                blocks,
+                entries: w.map,
+            },
             SdpaLayout {
                 slots: slot,
-                blocks,
+                blocks: layout_blocks,
                 eliminated,
             },
         )
+    }
+}
+
+/// An SDP in SDPA's primal form `max tr(C X)  s.t.  tr(A_i X) = rhs_i,  X >= 0`, as
+/// [`SosProgram::to_sdpa_problem`] builds it: what the SDPA file holds, before formatting.
+pub struct SdpaProblem {
+    /// The right side `rhs_i` of each constraint row `i = 1..`, in order.
+    pub rhs: Vec<f64>,
+    /// Block sizes in order; a negative size is a diagonal (LP) block of that length.
+    pub blocks: Vec<i64>,
+    /// The nonzero entries of the upper triangles, keyed by (matrix, block, i, j), all
+    /// 1-based but the matrix (0 is `C`, `i` is `A_i`), in that order.
+    pub entries: BTreeMap<(usize, usize, usize, usize), f64>,
+}
+
+impl SdpaProblem {
+    /// The problem as SDPA sparse text (`.dat-s`), its title naming the Gram blocks.
+    pub fn to_text(&self, gram_blocks: usize) -> String {
+        let mut out = String::new();
+        let _ = writeln!(out, "\"roaguard SOS program: {gram_blocks} Gram blocks\"");
+        let _ = writeln!(out, "{}", self.rhs.len());
+        let _ = writeln!(out, "{}", self.blocks.len());
+        let sizes: Vec<String> = self.blocks.iter().map(|k| k.to_string()).collect();
+        let _ = writeln!(out, "{}", sizes.join(" "));
+        let rhs: Vec<String> = self.rhs.iter().map(|v| format!("{v:.17e}")).collect();
+        let _ = writeln!(out, "{}", rhs.join(" "));
+        for ((mat, block, i, j), v) in &self.entries {
+            let _ = writeln!(out, "{mat} {block} {i} {j} {v:.17e}");
+        }
+        out
     }
 }
 

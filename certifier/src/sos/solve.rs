@@ -28,23 +28,43 @@ pub enum Backend {
     /// Clarabel (linked in): exact KKT factorisation, cost cubic in the Gram blocks' `svec`
     /// length.
     Clarabel,
-    /// CSDP, the `csdp` program (see [`super::csdp`]): Schur complement on the monomial rows.
+    /// CSDP (see [`super::csdp`]): Schur complement on the monomial rows. In process when
+    /// the build linked CSDP's library, else the `csdp` program.
     Csdp,
-    /// CSDP for programs with a Gram block of at least [`AUTO_CSDP_GRAM`] when the `csdp`
-    /// program is installed, Clarabel otherwise.
+    /// CSDP as the `csdp` program on an SDPA file, even when the library is linked (for
+    /// comparisons, and for programs too large to risk in process).
+    CsdpProgram,
+    /// Clarabel for programs whose Gram blocks are all smaller than [`AUTO_CSDP_GRAM`] (a
+    /// solve takes milliseconds with either, and Clarabel's solutions of the level probes
+    /// are more central, which measured up to 0.04% more beta on the seed rows), CSDP for
+    /// the rest: in process when the build linked CSDP's library (5-10x faster than
+    /// Clarabel on Gram blocks of 34), else the `csdp` program from Gram blocks of
+    /// [`AUTO_CSDP_PROGRAM_GRAM`] (below that, starting a process costs more than it saves),
+    /// else Clarabel.
     Auto,
 }
 
-/// The Gram block size from which [`Backend::Auto`] picks CSDP.
-pub const AUTO_CSDP_GRAM: usize = 40;
+/// The Gram block size from which [`Backend::Auto`] picks CSDP when its library is linked.
+pub const AUTO_CSDP_GRAM: usize = 24;
+
+/// The Gram block size from which [`Backend::Auto`] picks the `csdp` program when CSDP's
+/// library is not linked.
+pub const AUTO_CSDP_PROGRAM_GRAM: usize = 40;
 
 impl Backend {
     /// The solver that runs a program of this size.
     pub fn resolve(self, size: &SdpSize) -> Backend {
         static CSDP_FOUND: OnceLock<bool> = OnceLock::new();
         match self {
+            Backend::Auto if super::csdp::library_linked() => {
+                if size.gram_sizes.iter().any(|&k| k >= AUTO_CSDP_GRAM) {
+                    Backend::Csdp
+                } else {
+                    Backend::Clarabel
+                }
+            }
             Backend::Auto => {
-                let big = size.gram_sizes.iter().any(|&k| k >= AUTO_CSDP_GRAM);
+                let big = size.gram_sizes.iter().any(|&k| k >= AUTO_CSDP_PROGRAM_GRAM);
                 if !big {
                     return Backend::Clarabel;
                 }
@@ -52,8 +72,9 @@ impl Backend {
                     let found = super::csdp::available();
                     if !found {
                         log::warn!(
-                            "the `{}` program was not found (Debian package coinor-csdp), \
-                             so SDPs with Gram blocks of {AUTO_CSDP_GRAM} or more go to Clarabel, \
+                            "CSDP's library is not linked (Debian package libsdp-dev, at build \
+                             time) and the `{}` program was not found (coinor-csdp), \
+                             so SDPs with Gram blocks of {AUTO_CSDP_PROGRAM_GRAM} or more go to Clarabel, \
                              which is 20-70x slower on them",
                             super::csdp::CSDP_PROGRAM
                         );
@@ -277,6 +298,7 @@ impl SosProgram {
         let start = Instant::now();
         let outcome = match backend {
             Backend::Csdp => super::csdp::solve(self, settings),
+            Backend::CsdpProgram => super::csdp::solve_program(self, settings),
             _ => self.solve_clarabel(rows, &cones, settings),
         };
         let elapsed = start.elapsed().as_secs_f64();
