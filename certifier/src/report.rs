@@ -114,6 +114,8 @@ pub struct CertifyReport {
     pub stops: Vec<crate::roa::DegreeStop>,
     /// SDPs solved.
     pub sdp_solves: usize,
+    /// Wall time inside the SDP solver, summed over the solves (s).
+    pub sdp_solver_s: f64,
     /// Solver panics contained (each counted as a failed step).
     pub solver_panics: usize,
     /// Largest Gram block of any SDP solved (the size that dominates the cost).
@@ -250,6 +252,7 @@ pub fn build_report(
         history: r.history.clone(),
         stops: r.stops.clone(),
         sdp_solves: r.solves,
+        sdp_solver_s: r.solver_s,
         solver_panics: r.panics,
         sdp_max_gram: r.history.iter().map(|h| h.max_gram).max().unwrap_or(0),
         paper: paper_figures(model, shape_name, degree.max(*degrees.last().unwrap_or(&2))),

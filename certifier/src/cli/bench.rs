@@ -8,6 +8,7 @@ use roaguard_certifier::job::{Event, Job, Start};
 use roaguard_certifier::roa::options::degrees_up_to;
 use roaguard_certifier::roa::RoaOptions;
 use roaguard_certifier::shape::ShapeSpec;
+use roaguard_certifier::sos::{Backend, SolverSettings};
 use roaguard_certifier::verify::verify;
 use std::fmt::Write;
 use std::path::PathBuf;
@@ -21,9 +22,148 @@ pub struct BenchArgs {
     /// V-s iterations per degree at most.
     #[arg(long, default_value_t = 100)]
     max_iter: usize,
+    /// Run only the rows whose highest degree is at most this.
+    #[arg(long)]
+    max_degree: Option<u32>,
     /// Results file to write (Markdown: the machine, date, commit and the table).
     #[arg(long, default_value = "bench-results.md")]
     out: PathBuf,
+    /// After each row, run it again on each SDP path (CSDP in process, the `csdp` program,
+    /// Clarabel) for at most this many iterations per degree, and tabulate the time per SDP
+    /// and per run of each against the in-process path (a second table).
+    #[arg(long, value_name = "ITERATIONS")]
+    compare_solvers: Option<usize>,
+}
+
+/// The SDP paths `--compare-solvers` runs, in the table's order; the first is the reference.
+const COMPARED: [(Backend, &str); 3] = [
+    (Backend::Csdp, "CSDP in process"),
+    (Backend::CsdpProgram, "`csdp` program"),
+    (Backend::Clarabel, "Clarabel"),
+];
+
+/// `--compare-solvers` leaves Clarabel out of rows whose largest Gram block is above this:
+/// its KKT factorisation is cubic in the block's `svec` length, and one solve of a
+/// 125-block takes minutes.
+const CLARABEL_COMPARE_MAX_GRAM: usize = 60;
+
+/// One row's run on one SDP path, for the comparison table.
+struct PathRun {
+    path: &'static str,
+    sdps: usize,
+    solver_s: f64,
+    wall_s: f64,
+    beta: f64,
+}
+
+impl PathRun {
+    fn ms_per_sdp(&self) -> f64 {
+        1e3 * self.solver_s / self.sdps.max(1) as f64
+    }
+}
+
+/// Runs a row (the model, its shape and degrees) with `options`, returning the run and the
+/// largest program's size as planned.
+fn run_row(
+    name: &str,
+    shape: &str,
+    options: RoaOptions,
+) -> Result<
+    (
+        roaguard_certifier::job::Run,
+        Option<roaguard_certifier::roa::ProgramSize>,
+    ),
+    String,
+> {
+    let model = load(name)?;
+    let (shape_name, matrix) = resolve_shape(&model, Some(&ShapeSpec::Named(shape.into())))?;
+    let job = Job {
+        model,
+        shape_name,
+        shape: matrix,
+        options,
+        start: Start::Fresh,
+        checkpoint: None,
+    };
+    // The largest program's size as planned (Gram blocks from every monomial up to half
+    // the degree; rows from every coefficient), beside the largest block solved.
+    let mut planned = None;
+    let run = job.run(|event| {
+        if let Event::Started { size, .. } = event {
+            planned = Some(size);
+        }
+    })?;
+    Ok((run, planned))
+}
+
+/// The comparison runs of one row: each of [`COMPARED`] for at most `iterations` per
+/// degree (Clarabel left out above [`CLARABEL_COMPARE_MAX_GRAM`]), as table rows.
+fn compare_paths(
+    name: &str,
+    shape: &str,
+    degrees: &[u32],
+    iterations: usize,
+    planned_gram: Option<usize>,
+) -> Result<String, String> {
+    let mut runs: Vec<PathRun> = Vec::new();
+    let mut out = String::new();
+    for (backend, path) in COMPARED {
+        if backend == Backend::Clarabel
+            && planned_gram.is_some_and(|g| g > CLARABEL_COMPARE_MAX_GRAM)
+        {
+            let _ = writeln!(
+                out,
+                "| {name} | {shape} | {} | {iterations} | {path} | not run (Gram block {} > {CLARABEL_COMPARE_MAX_GRAM}) | | | | | | |",
+                join_degrees(degrees),
+                planned_gram.unwrap_or(0)
+            );
+            continue;
+        }
+        log::info!("bench: {name} {shape} on {path}, at most {iterations} iterations per degree");
+        let options = RoaOptions {
+            degrees: degrees.to_vec(),
+            max_iterations: iterations,
+            solver: SolverSettings {
+                backend,
+                ..SolverSettings::default()
+            },
+            ..RoaOptions::default()
+        };
+        let (run, _) = run_row(name, shape, options)?;
+        runs.push(PathRun {
+            path,
+            sdps: run.report.sdp_solves,
+            solver_s: run.report.sdp_solver_s,
+            wall_s: run.report.wall_s,
+            beta: run.report.beta,
+        });
+    }
+    let reference = runs.first().map(|r| (r.ms_per_sdp(), r.wall_s));
+    for r in &runs {
+        let (per_sdp, per_run) = reference.map_or((f64::NAN, f64::NAN), |(ms, wall)| {
+            (r.ms_per_sdp() / ms, r.wall_s / wall)
+        });
+        let _ = writeln!(
+            out,
+            "| {name} | {shape} | {} | {iterations} | {} | {} | {:.2} | {:.1} | {:.2} | {:.4} | {per_sdp:.1}x | {per_run:.1}x |",
+            join_degrees(degrees),
+            r.path,
+            r.sdps,
+            r.solver_s,
+            r.ms_per_sdp(),
+            r.wall_s,
+            r.beta,
+        );
+    }
+    Ok(out)
+}
+
+fn join_degrees(degrees: &[u32]) -> String {
+    degrees
+        .iter()
+        .map(|d| d.to_string())
+        .collect::<Vec<_>>()
+        .join("/")
 }
 
 /// What the results file says about where they were measured.
@@ -89,6 +229,7 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
     let (mut total_certify, mut total_proof, mut total_sdps, mut proved, mut count) =
         (0.0, 0.0, 0usize, 0usize, 0usize);
     let header = provenance();
+    let mut paths = String::new();
     log::info!(
         "bench: {} rows (results in {})",
         rows.len(),
@@ -98,33 +239,21 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
         if a.only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
             continue;
         }
-        let model = load(name)?;
-        let (shape_name, matrix) = resolve_shape(&model, Some(&ShapeSpec::Named(shape.into())))?;
+        if a.max_degree.is_some_and(|m| deg > m) {
+            continue;
+        }
         let degrees = degrees_up_to(deg)?;
-        let mc = model
-            .published(&format!("beta_mc_{shape}"))
-            .or_else(|| model.published("beta_mc"));
-        let job = Job {
-            model,
-            shape_name,
-            shape: matrix,
-            options: RoaOptions {
-                degrees: degrees.clone(),
-                max_iterations: a.max_iter,
-                ..RoaOptions::default()
-            },
-            start: Start::Fresh,
-            checkpoint: None,
-        };
         log::info!("bench: {name} {shape} degrees {degrees:?}");
-        // The largest program's size as planned (Gram blocks from every monomial up to half
-        // the degree; rows from every coefficient), beside the largest block solved.
-        let mut planned = None;
-        let run = job.run(|event| {
-            if let Event::Started { size, .. } = event {
-                planned = Some(size);
-            }
-        })?;
+        let options = RoaOptions {
+            degrees: degrees.clone(),
+            max_iterations: a.max_iter,
+            ..RoaOptions::default()
+        };
+        let (run, planned) = run_row(name, shape, options)?;
+        let mc = run
+            .model
+            .published(&format!("beta_mc_{shape}"))
+            .or_else(|| run.model.published("beta_mc"));
         let rep = &run.report;
         // The exact proof of the row's certificate, from the file's contents and the model
         // alone (what `roaguard verify` does).
@@ -149,11 +278,7 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
         }
         let row = format!(
             "| {name} | {shape} | {} | {:.4} | {paper} | {} | {} | {} | {} / {} | {} | {:.1} | {ptime} | {} | {} |",
-            degrees
-                .iter()
-                .map(|d| d.to_string())
-                .collect::<Vec<_>>()
-                .join("/"),
+            join_degrees(&degrees),
             rep.beta,
             mc.map_or("-".into(), |m| m.to_string()),
             rep.iterations,
@@ -171,12 +296,29 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
         );
         println!("{row}");
         let _ = writeln!(table, "{row}");
+        if let Some(iterations) = a.compare_solvers {
+            let rows = compare_paths(name, shape, &degrees, iterations, planned.map(|p| p.gram))?;
+            print!("{rows}");
+            paths.push_str(&rows);
+        }
         let total = format!(
             "| total ({count} rows) | | | | | | | {total_sdps} | | | {total_certify:.1} | | | {proved} of {count} proved ({total_proof:.1}) |\n"
         );
         // Written after every row, so that an interrupted bench keeps what it measured.
+        let comparison = if paths.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "\n## SDP paths\n\nEach row again on each SDP path, at most the given iterations per \
+                 degree (the paths' iterates differ slightly, so their SDP counts do too). \
+                 Solver s: wall time inside the solver; the ratios are against CSDP in process \
+                 (per SDP: solver time per SDP; per run: the whole run).\n\n\
+                 | model | shape | degrees | iterations per degree (at most) | SDP path | SDPs | solver s | ms per SDP | run s | beta | per SDP | per run |\n\
+                 |---|---|---|---|---|---|---|---|---|---|---|---|\n{paths}"
+            )
+        };
         let text = format!(
-            "# roaguard bench\n\n{header}- command: `{}`\n\n{table}{total}",
+            "# roaguard bench\n\n{header}- command: `{}`\n\n{table}{total}{comparison}",
             std::env::args().collect::<Vec<_>>().join(" ")
         );
         write_atomic(&a.out, text.as_bytes()).map_err(|e| format!("{}: {e}", a.out.display()))?;

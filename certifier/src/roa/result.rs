@@ -80,6 +80,8 @@ pub struct RoaResult {
     pub history: Vec<IterationRecord>,
     /// SDPs solved in total.
     pub solves: usize,
+    /// Wall time inside the SDP solver, summed over the solves (s).
+    pub solver_s: f64,
     /// Solver panics contained.
     pub panics: usize,
     /// Wall time (s).
