@@ -24,7 +24,7 @@ use crate::exact::{gram_qpoly, inverse, positive_definite, rational, to_f64, QPo
 use crate::roa::steps::{s1_basis, s2_basis};
 use crate::roa::{Problem, RoaOptions};
 use crate::sos::check::{clip_psd, min_eigenvalue, project_onto_coefficients};
-use crate::sos::{AffPoly, Margin, SosProgram};
+use crate::sos::{AffExpr, AffPoly, Margin, SosProgram};
 use num_traits::Zero;
 use roaguard_models::{Mono, PolyModel};
 use roaguard_shared::Certificate;
@@ -135,6 +135,37 @@ fn exact_problem(cert: &Certificate, model: &PolyModel) -> Result<ExactProblem, 
         zz,
         t_inv,
     })
+}
+
+/// Which Gram matrix a verification program asks the solver for.
+#[derive(Clone, Copy, Debug)]
+enum GramChoice {
+    /// Any positive semidefinite one (a feasibility problem): the first try.
+    Feasible,
+    /// The most interior one, the largest `t <= 1` with `Q - tI >= 0`: the retry when the
+    /// first matrix was too close to singular for the exact proof (a feasibility solution
+    /// can sit within the solver's tolerance of the cone's boundary).
+    MostInterior,
+}
+
+impl GramChoice {
+    const ALL: [GramChoice; 2] = [GramChoice::Feasible, GramChoice::MostInterior];
+
+    /// The margin of the condition's Gram block (with its objective and bound added to
+    /// `prog` for [`GramChoice::MostInterior`]).
+    fn margin(self, prog: &mut SosProgram) -> Margin {
+        match self {
+            GramChoice::Feasible => Margin::Fixed(0.0),
+            GramChoice::MostInterior => {
+                let t = prog.new_scalar();
+                let mut cap = AffExpr::var(t, -1.0);
+                cap.constant = 1.0;
+                prog.require_nonnegative(cap);
+                prog.minimize(AffExpr::var(t, -1.0));
+                Margin::Var(t)
+            }
+        }
+    }
 }
 
 /// The outcome of the exact check of one SOS condition.
@@ -330,21 +361,21 @@ pub fn verify(cert: &Certificate, model: &PolyModel) -> Result<VerifyReport, Err
     // 1. Positivity.
     {
         let target = ex.v.sub(&eps_zz);
-        let mut prog = SosProgram::new(n);
-        let c = prog.require_sos(
-            "positivity",
-            AffPoly::from_poly(&target.to_poly()),
-            Margin::Fixed(0.0),
-        );
-        let (out, _, _) = prog.solve(&opt.solver);
-        conditions.push(match out.solution() {
-            Some(y) => {
-                let g = &prog.grams()[prog.constraints()[c].gram];
-                let proof = prove_sos(&target, &g.basis, &g.value(y));
-                condition("positivity", g.size(), proof, true)
+        let mut check = failed("positivity", "no Gram matrix found (SDP not solved)");
+        for choice in GramChoice::ALL {
+            let mut prog = SosProgram::new(n);
+            let margin = choice.margin(&mut prog);
+            let c = prog.require_sos("positivity", AffPoly::from_poly(&target.to_poly()), margin);
+            let (out, _, _) = prog.solve(&opt.solver);
+            let Some(y) = out.solution() else { continue };
+            let g = &prog.grams()[prog.constraints()[c].gram];
+            let proof = prove_sos(&target, &g.basis, &g.value(y));
+            check = condition("positivity", g.size(), proof, true);
+            if check.verified {
+                break;
             }
-            None => failed("positivity", "no Gram matrix found (SDP not solved)"),
-        });
+        }
+        conditions.push(check);
     }
 
     // The float problem the multiplier bases are chosen for.
@@ -353,14 +384,18 @@ pub fn verify(cert: &Certificate, model: &PolyModel) -> Result<VerifyReport, Err
 
     // 2. Gamma containment: try the certifier's multiplier degrees, then 2 more.
     let mut gamma_check = failed("gamma containment", "no multiplier found (SDP not solved)");
-    for extra in [if n <= 2 { 2 } else { 0 }, 2, 4] {
+    let tries = [if n <= 2 { 2 } else { 0 }, 2, 4]
+        .into_iter()
+        .flat_map(|extra| GramChoice::ALL.map(|choice| (extra, choice)));
+    for (extra, choice) in tries {
         let basis = s2_basis(&prob, vdeg, extra);
         let mut prog = SosProgram::new(n);
         let (s2, g2) = prog.new_sos_poly(basis.clone(), Margin::Fixed(0.0));
         let v_minus_g = v.add_const(-cert.gamma);
         let vdot_l2 = &vdot.to_poly() + &eps_zz.to_poly();
         let h = s2.mul_poly(&v_minus_g).sub(&AffPoly::from_poly(&vdot_l2));
-        let c = prog.require_sos("gamma containment", h, Margin::Fixed(0.0));
+        let margin = choice.margin(&mut prog);
+        let c = prog.require_sos("gamma containment", h, margin);
         let (out, _, _) = prog.solve(&opt.solver);
         let Some(y) = out.solution() else { continue };
         let (s2q, s2_ok) = exact_multiplier(&basis, &prog.grams()[g2].value(y), n);
@@ -379,26 +414,30 @@ pub fn verify(cert: &Certificate, model: &PolyModel) -> Result<VerifyReport, Err
     // 3. Beta containment.
     {
         let basis = s1_basis(&prob, vdeg);
-        let mut prog = SosProgram::new(n);
-        let (s1, g1) = prog.new_sos_poly(basis.clone(), Margin::Fixed(0.0));
-        let g_minus_v = (-&v).add_const(cert.gamma);
-        let p_minus_b = ex.p.to_poly().add_const(-cert.beta);
-        let h = AffPoly::from_poly(&g_minus_v).add(&s1.mul_poly(&p_minus_b));
-        let c = prog.require_sos("beta containment", h, Margin::Fixed(0.0));
-        let (out, _, _) = prog.solve(&opt.solver);
-        conditions.push(match out.solution() {
-            Some(y) => {
-                let (s1q, s1_ok) = exact_multiplier(&basis, &prog.grams()[g1].value(y), n);
-                let target = QPoly::zero(n)
-                    .sub(&ex.v)
-                    .add_const(&gamma)
-                    .add(&s1q.mul(&ex.p.add_const(&-beta.clone())));
-                let g = &prog.grams()[prog.constraints()[c].gram];
-                let proof = prove_sos(&target, &g.basis, &g.value(y));
-                condition("beta containment", g.size(), proof, s1_ok)
+        let mut check = failed("beta containment", "no multiplier found (SDP not solved)");
+        for choice in GramChoice::ALL {
+            let mut prog = SosProgram::new(n);
+            let (s1, g1) = prog.new_sos_poly(basis.clone(), Margin::Fixed(0.0));
+            let g_minus_v = (-&v).add_const(cert.gamma);
+            let p_minus_b = ex.p.to_poly().add_const(-cert.beta);
+            let h = AffPoly::from_poly(&g_minus_v).add(&s1.mul_poly(&p_minus_b));
+            let margin = choice.margin(&mut prog);
+            let c = prog.require_sos("beta containment", h, margin);
+            let (out, _, _) = prog.solve(&opt.solver);
+            let Some(y) = out.solution() else { continue };
+            let (s1q, s1_ok) = exact_multiplier(&basis, &prog.grams()[g1].value(y), n);
+            let target = QPoly::zero(n)
+                .sub(&ex.v)
+                .add_const(&gamma)
+                .add(&s1q.mul(&ex.p.add_const(&-beta.clone())));
+            let g = &prog.grams()[prog.constraints()[c].gram];
+            let proof = prove_sos(&target, &g.basis, &g.value(y));
+            check = condition("beta containment", g.size(), proof, s1_ok);
+            if check.verified {
+                break;
             }
-            None => failed("beta containment", "no multiplier found (SDP not solved)"),
-        });
+        }
+        conditions.push(check);
     }
     // 4. Side constraints of the model: `g - s (gamma - V)` SOS with `s` SOS, so `g >= 0` on
     //    `{V <= gamma}` (the certified region lies where the model says its field holds).
@@ -407,7 +446,10 @@ pub fn verify(cert: &Certificate, model: &PolyModel) -> Result<VerifyReport, Err
         let g = QPoly::from_poly(&side.g).linear_change(&ex.t_inv);
         let g_float = g.to_poly();
         let mut check = failed(&name, "no multiplier found (SDP not solved)");
-        for extra in [0, 2] {
+        let tries = [0, 2]
+            .into_iter()
+            .flat_map(|extra| GramChoice::ALL.map(|choice| (extra, choice)));
+        for (extra, choice) in tries {
             let basis: Vec<Mono> = {
                 let base = crate::roa::steps::side_basis(&prob, &g_float, vdeg);
                 let top = base.iter().map(|m| m.degree()).max().unwrap_or(0) + extra / 2;
@@ -417,7 +459,8 @@ pub fn verify(cert: &Certificate, model: &PolyModel) -> Result<VerifyReport, Err
             let (s, gs) = prog.new_sos_poly(basis.clone(), Margin::Fixed(0.0));
             let g_minus_v = (-&v).add_const(cert.gamma);
             let h = AffPoly::from_poly(&g_float).sub(&s.mul_poly(&g_minus_v));
-            let c = prog.require_sos(&name, h, Margin::Fixed(0.0));
+            let margin = choice.margin(&mut prog);
+            let c = prog.require_sos(&name, h, margin);
             let (out, _, _) = prog.solve(&opt.solver);
             let Some(y) = out.solution() else { continue };
             let (sq, s_ok) = exact_multiplier(&basis, &prog.grams()[gs].value(y), n);

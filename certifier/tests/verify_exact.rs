@@ -44,6 +44,28 @@ fn committed_certificates_verify() {
     }
 }
 
+/// A gtm-design quadratic certified with CSDP's V steps (beta 0.21179), whose beta
+/// containment holds with a Gram margin of only 2.7e-9 (scaled units). The verifier's first,
+/// feasibility re-solve lands within the solver's tolerance of the cone's boundary
+/// (lambda_min -5.7e-11: not proved); the retry asks for the most interior Gram matrix and
+/// proves it (lambda_min >= 1.9e-9).
+#[test]
+fn a_thin_margin_certificate_verifies_with_the_most_interior_gram_matrix() {
+    let c = fixture("gtm-design-deg2-thin.cert");
+    let model = roaguard_models::builtin(&c.model_name).unwrap();
+    let r = verify(&c, &model).unwrap();
+    assert!(r.verified, "{r:?}");
+    let beta = r
+        .conditions
+        .iter()
+        .find(|c| c.name == "beta containment")
+        .expect("a beta containment condition");
+    assert!(
+        beta.min_eig_lower > 0.0 && beta.min_eig_lower < 1e-7,
+        "{beta:?}"
+    );
+}
+
 /// The certificates whose gamma-step Gram block is 119 or 125: the gtm-long sextic (beta
 /// 3.5494 against 000's 3.36), the gtm-design quartic with s2 two degrees above the minimum
 /// (`--s2-extra 2`, beta 1.9570 against 004's 1.86), the F/A-18 quartics (baseline and
