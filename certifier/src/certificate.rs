@@ -243,7 +243,8 @@ fn fingerprint_v1(model: &PolyModel) -> u64 {
     for p in &model.f {
         h.write(&(p.len() as u64).to_le_bytes());
         for (m, c) in p.terms() {
-            h.write(&m.packed().to_le_bytes());
+            // Version 1 models have at most 8 states.
+            h.write(&m.packed_u64().unwrap_or(u64::MAX).to_le_bytes());
             h.write(&c.to_bits().to_le_bytes());
         }
     }

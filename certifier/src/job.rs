@@ -104,6 +104,16 @@ impl Job<'_> {
         };
         let size = check_program_size(&problem, &opt)?;
         let checkpoint = checkpoint.filter(|_| !matches!(start, Start::Robust(_)));
+        if let Some(path) = checkpoint.filter(|_| model.dim() > roaguard_shared::MAX_STATES) {
+            return Err(Error::Other(format!(
+                "{}: a certificate file holds at most {} states, {} has {} (run without a \
+                 certificate file to see its beta)",
+                path.display(),
+                roaguard_shared::MAX_STATES,
+                model.name,
+                model.dim()
+            )));
+        }
         let floor = match start {
             Start::Resume(c) => c.beta,
             _ => 0.0,

@@ -675,6 +675,65 @@ pub fn plot_envelope(
     Ok(())
 }
 
+/// Seconds against the number of states, one line per V degree, log-scaled seconds (SVG):
+/// the picture of `roaguard bench --scaling`. `series`: (label, points (states, seconds)).
+pub fn plot_scaling(
+    path: &Path,
+    title: &str,
+    series: &[(String, Vec<(f64, f64)>)],
+) -> Result<(), Error> {
+    let err = |e: &dyn std::fmt::Display| format!("{}: cannot draw: {e}", path.display());
+    let all: Vec<(f64, f64)> = series.iter().flat_map(|s| s.1.iter().copied()).collect();
+    if all.is_empty() {
+        return Err(Error::Other(format!(
+            "{}: no points to draw",
+            path.display()
+        )));
+    }
+    let xmax = all.iter().map(|p| p.0).fold(2.0, f64::max);
+    let lo = all
+        .iter()
+        .map(|p| p.1)
+        .fold(f64::INFINITY, f64::min)
+        .max(1e-3);
+    let hi = all.iter().map(|p| p.1).fold(0.0, f64::max).max(lo * 10.0);
+    let root = SVGBackend::new(path, (820, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(20)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..xmax + 1.0, (lo / 2.0..hi * 2.0).log_scale())
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("states")
+        .y_desc("seconds (log scale)")
+        .draw()
+        .map_err(|e| err(&e))?;
+    let colours = [BLUE, RED, GREEN, MAGENTA];
+    for (k, (label, points)) in series.iter().enumerate() {
+        let c = colours[k % colours.len()];
+        chart
+            .draw_series(LineSeries::new(points.clone(), c.stroke_width(2)))
+            .map_err(|e| err(&e))?
+            .label(label.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        chart
+            .draw_series(points.iter().map(|p| Circle::new(*p, 4, c.filled())))
+            .map_err(|e| err(&e))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     #[test]

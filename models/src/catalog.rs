@@ -38,7 +38,8 @@ pub fn builtin_parametric(name: &str) -> Option<crate::ParametricModel> {
 /// The built-in model `name`, or `None`. A parametric built-in at fixed parameter values
 /// in its box is `NAME[p=v,...]` (`rcam-sp-xcg[xcg=0.15]`). The GTM models also take a trim speed,
 /// `NAME@SPEED` in the model's speed unit (`gtm-sp-cubic@40` is trimmed at 40 m/s,
-/// `gtm-design@140` at 140 ft/s), for envelope sweeps; the two RCAM models with uncertain
+/// `gtm-design@140` at 140 ft/s), for envelope sweeps; `vdp-chain-K` is the scaling family
+/// of K coupled oscillators (2K states, K from 1 to 6, [`crate::toy::van_der_pol_chain`]); the two RCAM models with uncertain
 /// centre of gravity take both (`rcam-sp-xcg@85[xcg=0.25]`), and the GTM short-period and
 /// longitudinal models a flight-path angle in degrees (`gtm-sp-cubic@45[fpa=3]`, climbing), for two-variable
 /// envelopes.
@@ -125,7 +126,10 @@ pub fn builtin(name: &str) -> Option<PolyModel> {
         "rcam-long" => crate::rcam::longitudinal_at(90.0),
         "toy-2d" => crate::toy::van_der_pol(),
         "toy-1d-rational" => crate::toy::rational(),
-        _ => return None,
+        _ => {
+            let k = name.strip_prefix("vdp-chain-")?.parse().ok()?;
+            return crate::toy::van_der_pol_chain(k);
+        }
     })
 }
 

@@ -349,11 +349,14 @@ fn parse_toml(
         ));
     }
     let n = fm.states.len();
-    if n == 0 || n > crate::mono::MAX_VARS {
+    if n == 0 || n > roaguard_shared::MAX_STATES {
         return Err(err(
             None,
             "states",
-            format!("expected 1 to {} states, found {n}", crate::mono::MAX_VARS),
+            format!(
+                "expected 1 to {} states (what a certificate file holds), found {n}",
+                roaguard_shared::MAX_STATES
+            ),
         ));
     }
     let names: Vec<&str> = fm.states.iter().map(|s| s.name.as_str()).collect();

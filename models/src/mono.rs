@@ -1,6 +1,6 @@
 //! Monomials and the one monomial order used everywhere in roaguard.
 //!
-//! A [`Mono`] packs the exponents of up to [`MAX_VARS`] variables into a `u64`, one byte per
+//! A [`Mono`] packs the exponents of up to [`MAX_VARS`] variables into a `u128`, one byte per
 //! variable (variable 0 in the most significant byte). Exponents are at most 255.
 //!
 //! **Monomial order (graded lexicographic, as in seed 004 Eq 14):** `a` precedes `b` when
@@ -12,11 +12,11 @@ use std::cmp::Ordering;
 use std::fmt;
 
 /// Largest number of variables a polynomial may have.
-pub const MAX_VARS: usize = 8;
+pub const MAX_VARS: usize = 16;
 
 /// A monomial `x_0^e_0 * ... * x_{n-1}^e_{n-1}`, exponents packed one byte per variable.
 #[derive(Clone, Copy, PartialEq, Eq, Hash, Default)]
-pub struct Mono(u64);
+pub struct Mono(u128);
 
 impl Mono {
     /// The constant monomial `1`.
@@ -28,10 +28,10 @@ impl Mono {
     /// If there are more than [`MAX_VARS`] exponents or one exceeds 255.
     pub fn from_exponents(exps: &[u32]) -> Mono {
         assert!(exps.len() <= MAX_VARS, "at most {MAX_VARS} variables");
-        let mut packed = 0u64;
+        let mut packed = 0u128;
         for (i, &e) in exps.iter().enumerate() {
             assert!(e <= 255, "exponent {e} exceeds 255");
-            packed |= (e as u64) << Self::shift(i);
+            packed |= (e as u128) << Self::shift(i);
         }
         Mono(packed)
     }
@@ -39,7 +39,7 @@ impl Mono {
     /// The monomial `x_var` (exponent one in variable `var`).
     pub fn var(var: usize) -> Mono {
         assert!(var < MAX_VARS);
-        Mono(1u64 << Self::shift(var))
+        Mono(1u128 << Self::shift(var))
     }
 
     fn shift(var: usize) -> u32 {
@@ -56,9 +56,14 @@ impl Mono {
         (0..nvars).map(|i| self.exp(i)).collect()
     }
 
-    /// Total degree.
+    /// Total degree (the sum of the 16 exponent bytes, added in 16-bit lanes so that no
+    /// sum overflows).
     pub fn degree(self) -> u32 {
-        (0..MAX_VARS).map(|i| self.exp(i)).sum()
+        const BYTES: u128 = 0x00ff_00ff_00ff_00ff_00ff_00ff_00ff_00ff;
+        let lanes = (self.0 & BYTES) + ((self.0 >> 8) & BYTES);
+        let halves = lanes as u64 as u128 + (lanes >> 64);
+        let folded = (halves & 0xffff_ffff) + (halves >> 32);
+        ((folded & 0xffff) + (folded >> 16)) as u32
     }
 
     /// Product of two monomials (exponents added).
@@ -77,7 +82,7 @@ impl Mono {
     pub fn with_exp(self, var: usize, e: u32) -> Mono {
         assert!(e <= 255);
         let s = Self::shift(var);
-        Mono((self.0 & !(0xffu64 << s)) | ((e as u64) << s))
+        Mono((self.0 & !(0xffu128 << s)) | ((e as u128) << s))
     }
 
     /// True when only variables `0..nvars` appear.
@@ -85,9 +90,11 @@ impl Mono {
         (nvars..MAX_VARS).all(|i| self.exp(i) == 0)
     }
 
-    /// Raw packed value (for hashing and compact storage).
-    pub fn packed(self) -> u64 {
-        self.0
+    /// The exponents packed in a `u64` as they were when monomials had at most 8
+    /// variables (variable 0 in the most significant byte), for the version 1 fingerprint;
+    /// `None` when a variable beyond the eighth appears.
+    pub fn packed_u64(self) -> Option<u64> {
+        self.fits(8).then_some((self.0 >> 64) as u64)
     }
 
     /// Evaluates the monomial at `x` (length at least the number of variables used).
@@ -189,5 +196,12 @@ mod tests {
         assert_eq!(a.mul(b).exponents(2), vec![4, 2]);
         assert_eq!(a.eval(&[2.0, 3.0]), 18.0);
         assert_eq!(a.degree(), 3);
+        // Exponents in every byte, summing past 255 and past one 16-bit lane.
+        let e: Vec<u32> = (0..MAX_VARS as u32).map(|i| 200 + i).collect();
+        let big = Mono::from_exponents(&e);
+        assert_eq!(big.degree(), e.iter().sum::<u32>());
+        assert_eq!(Mono::var(MAX_VARS - 1).degree(), 1);
+        assert_eq!(Mono::var(0).packed_u64(), Some(1 << 56));
+        assert_eq!(Mono::var(8).packed_u64(), None);
     }
 }

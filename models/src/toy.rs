@@ -52,3 +52,55 @@ pub fn rational() -> PolyModel {
         published: vec![],
     }
 }
+
+/// Largest number of oscillators of [`van_der_pol_chain`] (12 states).
+pub const MAX_CHAIN: usize = 6;
+
+/// Coupling of neighbouring positions in [`van_der_pol_chain`]: below 1/4, so that every
+/// mode of the linearisation stays stable (the path graph's Laplacian has eigenvalues < 4).
+pub const CHAIN_COUPLING: f64 = 0.1;
+
+/// `vdp-chain-K`: K time-reversed Van der Pol oscillators ([`van_der_pol`]) in a line, each
+/// velocity coupled to its neighbours' positions, `2K` states:
+/// `x_i' = -y_i`, `y_i' = x_i + (x_i^2 - 1) y_i + c (x_{i-1} - 2 x_i + x_{i+1})` (missing
+/// neighbours are 0, `c` = [`CHAIN_COUPLING`]). A cubic closed-loop field of any even
+/// dimension with a stable origin and a bounded region of attraction: the scaling family
+/// of `roaguard bench --scaling`. `None` unless `1 <= k <=` [`MAX_CHAIN`].
+pub fn van_der_pol_chain(k: usize) -> Option<PolyModel> {
+    if !(1..=MAX_CHAIN).contains(&k) {
+        return None;
+    }
+    let names: Vec<String> = (1..=k)
+        .flat_map(|i| [format!("x{i}"), format!("y{i}")])
+        .collect();
+    let refs: Vec<&str> = names.iter().map(|s| s.as_str()).collect();
+    let s = Scope::with_vars(&refs);
+    let mut f = Vec::with_capacity(2 * k);
+    for i in 1..=k {
+        f.push(parse_poly(&format!("-y{i}"), &s).ok()?);
+        let mut coupling = format!("-2*x{i}");
+        if i > 1 {
+            coupling.push_str(&format!(" + x{}", i - 1));
+        }
+        if i < k {
+            coupling.push_str(&format!(" + x{}", i + 1));
+        }
+        let y = format!("x{i} + (x{i}^2 - 1)*y{i} + {CHAIN_COUPLING}*({coupling})");
+        f.push(parse_poly(&y, &s).ok()?);
+    }
+    Some(PolyModel {
+        side: Vec::new(),
+        name: format!("vdp-chain-{k}"),
+        description: format!(
+            "{k} coupled time-reversed Van der Pol oscillators ({} states; scaling benchmark)",
+            2 * k
+        ),
+        source: "textbook oscillator (toy-2d), coupled in a line".into(),
+        states: names.iter().map(|n| StateInfo::new(n, "1", 0.0)).collect(),
+        held_inputs: vec![],
+        f,
+        shapes: vec![Shape::from_radii("I", &vec![1.0; 2 * k])],
+        validity: None,
+        published: vec![],
+    })
+}

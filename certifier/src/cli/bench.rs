@@ -33,6 +33,109 @@ pub struct BenchArgs {
     /// and per run of each against the in-process path (a second table).
     #[arg(long, value_name = "ITERATIONS")]
     compare_solvers: Option<usize>,
+    /// Instead of the seed table, the scaling family `vdp-chain-K` (K coupled Van der Pol
+    /// oscillators, 2 to 12 states): quadratic V at every size and quartic V up to 8
+    /// states; the table goes to the results file, seconds against states to an SVG beside
+    /// it.
+    #[arg(long)]
+    scaling: bool,
+}
+
+/// Rows of `--scaling`: (oscillators K, V degree); 2K states.
+const SCALING_ROWS: [(usize, u32); 10] = [
+    (1, 2),
+    (2, 2),
+    (3, 2),
+    (4, 2),
+    (5, 2),
+    (6, 2),
+    (1, 4),
+    (2, 4),
+    (3, 4),
+    (4, 4),
+];
+
+/// The process's peak resident memory (MiB, `VmHWM`), and a reset of it so that the next
+/// reading covers what runs after (Linux: writing 5 to `/proc/self/clear_refs`).
+fn peak_memory_mib(reset: bool) -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/self/status").ok()?;
+    let kib: f64 = text
+        .lines()
+        .find(|l| l.starts_with("VmHWM:"))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()?;
+    if reset {
+        let _ = std::fs::write("/proc/self/clear_refs", "5");
+    }
+    Some(kib / 1024.0)
+}
+
+/// `--scaling`: each of [`SCALING_ROWS`] with the default options (the iteration limit
+/// from `--max-iter`), the table written after every row.
+fn cmd_scaling(a: &BenchArgs) -> Result<ExitCode, String> {
+    let header = provenance();
+    let mut table = String::from(
+        "| model | states | V degree | largest Gram: bound / solved | rows (bound) | iterations | SDPs | beta | seconds | peak memory (MiB) | stopped |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let svg = a.out.with_extension("svg");
+    let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    for (k, degree) in SCALING_ROWS {
+        if a.max_degree.is_some_and(|m| degree > m) {
+            continue;
+        }
+        let name = format!("vdp-chain-{k}");
+        log::info!(
+            "bench --scaling: {name} ({} states), V degree {degree}",
+            2 * k
+        );
+        let _ = peak_memory_mib(true);
+        let options = RoaOptions {
+            degrees: degrees_up_to(degree)?,
+            max_iterations: a.max_iter,
+            ..RoaOptions::default()
+        };
+        let (run, planned) = run_row(&name, "I", options)?;
+        let peak = peak_memory_mib(false);
+        let rep = &run.report;
+        let stopped = rep.stops.last().map_or("-".to_string(), |s| {
+            format!("{:?}", s.reason).to_lowercase()
+        });
+        let row = format!(
+            "| {name} | {} | {degree} | {} / {} | {} | {} | {} | {:.4} | {:.1} | {} | {stopped} |",
+            2 * k,
+            planned.map_or("-".into(), |p| p.gram.to_string()),
+            rep.sdp_max_gram,
+            planned.map_or("-".into(), |p| p.rows.to_string()),
+            rep.iterations,
+            rep.sdp_solves,
+            rep.beta,
+            rep.wall_s,
+            peak.map_or("-".into(), |m| format!("{m:.0}")),
+        );
+        println!("{row}");
+        let _ = writeln!(table, "{row}");
+        let label = format!("V degree {degree}");
+        match series.iter_mut().find(|s| s.0 == label) {
+            Some(s) => s.1.push(((2 * k) as f64, rep.wall_s)),
+            None => series.push((label, vec![((2 * k) as f64, rep.wall_s)])),
+        }
+        roaguard_certifier::plot::plot_scaling(
+            &svg,
+            "roaguard bench --scaling: vdp-chain-K",
+            &series,
+        )?;
+        let text = format!(
+            "# roaguard bench --scaling\n\n{header}- command: `{}`\n- family: `vdp-chain-K`, K time-reversed Van der Pol oscillators coupled in a line (2K states, cubic field), shape I; seconds against states: [{}]({})\n\n{table}",
+            std::env::args().collect::<Vec<_>>().join(" "),
+            svg.display(),
+            svg.file_name().map_or(String::new(), |f| f.to_string_lossy().into_owned()),
+        );
+        write_atomic(&a.out, text.as_bytes()).map_err(|e| format!("{}: {e}", a.out.display()))?;
+    }
+    log::info!("results written: {} and {}", a.out.display(), svg.display());
+    Ok(ExitCode::SUCCESS)
 }
 
 /// The SDP paths `--compare-solvers` runs, in the table's order; the first is the reference.
@@ -211,6 +314,9 @@ fn provenance() -> String {
 }
 
 pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
+    if a.scaling {
+        return cmd_scaling(&a);
+    }
     // (model, shape, highest degree, paper lower bound, paper time)
     let rows: [(&str, &str, u32, f64, &str); 9] = [
         ("gtm-sp-cubic", "N1", 6, 1.76, "-"),
