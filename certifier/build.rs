@@ -11,6 +11,7 @@ const CSDP_LIB_DIR: &str = "/usr/lib/x86_64-linux-gnu";
 
 fn main() {
     println!("cargo::rustc-check-cfg=cfg(csdp_library)");
+    println!("cargo::rustc-check-cfg=cfg(csdp_second_instance)");
     println!("cargo::rerun-if-changed=csrc/csdp_inprocess.c");
     println!("cargo::rerun-if-env-changed=ROAGUARD_NO_CSDP_LIBRARY");
     let lib_dir = std::env::var("ROAGUARD_CSDP_LIB_DIR").unwrap_or_else(|_| CSDP_LIB_DIR.into());
@@ -28,6 +29,14 @@ fn main() {
             .compile("roaguard_csdp_inprocess");
         println!("cargo::rustc-link-search=native={lib_dir}");
         println!("cargo::rustc-link-lib=static=sdp");
+        // A second CSDP, every symbol of the archive renamed, with a shim of its own: CSDP
+        // keeps a static workspace, so two solves at once need two copies of it.
+        match second_instance(&lib_dir) {
+            Ok(()) => println!("cargo::rustc-cfg=csdp_second_instance"),
+            Err(e) => println!(
+                "cargo::warning=no second in-process CSDP ({e}): level probes will not solve in parallel"
+            ),
+        }
         println!("cargo::rustc-cfg=csdp_library");
     } else if wanted {
         println!(
@@ -39,4 +48,64 @@ fn main() {
     // Debian's system OpenBLAS (package libopenblas-dev), which provides both.
     println!("cargo::rustc-link-lib=openblas");
     println!("cargo::rustc-link-lib=m");
+}
+
+/// The prefix of the second CSDP's symbols.
+const SECOND: &str = "roaguard_b_";
+
+/// Builds `libsdp_b.a` (libsdp.a with every global symbol `s` renamed `roaguard_b_s`, by
+/// `objcopy --redefine-syms`) and the shim compiled against those names (its entry point
+/// `roaguard_csdp_solve_b`), and links both.
+fn second_instance(lib_dir: &str) -> Result<(), String> {
+    let out = std::path::PathBuf::from(std::env::var("OUT_DIR").map_err(|e| e.to_string())?);
+    let archive = Path::new(lib_dir).join("libsdp.a");
+    let listed = std::process::Command::new("nm")
+        .args(["-g", "--defined-only"])
+        .arg(&archive)
+        .output()
+        .map_err(|e| format!("nm: {e}"))?;
+    if !listed.status.success() {
+        return Err("nm failed on libsdp.a".into());
+    }
+    let mut symbols: Vec<String> = String::from_utf8_lossy(&listed.stdout)
+        .lines()
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split_whitespace().collect();
+            (f.len() == 3).then(|| f[2].to_string())
+        })
+        .collect();
+    symbols.sort();
+    symbols.dedup();
+    if !symbols.iter().any(|s| s == "easy_sdp") {
+        return Err("libsdp.a does not define easy_sdp".into());
+    }
+    let map: String = symbols
+        .iter()
+        .map(|s| format!("{s} {SECOND}{s}\n"))
+        .collect();
+    let map_file = out.join("sdp_b.syms");
+    std::fs::write(&map_file, map).map_err(|e| e.to_string())?;
+    let renamed = std::process::Command::new("objcopy")
+        .arg(format!("--redefine-syms={}", map_file.display()))
+        .arg(&archive)
+        .arg(out.join("libsdp_b.a"))
+        .status()
+        .map_err(|e| format!("objcopy: {e}"))?;
+    if !renamed.success() {
+        return Err("objcopy failed on libsdp.a".into());
+    }
+    let mut shim = cc::Build::new();
+    shim.file("csrc/csdp_inprocess.c")
+        .include("/usr/include")
+        .opt_level(2)
+        .warnings(true)
+        .define("roaguard_csdp_solve", "roaguard_csdp_solve_b");
+    for s in &symbols {
+        shim.define(s, format!("{SECOND}{s}").as_str());
+    }
+    shim.try_compile("roaguard_csdp_inprocess_b")
+        .map_err(|e| e.to_string())?;
+    println!("cargo::rustc-link-search=native={}", out.display());
+    println!("cargo::rustc-link-lib=static=sdp_b");
+    Ok(())
 }

@@ -114,8 +114,12 @@ pub struct CertifyReport {
     pub stops: Vec<crate::roa::DegreeStop>,
     /// SDPs solved.
     pub sdp_solves: usize,
-    /// Wall time inside the SDP solver, summed over the solves (s).
+    /// Wall time inside the SDP solver, summed over the solves (s; solves on two threads
+    /// at once both count).
     pub sdp_solver_s: f64,
+    /// Level probes solved speculatively on a second thread (their SDPs are in
+    /// `sdp_solves`).
+    pub sdp_speculative: usize,
     /// Solver panics contained (each counted as a failed step).
     pub solver_panics: usize,
     /// Largest Gram block of any SDP solved (the size that dominates the cost).
@@ -253,6 +257,7 @@ pub fn build_report(
         stops: r.stops.clone(),
         sdp_solves: r.solves,
         sdp_solver_s: r.solver_s,
+        sdp_speculative: r.speculative,
         solver_panics: r.panics,
         sdp_max_gram: r.history.iter().map(|h| h.max_gram).max().unwrap_or(0),
         paper: paper_figures(model, shape_name, degree.max(*degrees.last().unwrap_or(&2))),

@@ -131,6 +131,7 @@ pub fn certify<R: Proceed>(
         history: log.history,
         solves: log.total.solves,
         solver_s: log.total.solver_s,
+        speculative: log.total.speculative,
         panics: log.total.panics,
         wall_s: start.elapsed().as_secs_f64(),
         stops: log.stops,
@@ -172,6 +173,7 @@ pub fn certify_from<R: Proceed>(
         history: log.history,
         solves: log.total.solves,
         solver_s: log.total.solver_s,
+        speculative: log.total.speculative,
         panics: log.total.panics,
         wall_s: start.elapsed().as_secs_f64(),
         stops: log.stops,
@@ -724,8 +726,5 @@ pub fn certify_at(
 }
 
 fn accumulate(total: &mut StepStats, s: &StepStats) {
-    total.solves += s.solves;
-    total.solver_s += s.solver_s;
-    total.panics += s.panics;
-    total.max_gram = total.max_gram.max(s.max_gram);
+    total.merge(s);
 }

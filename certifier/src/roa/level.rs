@@ -95,13 +95,14 @@ pub(super) fn certify_v(
             // the alternation needs *fresh* multipliers for the new V (the old one is then
             // the fallback).
             let level = k.gamma;
-            let (found, cert) = maximize_level(
-                |g| steps::gamma_feasible(prob, degree, v, g, opt, st),
+            let (found, cert) = maximize_level_speculative(
+                |g, st: &mut StepStats| steps::gamma_feasible(prob, degree, v, g, opt, st),
                 Some((level, k)),
                 level,
                 false,
                 tol,
                 up.gamma,
+                st,
             )?;
             if found == level {
                 steps::gamma_feasible(prob, degree, v, level, opt, st).unwrap_or(cert)
@@ -113,13 +114,14 @@ pub(super) fn certify_v(
             let known = gamma_hint
                 .and_then(|h| steps::gamma_feasible(prob, degree, v, h, opt, st).map(|c| (h, c)));
             let hint_failed = gamma_hint.is_some() && known.is_none();
-            maximize_level(
-                |g| steps::gamma_feasible(prob, degree, v, g, opt, st),
+            maximize_level_speculative(
+                |g, st: &mut StepStats| steps::gamma_feasible(prob, degree, v, g, opt, st),
                 known,
                 gamma_hint.unwrap_or(1.0),
                 hint_failed,
                 tol,
                 up.gamma,
+                st,
             )?
             .1
         }
@@ -152,15 +154,7 @@ pub(super) fn certify_v(
                 },
                 None => (None, false),
             };
-            maximize_level(
-                |b| feasible_b(b, st),
-                known,
-                start,
-                start_failed,
-                tol,
-                up.beta,
-            )?
-            .1
+            maximize_level_speculative(feasible_b, known, start, start_failed, tol, up.beta, st)?.1
         }
     };
     Some((gc, bc, tg, t1.elapsed().as_secs_f64()))
@@ -169,6 +163,96 @@ pub(super) fn certify_v(
 /// The first upward step of [`maximize_level`] from a known level (relative) when nothing
 /// better is known.
 pub const LEVEL_UP_STEP: f64 = 0.05;
+
+/// [`maximize_level`] with each probe's likely successor solved beside it, on a second
+/// thread: the successor the search would probe if this probe fails (found by running the
+/// search on the outcomes known so far, without solving anything). The first probe above a
+/// known level sits at twice the last iteration's growth, so it usually fails: measured on
+/// the gtm-design quadratic, 65% of the guesses were right (30% when guessing that probes
+/// certify). When the guess is right, two steps of the search cost one solve's time. Every outcome is a fact about its
+/// level, kept whether or not the search uses it, and the result is the one the sequential
+/// search returns: the same probes in the same order with the same answers. With one core
+/// the successor is not solved. `feasible` records its solves in the statistics it is
+/// given; the parallel ones are added to `st` afterwards.
+pub(crate) fn maximize_level_speculative<T: Clone + Send>(
+    feasible: impl Fn(f64, &mut StepStats) -> Option<T> + Sync,
+    known: Option<(f64, T)>,
+    start: f64,
+    start_failed: bool,
+    rel_tol: f64,
+    up_step: f64,
+    st: &mut StepStats,
+) -> Option<(f64, T)> {
+    let known_level = known.as_ref().map(|k| k.0);
+    let two_cores = std::thread::available_parallelism().is_ok_and(|n| n.get() > 1);
+    let mut memo: Vec<(f64, Option<T>)> = Vec::new();
+    // The first level the search asks for whose outcome is neither known nor guessed (the
+    // guess: the level `guessed_failing` does not certify).
+    let next_unknown = |memo: &[(f64, Option<T>)], guessed_failing: Option<f64>| {
+        let mut missing = None;
+        let _ = maximize_level(
+            |x| {
+                if missing.is_some() {
+                    return None;
+                }
+                if let Some((_, outcome)) = memo.iter().find(|(l, _)| *l == x) {
+                    return outcome.as_ref().map(|_| ());
+                }
+                if guessed_failing == Some(x) {
+                    return None;
+                }
+                missing = Some(x);
+                None
+            },
+            known_level.map(|l| (l, ())),
+            start,
+            start_failed,
+            rel_tol,
+            up_step,
+        );
+        missing
+    };
+    while let Some(p) = next_unknown(&memo, None) {
+        let q = if two_cores {
+            next_unknown(&memo, Some(p)).filter(|q| *q != p)
+        } else {
+            None
+        };
+        match q {
+            Some(q) => {
+                let (mut st_p, mut st_q) = (StepStats::default(), StepStats::default());
+                let (at_p, at_q) = std::thread::scope(|scope| {
+                    let other = scope.spawn(|| feasible(q, &mut st_q));
+                    let at_p = feasible(p, &mut st_p);
+                    // A probe that panicked (none should: solver panics are contained)
+                    // is a level that did not certify.
+                    (at_p, other.join().unwrap_or(None))
+                });
+                st.merge(&st_p);
+                st.merge(&st_q);
+                st.speculative += 1;
+                memo.push((p, at_p));
+                memo.push((q, at_q));
+            }
+            None => {
+                let at_p = feasible(p, st);
+                memo.push((p, at_p));
+            }
+        }
+    }
+    maximize_level(
+        |x| {
+            memo.iter()
+                .find(|(l, _)| *l == x)
+                .and_then(|(_, outcome)| outcome.clone())
+        },
+        known,
+        start,
+        start_failed,
+        rel_tol,
+        up_step,
+    )
+}
 
 /// Maximises a level by bisection. `feasible(level)` returns a certificate or `None`.
 /// Starts from a known feasible `(lo, cert)` when given and searches upward from it, first at
@@ -288,6 +372,61 @@ mod tests {
         let (level, cert) = found.expect("a feasible level exists");
         assert_eq!(level, cert);
         (level, probes)
+    }
+
+    #[test]
+    fn the_speculative_search_returns_what_the_sequential_one_returns() {
+        use super::super::steps::StepStats;
+        use super::maximize_level_speculative;
+        use std::sync::Mutex;
+        for (known, start, failed, up) in [
+            (None, 1.0, false, 0.05),
+            (None, 20.0, true, 0.05),
+            (Some(2.9), 0.0, false, 0.05),
+            (Some(2.999), 0.0, false, 0.002),
+            (None, 3.03, true, 0.05),
+        ] {
+            let mut sequential = Vec::new();
+            let expected = maximize_level(
+                |x| {
+                    sequential.push(x);
+                    (x <= 3.0).then_some(x)
+                },
+                known.map(|k| (k, k)),
+                start,
+                failed,
+                1e-3,
+                up,
+            );
+            let probed = Mutex::new(Vec::new());
+            let mut st = StepStats::default();
+            let found = maximize_level_speculative(
+                |x, st: &mut StepStats| {
+                    st.solves += 1;
+                    probed.lock().unwrap().push(x);
+                    (x <= 3.0).then_some(x)
+                },
+                known.map(|k| (k, k)),
+                start,
+                failed,
+                1e-3,
+                up,
+                &mut st,
+            );
+            assert_eq!(found, expected, "{known:?} {start} {failed}");
+            let probed = probed.into_inner().unwrap();
+            // Every level the sequential search solves is solved, once; the speculative
+            // ones come on top, and each is counted.
+            for x in &sequential {
+                assert_eq!(
+                    probed.iter().filter(|p| *p == x).count(),
+                    1,
+                    "{x} in {probed:?}"
+                );
+            }
+            assert_eq!(st.solves, probed.len());
+            assert!(probed.len() <= 2 * sequential.len(), "{probed:?}");
+        }
     }
 
     #[test]

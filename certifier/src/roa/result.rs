@@ -80,8 +80,11 @@ pub struct RoaResult {
     pub history: Vec<IterationRecord>,
     /// SDPs solved in total.
     pub solves: usize,
-    /// Wall time inside the SDP solver, summed over the solves (s).
+    /// Wall time inside the SDP solver, summed over the solves (s; solves on two threads
+    /// at once both count).
     pub solver_s: f64,
+    /// Level probes solved speculatively beside another (their SDPs are in `solves`).
+    pub speculative: usize,
     /// Solver panics contained.
     pub panics: usize,
     /// Wall time (s).

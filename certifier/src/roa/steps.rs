@@ -22,9 +22,21 @@ pub struct StepStats {
     pub panics: usize,
     /// Largest Gram block.
     pub max_gram: usize,
+    /// Level probes solved beside another on a second thread, speculatively (their SDPs
+    /// are in `solves`; see [`super::level::maximize_level_speculative`]).
+    pub speculative: usize,
 }
 
 impl StepStats {
+    /// Adds the counts and times of `other`.
+    pub fn merge(&mut self, other: &StepStats) {
+        self.solves += other.solves;
+        self.solver_s += other.solver_s;
+        self.panics += other.panics;
+        self.max_gram = self.max_gram.max(other.max_gram);
+        self.speculative += other.speculative;
+    }
+
     pub(super) fn record(&mut self, out: &SolveOutcome, secs: f64, max_gram: usize) {
         self.solves += 1;
         self.solver_s += secs;

@@ -110,6 +110,19 @@ pub const fn library_linked() -> bool {
     cfg!(csdp_library)
 }
 
+/// How many SDPs CSDP can solve at once in this process: the copies of its library linked
+/// in (2 when the build could rename one, 1 otherwise; 0 without the library).
+pub const fn in_process_instances() -> usize {
+    #[cfg(csdp_library)]
+    {
+        library::instances()
+    }
+    #[cfg(not(csdp_library))]
+    {
+        0
+    }
+}
+
 /// Solves `prog` with CSDP: in process when the library is linked and the program fits in
 /// memory ([`in_process_fits`]), else with the `csdp` program.
 pub fn solve(prog: &SosProgram, settings: &SolverSettings) -> SolveOutcome {
@@ -177,6 +190,25 @@ mod library {
         time_limit_s: c_double,
     }
 
+    /// The shim's entry point (`roaguard_csdp_solve` in `csrc/csdp_inprocess.c`).
+    type SolveFn = unsafe extern "C" fn(
+        n_rows: c_int,
+        n_blocks: c_int,
+        block_sizes: *const c_int,
+        rhs: *const c_double,
+        n_entries: c_long,
+        mat: *const c_int,
+        blk: *const c_int,
+        row: *const c_int,
+        col: *const c_int,
+        val: *const c_double,
+        settings: *const Settings,
+        x_out: *mut c_double,
+        pobj: *mut c_double,
+        dobj: *mut c_double,
+        iterations: *mut c_int,
+    ) -> c_int;
+
     extern "C" {
         #[allow(clippy::too_many_arguments)]
         fn roaguard_csdp_solve(
@@ -196,11 +228,65 @@ mod library {
             dobj: *mut c_double,
             iterations: *mut c_int,
         ) -> c_int;
+        /// The second copy of CSDP and the shim (every symbol renamed by the build script).
+        #[cfg(csdp_second_instance)]
+        #[allow(clippy::too_many_arguments)]
+        fn roaguard_csdp_solve_b(
+            n_rows: c_int,
+            n_blocks: c_int,
+            block_sizes: *const c_int,
+            rhs: *const c_double,
+            n_entries: c_long,
+            mat: *const c_int,
+            blk: *const c_int,
+            row: *const c_int,
+            col: *const c_int,
+            val: *const c_double,
+            settings: *const Settings,
+            x_out: *mut c_double,
+            pobj: *mut c_double,
+            dobj: *mut c_double,
+            iterations: *mut c_int,
+        ) -> c_int;
     }
 
-    /// CSDP keeps static workspaces and the shim process-wide parameters: one solve at a
-    /// time.
-    static CSDP: Mutex<()> = Mutex::new(());
+    /// The copies of CSDP linked in, each behind its lock: CSDP keeps static workspaces
+    /// and the shim process-wide parameters, so each copy runs one solve at a time. The
+    /// copies are the same machine code, so which one solves a program does not change
+    /// its answer.
+    #[cfg(csdp_second_instance)]
+    static INSTANCES: [(Mutex<()>, SolveFn); 2] = [
+        (Mutex::new(()), roaguard_csdp_solve as SolveFn),
+        (Mutex::new(()), roaguard_csdp_solve_b as SolveFn),
+    ];
+    #[cfg(not(csdp_second_instance))]
+    static INSTANCES: [(Mutex<()>, SolveFn); 1] =
+        [(Mutex::new(()), roaguard_csdp_solve as SolveFn)];
+
+    /// How many solves can run at once in process.
+    pub(super) const fn instances() -> usize {
+        INSTANCES.len()
+    }
+
+    /// Runs `f` with a free copy of CSDP (the first one free, else waiting for the first).
+    /// A panic elsewhere while a lock was held leaves that copy as a finished solve leaves
+    /// it, so a poisoned lock is still usable.
+    fn with_instance<R>(f: impl FnOnce(SolveFn) -> R) -> R {
+        use std::sync::TryLockError;
+        for (lock, solve) in &INSTANCES {
+            let guard = match lock.try_lock() {
+                Ok(g) => Some(g),
+                Err(TryLockError::Poisoned(p)) => Some(p.into_inner()),
+                Err(TryLockError::WouldBlock) => None,
+            };
+            if let Some(_held) = guard {
+                return f(*solve);
+            }
+        }
+        let (lock, solve) = &INSTANCES[0];
+        let _held = lock.lock().unwrap_or_else(|p| p.into_inner());
+        f(*solve)
+    }
 
     /// Solves the SDPA form of `prog` with CSDP in process. Codes 0 and 3 are solutions (the
     /// post-solve check judges them); everything else is a failed step.
@@ -274,18 +360,15 @@ mod library {
         let (mut pobj, mut dobj, mut iterations) = (0.0, 0.0, 0);
         // Results must not depend on the machine's core count (see the Clarabel path).
         super::super::solve::single_threaded_blas();
-        let code = {
-            // A panic elsewhere while holding the lock leaves CSDP's state as it was after
-            // a finished solve, so a poisoned lock is still usable.
-            let _one = CSDP.lock().unwrap_or_else(|p| p.into_inner());
+        let code = with_instance(|solve| {
             // SAFETY: every array is valid for the length passed with it (the entries' five
             // arrays for `n`, `block_sizes` for its length, `rhs` for `n_rows`), the
             // entries are sorted and 1-based with i <= j within their blocks (as the
             // BTreeMap of `to_sdpa_problem` keeps them), and `x` holds k*k values per
-            // matrix block and k per diagonal block, as the shim writes them. The mutex
-            // keeps CSDP's static state to one solve at a time.
+            // matrix block and k per diagonal block, as the shim writes them. The copy's
+            // lock keeps its static state to one solve at a time.
             unsafe {
-                roaguard_csdp_solve(
+                solve(
                     n_rows,
                     block_sizes.len() as c_int,
                     block_sizes.as_ptr(),
@@ -303,7 +386,7 @@ mod library {
                     &mut iterations,
                 )
             }
-        };
+        });
         if code != 0 && code != 3 {
             return SolveOutcome::Failed(if code < 0 {
                 "CSDP: malformed SDP or out of memory".to_string()
@@ -517,6 +600,40 @@ mod tests {
         }
         // The margin is capped at 0.5 by the `>= 0` row.
         assert!(a.iter().any(|v| (v - 0.5).abs() < 1e-6), "{a:?}");
+    }
+
+    #[test]
+    fn both_copies_of_the_library_solve_at_once_and_alike() {
+        if !super::library_linked() {
+            return;
+        }
+        assert_eq!(
+            super::in_process_instances(),
+            2,
+            "the build did not link a second CSDP (see the build script's warning)"
+        );
+        let prog = two_block_program();
+        let settings = csdp_settings();
+        let (alone, _, _) = prog.solve(&settings);
+        let alone = alone.solution().expect("solved").to_vec();
+        // Four threads, two copies: every solve gets a copy (or waits for one) and returns
+        // the very same numbers as the solve alone.
+        std::thread::scope(|s| {
+            let runs: Vec<_> = (0..4)
+                .map(|_| {
+                    s.spawn(|| {
+                        (0..5)
+                            .map(|_| prog.solve(&settings).0.solution().map(|y| y.to_vec()))
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            for r in runs {
+                for y in r.join().expect("no panic") {
+                    assert_eq!(y.as_deref(), Some(alone.as_slice()));
+                }
+            }
+        });
     }
 
     #[test]
