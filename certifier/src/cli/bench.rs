@@ -16,7 +16,8 @@ use std::process::ExitCode;
 
 #[derive(Args)]
 pub struct BenchArgs {
-    /// Run only the rows whose model name contains this text.
+    /// Run only these rows: comma-separated, each a text the model name contains, with
+    /// `:D` for the row of highest degree D only (`gtm-sp,f18-baseline:2`).
     #[arg(long)]
     only: Option<String>,
     /// V-s iterations per degree at most.
@@ -269,6 +270,17 @@ fn join_degrees(degrees: &[u32]) -> String {
         .join("/")
 }
 
+/// Whether `--only` (`TEXT[:D],...`) selects the row of model `name` and highest degree
+/// `deg`.
+fn row_selected(only: &str, name: &str, deg: u32) -> bool {
+    only.split(',')
+        .map(str::trim)
+        .any(|item| match item.split_once(':') {
+            Some((text, d)) => name.contains(text) && d.parse() == Ok(deg),
+            None => name.contains(item),
+        })
+}
+
 /// What the results file says about where they were measured.
 fn provenance() -> String {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
@@ -342,7 +354,7 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
         a.out.display()
     );
     for (name, shape, deg, paper, ptime) in rows {
-        if a.only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
+        if a.only.as_ref().is_some_and(|o| !row_selected(o, name, deg)) {
             continue;
         }
         if a.max_degree.is_some_and(|m| deg > m) {
