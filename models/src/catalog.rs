@@ -158,7 +158,7 @@ pub fn load_model(spec: &str) -> Result<PolyModel, ModelFileError> {
             line: None,
             field: "(model)".into(),
             message: format!(
-                "neither a built-in model ({}; the GTM models also as NAME@SPEED, e.g. gtm-sp-cubic@40) nor an existing file",
+                "neither a built-in model ({}, vdp-chain-K for K = 1..6; the GTM models also as NAME@SPEED, e.g. gtm-sp-cubic@40) nor an existing file",
                 BUILTIN_NAMES.join(", ")
             ),
         });

@@ -104,3 +104,25 @@ pub fn van_der_pol_chain(k: usize) -> Option<PolyModel> {
         published: vec![],
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mono::Mono;
+
+    #[test]
+    fn every_chain_is_a_valid_model_with_a_stable_origin() {
+        assert!(van_der_pol_chain(0).is_none());
+        assert!(van_der_pol_chain(MAX_CHAIN + 1).is_none());
+        for k in 1..=MAX_CHAIN {
+            let m = crate::builtin(&format!("vdp-chain-{k}")).expect("built in");
+            assert_eq!(m.dim(), 2 * k);
+            m.validate().unwrap();
+            m.check_exponentially_stable().unwrap();
+            // One oscillator alone is toy-2d with its position pulled back by 2c.
+            let x1 = Mono::from_exponents(&[1]);
+            let y1_dot = &m.f[1];
+            assert!((y1_dot.coeff(x1) - (1.0 - 2.0 * CHAIN_COUPLING)).abs() < 1e-15);
+        }
+    }
+}

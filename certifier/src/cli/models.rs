@@ -39,7 +39,7 @@ pub fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
             (None, Some(pm)) => roaguard_models::modelfile::to_toml_parametric(&pm),
             (None, None) => {
                 return Err(format!(
-                    "no built-in model '{name}' (built-in: {}; with uncertain parameters: {})",
+                    "no built-in model '{name}' (built-in: {}, vdp-chain-K for K = 1..6; with uncertain parameters: {})",
                     BUILTIN_NAMES.join(", "),
                     roaguard_models::PARAMETRIC_NAMES.join(", ")
                 ))
