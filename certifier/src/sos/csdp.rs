@@ -209,45 +209,40 @@ mod library {
         iterations: *mut c_int,
     ) -> c_int;
 
-    extern "C" {
-        #[allow(clippy::too_many_arguments)]
-        fn roaguard_csdp_solve(
-            n_rows: c_int,
-            n_blocks: c_int,
-            block_sizes: *const c_int,
-            rhs: *const c_double,
-            n_entries: c_long,
-            mat: *const c_int,
-            blk: *const c_int,
-            row: *const c_int,
-            col: *const c_int,
-            val: *const c_double,
-            settings: *const Settings,
-            x_out: *mut c_double,
-            pobj: *mut c_double,
-            dobj: *mut c_double,
-            iterations: *mut c_int,
-        ) -> c_int;
+    /// Declares shim entry points, each with [`SolveFn`]'s signature.
+    macro_rules! shim_entries {
+        ($($(#[$attr:meta])* $name:ident;)*) => {
+            extern "C" {
+                $(
+                    $(#[$attr])*
+                    #[allow(clippy::too_many_arguments)]
+                    fn $name(
+                        n_rows: c_int,
+                        n_blocks: c_int,
+                        block_sizes: *const c_int,
+                        rhs: *const c_double,
+                        n_entries: c_long,
+                        mat: *const c_int,
+                        blk: *const c_int,
+                        row: *const c_int,
+                        col: *const c_int,
+                        val: *const c_double,
+                        settings: *const Settings,
+                        x_out: *mut c_double,
+                        pobj: *mut c_double,
+                        dobj: *mut c_double,
+                        iterations: *mut c_int,
+                    ) -> c_int;
+                )*
+            }
+        };
+    }
+
+    shim_entries! {
+        roaguard_csdp_solve;
         /// The second copy of CSDP and the shim (every symbol renamed by the build script).
         #[cfg(csdp_second_instance)]
-        #[allow(clippy::too_many_arguments)]
-        fn roaguard_csdp_solve_b(
-            n_rows: c_int,
-            n_blocks: c_int,
-            block_sizes: *const c_int,
-            rhs: *const c_double,
-            n_entries: c_long,
-            mat: *const c_int,
-            blk: *const c_int,
-            row: *const c_int,
-            col: *const c_int,
-            val: *const c_double,
-            settings: *const Settings,
-            x_out: *mut c_double,
-            pobj: *mut c_double,
-            dobj: *mut c_double,
-            iterations: *mut c_int,
-        ) -> c_int;
+        roaguard_csdp_solve_b;
     }
 
     /// The copies of CSDP linked in, each behind its lock: CSDP keeps static workspaces
