@@ -21,12 +21,7 @@ fn main() {
     if wanted && found {
         // The shim first, then the archive: the shim's initparams and user_exit are then
         // the ones easy_sdp calls (the archive's are never pulled in).
-        cc::Build::new()
-            .file("csrc/csdp_inprocess.c")
-            .include("/usr/include")
-            .opt_level(2)
-            .warnings(true)
-            .compile("roaguard_csdp_inprocess");
+        shim().compile("roaguard_csdp_inprocess");
         println!("cargo::rustc-link-search=native={lib_dir}");
         println!("cargo::rustc-link-lib=static=sdp");
         // A second CSDP, every symbol of the archive renamed, with a shim of its own: CSDP
@@ -48,6 +43,16 @@ fn main() {
     // Debian's system OpenBLAS (package libopenblas-dev), which provides both.
     println!("cargo::rustc-link-lib=openblas");
     println!("cargo::rustc-link-lib=m");
+}
+
+/// The build of the shim `csrc/csdp_inprocess.c` against Debian's CSDP headers.
+fn shim() -> cc::Build {
+    let mut b = cc::Build::new();
+    b.file("csrc/csdp_inprocess.c")
+        .include("/usr/include")
+        .opt_level(2)
+        .warnings(true);
+    b
 }
 
 /// The prefix of the second CSDP's symbols.
@@ -94,16 +99,13 @@ fn second_instance(lib_dir: &str) -> Result<(), String> {
     if !renamed.success() {
         return Err("objcopy failed on libsdp.a".into());
     }
-    let mut shim = cc::Build::new();
-    shim.file("csrc/csdp_inprocess.c")
-        .include("/usr/include")
-        .opt_level(2)
-        .warnings(true)
-        .define("roaguard_csdp_solve", "roaguard_csdp_solve_b");
+    let mut renamed_shim = shim();
+    renamed_shim.define("roaguard_csdp_solve", "roaguard_csdp_solve_b");
     for s in &symbols {
-        shim.define(s, format!("{SECOND}{s}").as_str());
+        renamed_shim.define(s, format!("{SECOND}{s}").as_str());
     }
-    shim.try_compile("roaguard_csdp_inprocess_b")
+    renamed_shim
+        .try_compile("roaguard_csdp_inprocess_b")
         .map_err(|e| e.to_string())?;
     println!("cargo::rustc-link-search=native={}", out.display());
     println!("cargo::rustc-link-lib=static=sdp_b");

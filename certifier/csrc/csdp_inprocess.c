@@ -27,14 +27,11 @@ static int current_printlevel = 0;
 static double current_deadline = 0.0; /* CLOCK_MONOTONIC seconds; 0: none */
 static int iterations_done = 0;
 
-/* The tunable parameters the certifier sets (the rest keep CSDP's defaults). */
+/* What a solve is run with: CSDP's parameters (all of them, as the certifier chose them:
+   the same values it writes to param.csdp for the `csdp` program), the print level, and the
+   wall-clock limit in seconds (0: none). */
 struct roaguard_csdp_settings {
-  double axtol;
-  double atytol;
-  double objtol;
-  double pinftol;
-  double dinftol;
-  int maxiter;
+  struct paramstruc params;
   int printlevel;
   double time_limit_s;
 };
@@ -164,21 +161,7 @@ int roaguard_csdp_solve(int n_rows, int n_blocks, const int *block_sizes, const 
     }
   }
 
-  current_params.axtol = settings->axtol;
-  current_params.atytol = settings->atytol;
-  current_params.objtol = settings->objtol;
-  current_params.pinftol = settings->pinftol;
-  current_params.dinftol = settings->dinftol;
-  current_params.maxiter = settings->maxiter;
-  current_params.minstepfrac = 0.90;
-  current_params.maxstepfrac = 0.97;
-  current_params.minstepp = 1.0e-8;
-  current_params.minstepd = 1.0e-8;
-  current_params.usexzgap = 1;
-  current_params.tweakgap = 0;
-  current_params.affine = 0;
-  current_params.perturbobj = 1;
-  current_params.fastmode = 0;
+  current_params = settings->params;
   current_printlevel = settings->printlevel;
   current_deadline = settings->time_limit_s > 0.0 ? now_s() + settings->time_limit_s : 0.0;
   iterations_done = 0;

@@ -137,6 +137,25 @@ fn exact_problem(cert: &Certificate, model: &PolyModel) -> Result<ExactProblem, 
     })
 }
 
+/// The check of the first of `tries` that is proved, else of the last one that reached a
+/// solution, else `none`. `attempt` is `None` when its SDP was not solved.
+fn first_proved<T>(
+    tries: impl IntoIterator<Item = T>,
+    none: ConditionCheck,
+    mut attempt: impl FnMut(T) -> Option<ConditionCheck>,
+) -> ConditionCheck {
+    let mut check = none;
+    for t in tries {
+        if let Some(c) = attempt(t) {
+            check = c;
+            if check.verified {
+                break;
+            }
+        }
+    }
+    check
+}
+
 /// Which Gram matrix a verification program asks the solver for.
 #[derive(Clone, Copy, Debug)]
 enum GramChoice {
@@ -359,63 +378,60 @@ pub fn verify(cert: &Certificate, model: &PolyModel) -> Result<VerifyReport, Err
     let mut conditions = Vec::new();
 
     // 1. Positivity.
-    {
-        let target = ex.v.sub(&eps_zz);
-        let mut check = failed("positivity", "no Gram matrix found (SDP not solved)");
-        for choice in GramChoice::ALL {
+    let target = ex.v.sub(&eps_zz);
+    conditions.push(first_proved(
+        GramChoice::ALL,
+        failed("positivity", "no Gram matrix found (SDP not solved)"),
+        |choice| {
             let mut prog = SosProgram::new(n);
             let margin = choice.margin(&mut prog);
             let c = prog.require_sos("positivity", AffPoly::from_poly(&target.to_poly()), margin);
             let (out, _, _) = prog.solve(&opt.solver);
-            let Some(y) = out.solution() else { continue };
+            let y = out.solution()?;
             let g = &prog.grams()[prog.constraints()[c].gram];
             let proof = prove_sos(&target, &g.basis, &g.value(y));
-            check = condition("positivity", g.size(), proof, true);
-            if check.verified {
-                break;
-            }
-        }
-        conditions.push(check);
-    }
+            Some(condition("positivity", g.size(), proof, true))
+        },
+    ));
 
     // The float problem the multiplier bases are chosen for.
     let prob = Problem::with_transform(model, &cert.transform, &cert.shape, 1.0)?;
     let vdot = ex.v.lie_derivative(&ex.f);
 
     // 2. Gamma containment: try the certifier's multiplier degrees, then 2 more.
-    let mut gamma_check = failed("gamma containment", "no multiplier found (SDP not solved)");
     let tries = [if n <= 2 { 2 } else { 0 }, 2, 4]
         .into_iter()
         .flat_map(|extra| GramChoice::ALL.map(|choice| (extra, choice)));
-    for (extra, choice) in tries {
-        let basis = s2_basis(&prob, vdeg, extra);
-        let mut prog = SosProgram::new(n);
-        let (s2, g2) = prog.new_sos_poly(basis.clone(), Margin::Fixed(0.0));
-        let v_minus_g = v.add_const(-cert.gamma);
-        let vdot_l2 = &vdot.to_poly() + &eps_zz.to_poly();
-        let h = s2.mul_poly(&v_minus_g).sub(&AffPoly::from_poly(&vdot_l2));
-        let margin = choice.margin(&mut prog);
-        let c = prog.require_sos("gamma containment", h, margin);
-        let (out, _, _) = prog.solve(&opt.solver);
-        let Some(y) = out.solution() else { continue };
-        let (s2q, s2_ok) = exact_multiplier(&basis, &prog.grams()[g2].value(y), n);
-        let target = s2q
-            .mul(&ex.v.add_const(&-gamma.clone()))
-            .sub(&vdot.add(&eps_zz));
-        let g = &prog.grams()[prog.constraints()[c].gram];
-        let proof = prove_sos(&target, &g.basis, &g.value(y));
-        gamma_check = condition("gamma containment", g.size(), proof, s2_ok);
-        if gamma_check.verified {
-            break;
-        }
-    }
-    conditions.push(gamma_check);
+    conditions.push(first_proved(
+        tries,
+        failed("gamma containment", "no multiplier found (SDP not solved)"),
+        |(extra, choice)| {
+            let basis = s2_basis(&prob, vdeg, extra);
+            let mut prog = SosProgram::new(n);
+            let (s2, g2) = prog.new_sos_poly(basis.clone(), Margin::Fixed(0.0));
+            let v_minus_g = v.add_const(-cert.gamma);
+            let vdot_l2 = &vdot.to_poly() + &eps_zz.to_poly();
+            let h = s2.mul_poly(&v_minus_g).sub(&AffPoly::from_poly(&vdot_l2));
+            let margin = choice.margin(&mut prog);
+            let c = prog.require_sos("gamma containment", h, margin);
+            let (out, _, _) = prog.solve(&opt.solver);
+            let y = out.solution()?;
+            let (s2q, s2_ok) = exact_multiplier(&basis, &prog.grams()[g2].value(y), n);
+            let target = s2q
+                .mul(&ex.v.add_const(&-gamma.clone()))
+                .sub(&vdot.add(&eps_zz));
+            let g = &prog.grams()[prog.constraints()[c].gram];
+            let proof = prove_sos(&target, &g.basis, &g.value(y));
+            Some(condition("gamma containment", g.size(), proof, s2_ok))
+        },
+    ));
 
     // 3. Beta containment.
-    {
-        let basis = s1_basis(&prob, vdeg);
-        let mut check = failed("beta containment", "no multiplier found (SDP not solved)");
-        for choice in GramChoice::ALL {
+    let basis = s1_basis(&prob, vdeg);
+    conditions.push(first_proved(
+        GramChoice::ALL,
+        failed("beta containment", "no multiplier found (SDP not solved)"),
+        |choice| {
             let mut prog = SosProgram::new(n);
             let (s1, g1) = prog.new_sos_poly(basis.clone(), Margin::Fixed(0.0));
             let g_minus_v = (-&v).add_const(cert.gamma);
@@ -424,7 +440,7 @@ pub fn verify(cert: &Certificate, model: &PolyModel) -> Result<VerifyReport, Err
             let margin = choice.margin(&mut prog);
             let c = prog.require_sos("beta containment", h, margin);
             let (out, _, _) = prog.solve(&opt.solver);
-            let Some(y) = out.solution() else { continue };
+            let y = out.solution()?;
             let (s1q, s1_ok) = exact_multiplier(&basis, &prog.grams()[g1].value(y), n);
             let target = QPoly::zero(n)
                 .sub(&ex.v)
@@ -432,47 +448,42 @@ pub fn verify(cert: &Certificate, model: &PolyModel) -> Result<VerifyReport, Err
                 .add(&s1q.mul(&ex.p.add_const(&-beta.clone())));
             let g = &prog.grams()[prog.constraints()[c].gram];
             let proof = prove_sos(&target, &g.basis, &g.value(y));
-            check = condition("beta containment", g.size(), proof, s1_ok);
-            if check.verified {
-                break;
-            }
-        }
-        conditions.push(check);
-    }
+            Some(condition("beta containment", g.size(), proof, s1_ok))
+        },
+    ));
     // 4. Side constraints of the model: `g - s (gamma - V)` SOS with `s` SOS, so `g >= 0` on
     //    `{V <= gamma}` (the certified region lies where the model says its field holds).
     for side in &model.side {
         let name = format!("side: {}", side.name);
         let g = QPoly::from_poly(&side.g).linear_change(&ex.t_inv);
         let g_float = g.to_poly();
-        let mut check = failed(&name, "no multiplier found (SDP not solved)");
         let tries = [0, 2]
             .into_iter()
             .flat_map(|extra| GramChoice::ALL.map(|choice| (extra, choice)));
-        for (extra, choice) in tries {
-            let basis: Vec<Mono> = {
-                let base = crate::roa::steps::side_basis(&prob, &g_float, vdeg);
-                let top = base.iter().map(|m| m.degree()).max().unwrap_or(0) + extra / 2;
-                Mono::all_up_to(n, 0, top)
-            };
-            let mut prog = SosProgram::new(n);
-            let (s, gs) = prog.new_sos_poly(basis.clone(), Margin::Fixed(0.0));
-            let g_minus_v = (-&v).add_const(cert.gamma);
-            let h = AffPoly::from_poly(&g_float).sub(&s.mul_poly(&g_minus_v));
-            let margin = choice.margin(&mut prog);
-            let c = prog.require_sos(&name, h, margin);
-            let (out, _, _) = prog.solve(&opt.solver);
-            let Some(y) = out.solution() else { continue };
-            let (sq, s_ok) = exact_multiplier(&basis, &prog.grams()[gs].value(y), n);
-            let target = g.sub(&sq.mul(&QPoly::zero(n).sub(&ex.v).add_const(&gamma)));
-            let gram = &prog.grams()[prog.constraints()[c].gram];
-            let proof = prove_sos(&target, &gram.basis, &gram.value(y));
-            check = condition(&name, gram.size(), proof, s_ok);
-            if check.verified {
-                break;
-            }
-        }
-        conditions.push(check);
+        conditions.push(first_proved(
+            tries,
+            failed(&name, "no multiplier found (SDP not solved)"),
+            |(extra, choice)| {
+                let basis: Vec<Mono> = {
+                    let base = crate::roa::steps::side_basis(&prob, &g_float, vdeg);
+                    let top = base.iter().map(|m| m.degree()).max().unwrap_or(0) + extra / 2;
+                    Mono::all_up_to(n, 0, top)
+                };
+                let mut prog = SosProgram::new(n);
+                let (s, gs) = prog.new_sos_poly(basis.clone(), Margin::Fixed(0.0));
+                let g_minus_v = (-&v).add_const(cert.gamma);
+                let h = AffPoly::from_poly(&g_float).sub(&s.mul_poly(&g_minus_v));
+                let margin = choice.margin(&mut prog);
+                let c = prog.require_sos(&name, h, margin);
+                let (out, _, _) = prog.solve(&opt.solver);
+                let y = out.solution()?;
+                let (sq, s_ok) = exact_multiplier(&basis, &prog.grams()[gs].value(y), n);
+                let target = g.sub(&sq.mul(&QPoly::zero(n).sub(&ex.v).add_const(&gamma)));
+                let gram = &prog.grams()[prog.constraints()[c].gram];
+                let proof = prove_sos(&target, &gram.basis, &gram.value(y));
+                Some(condition(&name, gram.size(), proof, s_ok))
+            },
+        ));
     }
     let verified = fingerprint_matches && conditions.iter().all(|c| c.verified);
     Ok(VerifyReport {

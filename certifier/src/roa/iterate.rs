@@ -102,7 +102,7 @@ pub fn certify<R: Proceed>(
                 v0 = Some((vz.scale(1.0 / gc.gamma), bc.beta));
             }
         }
-        accumulate(&mut total, &st);
+        total.merge(&st);
     }
     let v0 = v0.map(|v| v.0);
     let mut log = RunLog {
@@ -252,7 +252,7 @@ fn iterate_degrees<R: Proceed>(
             steps::positivity(prob, &v_start, opt, &mut st).map(|p| (g, b, p))
         });
         let Some((gc0, bc0, pos0)) = first else {
-            accumulate(total, &st);
+            total.merge(&st);
             stops.push(DegreeStop::new(
                 degree,
                 StopReason::NoFirstCertificate,
@@ -306,10 +306,10 @@ fn iterate_degrees<R: Proceed>(
                     log::info!("degree {degree}: joint steps converged; back to the alternation");
                     (joint, joint_done) = (false, true);
                     recent = vec![cur.beta_model()];
-                    accumulate(&mut st, &ist);
+                    st.merge(&ist);
                     continue;
                 }
-                accumulate(&mut st, &ist);
+                st.merge(&ist);
                 reason = StopReason::StepFailed;
                 break;
             };
@@ -332,7 +332,7 @@ fn iterate_degrees<R: Proceed>(
             };
             let stop = progress(&rec, best.as_ref().filter(|_| improved)).stops();
             history.push(rec);
-            accumulate(&mut st, &ist);
+            st.merge(&ist);
             if stop {
                 reason = StopReason::Interrupted;
                 betas.push(cur.beta_model());
@@ -370,7 +370,7 @@ fn iterate_degrees<R: Proceed>(
                 }
             }
         }
-        accumulate(total, &st);
+        total.merge(&st);
         // How much beta still grew over the last `stall_window` iterations.
         let growth = (betas.len() > opt.stall_window).then(|| {
             let old = betas[betas.len() - 1 - opt.stall_window];
@@ -723,8 +723,4 @@ pub fn certify_at(
         beta: bc,
         positivity,
     })
-}
-
-fn accumulate(total: &mut StepStats, s: &StepStats) {
-    total.merge(s);
 }

@@ -386,18 +386,8 @@ mod tests {
             (Some(2.999), 0.0, false, 0.002),
             (None, 3.03, true, 0.05),
         ] {
-            let mut sequential = Vec::new();
-            let expected = maximize_level(
-                |x| {
-                    sequential.push(x);
-                    (x <= 3.0).then_some(x)
-                },
-                known.map(|k| (k, k)),
-                start,
-                failed,
-                1e-3,
-                up,
-            );
+            let (level, sequential) = search(known, start, failed, up);
+            let expected = Some((level, level));
             let probed = Mutex::new(Vec::new());
             let mut st = StepStats::default();
             let found = maximize_level_speculative(

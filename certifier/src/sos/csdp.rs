@@ -1,7 +1,7 @@
 //! Solving an [`SosProgram`] with CSDP (COIN-OR's primal-dual interior-point SDP solver):
-//! in the certifier's own process through CSDP's C library ([`solve_in_process`], when the
-//! build found Debian's `libsdp-dev`), or as the `csdp` program (package `coinor-csdp`) on
-//! the SDPA file of [`super::sdpa`] ([`solve_program`]). Both solve the same SDPA problem
+//! in the certifier's own process through CSDP's C library (when the build found Debian's
+//! `libsdp-dev`; see `csrc/csdp_inprocess.c`), or as the `csdp` program (package
+//! `coinor-csdp`) on the SDPA file of [`super::sdpa`] ([`solve_program`]). Both solve the same SDPA problem
 //! with the same parameters; the library path writes no files and starts no process.
 //!
 //! Why a second solver: CSDP reduces each Newton step to the Schur complement on the
@@ -40,19 +40,79 @@ impl Drop for Scratch {
     }
 }
 
-/// CSDP's infeasibility thresholds (`pinftol`, `dinftol`; CSDP's defaults).
-const INFEASIBILITY_TOL: f64 = 1.0e8;
+/// CSDP's parameters, field for field as `struct paramstruc` (`csdp/parameters.h`) has them:
+/// its defaults, with our tolerance and iteration limit. The one definition of what CSDP
+/// runs with, in process (passed to the shim) or as the program (written to `param.csdp`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+struct Parameters {
+    axtol: f64,
+    atytol: f64,
+    objtol: f64,
+    pinftol: f64,
+    dinftol: f64,
+    maxiter: std::os::raw::c_int,
+    minstepfrac: f64,
+    maxstepfrac: f64,
+    minstepp: f64,
+    minstepd: f64,
+    usexzgap: std::os::raw::c_int,
+    tweakgap: std::os::raw::c_int,
+    affine: std::os::raw::c_int,
+    perturbobj: f64,
+    fastmode: std::os::raw::c_int,
+}
 
-/// CSDP's parameter file: its defaults, with our tolerance and iteration limit.
-fn parameters(settings: &SolverSettings) -> String {
-    let tol = settings.tolerance;
-    let inf = INFEASIBILITY_TOL;
-    format!(
-        "axtol={tol:e}\natytol={tol:e}\nobjtol={tol:e}\npinftol={inf:e}\ndinftol={inf:e}\n\
-         maxiter={}\nminstepfrac=0.90\nmaxstepfrac=0.97\nminstepp=1.0e-8\nminstepd=1.0e-8\n\
-         usexzgap=1\ntweakgap=0\naffine=0\nprintlevel=1\nperturbobj=1\nfastmode=0\n",
-        settings.max_iter
-    )
+impl Parameters {
+    fn new(settings: &SolverSettings) -> Parameters {
+        let tol = settings.tolerance;
+        Parameters {
+            axtol: tol,
+            atytol: tol,
+            objtol: tol,
+            pinftol: 1.0e8,
+            dinftol: 1.0e8,
+            maxiter: settings
+                .max_iter
+                .try_into()
+                .unwrap_or(std::os::raw::c_int::MAX),
+            minstepfrac: 0.90,
+            maxstepfrac: 0.97,
+            minstepp: 1.0e-8,
+            minstepd: 1.0e-8,
+            usexzgap: 1,
+            tweakgap: 0,
+            affine: 0,
+            perturbobj: 1.0,
+            fastmode: 0,
+        }
+    }
+
+    /// The parameter file for the `csdp` program, at print level 1 (the log it prints is
+    /// where the iteration count is read).
+    fn file_text(&self) -> String {
+        let p = self;
+        format!(
+            "axtol={:e}\natytol={:e}\nobjtol={:e}\npinftol={:e}\ndinftol={:e}\nmaxiter={}\n\
+             minstepfrac={:e}\nmaxstepfrac={:e}\nminstepp={:e}\nminstepd={:e}\nusexzgap={}\n\
+             tweakgap={}\naffine={}\nprintlevel=1\nperturbobj={:e}\nfastmode={}\n",
+            p.axtol,
+            p.atytol,
+            p.objtol,
+            p.pinftol,
+            p.dinftol,
+            p.maxiter,
+            p.minstepfrac,
+            p.maxstepfrac,
+            p.minstepp,
+            p.minstepd,
+            p.usexzgap,
+            p.tweakgap,
+            p.affine,
+            p.perturbobj,
+            p.fastmode
+        )
+    }
 }
 
 /// What CSDP's exit code means (its manual, section "return codes").
@@ -146,11 +206,12 @@ pub fn solve(prog: &SosProgram, settings: &SolverSettings) -> SolveOutcome {
 /// inverses and Cholesky factors, steps, work and best iterates).
 pub fn memory_estimate(problem: &super::sdpa::SdpaProblem) -> f64 {
     let rows = problem.rhs.len() as f64;
-    let blocks: f64 = problem
+    let blocks: usize = problem
         .blocks
         .iter()
-        .map(|&k| if k < 0 { -k as f64 } else { (k * k) as f64 })
+        .map(|&k| super::sdpa::SdpaProblem::dense_len(k))
         .sum();
+    let blocks = blocks as f64;
     8.0 * (rows * rows + 25.0 * blocks)
 }
 
@@ -177,15 +238,10 @@ mod library {
     use std::os::raw::{c_double, c_int, c_long};
     use std::sync::Mutex;
 
-    /// The parameters the shim passes to CSDP (`struct roaguard_csdp_settings`).
+    /// What the shim runs a solve with (`struct roaguard_csdp_settings`).
     #[repr(C)]
     struct Settings {
-        axtol: c_double,
-        atytol: c_double,
-        objtol: c_double,
-        pinftol: c_double,
-        dinftol: c_double,
-        maxiter: c_int,
+        params: super::Parameters,
         printlevel: c_int,
         time_limit_s: c_double,
     }
@@ -332,23 +388,11 @@ mod library {
         let x_len: usize = problem
             .blocks
             .iter()
-            .map(|&k| {
-                if k < 0 {
-                    k.unsigned_abs() as usize
-                } else {
-                    (k * k) as usize
-                }
-            })
+            .map(|&k| SdpaProblem::dense_len(k))
             .sum();
         let mut x = vec![0.0; x_len];
-        let tol = settings.tolerance;
         let params = Settings {
-            axtol: tol,
-            atytol: tol,
-            objtol: tol,
-            pinftol: super::INFEASIBILITY_TOL,
-            dinftol: super::INFEASIBILITY_TOL,
-            maxiter: c_int::try_from(settings.max_iter).unwrap_or(c_int::MAX),
+            params: super::Parameters::new(settings),
             printlevel: c_int::from(settings.verbose),
             time_limit_s: settings.time_limit,
         };
@@ -436,8 +480,12 @@ pub fn solve_program(prog: &SosProgram, settings: &SolverSettings) -> SolveOutco
     let (text, layout) = prog.to_sdpa();
     let problem = scratch.0.join("problem.dat-s");
     let solution = scratch.0.join("solution");
-    let written = std::fs::write(&problem, text)
-        .and_then(|_| std::fs::write(scratch.0.join("param.csdp"), parameters(settings)));
+    let written = std::fs::write(&problem, text).and_then(|_| {
+        std::fs::write(
+            scratch.0.join("param.csdp"),
+            Parameters::new(settings).file_text(),
+        )
+    });
     if let Err(e) = written {
         return SolveOutcome::Failed(format!("cannot write in {}: {e}", scratch.0.display()));
     }

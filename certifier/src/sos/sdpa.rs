@@ -234,6 +234,17 @@ pub struct SdpaProblem {
 }
 
 impl SdpaProblem {
+    /// The values a block of size `k` holds densely: `k^2` for a matrix block, `|k|` for a
+    /// diagonal (negative `k`) one.
+    pub fn dense_len(k: i64) -> usize {
+        let n = k.unsigned_abs() as usize;
+        if k < 0 {
+            n
+        } else {
+            n * n
+        }
+    }
+
     /// The problem as SDPA sparse text (`.dat-s`), its title naming the Gram blocks.
     pub fn to_text(&self, gram_blocks: usize) -> String {
         let mut out = String::new();

@@ -56,31 +56,30 @@ impl Backend {
     pub fn resolve(self, size: &SdpSize) -> Backend {
         static CSDP_FOUND: OnceLock<bool> = OnceLock::new();
         match self {
-            Backend::Auto if super::csdp::library_linked() => {
-                if size.gram_sizes.iter().any(|&k| k >= AUTO_CSDP_GRAM) {
-                    Backend::Csdp
-                } else {
-                    Backend::Clarabel
-                }
-            }
             Backend::Auto => {
-                let big = size.gram_sizes.iter().any(|&k| k >= AUTO_CSDP_PROGRAM_GRAM);
-                if !big {
+                let linked = super::csdp::library_linked();
+                let threshold = if linked {
+                    AUTO_CSDP_GRAM
+                } else {
+                    AUTO_CSDP_PROGRAM_GRAM
+                };
+                if !size.gram_sizes.iter().any(|&k| k >= threshold) {
                     return Backend::Clarabel;
                 }
-                let found = *CSDP_FOUND.get_or_init(|| {
-                    let found = super::csdp::available();
-                    if !found {
-                        log::warn!(
-                            "CSDP's library is not linked (Debian package libsdp-dev, at build \
-                             time) and the `{}` program was not found (coinor-csdp), \
-                             so SDPs with Gram blocks of {AUTO_CSDP_PROGRAM_GRAM} or more go to Clarabel, \
-                             which is 20-70x slower on them",
-                            super::csdp::CSDP_PROGRAM
-                        );
-                    }
-                    found
-                });
+                let found = linked
+                    || *CSDP_FOUND.get_or_init(|| {
+                        let found = super::csdp::available();
+                        if !found {
+                            log::warn!(
+                                "CSDP's library is not linked (Debian package libsdp-dev, at build \
+                                 time) and the `{}` program was not found (coinor-csdp), \
+                                 so SDPs with Gram blocks of {AUTO_CSDP_PROGRAM_GRAM} or more go to Clarabel, \
+                                 which is 20-70x slower on them",
+                                super::csdp::CSDP_PROGRAM
+                            );
+                        }
+                        found
+                    });
                 if found {
                     Backend::Csdp
                 } else {
