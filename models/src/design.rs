@@ -264,6 +264,96 @@ impl crate::sim::Dynamics for ExactDesignModel {
     }
 }
 
+impl Ring for crate::series::Series {
+    fn add(&self, o: &Self) -> Self {
+        crate::series::Series::add(self, o)
+    }
+    fn sub(&self, o: &Self) -> Self {
+        crate::series::Series::sub(self, o)
+    }
+    fn mul(&self, o: &Self) -> Self {
+        crate::series::Series::mul(self, o)
+    }
+    fn scale(&self, c: f64) -> Self {
+        crate::series::Series::scale(self, c)
+    }
+    fn constant_like(&self, c: f64) -> Self {
+        crate::series::Series::constant(self.basis(), crate::interval::Iv::point(c))
+    }
+}
+
+/// 004 Appendix B's equations without its approximations (exact trigonometry and `1/U`),
+/// inputs held; physical states `[U, alpha, q, theta]`.
+#[derive(Clone, Copy, Debug)]
+pub struct DesignExactField {
+    /// Held inputs `[dthr, de]`.
+    pub inputs: [f64; 2],
+}
+
+impl crate::nonpoly::ExactField for DesignExactField {
+    fn dim(&self) -> usize {
+        4
+    }
+    fn eval(&self, x: &[f64], dx: &mut [f64]) {
+        let s = [x[0], x[1], x[2], x[3], self.inputs[0], self.inputs[1]];
+        let el = Elementary {
+            sinth: s[THETA].sin(),
+            costh: s[THETA].cos(),
+            sinalp: s[ALP].sin(),
+            cosalp: s[ALP].cos(),
+            eas_inv: 1.0 / s[EAS],
+        };
+        dx.copy_from_slice(&derivatives(&s, &el));
+    }
+    fn eval_series(
+        &self,
+        x: &[crate::series::Series],
+    ) -> Result<Vec<crate::series::Series>, crate::nonpoly::FieldError> {
+        let c = |v: f64| x[0].constant_like(v);
+        let s = [
+            x[0].clone(),
+            x[1].clone(),
+            x[2].clone(),
+            x[3].clone(),
+            c(self.inputs[0]),
+            c(self.inputs[1]),
+        ];
+        let eas_inv = s[EAS].recip().map_err(|reason| crate::nonpoly::FieldError {
+            term: "1/U".into(),
+            reason,
+        })?;
+        let el = Elementary {
+            sinth: s[THETA].sin(),
+            costh: s[THETA].cos(),
+            sinalp: s[ALP].sin(),
+            cosalp: s[ALP].cos(),
+            eas_inv,
+        };
+        Ok(derivatives(&s, &el).to_vec())
+    }
+}
+
+/// `gtm-design-exact`: the aircraft of `gtm-design` with exact trigonometry and `1/U`
+/// (the equations of [`ExactDesignModel`]), inputs held at the design model's 150 ft/s
+/// trim; its own equilibrium is found by the expansion. Same shape and validity box as
+/// `gtm-design`.
+pub fn design_exact_model() -> crate::nonpoly::NonPolyModel {
+    let poly = design_model();
+    let e = ExactDesignModel::at_design_trim();
+    crate::nonpoly::NonPolyModel {
+        name: "gtm-design-exact".into(),
+        description: "GTM design model with exact trigonometry and 1/U (004 Appendix B without its approximations), open loop, inputs held at the 150 ft/s trim".into(),
+        source: "004 Appendix B equations, exact".into(),
+        states: poly.states.clone(),
+        held_inputs: poly.held_inputs.clone(),
+        field: std::sync::Arc::new(DesignExactField { inputs: e.inputs }),
+        validity: poly.validity.clone().unwrap_or_default(),
+        shapes: poly.shapes.clone(),
+        published: Vec::new(),
+        expansion: crate::nonpoly::ExpansionOptions::for_states(4),
+    }
+}
+
 /// Level-flight trim at `U = u`: `q = 0`, `theta = alpha`, solving for `(alpha, dthr, de)`.
 pub fn level_trim(f: &[Poly], u: f64) -> (Vec<f64>, f64) {
     level_flight_trim(f, u, [0.05, 0.1, 0.05])
