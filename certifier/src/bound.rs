@@ -29,7 +29,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use rayon::prelude::*;
-use roaguard_models::sim::{simulate, Outcome, PolyField, SimOptions};
+use roaguard_models::sim::{simulate, Dynamics, Outcome, PolyField, SimOptions};
 use roaguard_models::{linear, PolyModel};
 use serde::Serialize;
 use std::time::Instant;
@@ -248,7 +248,7 @@ enum Fate {
 
 /// Runs states and says whether they return (see the module docs).
 struct Judge {
-    field: PolyField,
+    field: std::sync::Arc<dyn Dynamics + Send + Sync>,
     shape: DMatrix<f64>,
     first: SimOptions,
     second: SimOptions,
@@ -257,7 +257,12 @@ struct Judge {
 impl Judge {
     /// The judge for `model` with the shape `n_mat` (its `sqrt(p)` measures how far a
     /// state is), first runs of `t_end` seconds.
-    fn new(model: &PolyModel, n_mat: DMatrix<f64>, t_end: f64) -> Result<Judge, Error> {
+    fn new(
+        model: &PolyModel,
+        field: std::sync::Arc<dyn Dynamics + Send + Sync>,
+        n_mat: DMatrix<f64>,
+        t_end: f64,
+    ) -> Result<Judge, Error> {
         let n = model.dim();
         let region = ReturnRegion::of(model)?;
         let slowest = model
@@ -277,7 +282,7 @@ impl Judge {
         second.t_end = (10.0 * t_end).max(20.0 / slowest).min(1e6);
         second.max_steps = 200_000;
         Ok(Judge {
-            field: PolyField::new(&model.f),
+            field,
             shape: n_mat,
             first,
             second,
@@ -302,7 +307,7 @@ impl Judge {
 
     /// The fate of `x0` and the simulations it took (1 or 2).
     fn judge(&self, x0: &[f64]) -> (Fate, usize) {
-        let r1 = simulate(&self.field, x0, &self.first);
+        let r1 = simulate(self.field.as_ref(), x0, &self.first);
         let escaped = |o: Outcome| matches!(o, Outcome::Diverged | Outcome::Blowup);
         match r1.outcome {
             Outcome::Converged => return (Fate::Returns, 1),
@@ -318,7 +323,7 @@ impl Judge {
             }
             _ => {}
         }
-        let r2 = simulate(&self.field, &r1.x, &self.second);
+        let r2 = simulate(self.field.as_ref(), &r1.x, &self.second);
         let lowest = || {
             self.lowest(
                 r1.trajectory
@@ -371,6 +376,21 @@ pub fn monte_carlo_bound<R: crate::roa::Proceed>(
     model: &PolyModel,
     shape: &[f64],
     opt: &BoundOptions,
+    progress: impl FnMut(usize, Option<f64>) -> R,
+) -> Result<MonteCarloBound, Error> {
+    let field = std::sync::Arc::new(PolyField::new(&model.f));
+    monte_carlo_bound_on(model, field, shape, opt, progress)
+}
+
+/// [`monte_carlo_bound`] with the trajectories simulated on `field` (deviations from the
+/// model's trim) instead of the model's polynomial: for example the exact equations of a
+/// non-polynomial model, with `model` its expansion (which only sets the return test near
+/// trim and the time scale).
+pub fn monte_carlo_bound_on<R: crate::roa::Proceed>(
+    model: &PolyModel,
+    field: std::sync::Arc<dyn Dynamics + Send + Sync>,
+    shape: &[f64],
+    opt: &BoundOptions,
     mut progress: impl FnMut(usize, Option<f64>) -> R,
 ) -> Result<MonteCarloBound, Error> {
     opt.validate()?;
@@ -396,7 +416,7 @@ pub fn monte_carlo_bound<R: crate::roa::Proceed>(
         .ok_or("shape matrix N is singular")?
         .transpose();
     let l_t = chol.l().transpose();
-    let judge = Judge::new(model, n_mat, opt.t_end)?;
+    let judge = Judge::new(model, field, n_mat, opt.t_end)?;
     // Unit direction (in the shape's whitened coordinates) of a deviation x.
     let direction = |x: &[f64]| -> Vec<f64> {
         let u = &l_t * DVector::from_column_slice(x);
@@ -576,7 +596,12 @@ pub fn returns_to_trim(
 ) -> Result<Option<bool>, Error> {
     let n = model.dim();
     model.check_exponentially_stable()?;
-    let judge = Judge::new(model, DMatrix::from_row_slice(n, n, shape), t_end)?;
+    let judge = Judge::new(
+        model,
+        std::sync::Arc::new(PolyField::new(&model.f)),
+        DMatrix::from_row_slice(n, n, shape),
+        t_end,
+    )?;
     Ok(match judge.judge(x0).0 {
         Fate::Returns => Some(true),
         Fate::Leaves { .. } => Some(false),

@@ -8,6 +8,7 @@ pub mod coverage;
 pub mod error;
 pub mod exact;
 pub mod job;
+pub mod nonpoly;
 pub mod plot;
 pub mod report;
 pub mod roa;

@@ -143,6 +143,38 @@ pub struct CertifyReport {
     /// For a model with uncertain parameters: the box, and the region's checks at fixed
     /// parameter values.
     pub robust: Option<RobustSection>,
+    /// For a non-polynomial model: its equilibrium, expansion and linear-error budget.
+    pub exact: Option<ExactSection>,
+}
+
+/// The non-polynomial part of a report: beta holds for the model's own equations inside
+/// its validity box (see [`crate::nonpoly`]).
+#[derive(Clone, Debug, Serialize)]
+pub struct ExactSection {
+    /// What beta means.
+    pub meaning: String,
+    /// The equilibrium (physical units): the certificate's trim.
+    pub equilibrium: Vec<f64>,
+    /// How far the exact equilibrium can be from it, per state (Krawczyk enclosure).
+    pub equilibrium_radius: Vec<f64>,
+    /// Degree of the Taylor polynomial.
+    pub taylor_degree: u32,
+    /// Sub-boxes the remainder's derivative bounds were taken over.
+    pub sub_boxes: usize,
+    /// Per state: the largest remainder bound `rho_i` at the corners of the box, in the
+    /// state's derivative units.
+    pub remainder_at_corners: Vec<f64>,
+    /// The box the certificate is limited to (physical units): the remainder was bounded on
+    /// it and `{V <= gamma}` lies in it (absent when nothing was certified).
+    pub region_box: Option<Vec<roaguard_models::model::Interval>>,
+    /// The linear-error budget of the certified V (absent when nothing was certified).
+    pub linear_budget: Option<crate::nonpoly::LinearBudget>,
+    /// beta certified for the Taylor polynomial alone (no remainder), same V search.
+    pub beta_taylor: Option<f64>,
+    /// Our Monte Carlo upper bound on the exact equations, when asked for.
+    pub beta_mc_exact: Option<f64>,
+    /// Time of the expansion (s).
+    pub expand_s: f64,
 }
 
 /// The robust part of a report (seed 001): one V certified for every parameter value in the
@@ -269,6 +301,7 @@ pub fn build_report(
         exact_verification: None,
         union_rounds: None,
         robust: None,
+        exact: None,
     }
 }
 

@@ -25,6 +25,19 @@ pub const BUILTIN_NAMES: [&str; 11] = [
 /// Names of the built-in models with uncertain parameters (robust analyses).
 pub const PARAMETRIC_NAMES: [&str; 3] = ["rcam-sp-xcg", "rcam-long-xcg", "toy-1d-param"];
 
+/// Names of the built-in models with non-polynomial fields (certified for their own
+/// equations through a rigorous expansion, [`crate::nonpoly`]).
+pub const NONPOLY_NAMES: [&str; 2] = ["gtm-design-exact", "sin-decay"];
+
+/// The built-in non-polynomial model `name`, or `None`.
+pub fn builtin_nonpoly(name: &str) -> Option<crate::nonpoly::NonPolyModel> {
+    match name {
+        "gtm-design-exact" => Some(crate::design::design_exact_model()),
+        "sin-decay" => Some(crate::nonpoly::sin_decay()),
+        _ => None,
+    }
+}
+
 /// The built-in parametric model `name`, or `None`.
 pub fn builtin_parametric(name: &str) -> Option<crate::ParametricModel> {
     match name {

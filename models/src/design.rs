@@ -318,10 +318,12 @@ impl crate::nonpoly::ExactField for DesignExactField {
             c(self.inputs[0]),
             c(self.inputs[1]),
         ];
-        let eas_inv = s[EAS].recip().map_err(|reason| crate::nonpoly::FieldError {
-            term: "1/U".into(),
-            reason,
-        })?;
+        let eas_inv = s[EAS]
+            .recip()
+            .map_err(|reason| crate::nonpoly::FieldError {
+                term: "1/U".into(),
+                reason,
+            })?;
         let el = Elementary {
             sinth: s[THETA].sin(),
             costh: s[THETA].cos(),

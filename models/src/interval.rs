@@ -1,9 +1,11 @@
 //! Closed intervals of reals with outward rounding, for rigorous enclosures.
 //!
 //! Every operation returns an interval that contains the exact real result for every pair
-//! of reals in its operands. Rounding: each endpoint is computed in round-to-nearest and
-//! then moved outward by one unit in the last place (`next_down` / `next_up`), which covers
-//! the half-ulp error of a correctly rounded operation. The elementary functions (`sin`,
+//! of reals in its operands. Rounding (directed, by hand): each endpoint is computed in
+//! round-to-nearest, its exact rounding error is found with an error-free transformation
+//! (TwoSum for `+`/`-`, a fused multiply-add for `*`, `/` and `sqrt`), and the endpoint is
+//! moved one unit in the last place outward only when the error points outward. Exact
+//! results stay exact (no spurious `[-5e-324, 5e-324]` around a zero). The elementary functions (`sin`,
 //! `cos`, `exp`, `ln`, `atan`) of the platform's libm are accurate to about one ulp but not
 //! guaranteed correctly rounded, so their endpoints move outward by [`LIBM_ULPS`] ulps.
 
@@ -55,6 +57,94 @@ fn up(v: f64) -> f64 {
     v.next_up()
 }
 
+/// `a + b` and the sign of `(a + b) - fl(a + b)` (TwoSum; 0 when exact).
+fn two_sum(a: f64, b: f64) -> (f64, f64) {
+    let s = a + b;
+    if !s.is_finite() {
+        return (s, 0.0);
+    }
+    let bb = s - a;
+    let err = (a - (s - bb)) + (b - bb);
+    (s, err)
+}
+
+/// `a + b` rounded down.
+fn add_dn(a: f64, b: f64) -> f64 {
+    let (s, e) = two_sum(a, b);
+    if e < 0.0 {
+        down(s)
+    } else {
+        s
+    }
+}
+
+/// `a + b` rounded up.
+fn add_up(a: f64, b: f64) -> f64 {
+    let (s, e) = two_sum(a, b);
+    if e > 0.0 {
+        up(s)
+    } else {
+        s
+    }
+}
+
+/// `a * b` and the sign of the exact error `a b - fl(a b)` (by a fused multiply-add).
+fn two_prod(a: f64, b: f64) -> (f64, f64) {
+    let p = a * b;
+    if !p.is_finite() || p == 0.0 && a != 0.0 && b != 0.0 {
+        // Overflow, or underflow to zero: the sign of the error is the product's sign.
+        return (
+            p,
+            if p == 0.0 {
+                a.signum() * b.signum()
+            } else {
+                0.0
+            },
+        );
+    }
+    (p, a.mul_add(b, -p))
+}
+
+/// `a * b` rounded down.
+fn mul_dn(a: f64, b: f64) -> f64 {
+    let (p, e) = two_prod(a, b);
+    if e < 0.0 || (e == 0.0 && p != 0.0 && p.abs() < f64::MIN_POSITIVE) {
+        down(p)
+    } else {
+        p
+    }
+}
+
+/// `a * b` rounded up.
+fn mul_up(a: f64, b: f64) -> f64 {
+    let (p, e) = two_prod(a, b);
+    if e > 0.0 || (e == 0.0 && p != 0.0 && p.abs() < f64::MIN_POSITIVE) {
+        up(p)
+    } else {
+        p
+    }
+}
+
+/// `a / b` rounded down (`b != 0`).
+fn div_dn(a: f64, b: f64) -> f64 {
+    let q = a / b;
+    if !q.is_finite() || q.abs() < f64::MIN_POSITIVE {
+        return down(q);
+    }
+    // r = a - q b exactly; the true quotient is q + r / b.
+    let r = (-q).mul_add(b, a);
+    if r != 0.0 && (r < 0.0) != (b < 0.0) {
+        down(q)
+    } else {
+        q
+    }
+}
+
+/// `a / b` rounded up (`b != 0`).
+fn div_up(a: f64, b: f64) -> f64 {
+    -div_dn(-a, b)
+}
+
 fn down_by(mut v: f64, ulps: u32) -> f64 {
     for _ in 0..ulps {
         v = v.next_down();
@@ -97,7 +187,7 @@ impl Iv {
 
     /// An upper bound on the half-width.
     pub fn rad(&self) -> f64 {
-        up(0.5 * (self.hi - self.lo))
+        0.5 * add_up(self.hi, -self.lo)
     }
 
     /// `max |v|` over the interval (exact).
@@ -131,16 +221,16 @@ impl Iv {
     /// `self + o`.
     pub fn add(&self, o: &Iv) -> Iv {
         Iv {
-            lo: down(self.lo + o.lo),
-            hi: up(self.hi + o.hi),
+            lo: add_dn(self.lo, o.lo),
+            hi: add_up(self.hi, o.hi),
         }
     }
 
     /// `self - o`.
     pub fn sub(&self, o: &Iv) -> Iv {
         Iv {
-            lo: down(self.lo - o.hi),
-            hi: up(self.hi - o.lo),
+            lo: add_dn(self.lo, -o.hi),
+            hi: add_up(self.hi, -o.lo),
         }
     }
 
@@ -157,20 +247,23 @@ impl Iv {
         if *self == Iv::ZERO || *o == Iv::ZERO {
             return Iv::ZERO;
         }
-        let p = [
-            self.lo * o.lo,
-            self.lo * o.hi,
-            self.hi * o.lo,
-            self.hi * o.hi,
+        let pairs = [
+            (self.lo, o.lo),
+            (self.lo, o.hi),
+            (self.hi, o.lo),
+            (self.hi, o.hi),
         ];
         // 0 * inf = NaN: such a product is 0 for every finite pair.
-        let p = p.map(|v| if v.is_nan() { 0.0 } else { v });
-        let lo = p.iter().cloned().fold(f64::INFINITY, f64::min);
-        let hi = p.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        Iv {
-            lo: down(lo),
-            hi: up(hi),
-        }
+        let fix = |v: f64| if v.is_nan() { 0.0 } else { v };
+        let lo = pairs
+            .iter()
+            .map(|(a, b)| fix(mul_dn(*a, *b)))
+            .fold(f64::INFINITY, f64::min);
+        let hi = pairs
+            .iter()
+            .map(|(a, b)| fix(mul_up(*a, *b)))
+            .fold(f64::NEG_INFINITY, f64::max);
+        Iv { lo, hi }
     }
 
     /// `c * self` for the real number `c`.
@@ -190,9 +283,9 @@ impl Iv {
             lo: if small == 0.0 {
                 0.0
             } else {
-                down(small * small).max(0.0)
+                mul_dn(small, small).max(0.0)
             },
-            hi: up(big * big),
+            hi: mul_up(big, big),
         }
     }
 
@@ -202,8 +295,8 @@ impl Iv {
             return Err(IvError::DivisionByZero(self.lo, self.hi));
         }
         Ok(Iv {
-            lo: down(1.0 / self.hi),
-            hi: up(1.0 / self.lo),
+            lo: div_dn(1.0, self.hi),
+            hi: div_up(1.0, self.lo),
         })
     }
 
@@ -217,7 +310,7 @@ impl Iv {
         if k == 0 {
             return Iv::ONE;
         }
-        if k % 2 == 0 {
+        if k.is_multiple_of(2) {
             self.sqr().powi(k / 2)
         } else {
             self.mul(&self.powi(k - 1))
@@ -308,6 +401,22 @@ impl fmt::Display for Iv {
     }
 }
 
+/// An enclosure of `p(x)` for every `x` in the box `b` (one interval per variable).
+pub fn eval_poly(p: &crate::poly::Poly, b: &[Iv]) -> Iv {
+    let mut acc = Iv::ZERO;
+    for (m, c) in p.terms() {
+        let mut t = Iv::point(c);
+        for (i, bi) in b.iter().enumerate().take(p.nvars()) {
+            let e = m.exp(i);
+            if e > 0 {
+                t = t.mul(&bi.powi(e));
+            }
+        }
+        acc = acc.add(&t);
+    }
+    acc
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -357,8 +466,17 @@ mod tests {
         }
         assert!(matches!(b.div(&a), Err(IvError::DivisionByZero(..))));
         assert!(matches!(a.sqrt(), Err(IvError::Domain("sqrt", ..))));
-        // Rounding is outward: 0.1 + 0.2 is enclosed although it is not a double.
+        // Rounding is outward where the result is inexact, and exact results stay exact.
         let s = Iv::point(0.1).add(&Iv::point(0.2));
-        assert!(s.lo < 0.30000000000000004 && s.hi >= 0.30000000000000004);
+        assert!(s.lo < s.hi && s.lo <= 0.30000000000000004 && s.hi >= 0.30000000000000004);
+        assert_eq!(Iv::point(1.0).sub(&Iv::point(1.0)), Iv::ZERO);
+        assert_eq!(Iv::point(3.0).mul(&Iv::point(0.5)), Iv::point(1.5));
+        let third = Iv::point(3.0).recip().unwrap();
+        assert!(
+            third.lo < third.hi && third.lo < 1.0 / 3.0 + 1e-16 && third.hi > 1.0 / 3.0 - 1e-16
+        );
+        assert_eq!(third.hi.next_down(), third.lo);
+        let p = Iv::point(0.1).mul(&Iv::point(0.3));
+        assert_eq!(p.hi.next_down(), p.lo);
     }
 }

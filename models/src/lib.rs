@@ -20,13 +20,14 @@ pub mod nonpoly;
 pub mod parametric;
 pub mod parse;
 pub mod poly;
-pub mod series;
 pub mod rcam;
+pub mod series;
 pub mod sim;
 pub mod toy;
 
 pub use catalog::{
-    builtin, builtin_parametric, load_model, load_parametric, BUILTIN_NAMES, PARAMETRIC_NAMES,
+    builtin, builtin_nonpoly, builtin_parametric, load_model, load_parametric, BUILTIN_NAMES,
+    NONPOLY_NAMES, PARAMETRIC_NAMES,
 };
 pub use model::PolyModel;
 pub use mono::Mono;

@@ -8,29 +8,26 @@
 //! `f_i(x* + z) = T_i(z) + r_i(z)`, `|r_i(z)| <= rho_i(z)`,
 //!
 //! where `T_i` is a polynomial of degree `k` without constant term (float midpoints of the
-//! enclosed Taylor coefficients at `x*`, degrees `1..=k`) and `rho_i` is a polynomial, zero
-//! to second order at `z = 0`, built from
-//! - the Lagrange remainder of order `m = k + 1`: `r = sum_|a|=m z^a h_a(z)` with
+//! enclosed Taylor coefficients at `x*`, degrees `1..=k`) and `r_i` is the sum of
+//! - the Lagrange remainder of order `m = k + 1`: `sum_|a|=m z^a h_a(z)` with
 //!   `|h_a| <= M_a = sup_B |d^a f| / a!` (interval Taylor arithmetic over sub-boxes of `B`:
-//!   the segment from `x*` to `x* + z` lies in `B`, which is convex);
-//! - the enclosure widths `w_a` of the Taylor coefficients of degrees `2..=k`;
-//! - `|z^a| <= sum_j (a_j / |a|) |z_j|^|a|` (weighted AM-GM), and `|t|^d <= t^d` for even
-//!   `d`, `<= (t^(d-1) + t^(d+1)) / 2` for odd `d`.
+//!   the segment from `x*` to `x* + z` lies in `B`, which is convex), bounded by the
+//!   polynomial `rho_i(z)` (zero to order `m` at `z = 0`) through
+//!   `|z^a| <= sum_j (a_j / |a|) s^a s_j^-|a| |z_j|^|a|` (weighted AM-GM in the
+//!   box-normalised offsets, `s` the box's half-widths) and `|t|^d <= t^d` for even `d`,
+//!   `<= (s t^(d-1) + t^(d+1) / s) / 2` for odd `d`;
+//! - the enclosure widths of the Taylor coefficients themselves (about `1e-13` relative,
+//!   from the width of `X*` and rounding), bounded on the box by `sum_j E_ij |z_j|` and
+//!   returned as [`Expansion::linear_error`]: `|z_j|` has no polynomial bound vanishing at
+//!   0, so the decay margin of the certificate absorbs it.
 //!
-//! The widths of the *linear* coefficients (about `1e-13` relative, from the width of `X*`)
-//! cannot be written that way (`|z_j|` has no polynomial bound vanishing at 0); they are
-//! returned as [`Expansion::linear_error`], a bound on `|J(x*) - A|` entrywise, for the
-//! decay margin of the certificate to absorb.
-//!
-//! The expansion is returned as a [`ParametricModel`] with one normalised parameter per state:
-//! `zdot_i = T_i(z) + u_i rho_i(z)`, `u_i in [-1, 1]`. Every trajectory of the exact field in
-//! `B` is a trajectory of that family (with `u_i(t) = r_i / rho_i`), so a Lyapunov function
-//! that decreases for every `u` in the box decreases along the exact field.
+//! So on `B` the exact field is one of the family `zdot = T(z) + r(z)`, `|r_i| <= rho_i + sum_j
+//! E_ij |z_j|`: a Lyapunov function that decreases along every member of the family, inside
+//! `B`, decreases along the exact field (`roaguard_certifier::roa::remainder`).
 
 use crate::interval::{Iv, IvError};
 use crate::model::{HeldInput, Interval, PolyModel, Published, Shape, StateInfo};
 use crate::mono::Mono;
-use crate::parametric::{ParametricModel, UncertainParam};
 use crate::poly::Poly;
 use crate::series::{Series, SeriesBasis};
 use std::fmt;
@@ -209,13 +206,17 @@ pub struct RemainderBound {
 pub struct Expansion {
     /// The equilibrium.
     pub equilibrium: Equilibrium,
-    /// The expansion as a robust model: nominal `T` (named as the model, trim at the
-    /// equilibrium's point, the validity box shrunk by the equilibrium's radius), one
-    /// parameter per state for the remainder.
-    pub parametric: ParametricModel,
+    /// The Taylor polynomial `T` as a model: named as the model, trim at the equilibrium's
+    /// point, the validity box shrunk by the equilibrium's radius (so that it lies in the
+    /// box for every point of the enclosure).
+    pub taylor: PolyModel,
     /// Per component.
     pub remainder: Vec<RemainderBound>,
-    /// `|J(x*) - A|` entrywise (row-major): what the linear part of `T` may be off by.
+    /// `E` (row-major, `n x n`): the Taylor coefficients of degrees `1..=k` are enclosed,
+    /// not known, and the polynomial `T` (their midpoints) differs from the exact Taylor
+    /// polynomial by at most `sum_j E_ij |z_j|` in component `i` on the box (each error
+    /// `w |z^a|` bounded by `w s^(a - e_j) |z_j|`). About `1e-13` relative; the decay margin of
+    /// the certificate absorbs it ([`Expansion`] users check the budget).
     pub linear_error: Vec<f64>,
     /// Sub-boxes evaluated.
     pub boxes: usize,
@@ -305,16 +306,13 @@ impl NonPolyModel {
         let r = eval(&x);
         let residual = max_abs(&r);
         if !residual.is_finite() || residual > 1e-8 {
-            let (i, v) = r
-                .iter()
-                .enumerate()
-                .fold((0, 0.0f64), |(bi, bv), (i, v)| {
-                    if !(v.abs() <= bv) {
-                        (i, v.abs())
-                    } else {
-                        (bi, bv)
-                    }
-                });
+            let (i, v) = r.iter().enumerate().fold((0, 0.0f64), |(bi, bv), (i, v)| {
+                if v.abs() > bv || v.is_nan() {
+                    (i, v.abs())
+                } else {
+                    (bi, bv)
+                }
+            });
             return Err(ExpandError::NoEquilibrium {
                 state: self.states[i].name.clone(),
                 residual: v,
@@ -344,9 +342,8 @@ impl NonPolyModel {
         let at = field_at_point(self, x, 1).map_err(point_err)?;
         let fx: Vec<Iv> = at.iter().map(|s| s.value()).collect();
         let jmid: Vec<f64> = jacobian(&at).iter().map(|v| v.mid()).collect();
-        let y = crate::linear::inverse(&jmid, n).ok_or(ExpandError::EquilibriumNotProved {
-            radius: 0.0,
-        })?;
+        let y = crate::linear::inverse(&jmid, n)
+            .ok_or(ExpandError::EquilibriumNotProved { radius: 0.0 })?;
         let mut last = 0.0;
         for rel in [1e-13, 1e-11, 1e-9, 1e-7] {
             last = rel;
@@ -383,8 +380,30 @@ impl NonPolyModel {
         Err(ExpandError::EquilibriumNotProved { radius: last })
     }
 
-    /// The rigorous expansion (see the module documentation).
+    /// The rigorous expansion on the whole validity box (see the module documentation).
     pub fn expand(&self) -> Result<Expansion, ExpandError> {
+        self.expand_on(&self.validity)
+    }
+
+    /// The rigorous expansion with the remainder bounded on `bx`, a box inside the validity
+    /// box that contains the equilibrium: a smaller box gives a smaller remainder, for a
+    /// certificate limited to that box.
+    pub fn expand_on(&self, bx: &[Interval]) -> Result<Expansion, ExpandError> {
+        if bx.len() != self.dim() {
+            return Err(ExpandError::Options(format!(
+                "the box has {} intervals, the model {} states",
+                bx.len(),
+                self.dim()
+            )));
+        }
+        for ((s, b), v) in self.states.iter().zip(bx).zip(&self.validity) {
+            if !(v.lo <= b.lo && b.lo < b.hi && b.hi <= v.hi) {
+                return Err(ExpandError::Options(format!(
+                    "the box's interval [{}, {}] of {} is not inside the validity box [{}, {}]",
+                    b.lo, b.hi, s.name, v.lo, v.hi
+                )));
+            }
+        }
         let n = self.dim();
         let opt = self.expansion;
         if !(1..=6).contains(&opt.order) || !(1..=64).contains(&opt.subdivisions) {
@@ -399,12 +418,27 @@ impl NonPolyModel {
             ));
         }
         let eq = self.equilibrium()?;
+        // Half-widths of the box in z = x - x*: |z_j| <= s_j on the box.
+        for (s, (b, e)) in self.states.iter().zip(bx.iter().zip(&eq.enclosure)) {
+            if !(b.lo < e.lo && e.hi < b.hi) {
+                return Err(ExpandError::EquilibriumOutsideBox {
+                    state: s.name.clone(),
+                    value: e.mid(),
+                });
+            }
+        }
+        let scale: Vec<f64> = bx
+            .iter()
+            .zip(&eq.enclosure)
+            .map(|(iv, e)| (e.hi - iv.lo).max(iv.hi - e.lo).next_up())
+            .collect();
         let k = opt.order;
         let m = k + 1;
         // Taylor coefficients at x* in X*.
-        let at = field_over(self, &eq.enclosure, k).map_err(|e| self.unbounded(&eq.enclosure, e))?;
+        let at =
+            field_over(self, &eq.enclosure, k).map_err(|e| self.unbounded(&eq.enclosure, e))?;
         let mut taylor = Vec::with_capacity(n);
-        // (i, j, d) -> coefficient of phi_d(z_j) in rho_i.
+        // (i, j, d) -> coefficient of phi_d(z_j) in rho_i (the Lagrange remainder).
         let mut rho_coef = vec![vec![vec![0.0f64; m as usize + 1]; n]; n];
         let mut linear_error = vec![0.0; n * n];
         for (i, s) in at.iter().enumerate() {
@@ -416,18 +450,22 @@ impl NonPolyModel {
                 }
                 let mid = c.mid();
                 t.add_term(mono, mid);
+                // |err z^a| <= err s^(a - e_j) |z_j| on the box, j the first state in a.
                 let err = c.sub(&Iv::point(mid)).mag();
-                if d == 1 {
-                    let j = (0..n).find(|&j| mono.exp(j) == 1).unwrap_or(0);
-                    linear_error[i * n + j] = err;
-                } else {
-                    add_am_gm(&mut rho_coef[i], mono, n, err);
+                if err > 0.0 {
+                    let j = (0..n).find(|&j| mono.exp(j) > 0).unwrap_or(0);
+                    let rest = mono.with_exp(j, mono.exp(j) - 1);
+                    let w = (0..n).fold(err, |acc, k| {
+                        (acc * scale[k].powi(rest.exp(k) as i32) * (1.0 + 4.0 * f64::EPSILON))
+                            .next_up()
+                    });
+                    linear_error[i * n + j] = (linear_error[i * n + j] + w).next_up();
                 }
             }
             taylor.push(t);
         }
         // The order-m derivatives over sub-boxes of the validity box.
-        let boxes = sub_boxes(&self.validity, opt.subdivisions);
+        let boxes = sub_boxes(bx, opt.subdivisions);
         let mut top = vec![std::collections::HashMap::<Mono, f64>::new(); n];
         for b in &boxes {
             let s = field_over(self, b, m).map_err(|e| self.unbounded(b, e))?;
@@ -452,16 +490,15 @@ impl NonPolyModel {
         }
         for (i, t) in top.iter().enumerate() {
             for (mono, mag) in t {
-                add_am_gm(&mut rho_coef[i], *mono, n, *mag);
+                add_am_gm(&mut rho_coef[i], *mono, &scale, *mag);
             }
         }
         let remainder: Vec<RemainderBound> = rho_coef
             .iter()
-            .map(|per_j| remainder_bound(per_j, n, opt.remainder_scale))
+            .map(|per_j| remainder_bound(per_j, &scale, opt.remainder_scale))
             .collect();
         let radius = eq.radius();
-        let validity: Vec<Interval> = self
-            .validity
+        let validity: Vec<Interval> = bx
             .iter()
             .zip(&radius)
             .map(|(iv, r)| Interval {
@@ -493,40 +530,9 @@ impl NonPolyModel {
             published: self.published.clone(),
             side: Vec::new(),
         };
-        let nv = 2 * n;
-        let map: Vec<Option<usize>> = (0..n).map(Some).collect();
-        let f: Vec<Poly> = taylor
-            .iter()
-            .zip(&remainder)
-            .enumerate()
-            .map(|(i, (t, r))| {
-                let u = Poly::var(nv, n + i);
-                &t.remap_vars(nv, &map) + &(&r.rho.remap_vars(nv, &map) * &u)
-            })
-            .collect();
-        let params = self
-            .states
-            .iter()
-            .map(|s| UncertainParam {
-                name: format!("r_{}", s.name),
-                unit: "1".into(),
-                nominal: 0.0,
-                range: Interval { lo: -1.0, hi: 1.0 },
-            })
-            .collect();
-        let trim = eq
-            .point
-            .iter()
-            .map(|x| Poly::constant(n, *x))
-            .collect();
         Ok(Expansion {
             equilibrium: eq,
-            parametric: ParametricModel {
-                nominal,
-                params,
-                f,
-                trim,
-            },
+            taylor: nominal,
             remainder,
             linear_error,
             boxes: boxes.len(),
@@ -534,42 +540,53 @@ impl NonPolyModel {
     }
 }
 
-/// Adds `mag |z^a|` to `rho` as `sum_j mag (a_j / |a|) |z_j|^|a|`.
-fn add_am_gm(rho: &mut [Vec<f64>], mono: Mono, n: usize, mag: f64) {
+/// Adds `mag |z^a|` to `rho` by the weighted AM-GM inequality in the box-normalised
+/// offsets `y_j = z_j / s_j`: `|z^a| = s^a |y^a| <= s^a sum_j (a_j / |a|) |y_j|^|a|`, that is
+/// `sum_j s^a (a_j / |a|) s_j^-|a| |z_j|^|a|` (exact for a pure power, and tight at the
+/// corners of the box when `s` is its half-width).
+fn add_am_gm(rho: &mut [Vec<f64>], mono: Mono, scale: &[f64], mag: f64) {
     let d = mono.degree();
     if mag == 0.0 || d == 0 {
         return;
     }
-    for (j, per_d) in rho.iter_mut().enumerate().take(n) {
+    // s^a, rounded up.
+    let s_a = scale.iter().enumerate().fold(1.0f64, |acc, (k, sk)| {
+        (acc * sk.powi(mono.exp(k) as i32)).next_up() * (1.0 + 4.0 * f64::EPSILON)
+    });
+    for (j, per_d) in rho.iter_mut().enumerate() {
         let aj = mono.exp(j);
         if aj > 0 {
-            let w = (mag * aj as f64 / d as f64).next_up();
+            let w = mag * s_a * (aj as f64 / d as f64) / scale[j].powi(d as i32);
+            let w = (w * (1.0 + 8.0 * f64::EPSILON)).next_up();
             per_d[d as usize] = (per_d[d as usize] + w).next_up();
         }
     }
 }
 
 /// `rho = sum_j sum_d c phi_d(z_j)` with `phi_d(t) = t^d` (even `d`) or
-/// `(t^(d-1) + t^(d+1)) / 2` (odd `d`), which bound `|t|^d`.
-fn remainder_bound(per_j: &[Vec<f64>], n: usize, scale: f64) -> RemainderBound {
+/// `(s_j t^(d-1) + t^(d+1) / s_j) / 2` (odd `d`, AM-GM, tight at `|t| = s_j`), which bound
+/// `|t|^d`; `factor` multiplies every coefficient (the remainder scale).
+fn remainder_bound(per_j: &[Vec<f64>], scale: &[f64], factor: f64) -> RemainderBound {
+    let n = scale.len();
     let mut terms = Vec::new();
     let mut rho = Poly::zero(n);
     for (j, per_d) in per_j.iter().enumerate() {
         for (d, c) in per_d.iter().enumerate() {
-            let c = c * scale;
+            let c = c * factor;
             if c == 0.0 {
                 continue;
             }
             let d = d as u32;
             terms.push((j, d, c));
             let zj = Mono::var(j);
-            if d % 2 == 0 {
+            if d.is_multiple_of(2) {
                 rho.add_term(zj.with_exp(j, d), c);
             } else {
-                // (t^(d-1) + t^(d+1)) / 2 with the halving rounded up.
-                let half = (0.5 * c).next_up();
-                rho.add_term(zj.with_exp(j, d - 1), half);
-                rho.add_term(zj.with_exp(j, d + 1), half);
+                let sj = scale[j];
+                let lo = (0.5 * c * sj * (1.0 + 4.0 * f64::EPSILON)).next_up();
+                let hi = (0.5 * c / sj * (1.0 + 4.0 * f64::EPSILON)).next_up();
+                rho.add_term(zj.with_exp(j, d - 1), lo);
+                rho.add_term(zj.with_exp(j, d + 1), hi);
             }
         }
     }
@@ -583,7 +600,11 @@ fn sub_boxes(b: &[Interval], k: usize) -> Vec<Vec<Iv>> {
         let w = (iv.hi - iv.lo) / k as f64;
         let pieces: Vec<Iv> = (0..k)
             .map(|p| {
-                let lo = if p == 0 { iv.lo } else { (iv.lo + w * p as f64).next_down() };
+                let lo = if p == 0 {
+                    iv.lo
+                } else {
+                    (iv.lo + w * p as f64).next_down()
+                };
                 let hi = if p + 1 == k {
                     iv.hi
                 } else {
@@ -671,7 +692,7 @@ mod tests {
         let e = sin_decay().expand().unwrap();
         assert!(e.equilibrium.point[0].abs() < 1e-15);
         assert!(e.equilibrium.enclosure[0].contains(0.0));
-        let t = &e.parametric.nominal.f[0];
+        let t = &e.taylor.f[0];
         // -sin x = -x + x^3/6 - x^5/120.
         assert!((t.coeff(Mono::var(0)) + 1.0).abs() < 1e-14);
         assert!((t.coeff(Mono::var(0).with_exp(0, 3)) - 1.0 / 6.0).abs() < 1e-14);
@@ -681,8 +702,11 @@ mod tests {
         for k in 0..=600 {
             let x = -3.0 + 6.0 * k as f64 / 600.0;
             let r = (-x.sin() - t.eval(&[x])).abs();
-            let b = rho.eval(&[x]);
-            assert!(r <= b * (1.0 + 1e-12) + 1e-300, "x = {x}: |r| = {r}, rho = {b}");
+            let b = rho.eval(&[x]) + e.linear_error[0] * x.abs();
+            assert!(
+                r <= b * (1.0 + 1e-12) + 1e-300,
+                "x = {x}: |r| = {r}, rho = {b}"
+            );
         }
         assert!(rho.eval(&[3.0]) < 2.0, "rho(3) = {}", rho.eval(&[3.0]));
     }
@@ -713,7 +737,10 @@ mod tests {
         let err = m.expand().unwrap_err();
         let text = err.to_string();
         assert!(matches!(err, ExpandError::Unbounded { .. }), "{text}");
-        assert!(text.contains("1/(x + 1)") && text.contains("x in ["), "{text}");
+        assert!(
+            text.contains("1/(x + 1)") && text.contains("x in ["),
+            "{text}"
+        );
         // And a model with no equilibrium near its guess.
         m.field = Arc::new(NoZero);
         assert!(matches!(m.expand(), Err(ExpandError::NoEquilibrium { .. })));
@@ -727,13 +754,17 @@ mod tests {
         let eq = &e.equilibrium;
         assert!(eq.residual < 1e-10);
         // Near (not at) the polynomial model's trim (measured: 155.44 ft/s, alpha 2.60 deg).
-        assert!((eq.point[0] - guess[0]).abs() < 10.0, "{:?} vs {guess:?}", eq.point);
+        assert!(
+            (eq.point[0] - guess[0]).abs() < 10.0,
+            "{:?} vs {guess:?}",
+            eq.point
+        );
         assert!((eq.point[1] - guess[1]).abs() < 0.02);
         for (iv, r) in eq.enclosure.iter().zip(eq.radius()) {
             assert!(iv.contains(iv.mid()) && r < 1e-8);
         }
         // The remainder bound holds on samples of the box.
-        let t = &e.parametric.nominal.f;
+        let t = &e.taylor.f;
         let mut dx = [0.0; 4];
         for k in 0..200 {
             let frac = |j: usize| ((k * (7 + 3 * j) + j) % 101) as f64 / 100.0;
@@ -747,8 +778,12 @@ mod tests {
             let z: Vec<f64> = x.iter().zip(&eq.point).map(|(a, b)| a - b).collect();
             for i in 0..4 {
                 let r = (dx[i] - t[i].eval(&z)).abs();
-                let b = e.remainder[i].rho.eval(&z);
-                assert!(r <= b * (1.0 + 1e-9) + 1e-9, "component {i} at {x:?}: {r} > {b}");
+                let low: f64 = (0..4).map(|j| e.linear_error[i * 4 + j] * z[j].abs()).sum();
+                let b = e.remainder[i].rho.eval(&z) + low;
+                assert!(
+                    r <= b * (1.0 + 1e-9) + 1e-9,
+                    "component {i} at {x:?}: {r} > {b}"
+                );
             }
         }
     }

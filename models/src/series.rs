@@ -105,7 +105,11 @@ impl Series {
 
     /// Every `(monomial, coefficient)`, graded.
     pub fn terms(&self) -> impl Iterator<Item = (Mono, Iv)> + '_ {
-        self.basis.monos.iter().cloned().zip(self.coeffs.iter().cloned())
+        self.basis
+            .monos
+            .iter()
+            .cloned()
+            .zip(self.coeffs.iter().cloned())
     }
 
     /// The constant term: an enclosure of the function's values over the base box.
@@ -347,7 +351,11 @@ mod tests {
         // sin x = x - x^3/6 + x^5/120.
         for (e, want) in [(1, 1.0), (3, -1.0 / 6.0), (5, 1.0 / 120.0), (2, 0.0)] {
             let c = s.coeff(Mono::from_exponents(&[e, 0]));
-            assert!(c.contains(want) && c.rad() < 1e-14, "x^{e}: {c:?} rad {}", c.rad());
+            assert!(
+                c.contains(want) && c.rad() < 1e-14,
+                "x^{e}: {c:?} rad {}",
+                c.rad()
+            );
         }
         // 1/y at 2: sum (-1)^n h^n / 2^(n+1); sqrt(y), atan(y), exp(x) y.
         let r = y.recip().unwrap();

@@ -23,60 +23,63 @@ use std::process::ExitCode;
 #[derive(Args)]
 pub struct CertifyArgs {
     /// Built-in model name or model file.
-    model: String,
+    pub(super) model: String,
     #[command(flatten)]
-    shape: ShapeFlag,
+    pub(super) shape: ShapeFlag,
     #[command(flatten)]
-    solve: SolveFlags,
+    pub(super) solve: SolveFlags,
     /// Certificate file to write. During the run it holds the best result so far (replaced
     /// atomically after each improving iteration), so an interrupted run can go on with
     /// `--start`.
     #[arg(long)]
-    out: Option<PathBuf>,
+    pub(super) out: Option<PathBuf>,
     /// JSON report to write (a Markdown summary is written beside it).
     #[arg(long)]
-    report: Option<PathBuf>,
+    pub(super) report: Option<PathBuf>,
     /// SVG slice figure to write.
     #[arg(long)]
-    plot: Option<PathBuf>,
+    pub(super) plot: Option<PathBuf>,
     /// Also run the Monte Carlo upper bound with this many simulations (0: none); the
     /// report and the plot then show our bound instead of the paper's.
     #[arg(long, default_value_t = 0)]
-    bound_sims: usize,
+    pub(super) bound_sims: usize,
     /// Also prove the written certificate in exact arithmetic (`roaguard verify`); the exit
     /// code is then 0 only if that proof succeeds too.
     #[arg(long)]
-    verify: bool,
+    pub(super) verify: bool,
     /// Resume from a certificate of this model (its V, coordinates and shape), for example
     /// one written by an earlier, interrupted run: with `--degree` equal to its degree the
     /// iteration continues at that degree, with a higher `--degree` it goes on from the
     /// next degree up.
     #[arg(long)]
-    start: Option<PathBuf>,
+    pub(super) start: Option<PathBuf>,
     /// After the iteration (002's first round), run the union method's further rounds.
     #[arg(long, value_enum)]
-    union: Option<UnionArg>,
+    pub(super) union: Option<UnionArg>,
     /// Models with uncertain parameters: also certify each of this many parameter values
     /// alone (evenly spaced over the interval), beside the robust result; with
     /// `--bound-sims` each also gets a Monte Carlo upper bound (default 3).
     #[arg(long)]
-    grid: Option<usize>,
+    pub(super) grid: Option<usize>,
     /// Models with uncertain parameters: degree of V in the parameters (0: one common V;
     /// 1 or 2: a parameter-dependent V, 001 Prog 2; default 0).
     #[arg(long)]
-    param_degree: Option<u32>,
+    pub(super) param_degree: Option<u32>,
     /// Models with uncertain parameters: write into this folder one monitor certificate per
     /// `--grid` value (the robust V, re-checked at that value with its trim) and a set file
     /// scheduled on the parameter, its bands clipped to the parameter's interval.
     #[arg(long)]
-    out_set: Option<PathBuf>,
+    pub(super) out_set: Option<PathBuf>,
     /// Also require the certified set {V <= gamma} to lie inside the model's validity box
     /// (side constraints), so that the whole claim is where the polynomial model holds.
     #[arg(long)]
-    inside_box: bool,
+    pub(super) inside_box: bool,
 }
 
 pub fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
+    if let Some(m) = roaguard_models::builtin_nonpoly(&a.model) {
+        return super::certify_exact::cmd_certify_exact(a, m);
+    }
     if let Some(pm) = roaguard_models::load_parametric(&a.model).map_err(|e| e.to_string())? {
         return cmd_certify_robust(a, pm);
     }
@@ -458,7 +461,7 @@ pub fn cmd_certify_robust(a: CertifyArgs, mut pm: ParametricModel) -> Result<Exi
 }
 
 /// Runs `job` with a spinner and a line per iteration on standard error.
-fn run_with_progress(job: Job<'_>) -> Result<Run, String> {
+pub(super) fn run_with_progress(job: Job<'_>) -> Result<Run, String> {
     let spinner = Spinner::start("starting");
     let run = job.run(|event| match event {
         Event::Started { size, degree } => {

@@ -5,6 +5,7 @@
 mod bench;
 mod bound;
 mod certify;
+mod certify_exact;
 mod check;
 mod codegen;
 mod common;

@@ -17,6 +17,7 @@ pub mod iterate;
 pub mod level;
 pub mod options;
 pub mod problem;
+pub mod remainder;
 pub mod result;
 pub mod steps;
 pub mod union;

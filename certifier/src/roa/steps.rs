@@ -110,6 +110,30 @@ pub(super) fn require_side(
         .collect()
 }
 
+/// The checked side containments of a solved program: for each side constraint `g` and its
+/// `(constraint, multiplier gram)` from [`require_side`], `g - s (gamma - V)` with the solved
+/// `s`. `v_minus_g` is `V - gamma`.
+pub(super) fn side_certs(
+    prob: &Problem,
+    prog: &SosProgram,
+    sides: &[(usize, usize)],
+    v_minus_g: &Poly,
+    y: &[f64],
+) -> Vec<SideCert> {
+    prob.side
+        .iter()
+        .zip(sides)
+        .map(|(g, (con, gram))| {
+            let s = multiplier(prog, *gram, y);
+            let hn = g - &(&s * &v_minus_g.scale(-1.0));
+            SideCert {
+                margin: check_constraint(prog, *con, &hn, y),
+                s,
+            }
+        })
+        .collect()
+}
+
 /// A checked beta-step solution: `(gamma - V) + (p - beta) s1` is SOS.
 #[derive(Clone, Debug)]
 pub struct BetaCert {
@@ -339,19 +363,7 @@ pub fn gamma_feasible(
     let y = out.solution()?;
     let s2n = multiplier(&prog, g2, y);
     let margin = con.check(prob, &prog, &(&(&s2n * &v_minus_g) - &vdot_l2), y);
-    let side: Vec<SideCert> = prob
-        .side
-        .iter()
-        .zip(&sides)
-        .map(|(g, (con, gram))| {
-            let s = multiplier(&prog, *gram, y);
-            let hn = g - &(&s * &v_minus_g.scale(-1.0));
-            SideCert {
-                margin: check_constraint(&prog, *con, &hn, y),
-                s,
-            }
-        })
-        .collect();
+    let side = side_certs(prob, &prog, &sides, &v_minus_g, y);
     if log::log_enabled!(log::Level::Debug) {
         log::debug!("gamma {gamma} check {margin:?}");
     }

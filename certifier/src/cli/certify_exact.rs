@@ -1,0 +1,212 @@
+//! `roaguard certify` for a non-polynomial model: expand it rigorously, certify the Taylor
+//! polynomial inside the validity box (the V-s iteration), search the levels of that V again
+//! with the remainder bound (every field within it), check the linear-error budget, and
+//! bound the region on the exact equations by Monte Carlo.
+
+use super::certify::{run_with_progress, CertifyArgs};
+use super::common::{print_summary, resolve_shape};
+use super::output::say;
+use roaguard_certifier::bound::{monte_carlo_bound_on, BoundOptions};
+use roaguard_certifier::job::{add_box_constraints, write_report, Job, Start};
+use roaguard_certifier::nonpoly::exact_levels;
+use roaguard_certifier::report::ExactSection;
+use roaguard_certifier::roa::steps::StepStats;
+use roaguard_certifier::roa::RoaOptions;
+use roaguard_models::interval::{eval_poly, Iv};
+use roaguard_models::nonpoly::{NonPolyModel, ShiftedField};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// `certify` for a model whose field is not a polynomial.
+pub fn cmd_certify_exact(a: CertifyArgs, model: NonPolyModel) -> Result<ExitCode, String> {
+    for (flag, given) in [
+        ("--start", a.start.is_some()),
+        ("--union", a.union.is_some()),
+        ("--grid", a.grid.is_some()),
+        ("--param-degree", a.param_degree.is_some()),
+        ("--out-set", a.out_set.is_some()),
+        ("--verify", a.verify),
+        ("--plot", a.plot.is_some()),
+    ] {
+        if given {
+            return Err(format!(
+                "{flag} is not available yet for the non-polynomial model '{}'",
+                model.name
+            ));
+        }
+    }
+    if a.out.is_some() {
+        return Err(format!(
+            "--out: a monitor certificate for the non-polynomial model '{}' is not written yet (the file does not yet record that it is about the exact equations); the report (--report) holds the result",
+            model.name
+        ));
+    }
+    let opt = RoaOptions {
+        v_param_degree: 0,
+        ..a.solve.options()?
+    };
+    opt.validate()?;
+    let t0 = Instant::now();
+    let o = model.expansion;
+    say(&format!(
+        "expanding {} at its equilibrium: Taylor degree {}, remainder of order {} bounded on {} sub-boxes of the validity box",
+        model.name,
+        o.order,
+        o.order + 1,
+        o.subdivisions.pow(model.dim() as u32)
+    ));
+    let exp = model
+        .expand()
+        .map_err(|e| format!("model '{}': {e}", model.name))?;
+    let expand_s = t0.elapsed().as_secs_f64();
+    let eq = &exp.equilibrium;
+    let states: Vec<String> = model
+        .states
+        .iter()
+        .zip(eq.point.iter().zip(eq.radius()))
+        .map(|(s, (x, r))| format!("{} = {x:.10} {} (+-{r:.1e})", s.name, s.unit))
+        .collect();
+    log::info!("equilibrium (Krawczyk-proved): {}", states.join(", "));
+    let mut taylor = exp.taylor.clone();
+    add_box_constraints(&mut taylor)?;
+    let corners = remainder_at_corners(&exp);
+    for (s, c) in model.states.iter().zip(&corners) {
+        log::info!(
+            "  remainder bound of d{}/dt at the box corners: <= {c:.3e} {}/s",
+            s.name,
+            s.unit
+        );
+    }
+    log::info!("expansion: {expand_s:.2} s");
+    let (shape_name, shape) = resolve_shape(&taylor, a.shape.shape.as_ref())?;
+    log::info!(
+        "certifying the Taylor polynomial of {} inside the validity box with shape {} at degrees {:?}",
+        model.name,
+        shape_name,
+        opt.degrees
+    );
+    let run = run_with_progress(Job {
+        model: taylor.clone(),
+        shape_name: shape_name.clone(),
+        shape: shape.clone(),
+        options: opt.clone(),
+        start: Start::Fresh,
+        checkpoint: None,
+    })?;
+    let mut rep = run.report.clone();
+    rep.command_line = std::env::args().collect();
+    let beta_taylor = rep.verified.then_some(rep.beta);
+    let mut exact = None;
+    if let Some(best) = run.result.best.as_ref() {
+        say("robust level search: the same V against the remainder bound, on boxes around its region");
+        let mut st = StepStats::default();
+        let t1 = Instant::now();
+        exact = exact_levels(&model, best, &opt, &mut st, |line| log::info!("  {line}"))?;
+        log::info!(
+            "robust level search: {} SDPs, {:.2} s",
+            st.solves,
+            t1.elapsed().as_secs_f64()
+        );
+    }
+    match &exact {
+        Some(c) => {
+            let b = &c.budget;
+            log::info!(
+                "linear-error budget: ||Hess V|| <= {:.3e}, ||E|| <= {:.3e}, product {:.3e} < eps {:.1e}",
+                b.hessian_bound,
+                b.error_bound,
+                b.product,
+                b.eps
+            );
+            rep.gamma = c.gamma.gamma;
+            rep.beta = c.beta_model;
+        }
+        None => {
+            rep.verified = false;
+            rep.beta = 0.0;
+        }
+    }
+    let beta_mc_exact = if a.bound_sims > 0 {
+        let bo = BoundOptions {
+            sims: a.bound_sims,
+            ..BoundOptions::default()
+        };
+        let field = Arc::new(ShiftedField {
+            field: model.field.clone(),
+            trim: eq.point.clone(),
+        });
+        say(&format!(
+            "Monte Carlo upper bound on the exact equations ({} simulations)",
+            a.bound_sims
+        ));
+        monte_carlo_bound_on(&taylor, field, &shape, &bo, |_, _| {})?.beta_mc
+    } else {
+        None
+    };
+    rep.exact = Some(ExactSection {
+        meaning: "beta holds for the model's own (non-polynomial) equations: {x'Nx <= beta} lies in {V <= gamma}, which lies inside the validity box, and on it Vdot < 0 for every field within the rigorous remainder bound of the expansion; x is the deviation from the exact equilibrium, which lies within equilibrium_radius of the trim".into(),
+        equilibrium: eq.point.clone(),
+        equilibrium_radius: eq.radius(),
+        taylor_degree: o.order,
+        sub_boxes: exp.boxes,
+        remainder_at_corners: corners,
+        linear_budget: exact.as_ref().map(|c| c.budget.clone()),
+        region_box: exact.as_ref().map(|c| c.region_box.clone()),
+        beta_taylor,
+        beta_mc_exact,
+        expand_s,
+    });
+    if let Some(path) = &a.report {
+        write_report(path, &rep)?;
+    }
+    print_summary(&rep);
+    println!(
+        "  for the exact equations of {} inside its validity box (the Taylor polynomial alone: {}); Monte Carlo upper bound on the exact equations: {}",
+        model.name,
+        beta_taylor.map_or("not certified".into(), |b| format!("{b:.5}")),
+        beta_mc_exact.map_or("- (use --bound-sims N)".into(), |b| format!("{b:.5}"))
+    );
+    if let Some(mc) = beta_mc_exact {
+        if rep.verified && rep.beta > mc {
+            log::info!(
+                "UNSOUND: the certified beta {:.5} exceeds a Monte Carlo upper bound {mc:.5} on the exact equations",
+                rep.beta
+            );
+            return Ok(ExitCode::from(2));
+        }
+    }
+    if !rep.verified {
+        log::info!(
+            "NOT VERIFIED: no result passed the post-solve check and the linear-error budget"
+        );
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Per state, the largest `rho_i` over the corners of the (shrunk) validity box.
+fn remainder_at_corners(exp: &roaguard_models::nonpoly::Expansion) -> Vec<f64> {
+    let nominal = &exp.taylor;
+    let n = nominal.dim();
+    let b: Vec<(f64, f64)> = nominal
+        .validity
+        .iter()
+        .flatten()
+        .zip(&nominal.states)
+        .map(|(iv, s)| (iv.lo - s.trim, iv.hi - s.trim))
+        .collect();
+    exp.remainder
+        .iter()
+        .map(|r| {
+            (0..1usize << n)
+                .map(|corner| {
+                    let z: Vec<Iv> = (0..n)
+                        .map(|j| Iv::point(if corner >> j & 1 == 1 { b[j].1 } else { b[j].0 }))
+                        .collect();
+                    eval_poly(&r.rho, &z).hi
+                })
+                .fold(0.0, f64::max)
+        })
+        .collect()
+}

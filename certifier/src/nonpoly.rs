@@ -1,0 +1,262 @@
+//! Certificates for non-polynomial models: the robust V-s iteration on the model's rigorous
+//! expansion ([`roaguard_models::nonpoly`]), plus the one part of the expansion that is not
+//! a polynomial uncertainty: the enclosure width of the linear coefficients.
+//!
+//! **Linear-error budget.** The expansion's linear part `A` may differ from the exact
+//! Jacobian at the equilibrium by `|J - A| <= E` entrywise (about `1e-13` relative). In the
+//! certificate's coordinates `w = T z` that is `E_w = |T| E |T^-1|`. The gamma condition
+//! proves `Vdot <= -eps |w|^2` on `{V <= gamma}` for every field of the family; along the
+//! exact field `Vdot` gains at most `|grad V(w)| |E_w w| <= L ||E_w||_F |w|^2`, where
+//! `L >= ||Hess V||_F` on the box (`grad V(0) = 0`). So the exact field decreases V strictly
+//! when `L ||E_w||_F < eps`, checked here in interval arithmetic.
+
+use crate::error::Error;
+use crate::roa::remainder::{remainder_in, remainder_levels, RemainderGammaCert};
+use crate::roa::steps::{BetaCert, StepStats};
+use crate::roa::{Certified, Problem, RoaOptions};
+use roaguard_models::interval::{eval_poly, Iv};
+use roaguard_models::model::Interval;
+use roaguard_models::nonpoly::{Expansion, NonPolyModel};
+use roaguard_models::Poly;
+use serde::Serialize;
+
+/// The linear-error budget of a certificate (see the module documentation).
+#[derive(Clone, Debug, Serialize)]
+pub struct LinearBudget {
+    /// `L`: an upper bound on `||Hess V||_F` over the certificate's box.
+    pub hessian_bound: f64,
+    /// An upper bound on `||E_w||_F`.
+    pub error_bound: f64,
+    /// `L ||E_w||_F` (rounded up).
+    pub product: f64,
+    /// The decay margin `eps` of the gamma condition.
+    pub eps: f64,
+    /// `product < eps`.
+    pub holds: bool,
+}
+
+fn up_sum(a: f64, b: f64) -> f64 {
+    (a + b).next_up()
+}
+
+fn up_mul(a: f64, b: f64) -> f64 {
+    (a * b).next_up()
+}
+
+/// The budget for `v` (in `w = T z`, `n` states then any parameters), with `t` and `t_inv`
+/// row-major `n x n`, against the gamma condition's margin `eps`.
+pub fn linear_budget(
+    exp: &Expansion,
+    v: &Poly,
+    t: &[f64],
+    t_inv: &[f64],
+    eps: f64,
+) -> LinearBudget {
+    let nominal = &exp.taylor;
+    let n = nominal.dim();
+    // The box in z (deviation from trim), then in w = T z.
+    let z_box: Vec<Iv> = nominal
+        .validity
+        .iter()
+        .flatten()
+        .zip(&nominal.states)
+        .map(|(iv, s)| Iv::new(iv.lo, iv.hi).sub(&Iv::point(s.trim)))
+        .collect();
+    let mut w_box: Vec<Iv> = (0..n)
+        .map(|i| {
+            (0..n).fold(Iv::ZERO, |acc, j| {
+                acc.add(&Iv::point(t[i * n + j]).mul(&z_box[j]))
+            })
+        })
+        .collect();
+    // Parameters anywhere in [-1, 1].
+    w_box.extend((n..v.nvars()).map(|_| Iv::new(-1.0, 1.0)));
+    let mut h2 = 0.0f64;
+    for i in 0..n {
+        let vi = v.deriv(i);
+        for j in 0..n {
+            let m = eval_poly(&vi.deriv(j), &w_box).mag();
+            h2 = up_sum(h2, up_mul(m, m));
+        }
+    }
+    let hessian_bound = h2.sqrt().next_up();
+    let e = &exp.linear_error;
+    let mut e2 = 0.0f64;
+    for i in 0..n {
+        for j in 0..n {
+            let mut acc = 0.0f64;
+            for k in 0..n {
+                for l in 0..n {
+                    let c = up_mul(
+                        up_mul(t[i * n + k].abs(), e[k * n + l]),
+                        t_inv[l * n + j].abs(),
+                    );
+                    acc = up_sum(acc, c);
+                }
+            }
+            e2 = up_sum(e2, up_mul(acc, acc));
+        }
+    }
+    let error_bound = e2.sqrt().next_up();
+    let product = up_mul(hessian_bound, error_bound);
+    LinearBudget {
+        hessian_bound,
+        error_bound,
+        product,
+        eps,
+        holds: product.is_finite() && product < eps,
+    }
+}
+
+/// A certificate for a non-polynomial model's own equations, limited to a box.
+#[derive(Clone, Debug)]
+pub struct ExactCertificate {
+    /// The box the remainder was bounded on (physical units); `{V <= gamma}` lies in it.
+    pub region_box: Vec<Interval>,
+    /// The expansion on that box.
+    pub expansion: Expansion,
+    /// The problem (the certified V's coordinates) with the box as its side constraints.
+    pub problem: Problem,
+    /// V in the problem's coordinates.
+    pub v: Poly,
+    /// The robust gamma step.
+    pub gamma: RemainderGammaCert,
+    /// The beta step.
+    pub beta: BetaCert,
+    /// beta in model units.
+    pub beta_model: f64,
+    /// The linear-error budget.
+    pub budget: LinearBudget,
+}
+
+/// The box `trim +- 1.25 sqrt(level (M^-1)_ii)` around `{V_2 <= level}` (V_2 the quadratic
+/// part of `v`, `M` its matrix in model coordinates), cut to `outer`. A guess: the side
+/// constraints prove whether `{V <= gamma}` lies in it.
+fn box_around(
+    v: &Poly,
+    prob: &Problem,
+    trim: &[f64],
+    level: f64,
+    outer: &[Interval],
+) -> Option<Vec<Interval>> {
+    let n = prob.n;
+    let mut p = vec![0.0; n * n];
+    for (m, c) in v.terms().filter(|(m, _)| m.degree() == 2) {
+        let idx: Vec<usize> = (0..n)
+            .flat_map(|i| std::iter::repeat_n(i, m.exp(i) as usize))
+            .collect();
+        let (i, j) = (idx[0], idx[1]);
+        if i == j {
+            p[i * n + i] += c;
+        } else {
+            p[i * n + j] += 0.5 * c;
+            p[j * n + i] += 0.5 * c;
+        }
+    }
+    // M = T' P T.
+    let t = &prob.t;
+    let mut m = vec![0.0; n * n];
+    for a in 0..n {
+        for b in 0..n {
+            m[a * n + b] = (0..n)
+                .flat_map(|i| (0..n).map(move |j| (i, j)))
+                .map(|(i, j)| t[i * n + a] * p[i * n + j] * t[j * n + b])
+                .sum();
+        }
+    }
+    let inv = roaguard_models::linear::inverse(&m, n)?;
+    (0..n)
+        .map(|i| {
+            let r = 1.25 * (level * inv[i * n + i]).max(0.0).sqrt();
+            let (lo, hi) = (
+                (trim[i] - r).max(outer[i].lo),
+                (trim[i] + r).min(outer[i].hi),
+            );
+            (r.is_finite() && lo < trim[i] && trim[i] < hi).then_some(Interval { lo, hi })
+        })
+        .collect()
+}
+
+/// The robust levels of the Taylor-certified `best` for the exact equations of `model`,
+/// over a family of boxes around `{V <= c gamma}` (`c` from 1 down to 1/64, then refined
+/// by factors of `sqrt 2` around the best): on each the remainder is bounded again
+/// ([`NonPolyModel::expand_on`]) and the robust gamma and beta are searched. The best box
+/// whose linear-error budget holds wins; `None` when none certifies. `progress` hears one
+/// line per box.
+pub fn exact_levels(
+    model: &NonPolyModel,
+    best: &Certified,
+    opt: &RoaOptions,
+    stats: &mut StepStats,
+    mut progress: impl FnMut(&str),
+) -> Result<Option<ExactCertificate>, Error> {
+    let whole = model.expand().map_err(|e| Error::Other(e.to_string()))?;
+    let trim = whole.equilibrium.point.clone();
+    let gamma0 = best.gamma.gamma;
+    let mut tried: Vec<(f64, Option<ExactCertificate>)> = Vec::new();
+    let mut try_level = |c: f64, stats: &mut StepStats| -> Result<Option<f64>, Error> {
+        let Some(bx) = box_around(&best.v, &best.problem, &trim, c * gamma0, &model.validity)
+        else {
+            return Ok(None);
+        };
+        let exp = match model.expand_on(&bx) {
+            Ok(e) => e,
+            Err(e) => {
+                progress(&format!("box for {c:.4} gamma: {e}"));
+                return Ok(None);
+            }
+        };
+        let mut taylor = exp.taylor.clone();
+        taylor.side = taylor.box_side_constraints();
+        let prob = Problem::with_transform(
+            &taylor,
+            &best.problem.t,
+            &best.problem.shape,
+            best.problem.scale,
+        )?;
+        let rho_z: Vec<Poly> = exp.remainder.iter().map(|r| r.rho.clone()).collect();
+        let rho = remainder_in(&prob, &rho_z);
+        let found = remainder_levels(&prob, &best.v, &rho, c * gamma0, opt, stats);
+        let budget = linear_budget(&exp, &best.v, &prob.t, &prob.t_inv, opt.eps_l2);
+        let cert = found
+            .filter(|_| budget.holds)
+            .map(|(g, b)| ExactCertificate {
+                region_box: bx.clone(),
+                beta_model: b.beta * prob.scale,
+                expansion: exp,
+                problem: prob.clone(),
+                v: best.v.clone(),
+                gamma: g,
+                beta: b,
+                budget,
+            });
+        let beta = cert.as_ref().map(|c| c.beta_model);
+        progress(&format!(
+            "box around {{V <= {c:.4} gamma}}: {}",
+            beta.map_or("not certified".into(), |b| format!("beta = {b:.5}"))
+        ));
+        tried.push((c, cert));
+        Ok(beta)
+    };
+    let mut best_c: Option<(f64, f64)> = None;
+    let mut c = 1.0;
+    for _ in 0..7 {
+        if let Some(b) = try_level(c, stats)? {
+            if best_c.is_none_or(|(_, bb)| b > bb) {
+                best_c = Some((c, b));
+            }
+        }
+        c *= 0.5;
+    }
+    if let Some((c, _)) = best_c {
+        for f in [std::f64::consts::SQRT_2, std::f64::consts::FRAC_1_SQRT_2] {
+            if c * f <= 1.0 {
+                try_level(c * f, stats)?;
+            }
+        }
+    }
+    Ok(tried
+        .into_iter()
+        .filter_map(|(_, c)| c)
+        .max_by(|a, b| a.beta_model.total_cmp(&b.beta_model)))
+}
