@@ -903,3 +903,59 @@ fn two_variable_envelope_sweep_and_its_set() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A model file with `field = "exact"` is certified for its own equations; a function the
+/// expander does not support, a division by a quantity that crosses zero on the box, or a
+/// field without an equilibrium near its guess are clear errors with exit code 2.
+#[test]
+fn exact_model_files_certify_and_bad_ones_are_refused_by_name() {
+    let good = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/models/damped-pendulum-exact.toml");
+    let dir = scratch("exact");
+    let rep = dir.join("pend.json");
+    let out = roaguard()
+        .args([
+            "certify",
+            good.to_str().unwrap(),
+            "--degree",
+            "2",
+            "--report",
+        ])
+        .arg(&rep)
+        .output()
+        .unwrap();
+    assert_success(&out);
+    let j = read_json(&rep);
+    let beta = j["beta"].as_f64().unwrap();
+    let taylor = j["exact"]["beta_taylor"].as_f64().unwrap();
+    assert!(beta > 0.0 && beta <= taylor, "beta {beta}, Taylor {taylor}");
+    assert!(j["exact"]["region_box"].is_array());
+    let text = std::fs::read_to_string(&good).unwrap();
+    for (from, to, says) in [
+        (
+            "-sin(theta)",
+            "-sinh(theta)",
+            "the function 'sinh' is not supported",
+        ),
+        (
+            "-sin(theta) - 0.5*omega",
+            "-sin(theta) - 0.5*omega + theta^2/(theta - 2)",
+            "the term theta^2/(theta - 2): division by a quantity",
+        ),
+        (
+            "-sin(theta) - 0.5*omega",
+            "1 + omega^2",
+            "no equilibrium found",
+        ),
+    ] {
+        let bad = dir.join("bad.toml");
+        std::fs::write(&bad, text.replace(from, to)).unwrap();
+        let out = roaguard()
+            .args(["certify", bad.to_str().unwrap(), "--degree", "2"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{to}: {err}");
+        assert!(err.contains(says), "{to}: {err}");
+    }
+}

@@ -38,6 +38,19 @@ pub fn builtin_nonpoly(name: &str) -> Option<crate::nonpoly::NonPolyModel> {
     }
 }
 
+/// The non-polynomial model `spec`: a built-in name ([`NONPOLY_NAMES`]) or a model file with
+/// `field = "exact"`; `Ok(None)` for anything else (a polynomial model, or no such file).
+pub fn load_nonpoly(spec: &str) -> Result<Option<crate::nonpoly::NonPolyModel>, ModelFileError> {
+    if let Some(m) = builtin_nonpoly(spec) {
+        return Ok(Some(m));
+    }
+    let path = Path::new(spec);
+    if builtin(spec).is_some() || !path.is_file() {
+        return Ok(None);
+    }
+    crate::modelfile::read_exact_file(path)
+}
+
 /// The built-in parametric model `name`, or `None`.
 pub fn builtin_parametric(name: &str) -> Option<crate::ParametricModel> {
     match name {

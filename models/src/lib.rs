@@ -8,6 +8,7 @@
 
 pub mod catalog;
 pub mod design;
+pub mod expr;
 pub mod f18;
 pub mod f18_full;
 pub mod gtm;
@@ -26,8 +27,8 @@ pub mod sim;
 pub mod toy;
 
 pub use catalog::{
-    builtin, builtin_nonpoly, builtin_parametric, load_model, load_parametric, BUILTIN_NAMES,
-    NONPOLY_NAMES, PARAMETRIC_NAMES,
+    builtin, builtin_nonpoly, builtin_parametric, load_model, load_nonpoly, load_parametric,
+    BUILTIN_NAMES, NONPOLY_NAMES, PARAMETRIC_NAMES,
 };
 pub use model::PolyModel;
 pub use mono::Mono;

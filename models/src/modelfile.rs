@@ -46,6 +46,7 @@
 //! Errors name the file, the line and the field.
 
 use crate::model::{HeldInput, Interval, PolyModel, Published, Shape, SideConstraint, StateInfo};
+use crate::nonpoly::NonPolyModel;
 use crate::parametric::{fix_params, ParametricModel, UncertainParam};
 use crate::parse::{parse_poly, Scope};
 use crate::poly::Poly;
@@ -142,6 +143,16 @@ struct FileShape {
     matrix: Option<Vec<Vec<f64>>>,
 }
 
+/// How an exact field is expanded (defaults: [`crate::nonpoly::ExpansionOptions::for_states`]).
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileExpansion {
+    #[serde(default)]
+    order: Option<u32>,
+    #[serde(default)]
+    subdivisions: Option<usize>,
+}
+
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct FilePublished {
@@ -155,6 +166,13 @@ struct FilePublished {
 struct FileModel<S> {
     format: u32,
     name: String,
+    /// `"polynomial"` (default) or `"exact"`: the dynamics are then expressions with
+    /// elementary functions in the *physical* states, and the trims only a guess of the
+    /// equilibrium (see [`from_toml_exact`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    field: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    expansion: Option<FileExpansion>,
     #[serde(default)]
     description: String,
     #[serde(default)]
@@ -206,6 +224,8 @@ fn write_toml(model: &PolyModel, params: &[UncertainParam], f: &[Poly]) -> Strin
     names.extend(params.iter().map(|p| p.name.as_str()));
     let n = model.dim();
     let fm = FileModel::<String> {
+        field: None,
+        expansion: None,
         format: MODEL_FORMAT,
         name: model.name.clone(),
         description: model.description.clone(),
@@ -303,8 +323,14 @@ fn line_of(text: &str, byte: usize) -> usize {
 /// uncertain parameters is refused here (read it with [`from_toml_parametric`]).
 pub fn from_toml(text: &str, file: &str) -> Result<PolyModel, ModelFileError> {
     match parse_toml(text, file)? {
-        (model, None) => Ok(model),
-        (_, Some(_)) => Err(ModelFileError {
+        Parsed::Exact(m) => Err(ModelFileError {
+            file: file.into(),
+            line: None,
+            field: "field".into(),
+            message: format!("'{}' has a non-polynomial field (field = \"exact\"): `roaguard certify` certifies it for its own equations; this command needs a polynomial model", m.name),
+        }),
+        Parsed::Poly(model, None) => Ok(model),
+        Parsed::Poly(_, Some(_)) => Err(ModelFileError {
             file: file.into(),
             line: None,
             field: "uncertain".into(),
@@ -319,15 +345,38 @@ pub fn from_toml_parametric(
     text: &str,
     file: &str,
 ) -> Result<Option<ParametricModel>, ModelFileError> {
-    Ok(parse_toml(text, file)?.1)
+    Ok(match parse_toml(text, file)? {
+        Parsed::Poly(_, p) => p,
+        Parsed::Exact(_) => None,
+    })
 }
 
-/// Parses a model file: the model (at the nominal parameters) and, when the file declares
-/// uncertain parameters, the parametric model.
-fn parse_toml(
-    text: &str,
-    file: &str,
-) -> Result<(PolyModel, Option<ParametricModel>), ModelFileError> {
+/// Reads a model with a non-polynomial field (`field = "exact"`) from TOML text; `Ok(None)`
+/// for a polynomial model file. Its dynamics are expressions ([`crate::expr`]) in the
+/// physical states; every state needs `valid` (the box the certificate is limited to) and
+/// `trim` (a guess of the equilibrium, which the certifier finds).
+pub fn from_toml_exact(text: &str, file: &str) -> Result<Option<NonPolyModel>, ModelFileError> {
+    Ok(match parse_toml(text, file)? {
+        Parsed::Poly(..) => None,
+        Parsed::Exact(m) => Some(m),
+    })
+}
+
+/// Reads a non-polynomial model file from disk; `Ok(None)` for a polynomial one.
+pub fn read_exact_file(path: &Path) -> Result<Option<NonPolyModel>, ModelFileError> {
+    from_toml_exact(&read_text(path)?, &path.display().to_string())
+}
+
+/// What a model file holds.
+enum Parsed {
+    /// A polynomial model, and the parametric model when it declares uncertain parameters.
+    Poly(PolyModel, Option<ParametricModel>),
+    /// A non-polynomial model.
+    Exact(NonPolyModel),
+}
+
+/// Parses a model file.
+fn parse_toml(text: &str, file: &str) -> Result<Parsed, ModelFileError> {
     let err = |line: Option<usize>, field: &str, message: String| ModelFileError {
         file: file.into(),
         line,
@@ -346,6 +395,37 @@ fn parse_toml(
                 "this build reads model format {MODEL_FORMAT}, the file says {}",
                 fm.format
             ),
+        ));
+    }
+    let exact = match fm.field.as_deref() {
+        None | Some("polynomial") => false,
+        Some("exact") => true,
+        Some(other) => {
+            return Err(err(
+                None,
+                "field",
+                format!(
+                    "'{other}' is not a kind of field: \"polynomial\" (the default) or \"exact\""
+                ),
+            ))
+        }
+    };
+    if !exact && fm.expansion.is_some() {
+        return Err(err(
+            None,
+            "expansion",
+            "[expansion] applies to models with field = \"exact\"".into(),
+        ));
+    }
+    if exact && (!fm.uncertain.is_empty() || !fm.side.is_empty()) {
+        return Err(err(
+            None,
+            if fm.uncertain.is_empty() {
+                "side"
+            } else {
+                "uncertain"
+            },
+            "a model with field = \"exact\" cannot have [[uncertain]] or [[side]] yet".into(),
         ));
     }
     let n = fm.states.len();
@@ -473,6 +553,7 @@ fn parse_toml(
         scope = scope.constant(k, *v);
     }
     let mut f = Vec::with_capacity(n);
+    let mut exprs = Vec::new();
     for s in &fm.states {
         let Some(expr) = fm.dynamics.get(&s.name) else {
             return Err(err(
@@ -481,14 +562,32 @@ fn parse_toml(
                 format!("missing right-hand side for state '{}'", s.name),
             ));
         };
-        let p = parse_poly(expr.get_ref(), &scope).map_err(|e| {
+        let at = |e: crate::parse::ParseError| {
+            let hint = if !exact
+                && crate::expr::FUNCTIONS
+                    .iter()
+                    .any(|f| expr.get_ref().contains(&format!("{f}(")))
+            {
+                " (functions need field = \"exact\" at the top of the file)"
+            } else {
+                ""
+            };
             err(
                 Some(line_of(text, expr.span().start)),
                 &format!("dynamics.{}", s.name),
-                format!("{} at character {} of the expression", e.message, e.pos + 1),
+                format!(
+                    "{} at character {} of the expression{hint}",
+                    e.message,
+                    e.pos + 1
+                ),
             )
-        })?;
-        f.push(p);
+        };
+        if exact {
+            exprs.push(crate::expr::parse_expr(expr.get_ref(), &scope).map_err(at)?);
+            f.push(Poly::zero(n));
+        } else {
+            f.push(parse_poly(expr.get_ref(), &scope).map_err(at)?);
+        }
     }
     for (k, v) in &fm.dynamics {
         if !names.contains(&k.as_str()) {
@@ -633,9 +732,45 @@ fn parse_toml(
             })
             .collect(),
     };
+    if exact {
+        let validity = model.validity.clone().ok_or_else(|| {
+            err(
+                None,
+                "states.valid",
+                "a model with field = \"exact\" needs 'valid' for every state: the box its certificate is limited to".into(),
+            )
+        })?;
+        let mut expansion = crate::nonpoly::ExpansionOptions::for_states(n);
+        if let Some(e) = &fm.expansion {
+            expansion.order = e.order.unwrap_or(expansion.order);
+            expansion.subdivisions = e.subdivisions.unwrap_or(expansion.subdivisions);
+        }
+        if !(1..=6).contains(&expansion.order) || !(1..=64).contains(&expansion.subdivisions) {
+            return Err(err(
+                None,
+                "expansion",
+                format!(
+                    "order must be 1 to 6 and subdivisions 1 to 64, got {} and {}",
+                    expansion.order, expansion.subdivisions
+                ),
+            ));
+        }
+        return Ok(Parsed::Exact(NonPolyModel {
+            name: model.name,
+            description: model.description,
+            source: model.source,
+            states: model.states,
+            held_inputs: model.held_inputs,
+            field: std::sync::Arc::new(crate::expr::ExprField { exprs }),
+            validity,
+            shapes: model.shapes,
+            published: model.published,
+            expansion,
+        }));
+    }
     model.validate().map_err(|m| err(None, "(model)", m))?;
     if m == 0 {
-        return Ok((model, None));
+        return Ok(Parsed::Poly(model, None));
     }
     let parametric = ParametricModel {
         trim: model
@@ -650,7 +785,7 @@ fn parse_toml(
     parametric
         .validate()
         .map_err(|msg| err(None, "dynamics", msg))?;
-    Ok((model, Some(parametric)))
+    Ok(Parsed::Poly(model, Some(parametric)))
 }
 
 /// Reads a model file with uncertain parameters from disk; `Ok(None)` when it declares none.

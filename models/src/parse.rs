@@ -45,6 +45,11 @@ impl Scope {
         self
     }
 
+    /// What `name` stands for, if anything.
+    pub fn lookup(&self, name: &str) -> Option<Symbol> {
+        self.symbols.get(name).copied()
+    }
+
     /// Number of variables.
     pub fn nvars(&self) -> usize {
         self.nvars

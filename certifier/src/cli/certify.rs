@@ -77,7 +77,7 @@ pub struct CertifyArgs {
 }
 
 pub fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
-    if let Some(m) = roaguard_models::builtin_nonpoly(&a.model) {
+    if let Some(m) = roaguard_models::load_nonpoly(&a.model).map_err(|e| e.to_string())? {
         return super::certify_exact::cmd_certify_exact(a, m);
     }
     if let Some(pm) = roaguard_models::load_parametric(&a.model).map_err(|e| e.to_string())? {
