@@ -329,8 +329,8 @@ pub fn from_toml(text: &str, file: &str) -> Result<PolyModel, ModelFileError> {
             field: "field".into(),
             message: format!("'{}' has a non-polynomial field (field = \"exact\"): `roaguard certify` certifies it for its own equations; this command needs a polynomial model", m.name),
         }),
-        Parsed::Poly(b) if b.1.is_none() => Ok(b.0),
-        Parsed::Poly(_) => Err(ModelFileError {
+        Parsed::Poly(model, None) => Ok(model),
+        Parsed::Poly(_, Some(_)) => Err(ModelFileError {
             file: file.into(),
             line: None,
             field: "uncertain".into(),
@@ -346,7 +346,7 @@ pub fn from_toml_parametric(
     file: &str,
 ) -> Result<Option<ParametricModel>, ModelFileError> {
     Ok(match parse_toml(text, file)? {
-        Parsed::Poly(b) => b.1,
+        Parsed::Poly(_, p) => p.map(|b| *b),
         Parsed::Exact(_) => None,
     })
 }
@@ -357,8 +357,8 @@ pub fn from_toml_parametric(
 /// `trim` (a guess of the equilibrium, which the certifier finds).
 pub fn from_toml_exact(text: &str, file: &str) -> Result<Option<NonPolyModel>, ModelFileError> {
     Ok(match parse_toml(text, file)? {
-        Parsed::Poly(_) => None,
-        Parsed::Exact(m) => Some(m),
+        Parsed::Poly(..) => None,
+        Parsed::Exact(m) => Some(*m),
     })
 }
 
@@ -370,9 +370,9 @@ pub fn read_exact_file(path: &Path) -> Result<Option<NonPolyModel>, ModelFileErr
 /// What a model file holds.
 enum Parsed {
     /// A polynomial model, and the parametric model when it declares uncertain parameters.
-    Poly(Box<(PolyModel, Option<ParametricModel>)>),
+    Poly(PolyModel, Option<Box<ParametricModel>>),
     /// A non-polynomial model.
-    Exact(NonPolyModel),
+    Exact(Box<NonPolyModel>),
 }
 
 /// Parses a model file.
@@ -755,7 +755,7 @@ fn parse_toml(text: &str, file: &str) -> Result<Parsed, ModelFileError> {
                 ),
             ));
         }
-        return Ok(Parsed::Exact(NonPolyModel {
+        return Ok(Parsed::Exact(Box::new(NonPolyModel {
             name: model.name,
             description: model.description,
             source: model.source,
@@ -766,11 +766,11 @@ fn parse_toml(text: &str, file: &str) -> Result<Parsed, ModelFileError> {
             shapes: model.shapes,
             published: model.published,
             expansion,
-        }));
+        })));
     }
     model.validate().map_err(|m| err(None, "(model)", m))?;
     if m == 0 {
-        return Ok(Parsed::Poly(Box::new((model, None))));
+        return Ok(Parsed::Poly(model, None));
     }
     let parametric = ParametricModel {
         trim: model
@@ -785,7 +785,7 @@ fn parse_toml(text: &str, file: &str) -> Result<Parsed, ModelFileError> {
     parametric
         .validate()
         .map_err(|msg| err(None, "dynamics", msg))?;
-    Ok(Parsed::Poly(Box::new((model, Some(parametric)))))
+    Ok(Parsed::Poly(model, Some(Box::new(parametric))))
 }
 
 /// Reads a model file with uncertain parameters from disk; `Ok(None)` when it declares none.
