@@ -329,7 +329,7 @@ pub fn from_toml(text: &str, file: &str) -> Result<PolyModel, ModelFileError> {
             field: "field".into(),
             message: format!("'{}' has a non-polynomial field (field = \"exact\"): `roaguard certify` certifies it for its own equations; this command needs a polynomial model", m.name),
         }),
-        Parsed::Poly(model, None) => Ok(model),
+        Parsed::Poly(model, None) => Ok(*model),
         Parsed::Poly(_, Some(_)) => Err(ModelFileError {
             file: file.into(),
             line: None,
@@ -370,7 +370,7 @@ pub fn read_exact_file(path: &Path) -> Result<Option<NonPolyModel>, ModelFileErr
 /// What a model file holds.
 enum Parsed {
     /// A polynomial model, and the parametric model when it declares uncertain parameters.
-    Poly(PolyModel, Option<Box<ParametricModel>>),
+    Poly(Box<PolyModel>, Option<Box<ParametricModel>>),
     /// A non-polynomial model.
     Exact(Box<NonPolyModel>),
 }
@@ -770,7 +770,7 @@ fn parse_toml(text: &str, file: &str) -> Result<Parsed, ModelFileError> {
     }
     model.validate().map_err(|m| err(None, "(model)", m))?;
     if m == 0 {
-        return Ok(Parsed::Poly(model, None));
+        return Ok(Parsed::Poly(Box::new(model), None));
     }
     let parametric = ParametricModel {
         trim: model
@@ -785,7 +785,7 @@ fn parse_toml(text: &str, file: &str) -> Result<Parsed, ModelFileError> {
     parametric
         .validate()
         .map_err(|msg| err(None, "dynamics", msg))?;
-    Ok(Parsed::Poly(model, Some(Box::new(parametric))))
+    Ok(Parsed::Poly(Box::new(model), Some(Box::new(parametric))))
 }
 
 /// Reads a model file with uncertain parameters from disk; `Ok(None)` when it declares none.
