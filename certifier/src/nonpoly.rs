@@ -192,11 +192,21 @@ pub fn exact_levels(
 ) -> Result<Option<ExactCertificate>, Error> {
     let whole = model.expand().map_err(|e| Error::Other(e.to_string()))?;
     let trim = whole.equilibrium.point.clone();
+    // Boxes stay 3 equilibrium radii inside the validity box, so that a certificate's box
+    // grown by two (what `verify_exact` bounds the remainder on) still lies inside it.
+    let outer: Vec<Interval> = model
+        .validity
+        .iter()
+        .zip(whole.equilibrium.radius())
+        .map(|(iv, r)| Interval {
+            lo: (iv.lo + 3.0 * r).next_up(),
+            hi: (iv.hi - 3.0 * r).next_down(),
+        })
+        .collect();
     let gamma0 = best.gamma.gamma;
     let mut tried: Vec<(f64, Option<ExactCertificate>)> = Vec::new();
     let mut try_level = |c: f64, stats: &mut StepStats| -> Result<Option<f64>, Error> {
-        let Some(bx) = box_around(&best.v, &best.problem, &trim, c * gamma0, &model.validity)
-        else {
+        let Some(bx) = box_around(&best.v, &best.problem, &trim, c * gamma0, &outer) else {
             return Ok(None);
         };
         let exp = match model.expand_on(&bx) {
@@ -259,4 +269,161 @@ pub fn exact_levels(
         .into_iter()
         .filter_map(|(_, c)| c)
         .max_by(|a, b| a.beta_model.total_cmp(&b.beta_model)))
+}
+
+/// Relative amount a written certificate's gamma lies below the robust level it was
+/// certified at: room for the offset between the trim and the exact equilibrium (about
+/// `1e-13` in V), which [`verify_exact`] adds back.
+pub const GAMMA_BACKOFF: f64 = 1e-9;
+
+/// The box a certificate's validity box `s` came from: `s` grown by twice the equilibrium's
+/// radius `r` (the certifier keeps `s + 2r` inside the model's validity box).
+fn grown(s: &[Interval], r: &[f64]) -> Vec<Interval> {
+    s.iter()
+        .zip(r)
+        .map(|(iv, ri)| Interval {
+            lo: (iv.lo - 2.0 * ri).next_down(),
+            hi: (iv.hi + 2.0 * ri).next_up(),
+        })
+        .collect()
+}
+
+/// `G |d|`: how much V (in the certificate's coordinates) can differ between the deviation
+/// from the trim and the deviation from the exact equilibrium, `d` the equilibrium's radius,
+/// over the box `s` (physical units) around `trim`: `|grad V| <= G` there (interval bound).
+fn trim_offset(v: &Poly, t: &[f64], trim: &[f64], s: &[Interval], radius: &[f64]) -> f64 {
+    let n = trim.len();
+    let z_box: Vec<Iv> = s
+        .iter()
+        .zip(trim)
+        .map(|(iv, x)| Iv::new(iv.lo, iv.hi).sub(&Iv::point(*x)))
+        .collect();
+    let w_box: Vec<Iv> = (0..n)
+        .map(|i| {
+            (0..n).fold(Iv::ZERO, |acc, j| {
+                acc.add(&Iv::point(t[i * n + j]).mul(&z_box[j]))
+            })
+        })
+        .collect();
+    // |d/dz V(Tz)| <= ||T||_F |grad_w V|.
+    let grad2 = (0..n).fold(0.0f64, |acc, i| {
+        let m = eval_poly(&v.deriv(i), &w_box).mag();
+        up_sum(acc, up_mul(m, m))
+    });
+    let t_frob = t
+        .iter()
+        .fold(0.0f64, |acc, x| up_sum(acc, up_mul(*x, *x)))
+        .sqrt()
+        .next_up();
+    let d = radius
+        .iter()
+        .fold(0.0f64, |acc, x| up_sum(acc, up_mul(*x, *x)))
+        .sqrt()
+        .next_up();
+    up_mul(up_mul(grad2.sqrt().next_up(), t_frob), d)
+}
+
+/// The monitor certificate of an exact-equations certificate: the Taylor model limited to
+/// the box, gamma backed off by [`GAMMA_BACKOFF`] and beta searched again at that level.
+pub fn exact_certificate_file(
+    exact: &ExactCertificate,
+    opt: &RoaOptions,
+) -> Result<roaguard_shared::Certificate, Error> {
+    let mut taylor = exact.expansion.taylor.clone();
+    taylor.side = taylor.box_side_constraints();
+    let gamma = exact.gamma.gamma * (1.0 - GAMMA_BACKOFF);
+    let prob = &exact.problem;
+    let shape = prob.shape_poly();
+    let degree = exact.v.degree();
+    let mut st = StepStats::default();
+    let (_, beta) = crate::roa::level::maximize_level(
+        |b| {
+            crate::roa::steps::beta_feasible(prob, degree, &exact.v, &shape, gamma, b, opt, &mut st)
+        },
+        None,
+        exact.beta.beta,
+        false,
+        opt.bisect_rel_tol,
+        crate::roa::level::LEVEL_UP_STEP,
+    )
+    .ok_or("the beta containment at the backed-off gamma did not certify")?;
+    let positivity = crate::roa::steps::positivity(prob, &exact.v, opt, &mut st)
+        .ok_or("the positivity of V did not certify")?;
+    let cert = Certified {
+        problem: prob.clone(),
+        degree,
+        v: exact.v.clone(),
+        gamma: crate::roa::steps::GammaCert {
+            gamma,
+            s2: exact.gamma.s2.clone(),
+            margin: exact.gamma.margin,
+            side: exact.gamma.side.clone(),
+        },
+        beta,
+        positivity,
+    };
+    crate::certificate::build_certificate(&taylor, &cert)
+}
+
+/// `roaguard verify` for a certificate of a non-polynomial model's own equations: the
+/// equilibrium and the expansion are recomputed from the model alone on the box the file
+/// records (grown by twice the equilibrium's radius, which must stay inside the model's
+/// validity box), the file must be bound to that Taylor model, and the gamma containment is
+/// proved for every field within the remainder bound at `gamma + G |d|`
+/// ([`crate::verify::GammaCondition::Remainder`]); the linear-error budget is checked last.
+pub fn verify_exact(
+    cert: &roaguard_shared::Certificate,
+    model: &NonPolyModel,
+) -> Result<crate::verify::VerifyReport, Error> {
+    let n = model.dim();
+    let fail = |why: String| Error::Other(format!("model '{}': {why}", model.name));
+    if cert.dim() != n || cert.validity_lo.len() != n {
+        return Err(fail(format!(
+            "the certificate has {} states and {} box intervals; the model has {n} states",
+            cert.dim(),
+            cert.validity_lo.len()
+        )));
+    }
+    let eq = model.equilibrium().map_err(|e| fail(e.to_string()))?;
+    let radius = eq.radius();
+    let s: Vec<Interval> = cert
+        .validity_lo
+        .iter()
+        .zip(&cert.validity_hi)
+        .map(|(lo, hi)| Interval { lo: *lo, hi: *hi })
+        .collect();
+    let bx = grown(&s, &radius);
+    let exp = model.expand_on(&bx).map_err(|e| fail(e.to_string()))?;
+    let mut taylor = exp.taylor.clone();
+    taylor.validity = Some(s.clone());
+    taylor.side = taylor.box_side_constraints();
+    let v = crate::certificate::certificate_v(cert);
+    let t_inv = roaguard_models::linear::inverse(&cert.transform, n)
+        .ok_or("the certificate's transform T is singular")?;
+    let offset = trim_offset(&v, &cert.transform, &taylor.trim(), &s, &radius);
+    let rho: Vec<Poly> = exp.remainder.iter().map(|r| r.rho.clone()).collect();
+    let mut report = crate::verify::verify_with(
+        cert,
+        &taylor,
+        crate::verify::GammaCondition::Remainder { rho: &rho, offset },
+    )?;
+    if report.fingerprint_matches {
+        let budget = linear_budget(&exp, &v, &cert.transform, &t_inv, crate::verify::EPS);
+        report.conditions.push(crate::verify::ConditionCheck {
+            name: "linear-error budget".into(),
+            verified: budget.holds,
+            basis_size: 0,
+            min_eig_lower: budget.eps - budget.product,
+            residual_frobenius: budget.product,
+            multiplier_sos: true,
+            failure: (!budget.holds).then(|| {
+                format!(
+                    "L ||E|| = {:.3e} is not below eps = {:.1e}",
+                    budget.product, budget.eps
+                )
+            }),
+        });
+        report.verified = report.verified && budget.holds;
+    }
+    Ok(report)
 }

@@ -344,8 +344,35 @@ fn failed(name: &str, why: &str) -> ConditionCheck {
     }
 }
 
+/// How the gamma containment is stated.
+#[derive(Clone, Copy, Debug)]
+pub enum GammaCondition<'a> {
+    /// `dV/dt` along the model's polynomial field (condition 2 of the module docs).
+    Field,
+    /// For every field within `rho` of the model's (`rho` one polynomial per state, in the
+    /// model's shifted coordinates, see [`crate::roa::remainder`]), at the level
+    /// `gamma + offset`: a non-polynomial model's expansion, whose exact equilibrium is
+    /// within `offset` (in V) of the certificate's trim. The side constraints are then
+    /// proved at that level too.
+    Remainder {
+        /// The remainder bound per state.
+        rho: &'a [roaguard_models::Poly],
+        /// Added to the certificate's gamma (rounded up).
+        offset: f64,
+    },
+}
+
 /// Verifies `cert` against `model` (see the module docs).
 pub fn verify(cert: &Certificate, model: &PolyModel) -> Result<VerifyReport, Error> {
+    verify_with(cert, model, GammaCondition::Field)
+}
+
+/// [`verify`] with the gamma containment stated by `gamma_condition`.
+pub fn verify_with(
+    cert: &Certificate,
+    model: &PolyModel,
+    gamma_condition: GammaCondition<'_>,
+) -> Result<VerifyReport, Error> {
     let start = Instant::now();
     let binding = crate::certificate::binding_mismatches(cert, model);
     let fingerprint_matches = binding.is_empty() && cert.model_fingerprint() == model.fingerprint();
@@ -399,32 +426,18 @@ pub fn verify(cert: &Certificate, model: &PolyModel) -> Result<VerifyReport, Err
     let vdot = ex.v.lie_derivative(&ex.f);
 
     // 2. Gamma containment: try the certifier's multiplier degrees, then 2 more.
-    let tries = [if n <= 2 { 2 } else { 0 }, 2, 4]
-        .into_iter()
-        .flat_map(|extra| GramChoice::ALL.map(|choice| (extra, choice)));
-    conditions.push(first_proved(
-        tries,
-        failed("gamma containment", "no multiplier found (SDP not solved)"),
-        |(extra, choice)| {
-            let basis = s2_basis(&prob, vdeg, extra);
-            let mut prog = SosProgram::new(n);
-            let (s2, g2) = prog.new_sos_poly(basis.clone(), Margin::Fixed(0.0));
-            let v_minus_g = v.add_const(-cert.gamma);
-            let vdot_l2 = &vdot.to_poly() + &eps_zz.to_poly();
-            let h = s2.mul_poly(&v_minus_g).sub(&AffPoly::from_poly(&vdot_l2));
-            let margin = choice.margin(&mut prog);
-            let c = prog.require_sos("gamma containment", h, margin);
-            let (out, _, _) = prog.solve(&opt.solver);
-            let y = out.solution()?;
-            let (s2q, s2_ok) = exact_multiplier(&basis, &prog.grams()[g2].value(y), n);
-            let target = s2q
-                .mul(&ex.v.add_const(&-gamma.clone()))
-                .sub(&vdot.add(&eps_zz));
-            let g = &prog.grams()[prog.constraints()[c].gram];
-            let proof = prove_sos(&target, &g.basis, &g.value(y));
-            Some(condition("gamma containment", g.size(), proof, s2_ok))
-        },
-    ));
+    let side_gamma = match gamma_condition {
+        GammaCondition::Field => cert.gamma,
+        GammaCondition::Remainder { offset, .. } => (cert.gamma + offset).next_up(),
+    };
+    match gamma_condition {
+        GammaCondition::Field => conditions.push(field_gamma_containment(
+            cert, &ex, &prob, &v, &vdot, &eps_zz, &opt,
+        )),
+        GammaCondition::Remainder { rho, .. } => conditions.push(remainder_gamma_containment(
+            &ex, &prob, &v, &vdot, &eps_zz, rho, side_gamma, &opt,
+        )),
+    }
 
     // 3. Beta containment.
     let basis = s1_basis(&prob, vdeg);
@@ -471,14 +484,15 @@ pub fn verify(cert: &Certificate, model: &PolyModel) -> Result<VerifyReport, Err
                 };
                 let mut prog = SosProgram::new(n);
                 let (s, gs) = prog.new_sos_poly(basis.clone(), Margin::Fixed(0.0));
-                let g_minus_v = (-&v).add_const(cert.gamma);
+                let g_minus_v = (-&v).add_const(side_gamma);
                 let h = AffPoly::from_poly(&g_float).sub(&s.mul_poly(&g_minus_v));
                 let margin = choice.margin(&mut prog);
                 let c = prog.require_sos(&name, h, margin);
                 let (out, _, _) = prog.solve(&opt.solver);
                 let y = out.solution()?;
                 let (sq, s_ok) = exact_multiplier(&basis, &prog.grams()[gs].value(y), n);
-                let target = g.sub(&sq.mul(&QPoly::zero(n).sub(&ex.v).add_const(&gamma)));
+                let target =
+                    g.sub(&sq.mul(&QPoly::zero(n).sub(&ex.v).add_const(&rational(side_gamma))));
                 let gram = &prog.grams()[prog.constraints()[c].gram];
                 let proof = prove_sos(&target, &gram.basis, &gram.value(y));
                 Some(condition(&name, gram.size(), proof, s_ok))
@@ -496,4 +510,135 @@ pub fn verify(cert: &Certificate, model: &PolyModel) -> Result<VerifyReport, Err
         beta: cert.beta,
         wall_s: start.elapsed().as_secs_f64(),
     })
+}
+
+/// Condition 2 along the model's field: `(V - gamma) s2 - (Vdot + eps z'z)` SOS.
+fn field_gamma_containment(
+    cert: &Certificate,
+    ex: &ExactProblem,
+    prob: &Problem,
+    v: &roaguard_models::Poly,
+    vdot: &QPoly,
+    eps_zz: &QPoly,
+    opt: &RoaOptions,
+) -> ConditionCheck {
+    let n = ex.n;
+    let vdeg = v.degree();
+    let gamma = rational(cert.gamma);
+    let tries = [if n <= 2 { 2 } else { 0 }, 2, 4]
+        .into_iter()
+        .flat_map(|extra| GramChoice::ALL.map(|choice| (extra, choice)));
+    first_proved(
+        tries,
+        failed("gamma containment", "no multiplier found (SDP not solved)"),
+        |(extra, choice)| {
+            let basis = s2_basis(prob, vdeg, extra);
+            let mut prog = SosProgram::new(n);
+            let (s2, g2) = prog.new_sos_poly(basis.clone(), Margin::Fixed(0.0));
+            let v_minus_g = v.add_const(-cert.gamma);
+            let vdot_l2 = &vdot.to_poly() + &eps_zz.to_poly();
+            let h = s2.mul_poly(&v_minus_g).sub(&AffPoly::from_poly(&vdot_l2));
+            let margin = choice.margin(&mut prog);
+            let c = prog.require_sos("gamma containment", h, margin);
+            let (out, _, _) = prog.solve(&opt.solver);
+            let y = out.solution()?;
+            let (s2q, s2_ok) = exact_multiplier(&basis, &prog.grams()[g2].value(y), n);
+            let target = s2q
+                .mul(&ex.v.add_const(&-gamma.clone()))
+                .sub(&vdot.add(eps_zz));
+            let g = &prog.grams()[prog.constraints()[c].gram];
+            let proof = prove_sos(&target, &g.basis, &g.value(y));
+            Some(condition("gamma containment", g.size(), proof, s2_ok))
+        },
+    )
+}
+
+/// Condition 2 for every field within `rho` of the model's, at the level `gamma`:
+/// `(V - gamma) s2 - (Vdot + eps z'z) - sum_k (lambda_k V_k^2 + mu_k) rho_k / 2` SOS with
+/// `s2` SOS and `lambda_k mu_k >= 1` (see [`crate::roa::remainder`]), all exact: `rho` in
+/// the certificate's coordinates from the exact `T^-1`, `mu_k` raised to `1 / lambda_k`
+/// where the rounded pair falls short.
+#[allow(clippy::too_many_arguments)]
+fn remainder_gamma_containment(
+    ex: &ExactProblem,
+    prob: &Problem,
+    v: &roaguard_models::Poly,
+    vdot: &QPoly,
+    eps_zz: &QPoly,
+    rho: &[roaguard_models::Poly],
+    gamma: f64,
+    opt: &RoaOptions,
+) -> ConditionCheck {
+    use num_traits::One;
+    let n = ex.n;
+    let name = "remainder gamma containment";
+    let t: Vec<Rational> = prob.t.iter().map(|x| rational(*x)).collect();
+    let rho_z: Vec<QPoly> = rho
+        .iter()
+        .map(|r| QPoly::from_poly(r).linear_change(&ex.t_inv))
+        .collect();
+    let rho_w: Vec<QPoly> = (0..n)
+        .map(|k| {
+            rho_z
+                .iter()
+                .enumerate()
+                .fold(QPoly::zero(n), |acc, (i, r)| {
+                    let c = &t[k * n + i];
+                    let c = if c < &Rational::zero() {
+                        -c.clone()
+                    } else {
+                        c.clone()
+                    };
+                    acc.add_scaled(r, &c)
+                })
+        })
+        .collect();
+    let rho_float = crate::roa::remainder::remainder_in(prob, rho);
+    let mut stats = crate::roa::steps::StepStats::default();
+    let Some(rc) = crate::roa::remainder::remainder_gamma_feasible(
+        prob, v, &rho_float, gamma, opt, &mut stats,
+    ) else {
+        return failed(
+            name,
+            "no multipliers found at this level (SDP not solved or its check failed)",
+        );
+    };
+    let (s2q, s2_ok) = exact_multiplier(&rc.s2_gram.0, &rc.s2_gram.1, n);
+    let mut target = s2q
+        .mul(&ex.v.add_const(&-rational(gamma)))
+        .sub(&vdot.add(eps_zz));
+    let half = Rational::new(1.into(), 2.into());
+    for (k, r) in rho_w.iter().enumerate() {
+        if r.terms().next().is_none() {
+            continue;
+        }
+        let lam = rational(rc.lambda[k]);
+        let mut mu = rational(rc.mu[k]);
+        if lam <= Rational::zero() {
+            return failed(name, "a lambda of the remainder bound is not positive");
+        }
+        if &lam * &mu < Rational::one() {
+            mu = Rational::one() / &lam;
+        }
+        let vk = ex.v.deriv(k);
+        let bound = QPoly::zero(n)
+            .add_scaled(&vk.mul(&vk), &lam)
+            .add_const(&mu)
+            .mul(r);
+        target = target.sub(&QPoly::zero(n).add_scaled(&bound, &half));
+    }
+    first_proved(
+        GramChoice::ALL,
+        failed(name, "no Gram matrix found (SDP not solved)"),
+        |choice| {
+            let mut prog = SosProgram::new(n);
+            let margin = choice.margin(&mut prog);
+            let c = prog.require_sos(name, AffPoly::from_poly(&target.to_poly()), margin);
+            let (out, _, _) = prog.solve(&opt.solver);
+            let y = out.solution()?;
+            let g = &prog.grams()[prog.constraints()[c].gram];
+            let proof = prove_sos(&target, &g.basis, &g.value(y));
+            Some(condition(name, g.size(), proof, s2_ok))
+        },
+    )
 }

@@ -2,7 +2,9 @@
 //! and a remainder that is too small being caught.
 
 use roaguard_certifier::job::{Job, Start};
-use roaguard_certifier::nonpoly::{exact_levels, ExactCertificate};
+use roaguard_certifier::nonpoly::{
+    exact_certificate_file, exact_levels, verify_exact, ExactCertificate,
+};
 use roaguard_certifier::roa::remainder::{remainder_gamma_feasible, remainder_in};
 use roaguard_certifier::roa::steps::StepStats;
 use roaguard_certifier::roa::{Certified, RoaOptions};
@@ -54,6 +56,18 @@ fn the_sine_decay_is_certified_inside_its_known_region_and_close_to_it() {
     // The certified interval lies in the box the remainder was bounded on.
     let r = exact.beta_model.sqrt();
     assert!(exact.region_box[0].lo <= -r && r <= exact.region_box[0].hi);
+    // The written certificate is proved from the file and the model alone.
+    let file = exact_certificate_file(&exact, &RoaOptions::default()).unwrap();
+    let report = verify_exact(&file, &sin_decay()).unwrap();
+    assert!(report.verified, "{:#?}", report.conditions);
+    assert!(report
+        .conditions
+        .iter()
+        .any(|c| c.name == "remainder gamma containment" && c.verified));
+    // A moved trim is not bound to the model.
+    let mut moved = file.clone();
+    moved.trim[0] += 1e-3;
+    assert!(!verify_exact(&moved, &sin_decay()).unwrap().verified);
 }
 
 /// With the Taylor polynomial of degree 1 (`xdot = -x`) on `|x| <= 4`, ignoring the
@@ -93,6 +107,17 @@ fn a_remainder_scaled_down_gives_a_false_claim_that_the_true_remainder_refuses()
         &mut StepStats::default(),
     );
     assert!(refused.is_none());
+    // verify, which recomputes the remainder from the model, refuses the file too.
+    let file = exact_certificate_file(&wrong, &RoaOptions::default()).unwrap();
+    let report = verify_exact(&file, &m).unwrap();
+    assert!(report.fingerprint_matches, "{:?}", report.binding);
+    assert!(!report.verified);
+    let gamma = report
+        .conditions
+        .iter()
+        .find(|c| c.name == "remainder gamma containment")
+        .unwrap();
+    assert!(!gamma.verified);
     // And the certificate with the true remainder is sound.
     let (_, right) = certify(&m);
     let right = right.expect("certified with the remainder");

@@ -7,8 +7,9 @@ use super::certify::{run_with_progress, CertifyArgs};
 use super::common::{print_summary, resolve_shape};
 use super::output::say;
 use roaguard_certifier::bound::{monte_carlo_bound_on, BoundOptions};
+use roaguard_certifier::certificate::write_certificate;
 use roaguard_certifier::job::{add_box_constraints, write_report, Job, Start};
-use roaguard_certifier::nonpoly::exact_levels;
+use roaguard_certifier::nonpoly::{exact_certificate_file, exact_levels, verify_exact};
 use roaguard_certifier::report::ExactSection;
 use roaguard_certifier::roa::steps::StepStats;
 use roaguard_certifier::roa::RoaOptions;
@@ -26,7 +27,6 @@ pub fn cmd_certify_exact(a: CertifyArgs, model: NonPolyModel) -> Result<ExitCode
         ("--grid", a.grid.is_some()),
         ("--param-degree", a.param_degree.is_some()),
         ("--out-set", a.out_set.is_some()),
-        ("--verify", a.verify),
         ("--plot", a.plot.is_some()),
     ] {
         if given {
@@ -35,12 +35,6 @@ pub fn cmd_certify_exact(a: CertifyArgs, model: NonPolyModel) -> Result<ExitCode
                 model.name
             ));
         }
-    }
-    if a.out.is_some() {
-        return Err(format!(
-            "--out: a monitor certificate for the non-polynomial model '{}' is not written yet (the file does not yet record that it is about the exact equations); the report (--report) holds the result",
-            model.name
-        ));
     }
     let opt = RoaOptions {
         v_param_degree: 0,
@@ -157,6 +151,32 @@ pub fn cmd_certify_exact(a: CertifyArgs, model: NonPolyModel) -> Result<ExitCode
         beta_mc_exact,
         expand_s,
     });
+    let mut proved = None;
+    if let (Some(path), Some(c)) = (&a.out, exact.as_ref()) {
+        let file = exact_certificate_file(c, &opt)?;
+        let bytes =
+            write_certificate(path, &file).map_err(|e| format!("{}: {e}", path.display()))?;
+        log::info!("certificate written: {} ({bytes} bytes)", path.display());
+        if a.verify {
+            say("proving the certificate in exact arithmetic");
+            let r = verify_exact(&file, &model)?;
+            for c in r.conditions.iter().filter(|c| !c.verified) {
+                log::info!(
+                    "  {} NOT PROVED: {}",
+                    c.name,
+                    c.failure.as_deref().unwrap_or("?")
+                );
+            }
+            log::info!(
+                "exact verification: {} in {:.2} s",
+                if r.verified { "VERIFIED" } else { "NOT PROVED" },
+                r.wall_s
+            );
+            proved = Some(r.verified);
+        }
+    } else if a.verify {
+        return Err("--verify needs --out FILE (the certificate to prove)".into());
+    }
     if let Some(path) = &a.report {
         write_report(path, &rep)?;
     }
@@ -180,6 +200,10 @@ pub fn cmd_certify_exact(a: CertifyArgs, model: NonPolyModel) -> Result<ExitCode
         log::info!(
             "NOT VERIFIED: no result passed the post-solve check and the linear-error budget"
         );
+        return Ok(ExitCode::from(1));
+    }
+    if proved == Some(false) {
+        log::info!("NOT PROVED: the exact verification of the certificate failed");
         return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)

@@ -27,21 +27,31 @@ pub fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
         .model
         .clone()
         .unwrap_or_else(|| cert.model_name.to_string());
-    let model = load(&spec).map_err(|e| {
-        if a.model.is_none() {
-            format!(
-                "{e} (the certificate names model '{spec}'; pass --model FILE for a model file)"
-            )
-        } else {
-            e
+    // A non-polynomial model: its Taylor model on the certificate's box is what the file
+    // binds to, and its fingerprint is the one to show.
+    let (r, fingerprint) = match roaguard_models::load_nonpoly(&spec).map_err(|e| e.to_string())? {
+        Some(m) => {
+            let r = roaguard_certifier::nonpoly::verify_exact(&cert, &m)?;
+            (r, cert.model_fingerprint())
         }
-    })?;
-    let r = verify(&cert, &model)?;
+        None => {
+            let model = load(&spec).map_err(|e| {
+                if a.model.is_none() {
+                    format!(
+                        "{e} (the certificate names model '{spec}'; pass --model FILE for a model file)"
+                    )
+                } else {
+                    e
+                }
+            })?;
+            (verify(&cert, &model)?, model.fingerprint())
+        }
+    };
     println!(
         "{}: model {} (fingerprint {:016x} {})",
         a.file.display(),
         r.model,
-        model.fingerprint(),
+        fingerprint,
         if r.fingerprint_matches {
             "matches"
         } else {
@@ -88,8 +98,7 @@ pub fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
     if r.verified {
         println!(
             "  certificate digest {digest:016x}: flight software pins this file with \
-             Monitor::load_pinned / roaguard_monitor_load_pinned (fingerprint {:016x})",
-            model.fingerprint()
+             Monitor::load_pinned / roaguard_monitor_load_pinned (fingerprint {fingerprint:016x})"
         );
     }
     if let Some(path) = &a.report {

@@ -31,6 +31,9 @@ pub struct RemainderGammaCert {
     pub gamma: f64,
     /// The multiplier (SOS by construction).
     pub s2: Poly,
+    /// The multiplier's Gram basis and the solver's Gram matrix (row-major), for an exact
+    /// proof.
+    pub s2_gram: (Vec<Mono>, Vec<f64>),
     /// `lambda_k` per component.
     pub lambda: Vec<f64>,
     /// `mu_k` per component, `lambda_k mu_k >= 1`.
@@ -136,6 +139,7 @@ pub fn remainder_gamma_feasible(
         }
     }
     let s2n = multiplier(&prog, g2, y);
+    let s2_gram = (prog.grams()[g2].basis.clone(), prog.grams()[g2].value(y));
     let p = &(&(&s2n * &v_minus_g) - &vdot_l2) - &remainder_term(v, rho, &lambda, &mu);
     let margin = check_constraint(&prog, con, &p, y);
     let side = side_certs(prob, &prog, &sides, &v_minus_g, y);
@@ -145,6 +149,7 @@ pub fn remainder_gamma_feasible(
     (margin.passes() && side.iter().all(|c| c.margin.passes())).then_some(RemainderGammaCert {
         gamma,
         s2: s2n,
+        s2_gram,
         lambda,
         mu,
         margin,
