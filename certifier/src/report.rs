@@ -147,6 +147,17 @@ pub struct CertifyReport {
     pub exact: Option<ExactSection>,
 }
 
+/// One degree of an exact-equations run.
+#[derive(Clone, Debug, Serialize)]
+pub struct ExactDegree {
+    /// Lyapunov degree.
+    pub degree: u32,
+    /// beta for the Taylor polynomial.
+    pub beta_taylor: f64,
+    /// beta for the exact equations, when certified.
+    pub beta_exact: Option<f64>,
+}
+
 /// The non-polynomial part of a report: beta holds for the model's own equations inside
 /// its validity box (see [`crate::nonpoly`]).
 #[derive(Clone, Debug, Serialize)]
@@ -169,8 +180,11 @@ pub struct ExactSection {
     pub region_box: Option<Vec<roaguard_models::model::Interval>>,
     /// The linear-error budget of the certified V (absent when nothing was certified).
     pub linear_budget: Option<crate::nonpoly::LinearBudget>,
-    /// beta certified for the Taylor polynomial alone (no remainder), same V search.
+    /// beta certified for the Taylor polynomial alone (no remainder), the best degree.
     pub beta_taylor: Option<f64>,
+    /// Per degree: the Taylor polynomial's beta and the exact equations' (each degree's V
+    /// searched again against the remainder; the best is the report's beta).
+    pub per_degree: Vec<ExactDegree>,
     /// Our Monte Carlo upper bound on the exact equations, when asked for.
     pub beta_mc_exact: Option<f64>,
     /// Time of the expansion (s).

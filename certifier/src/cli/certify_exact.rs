@@ -80,29 +80,69 @@ pub fn cmd_certify_exact(a: CertifyArgs, model: NonPolyModel) -> Result<ExitCode
         shape_name,
         opt.degrees
     );
-    let run = run_with_progress(Job {
-        model: taylor.clone(),
-        shape_name: shape_name.clone(),
-        shape: shape.clone(),
-        options: opt.clone(),
-        start: Start::Fresh,
-        checkpoint: None,
-    })?;
-    let mut rep = run.report.clone();
-    rep.command_line = std::env::args().collect();
-    let beta_taylor = rep.verified.then_some(rep.beta);
-    let mut exact = None;
-    if let Some(best) = run.result.best.as_ref() {
-        say("robust level search: the same V against the remainder bound, on boxes around its region");
+    // One degree at a time (each from the last one's V), so that every degree's V gets its
+    // robust levels: a higher degree fits the Taylor polynomial better but its gradient
+    // squared grows faster in the remainder term, so a lower degree can win.
+    let mut exact: Option<roaguard_certifier::nonpoly::ExactCertificate> = None;
+    let mut rep = None;
+    let mut per_degree = Vec::new();
+    let mut previous: Option<roaguard_shared::Certificate> = None;
+    for &degree in &opt.degrees {
+        let job_opt = RoaOptions {
+            degrees: vec![degree],
+            ..opt.clone()
+        };
+        let run = run_with_progress(Job {
+            model: taylor.clone(),
+            shape_name: shape_name.clone(),
+            shape: shape.clone(),
+            options: job_opt,
+            start: previous.as_ref().map_or(Start::Fresh, Start::Resume),
+            checkpoint: None,
+        })?;
+        let Some(best) = run.result.best.as_ref() else {
+            rep.get_or_insert(run.report.clone());
+            break;
+        };
+        say(&format!(
+            "degree {degree}: robust level search, the same V against the remainder bound on boxes around its region"
+        ));
         let mut st = StepStats::default();
         let t1 = Instant::now();
-        exact = exact_levels(&model, best, &opt, &mut st, |line| log::info!("  {line}"))?;
+        let found = exact_levels(&model, best, &opt, &mut st, |line| log::info!("  {line}"))?;
         log::info!(
-            "robust level search: {} SDPs, {:.2} s",
+            "degree {degree}: Taylor polynomial beta {:.5}, exact equations beta {} ({} SDPs, {:.2} s)",
+            best.beta_model(),
+            found
+                .as_ref()
+                .map_or("not certified".into(), |c| format!("{:.5}", c.beta_model)),
             st.solves,
             t1.elapsed().as_secs_f64()
         );
+        per_degree.push((
+            degree,
+            best.beta_model(),
+            found.as_ref().map(|c| c.beta_model),
+        ));
+        if found
+            .as_ref()
+            .is_some_and(|c| exact.as_ref().is_none_or(|e| c.beta_model > e.beta_model))
+        {
+            exact = found;
+            rep = Some(run.report.clone());
+        } else if rep.is_none() {
+            rep = Some(run.report.clone());
+        }
+        previous = Some(roaguard_certifier::certificate::build_certificate(
+            &taylor, best,
+        )?);
     }
+    let mut rep = rep.ok_or("no degree was run")?;
+    rep.command_line = std::env::args().collect();
+    let beta_taylor = per_degree
+        .iter()
+        .map(|p| p.1)
+        .fold(None, |a: Option<f64>, b| Some(a.map_or(b, |a| a.max(b))));
     match &exact {
         Some(c) => {
             let b = &c.budget;
@@ -148,6 +188,14 @@ pub fn cmd_certify_exact(a: CertifyArgs, model: NonPolyModel) -> Result<ExitCode
         linear_budget: exact.as_ref().map(|c| c.budget.clone()),
         region_box: exact.as_ref().map(|c| c.region_box.clone()),
         beta_taylor,
+        per_degree: per_degree
+            .iter()
+            .map(|(d, t, e)| roaguard_certifier::report::ExactDegree {
+                degree: *d,
+                beta_taylor: *t,
+                beta_exact: *e,
+            })
+            .collect(),
         beta_mc_exact,
         expand_s,
     });
