@@ -20,6 +20,9 @@ use roaguard_monitor::{Monitor, Verdict};
 
 const CERT: &[u8] = include_bytes!("../fixtures/gtm-design-deg2.cert");
 const F18_CERT: &[u8] = include_bytes!("../fixtures/f18-baseline-deg2.cert");
+/// `roaguard certify gtm-design-exact --degree 2 --out ...`: a certificate for the exact
+/// equations themselves (beta 0.0316, proved by `roaguard verify`).
+const EXACT_CERT: &[u8] = include_bytes!("../fixtures/gtm-design-exact-deg2.cert");
 
 fn lcg(state: &mut u64) -> f64 {
     *state = state
@@ -215,6 +218,53 @@ fn polynomial_certificate_against_the_full_model() {
     assert!(
         divergent_runs >= 5,
         "only {divergent_runs} divergent upsets found"
+    );
+}
+
+/// A certificate of the exact equations (`gtm-design-exact`): it must hold for every upset,
+/// not most. Every upset the monitor calls inside stays bounded in the exact model and
+/// never leaves the certified set (it is invariant for the exact field), and the file is
+/// proved again from the model alone.
+#[test]
+fn exact_equation_certificate_holds_for_every_inside_upset() {
+    let model = roaguard_models::builtin_nonpoly("gtm-design-exact").unwrap();
+    let cert = roaguard_shared::decode(EXACT_CERT).unwrap();
+    let report = roaguard_certifier::nonpoly::verify_exact(&cert, &model).unwrap();
+    assert!(report.verified, "{:#?}", report.conditions);
+    let m = Monitor::load_for_model(EXACT_CERT, cert.model_fingerprint()).unwrap();
+    let trim = cert.trim.to_vec();
+    let exact = roaguard_models::nonpoly::ShiftedField {
+        field: model.field.clone(),
+        trim: trim.clone(),
+    };
+    // The certified region is small (beta 0.03 in the D-scaled p): draw in a box of 0.4 D.
+    let radii = [
+        50.0,
+        20f64.to_radians(),
+        50f64.to_radians(),
+        20f64.to_radians(),
+    ];
+    let mut seed = 7u64;
+    let upsets = inside_upsets(&m, &trim, &radii, 0.4, &mut seed, 40);
+    for dx in &upsets {
+        let r = run(&exact, &m, &trim, dx, 30.0, gtm_bounded);
+        assert!(
+            r.bounded,
+            "exact model left the bounds from certified {dx:?}"
+        );
+        assert!(
+            r.verdicts.iter().all(|v| *v == Verdict::Inside),
+            "exact model left the certified set from {dx:?}"
+        );
+        // It returns towards trim (30 s is about one phugoid period: the deviation shrinks).
+        let start: f64 = dx.iter().zip(&radii).map(|(d, r)| (d / r).powi(2)).sum();
+        let end: f64 = r.end.iter().zip(&radii).map(|(d, r)| (d / r).powi(2)).sum();
+        assert!(end < start, "{dx:?}: p from {start} to {end}");
+    }
+    println!(
+        "scenario 5 (gtm-design-exact): {}/{} certified upsets stay bounded and inside in the exact model",
+        upsets.len(),
+        upsets.len()
     );
 }
 
