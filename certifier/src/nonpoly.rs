@@ -192,15 +192,16 @@ pub fn exact_levels(
 ) -> Result<Option<ExactCertificate>, Error> {
     let whole = model.expand().map_err(|e| Error::Other(e.to_string()))?;
     let trim = whole.equilibrium.point.clone();
-    // Boxes stay 3 equilibrium radii inside the validity box, so that a certificate's box
-    // grown by two (what `verify_exact` bounds the remainder on) still lies inside it.
+    // Boxes stay 3 slacks (equilibrium radii and a few ulps) inside the validity box, so
+    // that a certificate's box grown by two (what `verify_exact` bounds the remainder on)
+    // still lies inside it.
     let outer: Vec<Interval> = model
         .validity
         .iter()
         .zip(whole.equilibrium.radius())
         .map(|(iv, r)| Interval {
-            lo: (iv.lo + 3.0 * r).next_up(),
-            hi: (iv.hi - 3.0 * r).next_down(),
+            lo: (iv.lo + 3.0 * slack(iv, r)).next_up(),
+            hi: (iv.hi - 3.0 * slack(iv, r)).next_down(),
         })
         .collect();
     let gamma0 = best.gamma.gamma;
@@ -276,14 +277,20 @@ pub fn exact_levels(
 /// `1e-13` in V), which [`verify_exact`] adds back.
 pub const GAMMA_BACKOFF: f64 = 1e-9;
 
-/// The box a certificate's validity box `s` came from: `s` grown by twice the equilibrium's
-/// radius `r` (the certifier keeps `s + 2r` inside the model's validity box).
+/// The slack of a box's interval: the equilibrium's radius `r` in that state plus a few
+/// ulps of the interval's ends (the side constraints are written with rounded ends).
+fn slack(iv: &Interval, r: f64) -> f64 {
+    (r + 16.0 * f64::EPSILON * iv.lo.abs().max(iv.hi.abs())).next_up()
+}
+
+/// The box a certificate's validity box `s` came from: `s` grown by twice its slack (the
+/// certifier keeps three inside the model's validity box).
 fn grown(s: &[Interval], r: &[f64]) -> Vec<Interval> {
     s.iter()
         .zip(r)
         .map(|(iv, ri)| Interval {
-            lo: (iv.lo - 2.0 * ri).next_down(),
-            hi: (iv.hi + 2.0 * ri).next_up(),
+            lo: (iv.lo - 2.0 * slack(iv, *ri)).next_down(),
+            hi: (iv.hi + 2.0 * slack(iv, *ri)).next_up(),
         })
         .collect()
 }

@@ -456,7 +456,7 @@ impl NonPolyModel {
                     let j = (0..n).find(|&j| mono.exp(j) > 0).unwrap_or(0);
                     let rest = mono.with_exp(j, mono.exp(j) - 1);
                     let w = (0..n).fold(err, |acc, k| {
-                        (acc * scale[k].powi(rest.exp(k) as i32) * (1.0 + 4.0 * f64::EPSILON))
+                        (acc * scale[k].powi(rest.exp(k) as i32) * (1.0 + 64.0 * f64::EPSILON))
                             .next_up()
                     });
                     linear_error[i * n + j] = (linear_error[i * n + j] + w).next_up();
@@ -551,13 +551,13 @@ fn add_am_gm(rho: &mut [Vec<f64>], mono: Mono, scale: &[f64], mag: f64) {
     }
     // s^a, rounded up.
     let s_a = scale.iter().enumerate().fold(1.0f64, |acc, (k, sk)| {
-        (acc * sk.powi(mono.exp(k) as i32)).next_up() * (1.0 + 4.0 * f64::EPSILON)
+        (acc * sk.powi(mono.exp(k) as i32)).next_up() * (1.0 + 64.0 * f64::EPSILON)
     });
     for (j, per_d) in rho.iter_mut().enumerate() {
         let aj = mono.exp(j);
         if aj > 0 {
             let w = mag * s_a * (aj as f64 / d as f64) / scale[j].powi(d as i32);
-            let w = (w * (1.0 + 8.0 * f64::EPSILON)).next_up();
+            let w = (w * (1.0 + 64.0 * f64::EPSILON)).next_up();
             per_d[d as usize] = (per_d[d as usize] + w).next_up();
         }
     }
@@ -583,8 +583,8 @@ fn remainder_bound(per_j: &[Vec<f64>], scale: &[f64], factor: f64) -> RemainderB
                 rho.add_term(zj.with_exp(j, d), c);
             } else {
                 let sj = scale[j];
-                let lo = (0.5 * c * sj * (1.0 + 4.0 * f64::EPSILON)).next_up();
-                let hi = (0.5 * c / sj * (1.0 + 4.0 * f64::EPSILON)).next_up();
+                let lo = (0.5 * c * sj * (1.0 + 64.0 * f64::EPSILON)).next_up();
+                let hi = (0.5 * c / sj * (1.0 + 64.0 * f64::EPSILON)).next_up();
                 rho.add_term(zj.with_exp(j, d - 1), lo);
                 rho.add_term(zj.with_exp(j, d + 1), hi);
             }

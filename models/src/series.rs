@@ -279,12 +279,15 @@ impl Series {
         let (root, inv) = (c.sqrt()?, c.recip()?);
         // sqrt(c + t) = sqrt(c) sum binom(1/2, n) (t / c)^n.
         let mut g = vec![root];
-        let mut binom = 1.0f64;
+        // binom(1/2, n) as an interval: the recurrence divides by n, which is not exact.
+        let mut binom = Iv::ONE;
         let mut pow = Iv::ONE;
         for n in 1..=self.basis.order as usize {
-            binom *= (0.5 - (n - 1) as f64) / n as f64; // exact: dyadic rationals
+            binom = binom
+                .mul(&Iv::point(0.5 - (n - 1) as f64))
+                .mul(&recip_of(n as f64));
             pow = pow.mul(&inv);
-            g.push(root.mul(&pow).scale(binom));
+            g.push(root.mul(&pow).mul(&binom));
         }
         Ok(self.compose(&g))
     }
