@@ -170,6 +170,18 @@ pub fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
         );
         println!("    {}", pm.nominal.description);
     }
+    for name in roaguard_models::NONPOLY_NAMES {
+        let Some(m) = roaguard_models::builtin_nonpoly(name) else {
+            continue;
+        };
+        let states: Vec<&str> = m.states.iter().map(|s| s.name.as_str()).collect();
+        println!(
+            "{name}  ({} states: {}; non-polynomial field, certified for its own equations inside its box)",
+            m.dim(),
+            states.join(", ")
+        );
+        println!("    {}", m.description);
+    }
     Ok(ExitCode::SUCCESS)
 }
 
