@@ -198,6 +198,23 @@ pub fn cmd_inspect(file: &Path) -> Result<ExitCode, String> {
         .map(|((n, u), t)| format!("{n} [{u}] trim {t:.6}"))
         .collect();
     println!("  states: {}", states.join(", "));
+    if !c.validity_lo.is_empty() {
+        let b: Vec<String> = c
+            .state_names
+            .iter()
+            .zip(c.validity_lo.iter().zip(&c.validity_hi))
+            .map(|(n, (lo, hi))| format!("{n} in [{lo:.6}, {hi:.6}]"))
+            .collect();
+        println!("  limited to the box: {}", b.join(", "));
+    }
+    // The file names its model; whether that model is a non-polynomial one is the
+    // catalog's (the format has no field for it yet).
+    if roaguard_models::builtin_nonpoly(c.model_name.as_str()).is_some() {
+        println!(
+            "  about the EXACT equations of {} (a non-polynomial built-in; the certificate's field digest is its Taylor polynomial's, and `roaguard verify` proves the remainder bound too)",
+            c.model_name
+        );
+    }
     println!(
         "  V: degree {}..{}, {} terms; gamma = {:.6}",
         c.v_degree_lo,
