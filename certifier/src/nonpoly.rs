@@ -177,7 +177,8 @@ fn box_around(
         .collect()
 }
 
-/// The robust levels of the Taylor-certified `best` for the exact equations of `model`,
+/// The robust levels of the Taylor-certified `best` for the exact equations of `model`
+/// (whose `equilibrium` the caller has found),
 /// over a family of boxes around `{V <= c gamma}` (`c` from 1 down to 1/64, then refined
 /// by factors of `sqrt 2` around the best): on each the remainder is bounded again
 /// ([`NonPolyModel::expand_on`]) and the robust gamma and beta are searched. The best box
@@ -185,20 +186,20 @@ fn box_around(
 /// line per box.
 pub fn exact_levels(
     model: &NonPolyModel,
+    equilibrium: &roaguard_models::nonpoly::Equilibrium,
     best: &Certified,
     opt: &RoaOptions,
     stats: &mut StepStats,
     mut progress: impl FnMut(&str),
 ) -> Result<Option<ExactCertificate>, Error> {
-    let whole = model.expand().map_err(|e| Error::Other(e.to_string()))?;
-    let trim = whole.equilibrium.point.clone();
+    let trim = equilibrium.point.clone();
     // Boxes stay 3 slacks (equilibrium radii and a few ulps) inside the validity box, so
     // that a certificate's box grown by two (what `verify_exact` bounds the remainder on)
     // still lies inside it.
     let outer: Vec<Interval> = model
         .validity
         .iter()
-        .zip(whole.equilibrium.radius())
+        .zip(equilibrium.radius())
         .map(|(iv, r)| Interval {
             lo: (iv.lo + 3.0 * slack(iv, r)).next_up(),
             hi: (iv.hi - 3.0 * slack(iv, r)).next_down(),

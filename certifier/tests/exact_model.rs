@@ -34,7 +34,15 @@ fn certify(model: &NonPolyModel) -> (Certified, Option<ExactCertificate>) {
     .run(|_| {})
     .unwrap();
     let best = run.result.best.unwrap();
-    let exact = exact_levels(model, &best, &opt, &mut StepStats::default(), |_| {}).unwrap();
+    let exact = exact_levels(
+        model,
+        &exp.equilibrium,
+        &best,
+        &opt,
+        &mut StepStats::default(),
+        |_| {},
+    )
+    .unwrap();
     (best, exact)
 }
 

@@ -245,22 +245,14 @@ impl crate::sim::Dynamics for ExactDesignModel {
         4
     }
     fn rhs(&self, x: &[f64], dx: &mut [f64]) {
-        let s = [
-            self.trim[0] + x[0],
-            self.trim[1] + x[1],
-            self.trim[2] + x[2],
-            self.trim[3] + x[3],
-            self.inputs[0],
-            self.inputs[1],
-        ];
-        let el = Elementary {
-            sinth: s[THETA].sin(),
-            costh: s[THETA].cos(),
-            sinalp: s[ALP].sin(),
-            cosalp: s[ALP].cos(),
-            eas_inv: 1.0 / s[EAS],
-        };
-        dx.copy_from_slice(&derivatives(&s, &el));
+        let phys: Vec<f64> = self.trim.iter().zip(x).map(|(t, d)| t + d).collect();
+        crate::nonpoly::ExactField::eval(
+            &DesignExactField {
+                inputs: self.inputs,
+            },
+            &phys,
+            dx,
+        );
     }
 }
 

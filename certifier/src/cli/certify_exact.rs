@@ -109,7 +109,9 @@ pub fn cmd_certify_exact(a: CertifyArgs, model: NonPolyModel) -> Result<ExitCode
         ));
         let mut st = StepStats::default();
         let t1 = Instant::now();
-        let found = exact_levels(&model, best, &opt, &mut st, |line| log::info!("  {line}"))?;
+        let found = exact_levels(&model, &exp.equilibrium, best, &opt, &mut st, |line| {
+            log::info!("  {line}")
+        })?;
         log::info!(
             "degree {degree}: Taylor polynomial beta {:.5}, exact equations beta {} ({} SDPs, {:.2} s)",
             best.beta_model(),
