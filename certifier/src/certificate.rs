@@ -3,7 +3,9 @@
 use crate::error::Error;
 use crate::roa::Certified;
 use roaguard_models::{Mono, Poly, PolyModel};
-use roaguard_shared::{decode, encode, graded_lex_count, CertError, Certificate, MAX_TERMS};
+use roaguard_shared::{
+    decode, encode, graded_lex_count, CertError, Certificate, ModelKind, MAX_TERMS,
+};
 use std::path::Path;
 
 /// Version string written into certificates.
@@ -81,6 +83,7 @@ pub fn build_certificate(model: &PolyModel, cert: &Certified) -> Result<Certific
         margin_gamma: cert.gamma.margin,
         margin_beta: cert.beta.margin,
         certifier_version: hstring(CERTIFIER_VERSION, "version")?,
+        model_kind: model.kind,
     };
     debug_assert_eq!(graded_lex_count(n, lo, hi), Some(c.v_coeffs.len()));
     c.validate()
@@ -134,9 +137,13 @@ pub fn read_certificate(path: &Path) -> Result<Certificate, Error> {
 /// [`certificate_digest`]: roaguard_shared::certificate_digest
 pub fn read_certificate_file(path: &Path) -> Result<(Certificate, u64), Error> {
     let bytes = std::fs::read(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    if is_v1(&bytes) {
+    if let Some(v) = old_version(&bytes) {
+        let why = match v {
+            1 => "whose fingerprint does not cover its own trim and validity box",
+            _ => "which does not record whether it is about a polynomial model or the exact equations",
+        };
         return Err(Error::Other(format!(
-            "{}: a format version 1 certificate, whose fingerprint does not cover its own trim and validity box; convert it with `roaguard upgrade {}` (checks it against its model and proves it again)",
+            "{}: a format version {v} certificate, {why}; convert it with `roaguard upgrade {}` (checks it against its model and proves it again)",
             path.display(),
             path.display()
         )));
@@ -165,6 +172,14 @@ pub fn binding_mismatches(cert: &Certificate, model: &PolyModel) -> Vec<String> 
         out.push(format!(
             "model name: the certificate says '{}', the model is '{}'",
             cert.model_name, model.name
+        ));
+    }
+    if cert.model_kind != model.kind {
+        out.push(format!(
+            "model kind: the certificate is about the {}, model '{}' is about the {}",
+            cert.model_kind.describe(),
+            model.name,
+            model.kind.describe()
         ));
     }
     if cert.dim() != model.dim() {
@@ -253,17 +268,22 @@ fn fingerprint_v1(model: &PolyModel) -> u64 {
 
 /// Whether `bytes` is a version 1 certificate file (magic, then version 1).
 pub fn is_v1(bytes: &[u8]) -> bool {
-    bytes.len() >= 6 && bytes[0..4] == roaguard_shared::MAGIC && bytes[4..6] == [1, 0]
+    old_version(bytes) == Some(1)
 }
 
-/// Converts a version 1 certificate file to the current format for `model`: the frame and
-/// CRC are checked, the version 1 fingerprint must be `model`'s, and every field copied
-/// from the model (trim, box, names, units) must be the model's. V, the levels and the
-/// shape are carried over unchanged (the caller proves them again with `verify`).
-pub fn upgrade_v1(bytes: &[u8], model: &PolyModel) -> Result<Certificate, Error> {
-    if !is_v1(bytes) {
-        return Err("not a version 1 certificate file".into());
+/// The format version of a certificate file older than this build's (1 or 2), if it is one.
+pub fn old_version(bytes: &[u8]) -> Option<u16> {
+    if bytes.len() < 6 || bytes[0..4] != roaguard_shared::MAGIC {
+        return None;
     }
+    let v = u16::from_le_bytes([bytes[4], bytes[5]]);
+    (1..roaguard_shared::FORMAT_VERSION)
+        .contains(&v)
+        .then_some(v)
+}
+
+/// The payload of a version 1 or 2 file, after checking its frame and CRC.
+fn old_payload(bytes: &[u8]) -> Result<&[u8], Error> {
     let len = u32::from_le_bytes([bytes[6], bytes[7], bytes[8], bytes[9]]) as usize;
     let end = roaguard_shared::HEADER_LEN + len;
     if bytes.len() != end + roaguard_shared::TRAILER_LEN {
@@ -278,11 +298,41 @@ pub fn upgrade_v1(bytes: &[u8], model: &PolyModel) -> Result<Certificate, Error>
     if roaguard_shared::crc32(&bytes[..end]) != stored {
         return Err(CertError::CrcMismatch.into());
     }
+    Ok(&bytes[roaguard_shared::HEADER_LEN..end])
+}
+
+/// Decodes an old payload: versions 1 and 2 are version 3 without its last field, the
+/// model kind, which the caller supplies (the kind of the model the file is checked against).
+fn decode_old(payload: &[u8], kind: ModelKind) -> Result<Certificate, Error> {
+    let mut v3 = payload.to_vec();
+    v3.push(kind as u8);
+    let c: Certificate = postcard::from_bytes(&v3).map_err(|_| CertError::Malformed.to_string())?;
+    c.validate().map_err(|e| e.to_string())?;
+    Ok(c)
+}
+
+/// Converts a version 2 certificate file to the current format, for a model of `kind`: the
+/// frame and CRC are checked and the kind is recorded. Nothing else changes; the caller
+/// checks the binding and proves the file again (`verify`) before writing it.
+pub fn upgrade_v2(bytes: &[u8], kind: ModelKind) -> Result<Certificate, Error> {
+    if old_version(bytes) != Some(2) {
+        return Err("not a version 2 certificate file".into());
+    }
+    decode_old(old_payload(bytes)?, kind)
+}
+
+/// Converts a version 1 certificate file to the current format for `model` (version 1
+/// files are all of polynomial models): the frame and
+/// CRC are checked, the version 1 fingerprint must be `model`'s, and every field copied
+/// from the model (trim, box, names, units) must be the model's. V, the levels and the
+/// shape are carried over unchanged (the caller proves them again with `verify`).
+pub fn upgrade_v1(bytes: &[u8], model: &PolyModel) -> Result<Certificate, Error> {
+    if !is_v1(bytes) {
+        return Err("not a version 1 certificate file".into());
+    }
     // Version 1 has the layout of version 2, with the v1 fingerprint where the field
     // digest is now.
-    let mut c: Certificate = postcard::from_bytes(&bytes[roaguard_shared::HEADER_LEN..end])
-        .map_err(|_| CertError::Malformed.to_string())?;
-    c.validate().map_err(|e| e.to_string())?;
+    let mut c = decode_old(old_payload(bytes)?, model.kind)?;
     if c.field_digest != fingerprint_v1(model) {
         return Err(Error::Other(format!(
             "the certificate's version 1 fingerprint {:016x} is not model '{}''s {:016x}",

@@ -27,13 +27,16 @@ pub const PARAMETRIC_NAMES: [&str; 3] = ["rcam-sp-xcg", "rcam-long-xcg", "toy-1d
 
 /// Names of the built-in models with non-polynomial fields (certified for their own
 /// equations through a rigorous expansion, [`crate::nonpoly`]).
-pub const NONPOLY_NAMES: [&str; 2] = ["gtm-design-exact", "sin-decay"];
+pub const NONPOLY_NAMES: [&str; 3] = ["gtm-design-exact", "f18-baseline-exact", "sin-decay"];
 
 /// The built-in non-polynomial model `name`, or `None`.
 pub fn builtin_nonpoly(name: &str) -> Option<crate::nonpoly::NonPolyModel> {
     match name {
         "gtm-design-exact" => Some(crate::design::design_exact_model()),
         "sin-decay" => Some(crate::nonpoly::sin_decay()),
+        "f18-baseline-exact" => Some(crate::f18_full::f18_exact_model(
+            crate::f18::ControlLaw::Baseline,
+        )),
         _ => None,
     }
 }

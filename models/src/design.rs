@@ -12,6 +12,7 @@ use crate::model::{
     StateInfo,
 };
 use crate::poly::Poly;
+use crate::ring::Ring;
 use std::f64::consts::PI;
 
 const R2D: f64 = 180.0 / PI;
@@ -34,53 +35,6 @@ fn cosd(x: f64) -> f64 {
 }
 fn sind(x: f64) -> f64 {
     (x * D2R).sin()
-}
-
-/// The arithmetic the model's equations are written in once: polynomials (the design
-/// model) or numbers (the exact model of scenario 5).
-trait Ring: Clone {
-    fn add(&self, o: &Self) -> Self;
-    fn sub(&self, o: &Self) -> Self;
-    fn mul(&self, o: &Self) -> Self;
-    fn scale(&self, c: f64) -> Self;
-    /// The constant `c` in the same space as `self`.
-    fn constant_like(&self, c: f64) -> Self;
-}
-
-impl Ring for Poly {
-    fn add(&self, o: &Self) -> Self {
-        self + o
-    }
-    fn sub(&self, o: &Self) -> Self {
-        self - o
-    }
-    fn mul(&self, o: &Self) -> Self {
-        self * o
-    }
-    fn scale(&self, c: f64) -> Self {
-        Poly::scale(self, c)
-    }
-    fn constant_like(&self, c: f64) -> Self {
-        Poly::constant(self.nvars(), c)
-    }
-}
-
-impl Ring for f64 {
-    fn add(&self, o: &Self) -> Self {
-        self + o
-    }
-    fn sub(&self, o: &Self) -> Self {
-        self - o
-    }
-    fn mul(&self, o: &Self) -> Self {
-        self * o
-    }
-    fn scale(&self, c: f64) -> Self {
-        self * c
-    }
-    fn constant_like(&self, c: f64) -> Self {
-        c
-    }
 }
 
 /// The non-polynomial functions of the equations: `sin theta, cos theta, sin alpha,
@@ -256,24 +210,6 @@ impl crate::sim::Dynamics for ExactDesignModel {
     }
 }
 
-impl Ring for crate::series::Series {
-    fn add(&self, o: &Self) -> Self {
-        crate::series::Series::add(self, o)
-    }
-    fn sub(&self, o: &Self) -> Self {
-        crate::series::Series::sub(self, o)
-    }
-    fn mul(&self, o: &Self) -> Self {
-        crate::series::Series::mul(self, o)
-    }
-    fn scale(&self, c: f64) -> Self {
-        crate::series::Series::scale(self, c)
-    }
-    fn constant_like(&self, c: f64) -> Self {
-        crate::series::Series::constant(self.basis(), crate::interval::Iv::point(c))
-    }
-}
-
 /// 004 Appendix B's equations without its approximations (exact trigonometry and `1/U`),
 /// inputs held; physical states `[U, alpha, q, theta]`.
 #[derive(Clone, Copy, Debug)]
@@ -435,6 +371,7 @@ pub fn design_model_at(u: f64) -> PolyModel {
                 source: s.to_string(),
             })
             .collect(),
+        kind: crate::model::ModelKind::Polynomial,
     }
 }
 

@@ -190,6 +190,7 @@ pub fn f18_model(law: ControlLaw) -> PolyModel {
                 source: "003 Sec VI".into(),
             })
             .collect(),
+        kind: crate::model::ModelKind::Polynomial,
     }
 }
 

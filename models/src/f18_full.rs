@@ -37,8 +37,10 @@
 //! law is built as printed and scenario 5 uses the baseline only.
 
 use crate::f18::ControlLaw;
+use crate::nonpoly::FieldError;
+use crate::ring::{Elementary, Ring};
 use crate::sim::Dynamics;
-use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector};
 use std::f64::consts::PI;
 
 const DEG: f64 = PI / 180.0;
@@ -80,72 +82,245 @@ pub struct Aircraft {
 /// Surfaces in rad: `[aileron, rudder, stabilator]` (003's `u_3` order).
 pub type Surfaces = [f64; 3];
 
+/// The aircraft state in any arithmetic ([`Ring`]): the equations below are written once
+/// and evaluated in numbers (simulation) and in interval Taylor series (the rigorous
+/// expansion of `f18-baseline-exact`).
+#[derive(Clone)]
+struct Air<R> {
+    v: R,
+    beta: R,
+    alpha: R,
+    p: R,
+    q: R,
+    r: R,
+    phi: R,
+    theta: R,
+}
+
+impl Air<f64> {
+    fn of(s: &Aircraft) -> Air<f64> {
+        Air {
+            v: s.v,
+            beta: s.beta,
+            alpha: s.alpha,
+            p: s.p,
+            q: s.q,
+            r: s.r,
+            phi: s.phi,
+            theta: s.theta,
+        }
+    }
+}
+
+/// The functions of the state the equations use: sines and cosines of alpha, beta, phi and
+/// theta, and the quotients `1/V`, `1/cos beta`, `1/cos theta`.
+struct Trig<R> {
+    sa: R,
+    ca: R,
+    sb: R,
+    cb: R,
+    sp: R,
+    cp: R,
+    st: R,
+    ct: R,
+    inv_v: R,
+    inv_cb: R,
+    inv_ct: R,
+}
+
+impl<R: Elementary> Trig<R> {
+    fn of(s: &Air<R>) -> Result<Trig<R>, FieldError> {
+        let (cb, ct) = (s.beta.cos(), s.theta.cos());
+        Ok(Trig {
+            sa: s.alpha.sin(),
+            ca: s.alpha.cos(),
+            sb: s.beta.sin(),
+            inv_cb: cb.recip("1/cos(beta)")?,
+            cb,
+            sp: s.phi.sin(),
+            cp: s.phi.cos(),
+            st: s.theta.sin(),
+            inv_ct: ct.recip("1/cos(theta)")?,
+            ct,
+            inv_v: s.v.recip("1/V")?,
+        })
+    }
+}
+
+/// `C_Y = cy_beta(alpha) beta + cy_da(alpha) da + cy_dr(alpha) dr` (003 Appendix A), as its
+/// three parts: the surface terms are what makes the measurements depend on the surfaces.
+fn side_force_parts<R: Ring>(s: &Air<R>) -> [R; 3] {
+    let a = &s.alpha;
+    [
+        a.horner(&[-0.1926, 0.2654, -0.7344]).mul(&s.beta),
+        a.horner(&[-0.8500, 1.5317, -0.2403, -0.1656]),
+        a.horner(&[0.9351, -1.6921, 0.4082, 0.2054]),
+    ]
+}
+
 /// Aerodynamic coefficients `(C_m, C_l, C_n, C_Y, C_L, C_D)` of 003 Appendix A.
-fn coefficients(s: &Aircraft, u: &Surfaces) -> [f64; 6] {
-    let a = s.alpha;
-    let (a2, a3, a4) = (a * a, a * a * a, a * a * a * a);
-    let [da, dr, ds] = *u;
-    let (c2v, b2v) = (CBAR / (2.0 * s.v), B / (2.0 * s.v));
-    let cm = (-1.2897 * a2 + 0.5110 * a - 0.0866)
-        + (0.9338 * a2 - 0.3245 * a - 0.9051) * ds
-        + c2v * (64.7190 * a3 - 68.5641 * a2 + 10.9921 * a - 4.1186) * s.q;
-    let cl = (-1.6196 * a4 + 2.3843 * a3 - 0.3620 * a2 - 0.4153 * a - 0.0556) * s.beta
-        + (0.1989 * a3 - 0.2646 * a2 - 0.0516 * a + 0.1424) * da
-        + (-0.0274 * a3 + 0.0083 * a2 + 0.0014 * a + 0.0129) * dr
-        + b2v * (0.2377 * a - 0.3540) * s.p
-        + b2v * (-1.0871 * a2 + 0.7804 * a + 0.1983) * s.r;
-    let cn = (-0.3816 * a2 + 0.0329 * a + 0.0885) * s.beta
-        + (0.3899 * a4 - 0.8980 * a3 + 0.5564 * a2 - 0.0176 * a - 0.0780) * dr
-        + (0.2694 * a3 - 0.3413 * a2 + 0.0584 * a + 0.0104) * da
-        + b2v * (-0.0881 * a + 0.0792) * s.p
-        + b2v * (-0.1307 * a - 0.4326) * s.r;
-    let cy = (-0.1926 * a2 + 0.2654 * a - 0.7344) * s.beta
-        + (-0.8500 * a3 + 1.5317 * a2 - 0.2403 * a - 0.1656) * da
-        + (0.9351 * a3 - 1.6921 * a2 + 0.4082 * a + 0.2054) * dr;
-    let c_lift = (1.1645 * a3 - 5.4246 * a2 + 5.6770 * a - 0.0204) * (2.0 * s.beta / 3.0).cos()
-        + (2.1852 * a3 - 2.6975 * a2 + 0.4055 * a + 0.5725) * ds;
-    let cd = (1.4610 * a4 - 5.7341 * a3 + 6.3971 * a2 - 0.1995 * a - 1.4994) * s.beta.cos()
-        + 1.5036
-        + (-3.8578 * a3 + 4.2360 * a2 - 0.2739 * a + 0.0366) * ds;
+fn coefficients<R: Elementary>(s: &Air<R>, u: &[R; 3], t: &Trig<R>) -> [R; 6] {
+    let a = &s.alpha;
+    let [da, dr, ds] = u;
+    let c2v = t.inv_v.scale(CBAR / 2.0);
+    let b2v = t.inv_v.scale(B / 2.0);
+    let cm = a
+        .horner(&[-1.2897, 0.5110, -0.0866])
+        .add(&a.horner(&[0.9338, -0.3245, -0.9051]).mul(ds))
+        .add(
+            &c2v.mul(&a.horner(&[64.7190, -68.5641, 10.9921, -4.1186]))
+                .mul(&s.q),
+        );
+    let cl = a
+        .horner(&[-1.6196, 2.3843, -0.3620, -0.4153, -0.0556])
+        .mul(&s.beta)
+        .add(&a.horner(&[0.1989, -0.2646, -0.0516, 0.1424]).mul(da))
+        .add(&a.horner(&[-0.0274, 0.0083, 0.0014, 0.0129]).mul(dr))
+        .add(&b2v.mul(&a.horner(&[0.2377, -0.3540])).mul(&s.p))
+        .add(&b2v.mul(&a.horner(&[-1.0871, 0.7804, 0.1983])).mul(&s.r));
+    let cn = a
+        .horner(&[-0.3816, 0.0329, 0.0885])
+        .mul(&s.beta)
+        .add(
+            &a.horner(&[0.3899, -0.8980, 0.5564, -0.0176, -0.0780])
+                .mul(dr),
+        )
+        .add(&a.horner(&[0.2694, -0.3413, 0.0584, 0.0104]).mul(da))
+        .add(&b2v.mul(&a.horner(&[-0.0881, 0.0792])).mul(&s.p))
+        .add(&b2v.mul(&a.horner(&[-0.1307, -0.4326])).mul(&s.r));
+    let [cy_beta, cy_da, cy_dr] = side_force_parts(s);
+    let cy = cy_beta.add(&cy_da.mul(da)).add(&cy_dr.mul(dr));
+    let c_lift = a
+        .horner(&[1.1645, -5.4246, 5.6770, -0.0204])
+        .mul(&s.beta.scale(2.0 / 3.0).cos())
+        .add(&a.horner(&[2.1852, -2.6975, 0.4055, 0.5725]).mul(ds));
+    let cd = a
+        .horner(&[1.4610, -5.7341, 6.3971, -0.1995, -1.4994])
+        .mul(&t.cb)
+        .add(&a.constant_like(1.5036))
+        .add(&a.horner(&[-3.8578, 4.2360, -0.2739, 0.0366]).mul(ds));
     [cm, cl, cn, cy, c_lift, cd]
+}
+
+/// The inverse of the inertia tensor of Table 1 (003 Eq 14), row-major.
+fn inverse_inertia() -> [[f64; 3]; 3] {
+    let inertia = Matrix3::new(IXX, 0.0, -IXZ, 0.0, IYY, 0.0, -IXZ, 0.0, IZZ);
+    let inv = inertia
+        .try_inverse()
+        .unwrap_or_else(|| unreachable!("the inertia tensor of Table 1 is invertible"));
+    std::array::from_fn(|i| std::array::from_fn(|j| inv[(i, j)]))
+}
+
+/// `[V', beta', alpha', p', q', r', phi', theta']` of 003 Eqs 12-14 at air density `rho`
+/// (slug/ft^3), thrust at trim.
+fn rates<R: Elementary>(s: &Air<R>, u: &[R; 3], rho: f64, t: &Trig<R>) -> [R; 8] {
+    let [cm, cl, cn, cy, c_lift, cd] = coefficients(s, u, t);
+    let qbar_s = s.v.mul(&s.v).scale(0.5 * rho * S);
+    let (drag, lift, side) = (qbar_s.mul(&cd), qbar_s.mul(&c_lift), qbar_s.mul(&cy));
+    let (m, tm) = (MASS, THRUST / MASS);
+    let Trig {
+        sa,
+        ca,
+        sb,
+        cb,
+        sp,
+        cp,
+        st,
+        ct,
+        inv_v,
+        inv_cb,
+        inv_ct,
+    } = t;
+    let inv_vcb = inv_v.mul(inv_cb);
+    let v_dot = drag
+        .mul(cb)
+        .sub(&side.mul(sb))
+        .scale(-1.0 / m)
+        .add(
+            &cp.mul(ct)
+                .mul(sa)
+                .mul(cb)
+                .add(&sp.mul(ct).mul(sb))
+                .sub(&st.mul(ca).mul(cb))
+                .scale(G),
+        )
+        .add(&ca.mul(cb).scale(tm));
+    let alpha_dot = lift
+        .mul(&inv_vcb)
+        .scale(-1.0 / m)
+        .add(&s.q)
+        .sub(&sb.mul(inv_cb).mul(&s.p.mul(ca).add(&s.r.mul(sa))))
+        .add(&inv_vcb.mul(&cp.mul(ct).mul(ca).add(&sa.mul(st))).scale(G))
+        .sub(&sa.mul(&inv_vcb).scale(tm));
+    let beta_dot = side
+        .mul(cb)
+        .add(&drag.mul(sb))
+        .mul(inv_v)
+        .scale(1.0 / m)
+        .add(&s.p.mul(sa))
+        .sub(&s.r.mul(ca))
+        .add(&inv_v.mul(cb).mul(sp).mul(ct).scale(G))
+        .add(
+            &sb.mul(inv_v).mul(
+                &ca.mul(st)
+                    .scale(G)
+                    .sub(&sa.mul(cp).mul(ct).scale(G))
+                    .add(&ca.scale(tm)),
+            ),
+        );
+    let qs = qbar_s;
+    let moments = [
+        qs.mul(&cl).scale(B),
+        qs.mul(&cm).scale(CBAR),
+        qs.mul(&cn).scale(B),
+    ];
+    // w x (I w), with I w = [IXX p - IXZ r, IYY q, -IXZ p + IZZ r] (Table 1's IXZ sign).
+    let (p, q, r) = (&s.p, &s.q, &s.r);
+    let iw = [
+        p.scale(IXX).sub(&r.scale(IXZ)),
+        q.scale(IYY),
+        r.scale(IZZ).sub(&p.scale(IXZ)),
+    ];
+    let cross = [
+        q.mul(&iw[2]).sub(&r.mul(&iw[1])),
+        r.mul(&iw[0]).sub(&p.mul(&iw[2])),
+        p.mul(&iw[1]).sub(&q.mul(&iw[0])),
+    ];
+    let net: Vec<R> = (0..3).map(|i| moments[i].sub(&cross[i])).collect();
+    let inv = inverse_inertia();
+    let w_dot: Vec<R> = (0..3)
+        .map(|i| {
+            net[0]
+                .scale(inv[i][0])
+                .add(&net[1].scale(inv[i][1]))
+                .add(&net[2].scale(inv[i][2]))
+        })
+        .collect();
+    let phi_dot = p.add(&st.mul(inv_ct).mul(&q.mul(sp).add(&r.mul(cp))));
+    let theta_dot = q.mul(cp).sub(&r.mul(sp));
+    [
+        v_dot,
+        beta_dot,
+        alpha_dot,
+        w_dot[0].clone(),
+        w_dot[1].clone(),
+        w_dot[2].clone(),
+        phi_dot,
+        theta_dot,
+    ]
 }
 
 /// `[V', beta', alpha', p', q', r', phi', theta']` of 003 Eqs 12-14 at air density `rho`
 /// (slug/ft^3), thrust at trim.
 pub fn aircraft_rates(s: &Aircraft, u: &Surfaces, rho: f64) -> [f64; 8] {
-    let [cm, cl, cn, cy, c_lift, cd] = coefficients(s, u);
-    let qbar = 0.5 * rho * s.v * s.v;
-    let (drag, lift, side) = (qbar * S * cd, qbar * S * c_lift, qbar * S * cy);
-    let (sa, ca) = s.alpha.sin_cos();
-    let (sb, cb) = s.beta.sin_cos();
-    let (sp, cp) = s.phi.sin_cos();
-    let (st, ct) = s.theta.sin_cos();
-    let (m, v, t) = (MASS, s.v, THRUST);
-    let v_dot = -(drag * cb - side * sb) / m
-        + G * (cp * ct * sa * cb + sp * ct * sb - st * ca * cb)
-        + t / m * ca * cb;
-    let alpha_dot = -lift / (m * v * cb) + s.q - sb / cb * (s.p * ca + s.r * sa)
-        + G / (v * cb) * (cp * ct * ca + sa * st)
-        - t * sa / (m * v * cb);
-    let beta_dot = (side * cb + drag * sb) / (m * v) + s.p * sa - s.r * ca
-        + G / v * cb * sp * ct
-        + sb / v * (G * ca * st - G * sa * cp * ct + t / m * ca);
-    let inertia = Matrix3::new(IXX, 0.0, -IXZ, 0.0, IYY, 0.0, -IXZ, 0.0, IZZ);
-    let w = Vector3::new(s.p, s.q, s.r);
-    let moments = Vector3::new(qbar * S * B * cl, qbar * S * CBAR * cm, qbar * S * B * cn);
-    let inv = inertia
-        .try_inverse()
-        .expect("the inertia tensor is invertible");
-    let w_dot = inv * (moments - w.cross(&(inertia * w)));
-    let phi_dot = s.p + st / ct * (s.q * sp + s.r * cp);
-    let theta_dot = s.q * cp - s.r * sp;
-    [
-        v_dot, beta_dot, alpha_dot, w_dot[0], w_dot[1], w_dot[2], phi_dot, theta_dot,
-    ]
+    let s = Air::of(s);
+    let t = Trig::of(&s).unwrap_or_else(|_| unreachable!("f64 quotients do not fail"));
+    rates(&s, u, rho, &t)
 }
 
 /// The controller `[A_c B_c; C_c D_c]` of 003 Eq 17 (baseline) or Eq 18 (revised): one
 /// state, seven measurements, three surfaces.
+#[derive(Clone, Debug)]
 struct Law {
     ac: f64,
     bc: [f64; 7],
@@ -191,6 +366,7 @@ pub struct Trim {
 
 /// The closed loop of the full F/A-18 (see the module docs), as [`Dynamics`] in deviation
 /// coordinates `[beta, alpha, p, q, r, phi, x_c, V, theta]`.
+#[derive(Clone, Debug)]
 pub struct F18FullModel {
     law: Law,
     trim: Trim,
@@ -229,7 +405,7 @@ impl F18FullModel {
             };
             model.beta_dot_lin[k] = (eval(1.0) - eval(-1.0)) / (2.0 * h);
         }
-        model.y_trim = model.measurements(&trim.aircraft, &trim.surfaces);
+        model.y_trim = model.measurements(&Air::of(&trim.aircraft)).0;
         model
     }
 
@@ -238,39 +414,130 @@ impl F18FullModel {
         self.trim
     }
 
-    /// `y` (physical, before subtracting the trim values) at state `s` and surfaces `u`.
-    fn measurements(&self, s: &Aircraft, u: &Surfaces) -> [f64; 7] {
-        let cy = coefficients(s, u)[3];
-        let qbar = 0.5 * self.trim.rho * s.v * s.v;
-        let t = &self.trim;
-        let dx = [
-            s.beta - t.aircraft.beta,
-            s.alpha - t.aircraft.alpha,
-            s.p - t.aircraft.p,
-            s.q - t.aircraft.q,
-            s.r - t.aircraft.r,
-            s.phi - t.aircraft.phi,
-            u[0] - t.surfaces[0],
-            u[1] - t.surfaces[1],
-            u[2] - t.surfaces[2],
-        ];
-        let bdl: f64 = self.beta_dot_lin.iter().zip(dx).map(|(a, b)| a * b).sum();
-        [
-            qbar * S * cy / (MASS * G),
-            s.p,
-            s.r,
-            s.alpha,
-            s.beta,
-            s.q,
-            bdl,
-        ]
-    }
-
-    /// The aircraft, the controller state and the surfaces at deviation `x`.
-    fn close_loop(&self, x: &[f64]) -> (Aircraft, f64, Surfaces, [f64; 7]) {
+    /// `y` (physical) at state `s` and surfaces `u = u_t + du`, as `y0 + J du`: the
+    /// measurements are affine in the surfaces (through C_Y and `beta_dot_lin`). Returns
+    /// `y0` (surfaces at trim) and the three columns of `J`, each as its nonzero rows
+    /// (`a_y` and `beta_dot_lin`).
+    fn measurements<R: Elementary>(&self, s: &Air<R>) -> ([R; 7], [[R; 2]; 3]) {
         let t = &self.trim;
         let a = &t.aircraft;
-        let s = Aircraft {
+        let [cy_beta, cy_da, cy_dr] = side_force_parts(s);
+        let at_trim = |x: &R, trim: f64| x.sub(&x.constant_like(trim));
+        let u_t = t.surfaces;
+        let k = s.v.mul(&s.v).scale(0.5 * t.rho * S / (MASS * G));
+        let cy0 = cy_beta.add(&cy_da.scale(u_t[0])).add(&cy_dr.scale(u_t[1]));
+        let dx = [
+            at_trim(&s.beta, a.beta),
+            at_trim(&s.alpha, a.alpha),
+            at_trim(&s.p, a.p),
+            at_trim(&s.q, a.q),
+            at_trim(&s.r, a.r),
+            at_trim(&s.phi, a.phi),
+        ];
+        let mut bdl = s.v.constant_like(0.0);
+        for (c, d) in self.beta_dot_lin.iter().zip(&dx) {
+            bdl = bdl.add(&d.scale(*c));
+        }
+        let y0 = [
+            k.mul(&cy0),
+            s.p.clone(),
+            s.r.clone(),
+            s.alpha.clone(),
+            s.beta.clone(),
+            s.q.clone(),
+            bdl,
+        ];
+        let zero = s.v.constant_like(0.0);
+        let j = [
+            [k.mul(&cy_da), zero.constant_like(self.beta_dot_lin[6])],
+            [k.mul(&cy_dr), zero.constant_like(self.beta_dot_lin[7])],
+            [zero.clone(), zero.constant_like(self.beta_dot_lin[8])],
+        ];
+        (y0, j)
+    }
+
+    /// The closed loop's rates in the state order `[beta, alpha, p, q, r, phi, x_c, V,
+    /// theta]` at the physical state `s` and controller state `xc`: the surfaces solve 003's
+    /// algebraic loop (Eq 23) `(I + D_c J) du = -(C_c x_c + D_c (y0 - y_t))` by Cramer's rule.
+    fn closed_loop_rates<R: Elementary>(&self, s: &Air<R>, xc: &R) -> Result<Vec<R>, FieldError> {
+        let (y0, j) = self.measurements(s);
+        let dev: Vec<R> = y0
+            .iter()
+            .zip(&self.y_trim)
+            .map(|(y, t)| y.sub(&y.constant_like(*t)))
+            .collect();
+        let law = &self.law;
+        // Column c of J has a_y (row 0) and beta_dot_lin (row 6) only.
+        let m: Vec<Vec<R>> = (0..3)
+            .map(|i| {
+                (0..3)
+                    .map(|c| {
+                        let e = j[c][0]
+                            .scale(law.dc[i][0])
+                            .add(&j[c][1].scale(law.dc[i][6]));
+                        if i == c {
+                            e.add(&e.constant_like(1.0))
+                        } else {
+                            e
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let rhs: Vec<R> = (0..3)
+            .map(|i| {
+                let mut acc = xc.scale(-law.cc[i]);
+                for (k, d) in dev.iter().enumerate() {
+                    if law.dc[i][k] != 0.0 {
+                        acc = acc.sub(&d.scale(law.dc[i][k]));
+                    }
+                }
+                acc
+            })
+            .collect();
+        let det3 = |c0: &[R], c1: &[R], c2: &[R]| {
+            let minor = |a: &R, b: &R, c: &R, d: &R| a.mul(d).sub(&b.mul(c));
+            c0[0]
+                .mul(&minor(&c1[1], &c2[1], &c1[2], &c2[2]))
+                .sub(&c1[0].mul(&minor(&c0[1], &c2[1], &c0[2], &c2[2])))
+                .add(&c2[0].mul(&minor(&c0[1], &c1[1], &c0[2], &c1[2])))
+        };
+        let col = |c: usize| -> Vec<R> { (0..3).map(|i| m[i][c].clone()).collect() };
+        let cols = [col(0), col(1), col(2)];
+        let inv_det = det3(&cols[0], &cols[1], &cols[2]).recip("1/det(I + D_c J) (003 Eq 23)")?;
+        let du: Vec<R> = (0..3)
+            .map(|k| {
+                let mut c = cols.clone();
+                c[k] = rhs.clone();
+                det3(&c[0], &c[1], &c[2]).mul(&inv_det)
+            })
+            .collect();
+        let u_t = self.trim.surfaces;
+        let u: [R; 3] = std::array::from_fn(|k| du[k].add(&du[k].constant_like(u_t[k])));
+        // y (deviation) at the solved surfaces: dev + J du.
+        let mut y = dev;
+        for (c, d) in du.iter().enumerate() {
+            y[0] = y[0].add(&j[c][0].mul(d));
+            y[6] = y[6].add(&j[c][1].mul(d));
+        }
+        let t = Trig::of(s)?;
+        let f = rates(s, &u, self.trim.rho, &t);
+        let mut xc_dot = xc.scale(law.ac);
+        for (b, yk) in law.bc.iter().zip(&y) {
+            if *b != 0.0 {
+                xc_dot = xc_dot.add(&yk.scale(*b));
+            }
+        }
+        let [v_dot, beta_dot, alpha_dot, p_dot, q_dot, r_dot, phi_dot, theta_dot] = f;
+        Ok(vec![
+            beta_dot, alpha_dot, p_dot, q_dot, r_dot, phi_dot, xc_dot, v_dot, theta_dot,
+        ])
+    }
+
+    /// The aircraft at deviation `x` from trim.
+    fn aircraft_at(&self, x: &[f64]) -> Air<f64> {
+        let a = &self.trim.aircraft;
+        Air {
             beta: a.beta + x[0],
             alpha: a.alpha + x[1],
             p: a.p + x[2],
@@ -279,37 +546,7 @@ impl F18FullModel {
             phi: a.phi + x[5],
             v: a.v + x[7],
             theta: a.theta + x[8],
-        };
-        let xc = x[6];
-        // y is affine in the surfaces: y = y0 + J du.
-        let dev = |u: &Surfaces| {
-            let y = self.measurements(&s, u);
-            std::array::from_fn::<f64, 7, _>(|i| y[i] - self.y_trim[i])
-        };
-        let y0 = dev(&t.surfaces);
-        let mut lhs = SMatrix::<f64, 3, 3>::identity();
-        let mut rhs = SVector::<f64, 3>::zeros();
-        for i in 0..3 {
-            rhs[i] =
-                -(self.law.cc[i] * xc) - (0..7).map(|k| self.law.dc[i][k] * y0[k]).sum::<f64>();
         }
-        for j in 0..3 {
-            let mut u = t.surfaces;
-            u[j] += 1.0;
-            let yj = dev(&u);
-            for i in 0..3 {
-                lhs[(i, j)] += (0..7)
-                    .map(|k| self.law.dc[i][k] * (yj[k] - y0[k]))
-                    .sum::<f64>();
-            }
-        }
-        let du = lhs.lu().solve(&rhs).unwrap_or_else(SVector::zeros);
-        let u = [
-            t.surfaces[0] + du[0],
-            t.surfaces[1] + du[1],
-            t.surfaces[2] + du[2],
-        ];
-        (s, xc, u, dev(&u))
     }
 }
 
@@ -319,11 +556,121 @@ impl Dynamics for F18FullModel {
     }
 
     fn rhs(&self, x: &[f64], dx: &mut [f64]) {
-        let (s, xc, u, y) = self.close_loop(x);
-        let f = aircraft_rates(&s, &u, self.trim.rho);
-        let xc_dot = self.law.ac * xc + (0..7).map(|k| self.law.bc[k] * y[k]).sum::<f64>();
-        // [V', beta', alpha', p', q', r', phi', theta'] into the state order.
-        dx.copy_from_slice(&[f[1], f[2], f[3], f[4], f[5], f[6], xc_dot, f[0], f[7]]);
+        let s = self.aircraft_at(x);
+        match self.closed_loop_rates(&s, &x[6]) {
+            Ok(f) => dx.copy_from_slice(&f),
+            Err(_) => dx.fill(f64::NAN),
+        }
+    }
+}
+
+/// The closed loop of [`F18FullModel`] as an exact field in physical states `[beta, alpha,
+/// p, q, r, phi, x_c, V, theta]` (rad, rad/s, the controller state, ft/s).
+#[derive(Clone, Debug)]
+pub struct F18ExactField(pub F18FullModel);
+
+impl F18ExactField {
+    fn air<R: Clone>(x: &[R]) -> Air<R> {
+        Air {
+            beta: x[0].clone(),
+            alpha: x[1].clone(),
+            p: x[2].clone(),
+            q: x[3].clone(),
+            r: x[4].clone(),
+            phi: x[5].clone(),
+            v: x[7].clone(),
+            theta: x[8].clone(),
+        }
+    }
+}
+
+impl crate::nonpoly::ExactField for F18ExactField {
+    fn dim(&self) -> usize {
+        9
+    }
+    fn eval(&self, x: &[f64], dx: &mut [f64]) {
+        match self.0.closed_loop_rates(&Self::air(x), &x[6]) {
+            Ok(f) => dx.copy_from_slice(&f),
+            Err(_) => dx.fill(f64::NAN),
+        }
+    }
+    fn eval_series(
+        &self,
+        x: &[crate::series::Series],
+    ) -> Result<Vec<crate::series::Series>, FieldError> {
+        self.0.closed_loop_rates(&Self::air(x), &x[6])
+    }
+}
+
+/// `f18-baseline-exact`: the 9-state closed loop of [`F18FullModel`] with the baseline law,
+/// as its exact equations (trigonometry, `1/V`, `1/cos`, and the algebraic loop of 003
+/// Eq 23 solved exactly). Box: 003 Table 4's ranges for the seven states of the polynomial
+/// models, V 250-450 ft/s and theta within 25 deg of trim; shape: Eq 25's radii, with 50
+/// ft/s for V and 25 deg for theta. Expanded to degree 1 with a quadratic remainder: in nine
+/// states a cubic expansion makes the robust program sextic (5,005 coefficient rows), out of
+/// reach of the solvers here.
+pub fn f18_exact_model(law: ControlLaw) -> crate::nonpoly::NonPolyModel {
+    use crate::model::{Interval, Shape, StateInfo};
+    let full = F18FullModel::new(law);
+    let a = full.trim().aircraft;
+    let names = ["beta", "alpha", "p", "q", "r", "phi", "xc", "V", "theta"];
+    let units = [
+        "rad", "rad", "rad/s", "rad/s", "rad/s", "rad", "rad", "ft/s", "rad",
+    ];
+    let trim = [a.beta, a.alpha, a.p, a.q, a.r, a.phi, 0.0, a.v, a.theta];
+    let mut range: Vec<(f64, f64)> = [
+        (-10.0, 10.0),
+        (-4.83, 45.17),
+        (-36.083, 33.91),
+        (-28.85, 31.85),
+        (-12.37, 17.63),
+        (10.0, 60.0),
+        (-20.0, 20.0),
+    ]
+    .iter()
+    .map(|(lo, hi)| (lo * DEG, hi * DEG))
+    .collect();
+    range.push((250.0, 450.0));
+    range.push((a.theta - 25.0 * DEG, a.theta + 25.0 * DEG));
+    let radii = [
+        10.0 * DEG,
+        25.0 * DEG,
+        35.0 * DEG,
+        30.0 * DEG,
+        15.0 * DEG,
+        25.0 * DEG,
+        20.0 * DEG,
+        50.0,
+        25.0 * DEG,
+    ];
+    let (name, what) = match law {
+        ControlLaw::Baseline => ("f18-baseline-exact", "baseline"),
+        ControlLaw::Revised => ("f18-revised-exact", "revised (as printed)"),
+    };
+    crate::nonpoly::NonPolyModel {
+        name: name.into(),
+        description: format!(
+            "F/A-18 9-state six-degree-of-freedom closed loop ({what} law), its exact equations: V and theta free, thrust at trim"
+        ),
+        source: "003 Eqs 12-19 and Appendix A, exact (models/src/f18_full.rs)".into(),
+        states: names
+            .iter()
+            .zip(units)
+            .zip(trim)
+            .map(|((n, u), t)| StateInfo::new(n, u, t))
+            .collect(),
+        held_inputs: Vec::new(),
+        field: std::sync::Arc::new(F18ExactField(full)),
+        validity: range
+            .into_iter()
+            .map(|(lo, hi)| Interval { lo, hi })
+            .collect(),
+        shapes: vec![Shape::from_radii("N", &radii)],
+        published: Vec::new(),
+        expansion: crate::nonpoly::ExpansionOptions {
+            order: 1,
+            ..crate::nonpoly::ExpansionOptions::for_states(9)
+        },
     }
 }
 

@@ -236,6 +236,7 @@ pub fn short_period_trim(damping: Damping, v: f64, fpa_deg: f64) -> PolyModel {
         } else {
             Vec::new()
         },
+        kind: crate::model::ModelKind::Polynomial,
     }
 }
 
@@ -325,6 +326,7 @@ pub fn longitudinal_trim(damping: Damping, v: f64, fpa_deg: f64) -> PolyModel {
         } else {
             Vec::new()
         },
+        kind: crate::model::ModelKind::Polynomial,
     }
 }
 

@@ -22,6 +22,7 @@ pub mod parametric;
 pub mod parse;
 pub mod poly;
 pub mod rcam;
+mod ring;
 pub mod series;
 pub mod sim;
 pub mod toy;

@@ -8,6 +8,7 @@
 
 use crate::linear;
 use crate::poly::{jacobian_at, Poly};
+pub use roaguard_shared::ModelKind;
 use serde::{Deserialize, Serialize};
 
 /// One state of a model.
@@ -145,6 +146,11 @@ pub struct PolyModel {
     pub published: Vec<Published>,
     /// Side constraints every certified region must satisfy (usually none).
     pub side: Vec<SideConstraint>,
+    /// What `f` is: the model itself ([`ModelKind::Polynomial`]), or the Taylor polynomial
+    /// of a non-polynomial model's exact equations, whose certificates hold for those
+    /// equations inside the validity box ([`ModelKind::ExactEquations`]). Part of the
+    /// fingerprint.
+    pub kind: ModelKind,
 }
 
 impl PolyModel {
@@ -219,7 +225,7 @@ impl PolyModel {
         h.finish()
     }
 
-    /// The model fingerprint (`roaguard_shared::binding`): SHA-256 of the name, the states'
+    /// The model fingerprint (`roaguard_shared::binding`): SHA-256 of the name, the kind, the states'
     /// names, units and trims, the validity box and [`PolyModel::field_digest`], truncated
     /// to 64 bits. A certificate loads for this fingerprint only when every one of those
     /// fields in the file is this model's.
@@ -240,6 +246,7 @@ impl PolyModel {
             .collect();
         roaguard_shared::binding::model_fingerprint(
             &self.name,
+            self.kind,
             self.field_digest(),
             states,
             validity.into_iter(),

@@ -731,6 +731,7 @@ fn parse_toml(text: &str, file: &str) -> Result<Parsed, ModelFileError> {
                 source: p.source.clone(),
             })
             .collect(),
+        kind: crate::model::ModelKind::Polynomial,
     };
     if exact {
         let validity = model.validity.clone().ok_or_else(|| {

@@ -529,6 +529,7 @@ impl NonPolyModel {
             validity: Some(validity),
             published: self.published.clone(),
             side: Vec::new(),
+            kind: crate::model::ModelKind::ExactEquations,
         };
         Ok(Expansion {
             equilibrium: eq,

@@ -213,6 +213,7 @@ pub fn toy_cubic() -> ParametricModel {
         shapes: vec![Shape::from_radii("I", &[1.0])],
         validity: None,
         published: vec![],
+        kind: crate::model::ModelKind::Polynomial,
     };
     ParametricModel {
         nominal,

@@ -509,6 +509,7 @@ fn build(
         ],
         validity: Some(validity),
         published,
+        kind: crate::model::ModelKind::Polynomial,
     };
     let parametric = uncertain_xcg.then(|| {
         // Physical trim as a quadratic in u (for reports and simulation).

@@ -26,6 +26,7 @@ pub fn van_der_pol() -> PolyModel {
         shapes: vec![Shape::from_radii("I", &[1.0, 1.0])],
         validity: None,
         published: vec![],
+        kind: crate::model::ModelKind::Polynomial,
     }
 }
 
@@ -50,6 +51,7 @@ pub fn rational() -> PolyModel {
         shapes: vec![Shape::from_radii("I", &[1.0])],
         validity: None,
         published: vec![],
+        kind: crate::model::ModelKind::Polynomial,
     }
 }
 
@@ -102,6 +104,7 @@ pub fn van_der_pol_chain(k: usize) -> Option<PolyModel> {
         shapes: vec![Shape::from_radii("I", &vec![1.0; 2 * k])],
         validity: None,
         published: vec![],
+        kind: crate::model::ModelKind::Polynomial,
     })
 }
 

@@ -22,7 +22,7 @@
 //! let bytes = include_bytes!("../../tests/fixtures/gtm-sp-cubic-N1-deg4.cert");
 //! // The model's fingerprint (`roaguard models`) and the file's certificate digest
 //! // (`roaguard verify`): the monitor loads only this file, for this model.
-//! let monitor = Monitor::load_pinned(bytes, 0x6000_a366_77ab_36a8, 0x1e3a_d4b9_d272_35be)
+//! let monitor = Monitor::load_pinned(bytes, 0x07e7_d035_8b7b_500a, 0x8194_5cf6_e8d1_53ed)
 //!     .expect("the verified short-period certificate");
 //! // States are physical (alpha in rad, q in rad/s), in the model's order.
 //! let trim = [0.049266215290909, 0.0];
@@ -52,7 +52,7 @@ mod rounding;
 mod schedule;
 
 pub use guard::{Guard, GuardState};
-pub use roaguard_shared::CertError;
+pub use roaguard_shared::{CertError, ModelKind};
 pub use schedule::{ScheduleError, ScheduledSet, SetLoadError};
 
 use eval::Scalar;
@@ -190,6 +190,8 @@ pub struct Monitor {
     bound64: f64,
     bound32: f64,
     fingerprint: u64,
+    /// What the claims are about (bound to the model by the fingerprint).
+    model_kind: ModelKind,
     /// `Certificate::v_digest` of the loaded certificate.
     v_digest: u64,
     /// Number of monomials of degree 0 to deg V.
@@ -376,6 +378,13 @@ impl Monitor {
     /// The model fingerprint the certificate was computed for.
     pub fn fingerprint(&self) -> u64 {
         self.fingerprint
+    }
+
+    /// Whether the certificate is about a polynomial model or the model's exact equations
+    /// (then "inside" holds for those equations, inside the validity box). Covered by the
+    /// fingerprint: a file whose kind was changed does not load for the model's fingerprint.
+    pub fn model_kind(&self) -> ModelKind {
+        self.model_kind
     }
 
     /// Bound `E` on |computed V - exact V| of the f64 path, for any state in the validity

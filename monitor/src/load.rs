@@ -67,6 +67,7 @@ impl Monitor {
             bound64: 0.0,
             bound32: 0.0,
             fingerprint: c.model_fingerprint(),
+            model_kind: c.model_kind,
             v_digest: c.v_digest(),
             monomials: total,
             compiled: None,

@@ -90,6 +90,7 @@ class Monitor:
     gamma: float
     beta: float
     fingerprint: int
+    model_kind: str
     pinned: bool
     def error_bound(self, f32: bool = False) -> float: ...
     def check(

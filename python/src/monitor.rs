@@ -123,6 +123,16 @@ impl PyMonitor {
         self.inner.fingerprint()
     }
 
+    /// What the certificate is about: `"polynomial"` (a polynomial model) or
+    /// `"exact-equations"` (the model's own equations, inside the validity box).
+    #[getter]
+    fn model_kind(&self) -> &'static str {
+        match self.inner.model_kind() {
+            roaguard_monitor::ModelKind::Polynomial => "polynomial",
+            roaguard_monitor::ModelKind::ExactEquations => "exact-equations",
+        }
+    }
+
     /// Whether it was loaded pinned to a digest.
     #[getter]
     fn pinned(&self) -> bool {
@@ -204,8 +214,9 @@ impl PyMonitor {
 
     fn __repr__(&self) -> String {
         format!(
-            "Monitor({} states, gamma {}, beta {}, fingerprint {:016x}{})",
+            "Monitor({} states, {}, gamma {}, beta {}, fingerprint {:016x}{})",
             self.inner.dim(),
+            self.model_kind(),
             self.inner.gamma(),
             self.inner.beta(),
             self.inner.fingerprint(),

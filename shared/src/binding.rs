@@ -2,7 +2,7 @@
 //!
 //! The *model fingerprint* is the first 8 bytes (read little-endian) of the SHA-256 of the
 //! byte string below. It covers every field of a certificate that is a copy of the model
-//! (name, state names, units, trim, validity box) and the model's vector field through its
+//! (name, kind, state names, units, trim, validity box) and the model's vector field through its
 //! *field digest*. The certifier computes it from the model (`PolyModel::fingerprint`), the
 //! monitor from the certificate's own fields ([`crate::Certificate::model_fingerprint`]),
 //! so a certificate whose trim, box, names or units differ from the model's does not load
@@ -12,7 +12,8 @@
 //!
 //! | bytes | field |
 //! |---|---|
-//! | 16 | ASCII `roaguard-model-2` |
+//! | 16 | ASCII `roaguard-model-3` |
+//! | 1 | model kind (0 polynomial, 1 exact equations) |
 //! | 8 | field digest, `u64` |
 //! | 4 + len | model name |
 //! | 4 | state count `n`, `u32` |
@@ -23,7 +24,7 @@
 use sha2::{Digest, Sha256};
 
 /// The first 16 bytes of the fingerprint's preimage.
-pub const FINGERPRINT_TAG: &[u8; 16] = b"roaguard-model-2";
+pub const FINGERPRINT_TAG: &[u8; 16] = b"roaguard-model-3";
 
 /// One state as the fingerprint sees it.
 #[derive(Clone, Copy, Debug)]
@@ -59,12 +60,14 @@ impl Preimage {
 /// The model fingerprint of the module docs. `validity` yields nothing when there is no box.
 pub fn model_fingerprint<'a>(
     model_name: &str,
+    kind: crate::ModelKind,
     field_digest: u64,
     states: impl ExactSizeIterator<Item = BoundState<'a>>,
     validity: impl ExactSizeIterator<Item = (f64, f64)>,
 ) -> u64 {
     let mut p = Preimage(Sha256::new());
     p.bytes(FINGERPRINT_TAG);
+    p.bytes(&[kind as u8]);
     p.bytes(&field_digest.to_le_bytes());
     p.str(model_name);
     p.len(states.len());

@@ -23,18 +23,21 @@ pub use monomials::{graded_lex_count, next_graded_lex};
 use heapless::{String, Vec};
 use serde::{Deserialize, Serialize};
 
-/// Largest state dimension a certificate may have.
-pub const MAX_STATES: usize = 8;
+/// Largest state dimension a certificate may have (a power of two: the monitor masks
+/// state indices with it).
+pub const MAX_STATES: usize = 16;
 /// Largest number of terms of V.
 pub const MAX_TERMS: usize = 512;
 /// Largest number of entries of an `n x n` matrix.
 pub const MAX_MATRIX: usize = MAX_STATES * MAX_STATES;
 /// File magic, the first four bytes of every certificate file.
 pub const MAGIC: [u8; 4] = *b"ROAG";
-/// Format version written by this build; readers reject any other. Version 1 (whose
-/// fingerprint did not cover the certificate's own trim and box) is no longer read:
-/// `roaguard upgrade` converts such a file after checking it against its model.
-pub const FORMAT_VERSION: u16 = 2;
+/// Format version written by this build; readers reject any other. Versions 1 (whose
+/// fingerprint did not cover the certificate's own trim and box) and 2 (which did not say
+/// whether it is about a polynomial model or the exact equations, and held 8 states) are
+/// no longer read: `roaguard upgrade` converts such a file after checking it against its
+/// model.
+pub const FORMAT_VERSION: u16 = 3;
 /// Bytes before the payload: magic (4), version (2), payload length (4).
 pub const HEADER_LEN: usize = 10;
 /// Bytes after the payload: CRC-32.
@@ -58,6 +61,30 @@ impl ConstraintMargin {
             && self.max_residual.is_finite()
             && self.min_eig > 0.0
             && self.min_eig > self.basis_size as f64 * self.max_residual
+    }
+}
+
+/// What a certificate's claims are about.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[repr(u8)]
+pub enum ModelKind {
+    /// A polynomial model (a fit, or equations that are polynomial): the claims hold for
+    /// that polynomial field.
+    #[default]
+    Polynomial = 0,
+    /// The model's own non-polynomial equations: the claims hold for them, through a
+    /// rigorous bound on the remainder of their Taylor expansion, and only inside the
+    /// validity box the file records.
+    ExactEquations = 1,
+}
+
+impl ModelKind {
+    /// `polynomial model` or `exact equations`.
+    pub const fn describe(self) -> &'static str {
+        match self {
+            ModelKind::Polynomial => "polynomial model",
+            ModelKind::ExactEquations => "exact equations (inside the validity box)",
+        }
     }
 }
 
@@ -109,6 +136,9 @@ pub struct Certificate {
     pub margin_beta: ConstraintMargin,
     /// Version of the certifier that wrote the file.
     pub certifier_version: String<16>,
+    /// Whether the claims are about a polynomial model or the model's exact equations
+    /// (bound to the model by the fingerprint).
+    pub model_kind: ModelKind,
 }
 
 /// Why a certificate could not be encoded, decoded or accepted. Every failure is distinct.
@@ -129,7 +159,8 @@ pub enum CertError {
     Malformed,
     /// The output buffer is too small.
     BufferTooSmall,
-    /// Dimensions disagree (names, trim, transform, shape, box, V's term count).
+    /// Dimensions disagree (names, trim, transform, shape, box, V's term count), or a
+    /// certificate about exact equations has no box.
     DimensionMismatch,
     /// A number is NaN or infinite.
     NonFinite,
@@ -311,6 +342,7 @@ impl Certificate {
             margin_gamma: NO_MARGIN,
             margin_beta: NO_MARGIN,
             certifier_version: String::new(),
+            model_kind: ModelKind::Polynomial,
         }
     }
 
@@ -339,6 +371,10 @@ impl Certificate {
         if !(self.validity_lo.is_empty() && self.validity_hi.is_empty())
             && (self.validity_lo.len() != n || self.validity_hi.len() != n)
         {
+            return Err(CertError::DimensionMismatch);
+        }
+        // Claims about exact equations hold only inside the box.
+        if self.model_kind == ModelKind::ExactEquations && self.validity_lo.len() != n {
             return Err(CertError::DimensionMismatch);
         }
         let all_finite = self
@@ -388,8 +424,8 @@ impl Certificate {
         h.finish()
     }
 
-    /// The model fingerprint computed from this certificate's own fields (model name, state
-    /// names, units, trim, validity box and field digest; see [`binding`]). It equals the
+    /// The model fingerprint computed from this certificate's own fields (model name, kind,
+    /// state names, units, trim, validity box and field digest; see [`binding`]). It equals the
     /// model's (`roaguard models` prints it) exactly when every one of those fields is the
     /// model's.
     pub fn model_fingerprint(&self) -> u64 {
@@ -408,7 +444,13 @@ impl Certificate {
             .iter()
             .zip(self.validity_hi.iter())
             .map(|(lo, hi)| (*lo, *hi));
-        binding::model_fingerprint(&self.model_name, self.field_digest, states, validity)
+        binding::model_fingerprint(
+            &self.model_name,
+            self.model_kind,
+            self.field_digest,
+            states,
+            validity,
+        )
     }
 
     /// Checks the certificate against the fingerprint of the model the caller flies: the

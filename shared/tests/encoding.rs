@@ -39,6 +39,7 @@ fn sample() -> Certificate {
         margin_gamma: margin,
         margin_beta: margin,
         certifier_version: heapless::String::try_from("test").unwrap(),
+        model_kind: ModelKind::Polynomial,
     }
 }
 
@@ -94,7 +95,7 @@ fn distinct_errors_for_header_problems() {
     let mut bad_magic = bytes.clone();
     bad_magic[0] = b'X';
     assert_eq!(decode(&bad_magic), Err(CertError::BadMagic));
-    for version in [0u16, 1, 3, 0xffff] {
+    for version in [0u16, 1, 2, 4, 0xffff] {
         bytes[4..6].copy_from_slice(&version.to_le_bytes());
         assert_eq!(decode(&bytes), Err(CertError::UnsupportedVersion));
     }
@@ -129,7 +130,10 @@ fn content_validation_catches_what_a_crc_cannot() {
 /// crate).
 #[test]
 fn fingerprint_matches_the_documented_preimage() {
-    assert_eq!(sample().model_fingerprint(), 0x996b_69fb_6c9d_7f5a);
+    assert_eq!(sample().model_fingerprint(), 0x8042_1ab4_caf6_7c1e);
+    let mut exact = sample();
+    exact.model_kind = ModelKind::ExactEquations;
+    assert_eq!(exact.model_fingerprint(), 0xe283_e2f7_863d_74eb);
 }
 
 /// Every field copied from the model changes the fingerprint, so a certificate with any of
@@ -167,6 +171,9 @@ fn fingerprint_covers_every_copied_field() {
     let mut c = base.clone();
     c.field_digest ^= 1;
     changed.push(("field digest", c));
+    let mut c = base.clone();
+    c.model_kind = ModelKind::ExactEquations;
+    changed.push(("model kind", c));
     // Moving bytes between adjacent strings keeps the concatenation but not the preimage.
     let mut c = base.clone();
     c.state_names[0] = heapless::String::try_from("alpharad").unwrap();

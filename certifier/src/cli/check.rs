@@ -63,9 +63,14 @@ pub fn cmd_check(a: CheckArgs) -> Result<ExitCode, String> {
             Some(fp) => Monitor::load_for_model(&bytes, fp),
             None => Monitor::load(&bytes),
         };
-        Checker::One(Box::new(
-            loaded.map_err(|e| format!("{}: {}", a.file.display(), e.message()))?,
-        ))
+        let m = loaded.map_err(|e| format!("{}: {}", a.file.display(), e.message()))?;
+        log::info!(
+            "{}: {} states, about the {}",
+            a.file.display(),
+            m.dim(),
+            m.model_kind().describe()
+        );
+        Checker::One(Box::new(m))
     };
     let text = std::fs::read_to_string(&a.states)
         .map_err(|e| format!("{}: cannot read: {e}", a.states.display()))?;

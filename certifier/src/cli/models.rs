@@ -176,8 +176,9 @@ pub fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
         };
         let states: Vec<&str> = m.states.iter().map(|s| s.name.as_str()).collect();
         println!(
-            "{name}  ({} states: {}; non-polynomial field, certified for its own equations inside its box)",
+            "{name}  ({} state{}: {}; non-polynomial field, certified for its own equations inside its box)",
             m.dim(),
+            if m.dim() == 1 { "" } else { "s" },
             states.join(", ")
         );
         println!("    {}", m.description);

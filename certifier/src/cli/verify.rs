@@ -3,9 +3,11 @@
 use super::common::load;
 use clap::Args;
 use roaguard_certifier::certificate::{
-    certificate_v, is_v1, read_certificate_file, upgrade_v1, write_atomic, write_certificate,
+    certificate_v, old_version, read_certificate_file, upgrade_v1, upgrade_v2, write_atomic,
+    write_certificate,
 };
 use roaguard_certifier::verify::verify;
+use roaguard_shared::ModelKind;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -115,7 +117,7 @@ pub fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
 
 #[derive(Args)]
 pub struct UpgradeArgs {
-    /// Version 1 certificate file.
+    /// Certificate file of format version 1 or 2.
     file: PathBuf,
     /// Model name or model file (default: the name recorded in the certificate).
     #[arg(long)]
@@ -128,12 +130,12 @@ pub struct UpgradeArgs {
 pub fn cmd_upgrade(a: UpgradeArgs) -> Result<ExitCode, String> {
     let bytes =
         std::fs::read(&a.file).map_err(|e| format!("{}: cannot read: {e}", a.file.display()))?;
-    if !is_v1(&bytes) {
+    let Some(version) = old_version(&bytes) else {
         return Err(format!(
-            "{}: not a format version 1 certificate (nothing to upgrade)",
+            "{}: not a format version 1 or 2 certificate (nothing to upgrade)",
             a.file.display()
         ));
-    }
+    };
     // The model name sits where it does in every version: right after the header.
     let named = bytes
         .get(roaguard_shared::HEADER_LEN..)
@@ -145,15 +147,48 @@ pub fn cmd_upgrade(a: UpgradeArgs) -> Result<ExitCode, String> {
             a.file.display()
         )
     })?;
-    let model = load(&spec)?;
-    let cert = upgrade_v1(&bytes, &model).map_err(|e| format!("{}: {e}", a.file.display()))?;
-    log::info!(
-        "upgrade: proving {} again against model '{}'",
-        a.file.display(),
-        model.name
-    );
-    let r = verify(&cert, &model)?;
+    let in_file = |e: String| format!("{}: {e}", a.file.display());
+    // A non-polynomial model: the file is about its exact equations, and verify_exact
+    // checks the binding to the Taylor model on the file's box.
+    let (cert, r) = match roaguard_models::load_nonpoly(&spec).map_err(|e| e.to_string())? {
+        Some(m) if version == 2 => {
+            let cert = upgrade_v2(&bytes, ModelKind::ExactEquations)
+                .map_err(|e| in_file(e.to_string()))?;
+            log::info!(
+                "upgrade: proving {} again against the exact equations of '{}'",
+                a.file.display(),
+                m.name
+            );
+            let r = roaguard_certifier::nonpoly::verify_exact(&cert, &m)?;
+            (cert, r)
+        }
+        Some(m) => {
+            return Err(in_file(format!(
+                "a version 1 file cannot be about the exact equations of '{}'",
+                m.name
+            )))
+        }
+        None => {
+            let model = load(&spec)?;
+            let cert = if version == 1 {
+                upgrade_v1(&bytes, &model)
+            } else {
+                upgrade_v2(&bytes, model.kind)
+            }
+            .map_err(|e| in_file(e.to_string()))?;
+            log::info!(
+                "upgrade: proving {} again against model '{}'",
+                a.file.display(),
+                model.name
+            );
+            let r = verify(&cert, &model)?;
+            (cert, r)
+        }
+    };
     if !r.verified {
+        for why in &r.binding {
+            log::info!("  not bound to the model: {why}");
+        }
         for c in r.conditions.iter().filter(|c| !c.verified) {
             log::info!(
                 "  {}: {}",
@@ -207,14 +242,7 @@ pub fn cmd_inspect(file: &Path) -> Result<ExitCode, String> {
             .collect();
         println!("  limited to the box: {}", b.join(", "));
     }
-    // The file names its model; whether that model is a non-polynomial one is the
-    // catalog's (the format has no field for it yet).
-    if roaguard_models::builtin_nonpoly(c.model_name.as_str()).is_some() {
-        println!(
-            "  about the EXACT equations of {} (a non-polynomial built-in; the certificate's field digest is its Taylor polynomial's, and `roaguard verify` proves the remainder bound too)",
-            c.model_name
-        );
-    }
+    println!("  about the {}", c.model_kind.describe());
     println!(
         "  V: degree {}..{}, {} terms; gamma = {:.6}",
         c.v_degree_lo,

@@ -34,7 +34,7 @@ extern "C" {
 #endif
 
 /* Storage sizes (bytes); roaguard_*_storage_bytes() return the library's values. */
-#define ROAGUARD_MONITOR_STORAGE_BYTES 12288
+#define ROAGUARD_MONITOR_STORAGE_BYTES 16384
 #define ROAGUARD_GUARD_STORAGE_BYTES 16
 
 /* Caller-provided storage, 8-byte aligned. Treat as opaque. */
@@ -115,6 +115,12 @@ size_t roaguard_monitor_dim(const roaguard_monitor_t *m);
 double roaguard_monitor_gamma(const roaguard_monitor_t *m);
 double roaguard_monitor_beta(const roaguard_monitor_t *m);
 uint64_t roaguard_monitor_fingerprint(const roaguard_monitor_t *m);
+/* What the certificate is about: ROAGUARD_MODEL_POLYNOMIAL (the claims hold for a polynomial
+   model), ROAGUARD_MODEL_EXACT_EQUATIONS (for the model's own equations, inside the validity
+   box); -1 when not loaded. Covered by the model fingerprint. */
+#define ROAGUARD_MODEL_POLYNOMIAL 0
+#define ROAGUARD_MODEL_EXACT_EQUATIONS 1
+int32_t roaguard_monitor_model_kind(const roaguard_monitor_t *m);
 
 size_t roaguard_monitor_storage_bytes(void);
 size_t roaguard_guard_storage_bytes(void);

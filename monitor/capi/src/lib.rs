@@ -43,7 +43,7 @@ use core::mem::{align_of, size_of, MaybeUninit};
 use roaguard_monitor::{CertError, Guard, GuardState, LoadError, Monitor, Verdict};
 
 /// Bytes of caller storage for one monitor (`ROAGUARD_MONITOR_STORAGE_BYTES` in the header).
-pub const STORAGE_BYTES: usize = 12288;
+pub const STORAGE_BYTES: usize = 16384;
 
 /// Bytes of caller storage for one guard (`ROAGUARD_GUARD_STORAGE_BYTES`).
 pub const GUARD_STORAGE_BYTES: usize = 16;
@@ -407,6 +407,16 @@ pub unsafe extern "C" fn roaguard_monitor_beta(m: *const RoaguardMonitor) -> f64
 #[no_mangle]
 pub unsafe extern "C" fn roaguard_monitor_fingerprint(m: *const RoaguardMonitor) -> u64 {
     loaded(m).map_or(0, |mon| mon.fingerprint())
+}
+
+/// What the loaded certificate is about: 0 a polynomial model, 1 the model's exact
+/// equations (inside the validity box); -1 when `m` is not loaded.
+///
+/// # Safety
+/// As [`roaguard_monitor_check`].
+#[no_mangle]
+pub unsafe extern "C" fn roaguard_monitor_model_kind(m: *const RoaguardMonitor) -> i32 {
+    loaded(m).map_or(-1, |mon| mon.model_kind() as i32)
 }
 
 /// [`STORAGE_BYTES`], so C code can check its header against the library.
