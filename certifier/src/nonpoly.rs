@@ -129,9 +129,10 @@ pub struct ExactCertificate {
     pub budget: LinearBudget,
 }
 
-/// The box `trim +- 1.25 sqrt(level (M^-1)_ii)` around `{V_2 <= level}` (V_2 the quadratic
-/// part of `v`, `M` its matrix in model coordinates), cut to `outer`. A guess: the side
-/// constraints prove whether `{V <= gamma}` lies in it.
+/// A box around `{V <= level}`, 1.25 times its extent in each state, cut to `outer`: for a
+/// quadratic V `trim +- 1.25 sqrt(level (M^-1)_ii)` (`M` V's matrix in model coordinates),
+/// otherwise measured along rays ([`ray_exit`]). A guess: the side constraints prove whether
+/// `{V <= gamma}` lies in it.
 fn box_around(
     v: &Poly,
     prob: &Problem,
@@ -165,9 +166,46 @@ fn box_around(
         }
     }
     let inv = roaguard_models::linear::inverse(&m, n)?;
+    // A quadratic V: the extents of {V <= level} are exact. A higher degree: where V's
+    // quadratic part is weak its ellipsoid is far larger than the level set, so the extents
+    // are measured along rays instead (the quadratic part's extreme directions and a fixed
+    // pseudo-random set).
+    let extent: Vec<f64> = if v.degree() <= 2 {
+        (0..n)
+            .map(|i| (level * inv[i * n + i]).max(0.0).sqrt())
+            .collect()
+    } else {
+        let mut dirs: Vec<Vec<f64>> = (0..n)
+            .map(|i| (0..n).map(|j| inv[j * n + i]).collect())
+            .collect();
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        for _ in 0..RAY_SAMPLES {
+            dirs.push(
+                (0..n)
+                    .map(|_| {
+                        state ^= state << 13;
+                        state ^= state >> 7;
+                        state ^= state << 17;
+                        (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+                    })
+                    .collect(),
+            );
+        }
+        let mut ext = vec![0.0f64; n];
+        for d in dirs
+            .iter()
+            .flat_map(|d| [d.clone(), d.iter().map(|x| -x).collect()])
+        {
+            let t = ray_exit(v, &prob.t, &d, level, &outer_scale(outer, trim))?;
+            for (e, di) in ext.iter_mut().zip(&d) {
+                *e = e.max(t * di.abs());
+            }
+        }
+        ext
+    };
     (0..n)
         .map(|i| {
-            let r = 1.25 * (level * inv[i * n + i]).max(0.0).sqrt();
+            let r = 1.25 * extent[i];
             let (lo, hi) = (
                 (trim[i] - r).max(outer[i].lo),
                 (trim[i] + r).min(outer[i].hi),
@@ -177,10 +215,66 @@ fn box_around(
         .collect()
 }
 
+/// The smallest fraction of the Taylor-certified gamma whose box [`exact_levels`] tries.
+const MIN_LEVEL_FRACTION: f64 = 1.0 / 1048576.0;
+
+/// Pseudo-random rays along which [`box_around`] measures a non-quadratic level set.
+const RAY_SAMPLES: usize = 4000;
+
+/// Half-widths of `outer` around `trim` (largest distance to an end, per state).
+fn outer_scale(outer: &[Interval], trim: &[f64]) -> Vec<f64> {
+    outer
+        .iter()
+        .zip(trim)
+        .map(|(iv, x)| (x - iv.lo).max(iv.hi - x))
+        .collect()
+}
+
+/// Where the ray `t d` (model coordinates, `t >= 0`) first leaves `{V(T z) <= level}`:
+/// stepped out by factors of 2 from well inside, then bisected; rays that stay inside to
+/// 4 times the outer box's size stop there (`reach`). `None` when `V` is not finite.
+fn ray_exit(v: &Poly, t: &[f64], d: &[f64], level: f64, reach: &[f64]) -> Option<f64> {
+    let n = d.len();
+    let at = |s: f64| -> f64 {
+        let w: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|j| t[i * n + j] * s * d[j]).sum())
+            .collect();
+        v.eval(&w)
+    };
+    // The largest t that stays within 4 outer boxes in every state.
+    let t_max = d
+        .iter()
+        .zip(reach)
+        .filter(|(di, _)| di.abs() > 0.0)
+        .map(|(di, r)| 4.0 * r / di.abs())
+        .fold(f64::INFINITY, f64::min);
+    if !t_max.is_finite() {
+        return Some(0.0);
+    }
+    let (mut lo, mut hi) = (0.0, t_max * 1e-6);
+    while at(hi) <= level {
+        lo = hi;
+        hi *= 2.0;
+        if hi >= t_max {
+            return Some(t_max);
+        }
+    }
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if at(mid) <= level {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    at(hi).is_finite().then_some(hi)
+}
+
 /// The robust levels of the Taylor-certified `best` for the exact equations of `model`
 /// (whose `equilibrium` the caller has found),
-/// over a family of boxes around `{V <= c gamma}` (`c` from 1 down to 1/64, then refined
-/// by factors of `sqrt 2` around the best): on each the remainder is bounded again
+/// over a family of boxes around `{V <= c gamma}` (`c` from 1 down to 1/64, on down to
+/// [`MIN_LEVEL_FRACTION`] while none certifies, then refined by factors of `sqrt 2` around
+/// the best): on each the remainder is bounded again
 /// ([`NonPolyModel::expand_on`]) and the robust gamma and beta are searched. The best box
 /// whose linear-error budget holds wins; `None` when none certifies. `progress` hears one
 /// line per box.
@@ -257,6 +351,14 @@ pub fn exact_levels(
             if best_c.is_none_or(|(_, bb)| b > bb) {
                 best_c = Some((c, b));
             }
+        }
+        c *= 0.5;
+    }
+    // Nothing yet: the remainder dominates the decay on all of these (a slow mode, or a
+    // remainder that is only quadratic); smaller boxes, down to 2^-20 gamma.
+    while best_c.is_none() && c >= MIN_LEVEL_FRACTION {
+        if let Some(b) = try_level(c, stats)? {
+            best_c = Some((c, b));
         }
         c *= 0.5;
     }

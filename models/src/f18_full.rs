@@ -606,9 +606,11 @@ impl crate::nonpoly::ExactField for F18ExactField {
 /// as its exact equations (trigonometry, `1/V`, `1/cos`, and the algebraic loop of 003
 /// Eq 23 solved exactly). Box: 003 Table 4's ranges for the seven states of the polynomial
 /// models, V 250-450 ft/s and theta within 25 deg of trim; shape: Eq 25's radii, with 50
-/// ft/s for V and 25 deg for theta. Expanded to degree 1 with a quadratic remainder: in nine
-/// states a cubic expansion makes the robust program sextic (5,005 coefficient rows), out of
-/// reach of the solvers here.
+/// ft/s for V and 25 deg for theta. Expanded to degree 2 with a remainder of order 3 bounded
+/// quadratically (`|z_j|^3 <= s_j z_j^2` on a box of half-width `s_j`, so its coefficient
+/// shrinks with the box): with a quartic bound the robust program would be sextic, 5,005
+/// coefficient rows in nine states, out of reach of the solvers here. One box (no
+/// subdivision): the certificate's boxes are small.
 pub fn f18_exact_model(law: ControlLaw) -> crate::nonpoly::NonPolyModel {
     use crate::model::{Interval, Shape, StateInfo};
     let full = F18FullModel::new(law);
@@ -668,8 +670,10 @@ pub fn f18_exact_model(law: ControlLaw) -> crate::nonpoly::NonPolyModel {
         shapes: vec![Shape::from_radii("N", &radii)],
         published: Vec::new(),
         expansion: crate::nonpoly::ExpansionOptions {
-            order: 1,
-            ..crate::nonpoly::ExpansionOptions::for_states(9)
+            order: 2,
+            subdivisions: 1,
+            remainder_scale: 1.0,
+            remainder_degree: Some(2),
         },
     }
 }

@@ -151,6 +151,8 @@ struct FileExpansion {
     order: Option<u32>,
     #[serde(default)]
     subdivisions: Option<usize>,
+    #[serde(default)]
+    remainder_degree: Option<u32>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -745,6 +747,20 @@ fn parse_toml(text: &str, file: &str) -> Result<Parsed, ModelFileError> {
         if let Some(e) = &fm.expansion {
             expansion.order = e.order.unwrap_or(expansion.order);
             expansion.subdivisions = e.subdivisions.unwrap_or(expansion.subdivisions);
+            expansion.remainder_degree = e.remainder_degree;
+        }
+        if let Some(c) = expansion
+            .remainder_degree
+            .filter(|c| *c < 2 || c % 2 == 1 || *c > expansion.order + 1)
+        {
+            return Err(err(
+                None,
+                "expansion.remainder_degree",
+                format!(
+                    "must be even, at least 2 and at most order + 1 = {}, got {c}",
+                    expansion.order + 1
+                ),
+            ));
         }
         if !(1..=6).contains(&expansion.order) || !(1..=64).contains(&expansion.subdivisions) {
             return Err(err(

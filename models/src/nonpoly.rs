@@ -130,6 +130,11 @@ pub struct ExpansionOptions {
     /// Multiplies the remainder bound: 1 for every real use. Below 1 only in tests, which
     /// check that a too-small remainder is caught.
     pub remainder_scale: f64,
+    /// Largest degree of the remainder bound `rho` (even), when given: a power `|z_j|^d`
+    /// above it is bounded by `s_j^(d - c) z_j^c` on the box (`|z_j| <= s_j`). Keeps the
+    /// robust programs small in many states (a quadratic bound whose coefficient shrinks
+    /// with the box); `None` bounds `|z_j|^d` by polynomials of degree `d` or `d + 1`.
+    pub remainder_degree: Option<u32>,
 }
 
 impl ExpansionOptions {
@@ -140,6 +145,7 @@ impl ExpansionOptions {
             order: 3,
             subdivisions: per_axis,
             remainder_scale: 1.0,
+            remainder_degree: None,
         }
     }
 }
@@ -412,6 +418,15 @@ impl NonPolyModel {
                 opt.order, opt.subdivisions
             )));
         }
+        if opt
+            .remainder_degree
+            .is_some_and(|c| c < 2 || c % 2 == 1 || c > opt.order + 1)
+        {
+            return Err(ExpandError::Options(format!(
+                "the remainder's degree must be even, at least 2 and at most the order + 1, it is {:?}",
+                opt.remainder_degree
+            )));
+        }
         if !(opt.remainder_scale.is_finite() && opt.remainder_scale >= 0.0) {
             return Err(ExpandError::Options(
                 "the remainder scale must be a finite number >= 0".into(),
@@ -495,7 +510,7 @@ impl NonPolyModel {
         }
         let remainder: Vec<RemainderBound> = rho_coef
             .iter()
-            .map(|per_j| remainder_bound(per_j, &scale, opt.remainder_scale))
+            .map(|per_j| remainder_bound(per_j, &scale, opt.remainder_scale, opt.remainder_degree))
             .collect();
         let radius = eq.radius();
         let validity: Vec<Interval> = bx
@@ -566,9 +581,16 @@ fn add_am_gm(rho: &mut [Vec<f64>], mono: Mono, scale: &[f64], mag: f64) {
 
 /// `rho = sum_j sum_d c phi_d(z_j)` with `phi_d(t) = t^d` (even `d`) or
 /// `(s_j t^(d-1) + t^(d+1) / s_j) / 2` (odd `d`, AM-GM, tight at `|t| = s_j`), which bound
-/// `|t|^d`; `factor` multiplies every coefficient (the remainder scale).
-fn remainder_bound(per_j: &[Vec<f64>], scale: &[f64], factor: f64) -> RemainderBound {
+/// `|t|^d`; above `cap` (even) `phi_d(t) = s_j^(d - cap) t^cap` (`|t| <= s_j`). `factor`
+/// multiplies every coefficient (the remainder scale).
+fn remainder_bound(
+    per_j: &[Vec<f64>],
+    scale: &[f64],
+    factor: f64,
+    cap: Option<u32>,
+) -> RemainderBound {
     let n = scale.len();
+    let up = |x: f64| (x * (1.0 + 64.0 * f64::EPSILON)).next_up();
     let mut terms = Vec::new();
     let mut rho = Poly::zero(n);
     for (j, per_d) in per_j.iter().enumerate() {
@@ -580,14 +602,17 @@ fn remainder_bound(per_j: &[Vec<f64>], scale: &[f64], factor: f64) -> RemainderB
             let d = d as u32;
             terms.push((j, d, c));
             let zj = Mono::var(j);
-            if d.is_multiple_of(2) {
-                rho.add_term(zj.with_exp(j, d), c);
-            } else {
-                let sj = scale[j];
-                let lo = (0.5 * c * sj * (1.0 + 64.0 * f64::EPSILON)).next_up();
-                let hi = (0.5 * c / sj * (1.0 + 64.0 * f64::EPSILON)).next_up();
-                rho.add_term(zj.with_exp(j, d - 1), lo);
-                rho.add_term(zj.with_exp(j, d + 1), hi);
+            let sj = scale[j];
+            match cap {
+                Some(e) if d > e => {
+                    let w = (0..d - e).fold(c, |acc, _| up(acc * sj));
+                    rho.add_term(zj.with_exp(j, e), w);
+                }
+                _ if d.is_multiple_of(2) => rho.add_term(zj.with_exp(j, d), c),
+                _ => {
+                    rho.add_term(zj.with_exp(j, d - 1), up(0.5 * c * sj));
+                    rho.add_term(zj.with_exp(j, d + 1), up(0.5 * c / sj));
+                }
             }
         }
     }
@@ -680,6 +705,7 @@ pub fn sin_decay() -> NonPolyModel {
             order: 5,
             subdivisions: 64,
             remainder_scale: 1.0,
+            remainder_degree: None,
         },
     }
 }
@@ -687,6 +713,20 @@ pub fn sin_decay() -> NonPolyModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `|-sin x - T(x)| <= rho(x) + E |x|` at 601 points of the box `[-3, 3]`.
+    fn assert_bounds_the_sine_remainder(e: &Expansion) {
+        let (t, rho) = (&e.taylor.f[0], &e.remainder[0].rho);
+        for k in 0..=600 {
+            let x = -3.0 + 6.0 * k as f64 / 600.0;
+            let r = (-x.sin() - t.eval(&[x])).abs();
+            let b = rho.eval(&[x]) + e.linear_error[0] * x.abs();
+            assert!(
+                r <= b * (1.0 + 1e-12) + 1e-300,
+                "x = {x}: |r| = {r}, rho = {b}"
+            );
+        }
+    }
 
     #[test]
     fn sin_decay_expands_to_its_taylor_polynomial_with_a_bounded_remainder() {
@@ -700,16 +740,30 @@ mod tests {
         assert!((t.coeff(Mono::var(0).with_exp(0, 5)) + 1.0 / 120.0).abs() < 1e-14);
         // The remainder bound holds at sampled points of the box and is not wildly loose.
         let rho = &e.remainder[0].rho;
-        for k in 0..=600 {
-            let x = -3.0 + 6.0 * k as f64 / 600.0;
-            let r = (-x.sin() - t.eval(&[x])).abs();
-            let b = rho.eval(&[x]) + e.linear_error[0] * x.abs();
-            assert!(
-                r <= b * (1.0 + 1e-12) + 1e-300,
-                "x = {x}: |r| = {r}, rho = {b}"
-            );
-        }
+        assert_bounds_the_sine_remainder(&e);
         assert!(rho.eval(&[3.0]) < 2.0, "rho(3) = {}", rho.eval(&[3.0]));
+    }
+
+    /// A remainder of order 3 bounded quadratically (`|x|^3 <= s x^2` on the box) still
+    /// bounds the remainder everywhere on the box, and its bound is a pure square.
+    #[test]
+    fn a_capped_remainder_degree_still_bounds_the_remainder() {
+        let mut m = sin_decay();
+        m.expansion = ExpansionOptions {
+            order: 2,
+            subdivisions: 8,
+            remainder_scale: 1.0,
+            remainder_degree: Some(2),
+        };
+        let e = m.expand().unwrap();
+        let rho = &e.remainder[0].rho;
+        assert!(rho.terms().all(|(mono, _)| mono.degree() == 2), "{rho:?}");
+        assert_bounds_the_sine_remainder(&e);
+        // An odd or too large degree is refused.
+        m.expansion.remainder_degree = Some(3);
+        assert!(matches!(m.expand(), Err(ExpandError::Options(_))));
+        m.expansion.remainder_degree = Some(4);
+        assert!(matches!(m.expand(), Err(ExpandError::Options(_))));
     }
 
     #[test]

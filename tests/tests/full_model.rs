@@ -23,6 +23,9 @@ const F18_CERT: &[u8] = include_bytes!("../fixtures/f18-baseline-deg2.cert");
 /// `roaguard certify gtm-design-exact --degree 2 --out ...`: a certificate for the exact
 /// equations themselves (beta 0.0316, proved by `roaguard verify`).
 const EXACT_CERT: &[u8] = include_bytes!("../fixtures/gtm-design-exact-deg2.cert");
+/// `roaguard certify f18-baseline-exact --degree 2 --out ...`: the nine-state F/A-18's own
+/// equations (beta 0.00103 in the nine-state N, proved by `roaguard verify`).
+const F18_EXACT_CERT: &[u8] = include_bytes!("../fixtures/f18-baseline-exact-deg2.cert");
 
 fn lcg(state: &mut u64) -> f64 {
     *state = state
@@ -245,24 +248,115 @@ fn exact_equation_certificate_holds_for_every_inside_upset() {
         20f64.to_radians(),
     ];
     let mut seed = 7u64;
-    let upsets = inside_upsets(&m, &trim, &radii, 0.4, &mut seed, 40);
+    let mut upsets = inside_upsets(&m, &trim, &radii, 0.4, &mut seed, 40);
+    upsets.extend(boundary_upsets(&m, &trim, &radii, &mut seed, 20));
     for dx in &upsets {
-        let r = run(&exact, &m, &trim, dx, 30.0, gtm_bounded);
-        assert!(
-            r.bounded,
-            "exact model left the bounds from certified {dx:?}"
-        );
-        assert!(
-            r.verdicts.iter().all(|v| *v == Verdict::Inside),
-            "exact model left the certified set from {dx:?}"
-        );
+        let r = exact_run_stays_inside(&exact, &m, &trim, dx, gtm_bounded);
         // It returns towards trim (30 s is about one phugoid period: the deviation shrinks).
         let start: f64 = dx.iter().zip(&radii).map(|(d, r)| (d / r).powi(2)).sum();
         let end: f64 = r.end.iter().zip(&radii).map(|(d, r)| (d / r).powi(2)).sum();
         assert!(end < start, "{dx:?}: p from {start} to {end}");
     }
     println!(
-        "scenario 5 (gtm-design-exact): {}/{} certified upsets stay bounded and inside in the exact model",
+        "scenario 5 (gtm-design-exact): {}/{} certified upsets (20 on the boundary layer) stay bounded and inside in the exact model",
+        upsets.len(),
+        upsets.len()
+    );
+}
+
+/// A certificate of the exact equations holds for every upset: from `dx` the exact model
+/// stays bounded and the monitor says Inside at every frame for 30 s.
+fn exact_run_stays_inside(
+    exact: &dyn Dynamics,
+    m: &Monitor,
+    trim: &[f64],
+    dx: &[f64],
+    bounded: fn(&[f64]) -> bool,
+) -> Run {
+    let r = run(exact, m, trim, dx, 30.0, bounded);
+    assert!(
+        r.bounded,
+        "exact model left the bounds from certified {dx:?}"
+    );
+    assert!(
+        r.verdicts.iter().all(|v| *v == Verdict::Inside),
+        "exact model left the certified set from {dx:?}"
+    );
+    r
+}
+
+/// Deviations on the boundary layer `0.9 <= V / gamma < 1` of the certified set, along
+/// `count` random directions (scaled by `radii`): the hardest upsets the monitor calls
+/// inside.
+fn boundary_upsets(
+    m: &Monitor,
+    trim: &[f64],
+    radii: &[f64],
+    seed: &mut u64,
+    count: usize,
+) -> Vec<Vec<f64>> {
+    let inside = |dx: &[f64]| {
+        let phys: Vec<f64> = dx.iter().zip(trim).map(|(d, t)| d + t).collect();
+        let c = m.check(&phys);
+        (c.verdict == Verdict::Inside, c.v_ratio)
+    };
+    (0..count)
+        .map(|_| {
+            let u: Vec<f64> = radii.iter().map(|r| (lcg(seed) - 0.5) * r).collect();
+            let at = |t: f64| -> Vec<f64> { u.iter().map(|x| t * x).collect() };
+            // Bisect t between inside (lo) and not inside (hi), then step back into the layer.
+            let (mut lo, mut hi) = (0.0, 1.0);
+            while inside(&at(hi)).0 {
+                hi *= 2.0;
+            }
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if inside(&at(mid)).0 {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            let dx = at(lo);
+            let (ok, ratio) = inside(&dx);
+            assert!(ok && ratio >= 0.9, "{dx:?}: {ratio}");
+            dx
+        })
+        .collect()
+}
+
+/// A certificate of the nine-state F/A-18's own equations (`f18-baseline-exact`): proved
+/// again from the model alone, marked as about the exact equations, and every upset the
+/// monitor calls inside (drawn in the box and on the certified set's boundary layer) stays
+/// bounded and inside in the exact model for 30 s.
+#[test]
+fn f18_exact_equation_certificate_holds_for_every_inside_upset() {
+    let model = roaguard_models::builtin_nonpoly("f18-baseline-exact").unwrap();
+    let cert = roaguard_shared::decode(F18_EXACT_CERT).unwrap();
+    assert_eq!(cert.model_kind, roaguard_shared::ModelKind::ExactEquations);
+    let report = roaguard_certifier::nonpoly::verify_exact(&cert, &model).unwrap();
+    assert!(report.verified, "{:#?}", report.conditions);
+    let m = Monitor::load_for_model(F18_EXACT_CERT, cert.model_fingerprint()).unwrap();
+    assert_eq!(m.model_kind(), roaguard_monitor::ModelKind::ExactEquations);
+    let trim = cert.trim.to_vec();
+    let exact = roaguard_models::nonpoly::ShiftedField {
+        field: model.field.clone(),
+        trim: trim.clone(),
+    };
+    // The nine-state N: Eq 25's radii, 50 ft/s for V and 25 deg for theta.
+    let mut radii: Vec<f64> = [10.0f64, 25.0, 35.0, 30.0, 15.0, 25.0, 20.0]
+        .iter()
+        .map(|r| r.to_radians())
+        .collect();
+    radii.extend([50.0, 25f64.to_radians()]);
+    let mut seed = 13u64;
+    let mut upsets = inside_upsets(&m, &trim, &radii, 0.04, &mut seed, 20);
+    upsets.extend(boundary_upsets(&m, &trim, &radii, &mut seed, 20));
+    for dx in &upsets {
+        exact_run_stays_inside(&exact, &m, &trim, dx, f18_bounded);
+    }
+    println!(
+        "scenario 5 (f18-baseline-exact): {}/{} certified upsets (half on the boundary layer) stay bounded and inside in the exact model",
         upsets.len(),
         upsets.len()
     );

@@ -498,26 +498,31 @@ pub(super) fn run_with_progress(job: Job<'_>) -> Result<Run, String> {
     Ok(run?)
 }
 
+/// `degree D: why at beta B[, beta grew G% over the last W iterations]`.
+pub(super) fn stop_line(s: &roaguard_certifier::roa::DegreeStop, opt: &RoaOptions) -> String {
+    use roaguard_certifier::roa::StopReason;
+    let why = match s.reason {
+        StopReason::Converged => "converged".to_string(),
+        StopReason::StepFailed => "no further step certified".to_string(),
+        StopReason::NoFirstCertificate => "no first certificate at this degree".to_string(),
+        StopReason::IterationLimit => format!("iteration limit ({})", opt.max_iterations),
+        StopReason::Interrupted => "interrupted".to_string(),
+    };
+    let growth = s.growth.map_or(String::new(), |g| {
+        format!(
+            ", beta grew {:.2}% over the last {} iterations",
+            100.0 * g,
+            opt.stall_window
+        )
+    });
+    format!("degree {}: {why} at beta {:.5}{growth}", s.degree, s.beta)
+}
+
 /// Why each degree stopped; where the iteration limit cut a degree short while beta still
 /// grew, the command that goes on from the certificate.
 fn print_stops(rep: &roaguard_certifier::report::CertifyReport, opt: &RoaOptions, a: &CertifyArgs) {
-    use roaguard_certifier::roa::StopReason;
     for s in &rep.stops {
-        let why = match s.reason {
-            StopReason::Converged => "converged".to_string(),
-            StopReason::StepFailed => "no further step certified".to_string(),
-            StopReason::NoFirstCertificate => "no first certificate at this degree".to_string(),
-            StopReason::IterationLimit => format!("iteration limit ({})", opt.max_iterations),
-            StopReason::Interrupted => "interrupted".to_string(),
-        };
-        let growth = s.growth.map_or(String::new(), |g| {
-            format!(
-                ", beta grew {:.2}% over the last {} iterations",
-                100.0 * g,
-                opt.stall_window
-            )
-        });
-        println!("  degree {}: {why} at beta {:.5}{growth}", s.degree, s.beta);
+        println!("  {}", stop_line(s, opt));
         let last = rep.stops.last().is_some_and(|l| l.degree == s.degree);
         if s.cut_short(opt.warm_start_stall_rel_tol) && !last {
             println!(

@@ -100,6 +100,12 @@ pub fn cmd_certify_exact(a: CertifyArgs, model: NonPolyModel) -> Result<ExitCode
             start: previous.as_ref().map_or(Start::Fresh, Start::Resume),
             checkpoint: None,
         })?;
+        for s in &run.report.stops {
+            say(&format!(
+                "{} (the Taylor polynomial)",
+                super::certify::stop_line(s, &opt)
+            ));
+        }
         let Some(best) = run.result.best.as_ref() else {
             rep.get_or_insert(run.report.clone());
             break;
