@@ -11,7 +11,7 @@
 //! when `L ||E_w||_F < eps`, checked here in interval arithmetic.
 
 use crate::error::Error;
-use crate::roa::remainder::{remainder_in, remainder_levels, RemainderGammaCert};
+use crate::roa::remainder::{remainder_in, remainder_levels, remainder_v_step, RemainderGammaCert};
 use crate::roa::steps::{BetaCert, StepStats};
 use crate::roa::{Certified, Problem, RoaOptions};
 use roaguard_models::interval::{eval_poly, Iv};
@@ -369,10 +369,68 @@ pub fn exact_levels(
             }
         }
     }
-    Ok(tried
+    let best = tried
         .into_iter()
         .filter_map(|(_, c)| c)
-        .max_by(|a, b| a.beta_model.total_cmp(&b.beta_model)))
+        .max_by(|a, b| a.beta_model.total_cmp(&b.beta_model));
+    Ok(best.map(|c| robust_v_steps(c, opt, stats, &mut progress)))
+}
+
+/// Robust V steps at most.
+const ROBUST_V_STEPS: usize = 12;
+
+/// Improves V on the winning box: remainder-aware V steps ([`remainder_v_step`]), each
+/// followed by the robust gamma and beta steps with the new V fixed (the proof), while beta
+/// grows by more than 0.5%.
+fn robust_v_steps(
+    mut cur: ExactCertificate,
+    opt: &RoaOptions,
+    stats: &mut StepStats,
+    progress: &mut impl FnMut(&str),
+) -> ExactCertificate {
+    let rho_z: Vec<Poly> = cur
+        .expansion
+        .remainder
+        .iter()
+        .map(|r| r.rho.clone())
+        .collect();
+    let rho = remainder_in(&cur.problem, &rho_z);
+    for step in 1..=ROBUST_V_STEPS {
+        let prob = &cur.problem;
+        let Some(v) = remainder_v_step(prob, &cur.v, &rho, &cur.gamma, &cur.beta, opt, stats)
+        else {
+            progress(&format!("robust V step {step}: no candidate"));
+            break;
+        };
+        let Some((g, b)) = remainder_levels(prob, &v, &rho, cur.gamma.gamma, opt, stats) else {
+            progress(&format!(
+                "robust V step {step}: the candidate did not certify"
+            ));
+            break;
+        };
+        let budget = linear_budget(&cur.expansion, &v, &prob.t, &prob.t_inv, opt.eps_l2);
+        let beta_model = b.beta * prob.scale;
+        progress(&format!(
+            "robust V step {step}: beta = {beta_model:.5} (was {:.5})",
+            cur.beta_model
+        ));
+        if !budget.holds || beta_model <= cur.beta_model {
+            break;
+        }
+        let grew = beta_model / cur.beta_model - 1.0;
+        cur = ExactCertificate {
+            v,
+            gamma: g,
+            beta: b,
+            budget,
+            beta_model,
+            ..cur
+        };
+        if grew < 5e-3 {
+            break;
+        }
+    }
+    cur
 }
 
 /// Relative amount a written certificate's gamma lies below the robust level it was

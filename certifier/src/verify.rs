@@ -24,7 +24,7 @@ use crate::exact::{gram_qpoly, inverse, positive_definite, rational, to_f64, QPo
 use crate::roa::steps::{s1_basis, s2_basis};
 use crate::roa::{Problem, RoaOptions};
 use crate::sos::check::{clip_psd, min_eigenvalue, project_onto_coefficients};
-use crate::sos::{AffExpr, AffPoly, Margin, SosProgram};
+use crate::sos::{AffPoly, Margin, SosProgram};
 use num_traits::Zero;
 use roaguard_models::{Mono, PolyModel};
 use roaguard_shared::Certificate;
@@ -175,14 +175,7 @@ impl GramChoice {
     fn margin(self, prog: &mut SosProgram) -> Margin {
         match self {
             GramChoice::Feasible => Margin::Fixed(0.0),
-            GramChoice::MostInterior => {
-                let t = prog.new_scalar();
-                let mut cap = AffExpr::var(t, -1.0);
-                cap.constant = 1.0;
-                prog.require_nonnegative(cap);
-                prog.minimize(AffExpr::var(t, -1.0));
-                Margin::Var(t)
-            }
+            GramChoice::MostInterior => Margin::Var(prog.maximize_margin()),
         }
     }
 }

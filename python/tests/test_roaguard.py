@@ -193,6 +193,14 @@ def test_command_line_certificate_is_read_by_python(tmp_path) -> None:
     assert mon.check(cert.trim).verdict == Verdict.INSIDE
 
 
+def test_monitor_says_what_the_certificate_is_about(sp_cert) -> None:
+    assert roaguard.Monitor(sp_cert).model_kind == "polynomial"
+    exact = Path(__file__).resolve().parents[2] / "tests/fixtures/gtm-design-exact-deg2.cert"
+    mon = roaguard.Monitor(str(exact))
+    assert mon.model_kind == "exact-equations"
+    assert "exact-equations" in repr(mon)
+
+
 def test_pinned_monitor_refuses_another_file(sp_cert, tmp_path) -> None:
     other = roaguard.certify(roaguard.Model.builtin("gtm-sp-cubic"), "N2", degree=2, progress=False)
     with pytest.raises(roaguard.CertificateError, match="digest"):

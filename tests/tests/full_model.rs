@@ -21,10 +21,10 @@ use roaguard_monitor::{Monitor, Verdict};
 const CERT: &[u8] = include_bytes!("../fixtures/gtm-design-deg2.cert");
 const F18_CERT: &[u8] = include_bytes!("../fixtures/f18-baseline-deg2.cert");
 /// `roaguard certify gtm-design-exact --degree 2 --out ...`: a certificate for the exact
-/// equations themselves (beta 0.0316, proved by `roaguard verify`).
+/// equations themselves (beta 0.0360, proved by `roaguard verify`).
 const EXACT_CERT: &[u8] = include_bytes!("../fixtures/gtm-design-exact-deg2.cert");
 /// `roaguard certify f18-baseline-exact --degree 2 --out ...`: the nine-state F/A-18's own
-/// equations (beta 0.00103 in the nine-state N, proved by `roaguard verify`).
+/// equations (beta 0.00107 in the nine-state N, proved by `roaguard verify`).
 const F18_EXACT_CERT: &[u8] = include_bytes!("../fixtures/f18-baseline-exact-deg2.cert");
 
 fn lcg(state: &mut u64) -> f64 {

@@ -191,3 +191,83 @@ pub fn remainder_levels(
     stats.merge(&st);
     Some((gc, bc))
 }
+
+/// A V step that sees the remainder (a search heuristic; the robust gamma step with the new
+/// V fixed is what proves anything): with the robust gamma step's `s2`, `lambda`, `mu`, the
+/// side multipliers and the beta step's `s1` held, find a V maximising beta subject to
+/// positivity, the beta containment, the side constraints and the robust containment with
+/// `V_k^2` replaced by its tangent at the current `v0`, `2 V_k v0_k - v0_k^2` (which is below
+/// it, so the program is looser than the robust condition). Phase 1 finds beta*, phase 2
+/// fixes beta halfway from `beta_prev` and maximises the common Gram margin (`t <= 1`), so
+/// that the candidate is strictly inside. Returns the candidate V, or `None`.
+#[allow(clippy::too_many_arguments)]
+pub fn remainder_v_step(
+    prob: &Problem,
+    v0: &Poly,
+    rho: &[Poly],
+    rc: &RemainderGammaCert,
+    bc: &BetaCert,
+    opt: &RoaOptions,
+    stats: &mut StepStats,
+) -> Option<Poly> {
+    let solve = |fixed_beta: Option<f64>, stats: &mut StepStats| -> Option<(Poly, f64)> {
+        let degree = v0.degree();
+        let mut prog = program(prob);
+        let v = prog.new_free_poly(&super::steps::v_basis(prob, degree, opt));
+        let beta = prog.new_scalar();
+        let margin = match fixed_beta {
+            None => {
+                prog.minimize(AffExpr::var(beta, -1.0));
+                Margin::Fixed(opt.gram_margin)
+            }
+            Some(b) => {
+                let mut e = AffExpr::var(beta, 1.0);
+                e.constant = -b;
+                prog.require_zero(e);
+                Margin::Var(prog.maximize_margin())
+            }
+        };
+        super::vstep::require_positive_v(prob, &mut prog, &v, margin, opt);
+        let gamma = rc.gamma;
+        let mut h = v
+            .mul_poly(&rc.s2)
+            .sub(&v.lie_derivative(&prob.f))
+            .sub(&AffPoly::from_poly(
+                &(&rc.s2.scale(gamma) + &prob.norm_squared(opt.eps_l2)),
+            ));
+        for (k, r) in rho.iter().enumerate() {
+            if r.is_zero() {
+                continue;
+            }
+            let v0k = v0.deriv(k);
+            // -(lambda (2 V_k v0_k - v0_k^2) + mu) rho / 2
+            let lin = v.deriv(k).mul_poly(&(&v0k * r)).scale(-rc.lambda[k]);
+            h = h.add(&lin).add(&AffPoly::from_poly(
+                &(&(&(&v0k * &v0k) * r).scale(0.5 * rc.lambda[k]) - &r.scale(0.5 * rc.mu[k])),
+            ));
+        }
+        prog.require_sos("remainder gamma containment", h, margin);
+        let contain = super::vstep::Containment {
+            p: &prob.shape_poly(),
+            s1: &bc.s1,
+            scale: 1.0,
+        };
+        let h3 = super::vstep::beta_containment(&v, &AffExpr::constant(gamma), &contain, beta);
+        prog.require_sos("beta containment", h3, margin);
+        for (g, sc) in prob.side.iter().zip(&rc.side) {
+            let mut h4 = AffPoly::from_poly(g).add(&v.mul_poly(&sc.s));
+            h4 = h4.sub(&AffPoly::from_poly(&sc.s.scale(gamma)));
+            prog.require_sos("side constraint", h4, margin);
+        }
+        let (out, _, secs) = prog.solve(&opt.solver);
+        stats.record(&out, secs, max_gram(&prog));
+        let y = out.solution()?;
+        Some((v.eval_decision(y), y[beta]))
+    };
+    let (_, b_star) = solve(None, stats)?;
+    let target = 0.5 * (bc.beta + b_star);
+    if target.partial_cmp(&bc.beta) != Some(std::cmp::Ordering::Greater) {
+        return None;
+    }
+    solve(Some(target), stats).map(|(v, _)| v)
+}

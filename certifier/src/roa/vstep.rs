@@ -128,7 +128,7 @@ pub fn v_step(
 }
 
 /// `V - l1 in SOS` on the parameter box, for a decision V.
-fn require_positive_v(
+pub(super) fn require_positive_v(
     prob: &Problem,
     prog: &mut SosProgram,
     v: &AffPoly,
@@ -141,7 +141,12 @@ fn require_positive_v(
 
 /// `(gamma - V) + (p - beta scale) s1` with `c`'s s1 held, for a decision V and the
 /// decision variable `beta` (gamma an affine expression).
-fn beta_containment(v: &AffPoly, gamma: &AffExpr, c: &Containment<'_>, beta: usize) -> AffPoly {
+pub(super) fn beta_containment(
+    v: &AffPoly,
+    gamma: &AffExpr,
+    c: &Containment<'_>,
+    beta: usize,
+) -> AffPoly {
     let mut h = v.scale(-1.0).add(&AffPoly::from_poly(&(c.s1 * c.p)));
     h.add_term(Mono::ONE, gamma, 1.0);
     h.add_var_times(beta, c.s1, -c.scale);
@@ -381,11 +386,7 @@ fn v_step_program(
                 e.constant = -b;
                 e
             });
-            let t = prog.new_scalar();
-            let mut cap = AffExpr::var(t, -1.0);
-            cap.constant = 1.0;
-            prog.require_nonnegative(cap);
-            prog.minimize(AffExpr::var(t, -1.0));
+            let t = prog.maximize_margin();
             (Margin::Var(t), Some(t))
         }
     };

@@ -193,6 +193,17 @@ impl SosProgram {
         self.objective = e;
     }
 
+    /// A common Gram margin `t` with `t <= 1`, maximised (the objective): `Q >= t I` for
+    /// every Gram matrix given `Margin::Var(t)`, so that the solution is strictly inside.
+    pub fn maximize_margin(&mut self) -> VarId {
+        let t = self.new_scalar();
+        let mut cap = AffExpr::var(t, -1.0);
+        cap.constant = 1.0;
+        self.require_nonnegative(cap);
+        self.minimize(AffExpr::var(t, -1.0));
+        t
+    }
+
     /// The Gram blocks.
     pub fn grams(&self) -> &[GramBlock] {
         &self.grams
