@@ -373,17 +373,21 @@ pub fn exact_levels(
         .into_iter()
         .filter_map(|(_, c)| c)
         .max_by(|a, b| a.beta_model.total_cmp(&b.beta_model));
-    Ok(best.map(|c| robust_v_steps(c, opt, stats, &mut progress)))
+    Ok(best.map(|c| {
+        let degree = c.v.degree();
+        robust_v_steps(c, degree, opt, stats, &mut progress)
+    }))
 }
 
 /// Robust V steps at most.
 const ROBUST_V_STEPS: usize = 12;
 
-/// Improves V on the winning box: remainder-aware V steps ([`remainder_v_step`]), each
-/// followed by the robust gamma and beta steps with the new V fixed (the proof), while beta
-/// grows by more than 0.5%.
-fn robust_v_steps(
+/// Improves V on its box: remainder-aware V steps ([`remainder_v_step`]) to a V of degree
+/// `degree`, each followed by the robust gamma and beta steps with the new V fixed (the
+/// proof), while beta grows by more than 0.5%.
+pub fn robust_v_steps(
     mut cur: ExactCertificate,
+    degree: u32,
     opt: &RoaOptions,
     stats: &mut StepStats,
     progress: &mut impl FnMut(&str),
@@ -397,8 +401,9 @@ fn robust_v_steps(
     let rho = remainder_in(&cur.problem, &rho_z);
     for step in 1..=ROBUST_V_STEPS {
         let prob = &cur.problem;
-        let Some(v) = remainder_v_step(prob, &cur.v, &rho, &cur.gamma, &cur.beta, opt, stats)
-        else {
+        let Some(v) = remainder_v_step(
+            prob, degree, &cur.v, &rho, &cur.gamma, &cur.beta, opt, stats,
+        ) else {
             progress(&format!("robust V step {step}: no candidate"));
             break;
         };

@@ -569,6 +569,47 @@ fn upgrade_converts_a_version_1_certificate() {
     assert!(!dir.join("never.cert").exists());
 }
 
+/// A version 2 file (version 3 without the model kind): `verify` refuses it with a clear
+/// message, and `upgrade` restores the version 3 file byte for byte, with the kind of the
+/// model it checks against (a polynomial model, and the exact equations of a
+/// non-polynomial built-in).
+#[test]
+fn upgrade_converts_a_version_2_certificate_with_its_model_kind() {
+    let dir = scratch("upgrade-v2");
+    let fixtures = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures");
+    for name in ["gtm-sp-cubic-N1-deg4.cert", "gtm-design-exact-deg2.cert"] {
+        let v3 = std::fs::read(fixtures.join(name)).unwrap();
+        let hl = roaguard_shared::HEADER_LEN;
+        let payload = &v3[hl..v3.len() - 4];
+        let mut v2 = Vec::new();
+        v2.extend_from_slice(&v3[..4]);
+        v2.extend_from_slice(&2u16.to_le_bytes());
+        v2.extend_from_slice(&((payload.len() - 1) as u32).to_le_bytes());
+        v2.extend_from_slice(&payload[..payload.len() - 1]);
+        let crc = roaguard_shared::crc32(&v2).to_le_bytes();
+        v2.extend_from_slice(&crc);
+        let old = dir.join(format!("v2-{name}"));
+        std::fs::write(&old, &v2).unwrap();
+        let out = roaguard().arg("verify").arg(&old).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{stderr}");
+        assert!(
+            stderr.contains("format version 2") && stderr.contains("roaguard upgrade"),
+            "{stderr}"
+        );
+        let new = dir.join(format!("v3-{name}"));
+        let out = roaguard()
+            .arg("upgrade")
+            .arg(&old)
+            .arg("--out")
+            .arg(&new)
+            .output()
+            .unwrap();
+        assert_success(&out);
+        assert_eq!(std::fs::read(&new).unwrap(), v3, "{name}");
+    }
+}
+
 /// Resuming to a higher degree that does worse than the starting certificate keeps the
 /// starting certificate (the file it came from is not overwritten by a lower beta).
 #[test]

@@ -145,6 +145,39 @@ pub fn cmd_certify_exact(a: CertifyArgs, model: NonPolyModel) -> Result<ExitCode
             &taylor, best,
         )?);
     }
+    // A lower degree won: lift its robust V to the highest degree with robust V steps (the
+    // V-s iteration's V of that degree was chosen without the remainder).
+    let top = opt.degrees.iter().copied().max().unwrap_or(2);
+    if let Some(c) = exact.as_ref().filter(|c| c.v.degree() < top) {
+        say(&format!(
+            "degree {top}: robust V steps from the degree-{} robust V",
+            c.v.degree()
+        ));
+        let mut st = StepStats::default();
+        let lifted = roaguard_certifier::nonpoly::robust_v_steps(
+            c.clone(),
+            top,
+            &opt,
+            &mut st,
+            &mut |line: &str| log::info!("  {line}"),
+        );
+        if lifted.v.degree() == top && lifted.beta_model > c.beta_model {
+            log::info!(
+                "degree {top}: exact equations beta {:.5} (from the degree-{} robust V, {} SDPs)",
+                lifted.beta_model,
+                c.v.degree(),
+                st.solves
+            );
+            // The top degree's row gets the better of its own V and the lifted one.
+            if let Some(row) = per_degree.iter_mut().find(|r| r.0 == top) {
+                row.2 = Some(
+                    row.2
+                        .map_or(lifted.beta_model, |b| b.max(lifted.beta_model)),
+                );
+            }
+            exact = Some(lifted);
+        }
+    }
     let mut rep = rep.ok_or("no degree was run")?;
     rep.command_line = std::env::args().collect();
     let beta_taylor = per_degree

@@ -197,12 +197,14 @@ pub fn remainder_levels(
 /// side multipliers and the beta step's `s1` held, find a V maximising beta subject to
 /// positivity, the beta containment, the side constraints and the robust containment with
 /// `V_k^2` replaced by its tangent at the current `v0`, `2 V_k v0_k - v0_k^2` (which is below
-/// it, so the program is looser than the robust condition). Phase 1 finds beta*, phase 2
+/// it, so the program is looser than the robust condition). The new V has degree `degree`
+/// (at least `v0`'s: a higher one lifts a robust V to the next degree). Phase 1 finds beta*, phase 2
 /// fixes beta halfway from `beta_prev` and maximises the common Gram margin (`t <= 1`), so
 /// that the candidate is strictly inside. Returns the candidate V, or `None`.
 #[allow(clippy::too_many_arguments)]
 pub fn remainder_v_step(
     prob: &Problem,
+    degree: u32,
     v0: &Poly,
     rho: &[Poly],
     rc: &RemainderGammaCert,
@@ -211,7 +213,6 @@ pub fn remainder_v_step(
     stats: &mut StepStats,
 ) -> Option<Poly> {
     let solve = |fixed_beta: Option<f64>, stats: &mut StepStats| -> Option<(Poly, f64)> {
-        let degree = v0.degree();
         let mut prog = program(prob);
         let v = prog.new_free_poly(&super::steps::v_basis(prob, degree, opt));
         let beta = prog.new_scalar();
