@@ -401,9 +401,25 @@ pub fn robust_v_steps(
     let rho = remainder_in(&cur.problem, &rho_z);
     for step in 1..=ROBUST_V_STEPS {
         let prob = &cur.problem;
-        let Some(v) = remainder_v_step(
-            prob, degree, &cur.v, &rho, &cur.gamma, &cur.beta, opt, stats,
-        ) else {
+        // Lifting to a higher degree: the beta step's multiplier s1 must have the degree the
+        // new V needs (a constant s1 forces V's top degree to zero).
+        let lifted_beta = (degree > cur.v.degree())
+            .then(|| {
+                crate::roa::steps::beta_feasible(
+                    prob,
+                    degree,
+                    &cur.v,
+                    &prob.shape_poly(),
+                    cur.gamma.gamma,
+                    cur.beta.beta,
+                    opt,
+                    stats,
+                )
+            })
+            .flatten();
+        let bc = lifted_beta.as_ref().unwrap_or(&cur.beta);
+        let Some(v) = remainder_v_step(prob, degree, &cur.v, &rho, &cur.gamma, bc, opt, stats)
+        else {
             progress(&format!("robust V step {step}: no candidate"));
             break;
         };

@@ -23,6 +23,9 @@ const F18_CERT: &[u8] = include_bytes!("../fixtures/f18-baseline-deg2.cert");
 /// `roaguard certify gtm-design-exact --degree 2 --out ...`: a certificate for the exact
 /// equations themselves (beta 0.0360, proved by `roaguard verify`).
 const EXACT_CERT: &[u8] = include_bytes!("../fixtures/gtm-design-exact-deg2.cert");
+/// `roaguard certify gtm-design-exact --degree 4 --out ...`: the degree-2 robust V lifted to
+/// a quartic by robust V steps (beta 0.0535).
+const EXACT_CERT_DEG4: &[u8] = include_bytes!("../fixtures/gtm-design-exact-deg4.cert");
 /// `roaguard certify f18-baseline-exact --degree 2 --out ...`: the nine-state F/A-18's own
 /// equations (beta 0.00107 in the nine-state N, proved by `roaguard verify`).
 const F18_EXACT_CERT: &[u8] = include_bytes!("../fixtures/f18-baseline-exact-deg2.cert");
@@ -230,11 +233,19 @@ fn polynomial_certificate_against_the_full_model() {
 /// proved again from the model alone.
 #[test]
 fn exact_equation_certificate_holds_for_every_inside_upset() {
+    for bytes in [EXACT_CERT, EXACT_CERT_DEG4] {
+        gtm_exact_certificate_holds(bytes);
+    }
+}
+
+/// One certificate of `gtm-design-exact`: proved again, then 40 uniform and 20 boundary-layer
+/// upsets stay bounded and inside in the exact model, and return towards trim.
+fn gtm_exact_certificate_holds(bytes: &[u8]) {
     let model = roaguard_models::builtin_nonpoly("gtm-design-exact").unwrap();
-    let cert = roaguard_shared::decode(EXACT_CERT).unwrap();
+    let cert = roaguard_shared::decode(bytes).unwrap();
     let report = roaguard_certifier::nonpoly::verify_exact(&cert, &model).unwrap();
     assert!(report.verified, "{:#?}", report.conditions);
-    let m = Monitor::load_for_model(EXACT_CERT, cert.model_fingerprint()).unwrap();
+    let m = Monitor::load_for_model(bytes, cert.model_fingerprint()).unwrap();
     let trim = cert.trim.to_vec();
     let exact = roaguard_models::nonpoly::ShiftedField {
         field: model.field.clone(),
@@ -258,7 +269,8 @@ fn exact_equation_certificate_holds_for_every_inside_upset() {
         assert!(end < start, "{dx:?}: p from {start} to {end}");
     }
     println!(
-        "scenario 5 (gtm-design-exact): {}/{} certified upsets (20 on the boundary layer) stay bounded and inside in the exact model",
+        "scenario 5 (gtm-design-exact, V of degree {}): {}/{} certified upsets (20 on the boundary layer) stay bounded and inside in the exact model",
+        cert.v_degree_hi,
         upsets.len(),
         upsets.len()
     );

@@ -148,6 +148,7 @@ pub fn cmd_certify_exact(a: CertifyArgs, model: NonPolyModel) -> Result<ExitCode
     // A lower degree won: lift its robust V to the highest degree with robust V steps (the
     // V-s iteration's V of that degree was chosen without the remainder).
     let top = opt.degrees.iter().copied().max().unwrap_or(2);
+    let mut lifted_to = None;
     if let Some(c) = exact.as_ref().filter(|c| c.v.degree() < top) {
         say(&format!(
             "degree {top}: robust V steps from the degree-{} robust V",
@@ -176,9 +177,13 @@ pub fn cmd_certify_exact(a: CertifyArgs, model: NonPolyModel) -> Result<ExitCode
                 );
             }
             exact = Some(lifted);
+            lifted_to = Some(top);
         }
     }
     let mut rep = rep.ok_or("no degree was run")?;
+    if let Some(d) = lifted_to {
+        rep.degree = d;
+    }
     rep.command_line = std::env::args().collect();
     let beta_taylor = per_degree
         .iter()
