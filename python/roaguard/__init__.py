@@ -704,6 +704,12 @@ class Monitor:
 
     beta = _Native[float]("beta", "The certified level of ``p(x) = x'Nx``.")
 
+    model_kind = _Native[str](
+        "model_kind",
+        "What the certificate is about: ``\"polynomial\"`` (a polynomial model) or "
+        "``\"exact-equations\"`` (the model's own equations, inside the validity box).",
+    )
+
     def error_bound(self, f32: bool = False) -> float:
         """The rounding-error bound on V charged by the double (or single) precision check."""
         return self._native.error_bound(f32)
