@@ -112,6 +112,20 @@ pub enum ControlLaw {
     Revised,
 }
 
+/// The validity box of 003 Table 4, deg and deg/s, for `[beta, alpha, p, q, r, phi, x_c]`.
+pub const TABLE4_RANGE_DEG: [(f64, f64); 7] = [
+    (-10.0, 10.0),
+    (-4.83, 45.17),
+    (-36.083, 33.91),
+    (-28.85, 31.85),
+    (-12.37, 17.63),
+    (10.0, 60.0),
+    (-20.0, 20.0),
+];
+
+/// The radii of the shape `N` of 003 Eq 25 (`N = diag(radii)^-2`), deg and deg/s.
+pub const EQ25_RADII_DEG: [f64; 7] = [10.0, 25.0, 35.0, 30.0, 15.0, 25.0, 20.0];
+
 /// `f18-baseline` / `f18-revised`.
 pub fn f18_model(law: ControlLaw) -> PolyModel {
     let scope = Scope::with_vars(&VARS);
@@ -125,15 +139,7 @@ pub fn f18_model(law: ControlLaw) -> PolyModel {
         .collect();
     // Trim and validity box of 003 Table 4 (degrees converted to radians).
     let trim_deg = [0.0, 20.17, -1.083, 1.85, 2.63, 35.0, 0.0];
-    let range_deg = [
-        (-10.0, 10.0),
-        (-4.83, 45.17),
-        (-36.083, 33.91),
-        (-28.85, 31.85),
-        (-12.37, 17.63),
-        (10.0, 60.0),
-        (-20.0, 20.0),
-    ];
+    let range_deg = TABLE4_RANGE_DEG;
     let units = ["rad", "rad", "rad/s", "rad/s", "rad/s", "rad", "rad"];
     let states = VARS
         .iter()
@@ -141,7 +147,7 @@ pub fn f18_model(law: ControlLaw) -> PolyModel {
         .zip(trim_deg)
         .map(|((n, u), t)| StateInfo::new(n, u, t * DEG))
         .collect();
-    let radii_deg = [10.0, 25.0, 35.0, 30.0, 15.0, 25.0, 20.0];
+    let radii_deg = EQ25_RADII_DEG;
     let (name, desc, pubs) = match law {
         ControlLaw::Baseline => (
             "f18-baseline",

@@ -620,31 +620,14 @@ pub fn f18_exact_model(law: ControlLaw) -> crate::nonpoly::NonPolyModel {
         "rad", "rad", "rad/s", "rad/s", "rad/s", "rad", "rad", "ft/s", "rad",
     ];
     let trim = [a.beta, a.alpha, a.p, a.q, a.r, a.phi, 0.0, a.v, a.theta];
-    let mut range: Vec<(f64, f64)> = [
-        (-10.0, 10.0),
-        (-4.83, 45.17),
-        (-36.083, 33.91),
-        (-28.85, 31.85),
-        (-12.37, 17.63),
-        (10.0, 60.0),
-        (-20.0, 20.0),
-    ]
-    .iter()
-    .map(|(lo, hi)| (lo * DEG, hi * DEG))
-    .collect();
+    let mut range: Vec<(f64, f64)> = crate::f18::TABLE4_RANGE_DEG
+        .iter()
+        .map(|(lo, hi)| (lo * DEG, hi * DEG))
+        .collect();
     range.push((250.0, 450.0));
     range.push((a.theta - 25.0 * DEG, a.theta + 25.0 * DEG));
-    let radii = [
-        10.0 * DEG,
-        25.0 * DEG,
-        35.0 * DEG,
-        30.0 * DEG,
-        15.0 * DEG,
-        25.0 * DEG,
-        20.0 * DEG,
-        50.0,
-        25.0 * DEG,
-    ];
+    let mut radii: Vec<f64> = crate::f18::EQ25_RADII_DEG.iter().map(|r| r * DEG).collect();
+    radii.extend([50.0, 25.0 * DEG]);
     let (name, what) = match law {
         ControlLaw::Baseline => ("f18-baseline-exact", "baseline"),
         ControlLaw::Revised => ("f18-revised-exact", "revised (as printed)"),
