@@ -4,6 +4,7 @@
 
 pub mod bound;
 pub mod certificate;
+pub mod cholesky_proof;
 pub mod coverage;
 pub mod error;
 pub mod exact;

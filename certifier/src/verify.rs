@@ -19,6 +19,7 @@
 //! `m'(S + dI)m` with `S` the PSD projection of the solver's block and `d > 0`, proved
 //! positive definite the same way.
 
+use crate::cholesky_proof::{min_eigenvalue_above, FloatProof};
 use crate::error::Error;
 use crate::exact::{gram_qpoly, inverse, positive_definite, rational, to_f64, QPoly, Rational};
 use crate::roa::steps::{s1_basis, s2_basis};
@@ -241,23 +242,37 @@ fn prove_sos(p: &QPoly, basis: &[Mono], q: &[f64]) -> Proof {
         e_frob2 += r * r / Rational::from_integer((*c as i64).into());
     }
     let e_frob = to_f64(&e_frob2).sqrt();
-    for frac in [0.5, 0.1, 0.01] {
-        let c = on_grid(lam * frac, grid);
-        let c_q = rational(c);
-        if e_frob2 > &c_q * &c_q {
-            continue;
-        }
+    let grid_q: Vec<f64> = proj.iter().map(|v| on_grid(*v, grid)).collect();
+    // Every shift first by the floating-point Cholesky proof (k^3/3 flops), then, for a
+    // matrix it cannot decide, by the exact elimination.
+    let levels: Vec<(f64, Rational)> = [0.5, 0.1, 0.01]
+        .iter()
+        .map(|frac| on_grid(lam * frac, grid))
+        .map(|c| (c, rational(c)))
+        .filter(|(_, c_q)| e_frob2 <= c_q * c_q)
+        .collect();
+    let proved = |c: f64| Proof {
+        verified: true,
+        min_eig_lower: (c - e_frob) * (1.0 - 1e-12),
+        residual_frobenius: e_frob,
+        failure: None,
+    };
+    if let Some((c, _)) = levels
+        .iter()
+        .find(|(c, _)| min_eigenvalue_above(&grid_q, k, *c) == FloatProof::Proved)
+    {
+        return proved(*c);
+    }
+    if !levels.is_empty() {
+        log::debug!("Gram {k} x {k}: floating-point Cholesky proof undecided; exact elimination");
+    }
+    for (c, c_q) in &levels {
         let mut shifted = qq.clone();
         for i in 0..k {
-            shifted[i * k + i] -= &c_q;
+            shifted[i * k + i] -= c_q;
         }
         if positive_definite(&shifted, k).is_ok() {
-            return Proof {
-                verified: true,
-                min_eig_lower: (c - e_frob) * (1.0 - 1e-12),
-                residual_frobenius: e_frob,
-                failure: None,
-            };
+            return proved(*c);
         }
     }
     fail(format!(
@@ -301,11 +316,22 @@ fn exact_multiplier(basis: &[Mono], block: &[f64], n: usize) -> (QPoly, bool) {
     for i in 0..k {
         sq[i * k + i] += rational(d);
     }
-    let mut half = sq.clone();
-    for i in 0..k {
-        half[i * k + i] -= rational(d / 2.0);
-    }
-    let ok = positive_definite(&half, k).is_ok();
+    // The same matrix in f64 (grid values plus d on the diagonal are exact there when the
+    // grid exists; otherwise the float proof is skipped).
+    let sq_f: Vec<f64> = (0..k * k)
+        .map(|e| on_grid(s[e], grid) + if e % (k + 1) == 0 { d } else { 0.0 })
+        .collect();
+    let same = grid.is_some() && sq_f.iter().zip(&sq).all(|(f, q)| rational(*f) == *q);
+    let ok = (same && min_eigenvalue_above(&sq_f, k, d / 2.0) == FloatProof::Proved) || {
+        log::debug!(
+            "multiplier {k} x {k}: floating-point Cholesky proof undecided; exact elimination"
+        );
+        let mut half = sq.clone();
+        for i in 0..k {
+            half[i * k + i] -= rational(d / 2.0);
+        }
+        positive_definite(&half, k).is_ok()
+    };
     (gram_qpoly(basis, &sq, n), ok)
 }
 
