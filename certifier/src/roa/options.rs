@@ -328,6 +328,12 @@ impl SolverSettings {
             1e-3,
             "in [1e-14, 1e-3]",
         )?;
+        for (option, value) in [
+            ("solver.target_tolerance", self.target_tolerance),
+            ("solver.candidate_tolerance", self.candidate_tolerance),
+        ] {
+            check_range(option, value, 1e-14, 1e-3, "in [1e-14, 1e-3]")?;
+        }
         check_range(
             "solver.time_limit",
             self.time_limit,

@@ -75,7 +75,7 @@ pub fn v_step(
     let debug = log::log_enabled!(log::Level::Debug);
     // Phase 1: beta* with plain PSD Gram matrices.
     let VStepProgram { prog, beta, .. } = v_step_program(prob, degree, contain, gc, opt, None);
-    let (out, _, secs) = prog.solve(&opt.solver);
+    let (out, _, secs) = prog.solve(&opt.solver.for_target());
     stats.record(&out, secs, max_gram(&prog));
     if debug && out.solution().is_none() {
         log::debug!("v_step phase 1 failed: {out:?}");
@@ -273,7 +273,7 @@ fn v_step_at(
         cons,
         ..
     } = v_step_program(prob, degree, contain, gc, opt, Some(b));
-    let (out, _, secs) = prog.solve(&opt.solver);
+    let (out, _, secs) = prog.solve(&opt.solver.for_candidate());
     stats.record(&out, secs, max_gram(&prog));
     if debug && out.solution().is_none() {
         log::debug!("v_step phase 2 failed: {out:?}");

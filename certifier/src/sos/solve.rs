@@ -107,8 +107,34 @@ pub struct SolverSettings {
     pub faer: bool,
     /// Print Clarabel's log.
     pub verbose: bool,
-    /// Clarabel's feasibility and (absolute and relative) gap tolerances (default 1e-9).
+    /// Feasibility and (absolute and relative) gap tolerances of every solve (default 1e-9)
+    /// except the V step's two, below.
     pub tolerance: f64,
+    /// Tolerance of the V step's first solve (default 1e-6, never below `tolerance`): of
+    /// its solution only the level it reaches is used, to place the second solve's target.
+    pub target_tolerance: f64,
+    /// Tolerance of the V step's second solve (default 1e-8, never below `tolerance`): the
+    /// V it returns is checked with its Gram matrices, and then proved again by the level
+    /// steps that follow, so it need not be optimal to the last digits, only inside.
+    pub candidate_tolerance: f64,
+}
+
+impl SolverSettings {
+    /// These settings for the V step's first solve (see `target_tolerance`).
+    pub fn for_target(&self) -> SolverSettings {
+        SolverSettings {
+            tolerance: self.target_tolerance.max(self.tolerance),
+            ..self.clone()
+        }
+    }
+
+    /// These settings for the V step's second solve (see `candidate_tolerance`).
+    pub fn for_candidate(&self) -> SolverSettings {
+        SolverSettings {
+            tolerance: self.candidate_tolerance.max(self.tolerance),
+            ..self.clone()
+        }
+    }
 }
 
 impl Default for SolverSettings {
@@ -120,6 +146,8 @@ impl Default for SolverSettings {
             faer: true,
             verbose: false,
             tolerance: 1e-9,
+            target_tolerance: 1e-6,
+            candidate_tolerance: 1e-8,
         }
     }
 }
