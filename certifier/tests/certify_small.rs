@@ -455,3 +455,20 @@ fn options_by_name_are_the_one_options_type() {
     assert!(err(serde_json::json!({"degree": 5})).contains("--degree"));
     assert!(err(serde_json::json!({"bisect_rel_tol": 2.0})).contains("bisect"));
 }
+
+/// In model coordinates that are already the scaled ones (vdp-chain-1: T = I), the two
+/// linearisation candidates are the same V: its first certificate is searched once.
+#[test]
+fn the_same_first_candidate_is_searched_once() {
+    let model = roaguard_models::builtin("vdp-chain-1").unwrap();
+    let prob = Problem::new(&model, &model.default_shape().matrix).unwrap();
+    let opt = RoaOptions {
+        degrees: vec![2],
+        max_iterations: 1,
+        ..RoaOptions::default()
+    };
+    let r = certify(&prob, &opt, |_, _| {});
+    let firsts = r.history.iter().filter(|h| h.iteration == 0).count();
+    assert_eq!(firsts, 1, "{:?}", r.history);
+    assert!(r.best.is_some());
+}

@@ -60,6 +60,7 @@ pub fn certify<R: Proceed>(
             .flatten(),
     ];
     let mut interrupted = false;
+    let mut tried: Vec<Poly> = Vec::new();
     for (k, cand) in candidates.into_iter().enumerate() {
         let Some(vz) = cand else { continue };
         if interrupted {
@@ -67,6 +68,12 @@ pub fn certify<R: Proceed>(
         }
         // Unit largest coefficient, so the level search starts near the right scale.
         let vz = vz.scale(1.0 / vz.max_abs_coeff().max(f64::MIN_POSITIVE));
+        // Where the scaled coordinates are the model's (T = I), the first two candidates
+        // are the same V: its levels are not searched twice.
+        if tried.iter().any(|t| same_up_to_rounding(t, &vz)) {
+            continue;
+        }
+        tried.push(vz.clone());
         let mut st = StepStats::default();
         if let Some((gc, bc, tg, tb)) = certify_v(
             prob,
@@ -723,4 +730,11 @@ pub fn certify_at(
         beta: bc,
         positivity,
     })
+}
+
+/// Whether two polynomials of largest coefficient 1 agree to rounding (every coefficient
+/// within 1e-12).
+fn same_up_to_rounding(a: &Poly, b: &Poly) -> bool {
+    let diff = a - b;
+    diff.max_abs_coeff() <= 1e-12
 }
