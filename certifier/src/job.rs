@@ -353,11 +353,48 @@ pub fn robust_grid(pm: &ParametricModel, k: usize) -> Vec<Vec<f64>> {
     }
 }
 
-/// The robust V at each grid value of the (single) parameter, re-checked there
-/// (positivity, gamma and beta containment, with fresh multipliers, in that value's own
-/// shifted coordinates) and written into `dir` as a certificate of the model fixed at that
-/// value; then the set file scheduled on the parameter, its bands clipped to the
-/// parameter's interval. A value where a re-check fails stops it: no set is written.
+/// The robust V at each grid value of the parameters, re-checked there (positivity, gamma
+/// and beta containment, with fresh multipliers, in that value's own shifted coordinates):
+/// for each value, the model fixed at it and its certificate. A value where a re-check
+/// fails is an error naming it.
+pub fn robust_certificates(
+    pm: &ParametricModel,
+    best: &Certified,
+    shape: &[f64],
+    grid: &[Vec<f64>],
+    opt: &RoaOptions,
+) -> Result<Vec<(PolyModel, Certificate)>, Error> {
+    let n = pm.dim();
+    let mut out = Vec::new();
+    for theta in grid {
+        let fixed = pm.at(theta);
+        let prob = Problem::with_transform(&fixed, &best.problem.t, shape, best.problem.scale)?;
+        let v = roaguard_models::parametric::fix_params(&best.v, n, &pm.normalise(theta));
+        let mut st = StepStats::default();
+        let (g, b) = (best.gamma.gamma, best.beta.beta);
+        let checked = certify_at(&prob, best.degree, &v, g, b, opt, &mut st);
+        let Some(c) = checked.filter(|c| c.passes_checks()) else {
+            let at: Vec<String> = pm
+                .params
+                .iter()
+                .zip(theta)
+                .map(|(p, v)| format!("{}={v}", p.name))
+                .collect();
+            return Err(Error::Other(format!(
+                "the robust V did not pass the re-check at {}",
+                at.join(", ")
+            )));
+        };
+        let cert = build_certificate(&fixed, &c)?;
+        out.push((fixed, cert));
+    }
+    Ok(out)
+}
+
+/// The robust V at each grid value of the (single) parameter ([`robust_certificates`]),
+/// written into `dir` as a certificate of the model fixed at that value; then the set file
+/// scheduled on the parameter, its bands clipped to the parameter's interval. A value where
+/// a re-check fails stops it: no set is written.
 pub fn write_robust_set(
     dir: &Path,
     pm: &ParametricModel,
@@ -367,25 +404,13 @@ pub fn write_robust_set(
     opt: &RoaOptions,
 ) -> Result<(), Error> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
-    let n = pm.dim();
     let param = &pm.params[0];
+    let checked = robust_certificates(pm, best, shape, grid, opt)
+        .map_err(|e| Error::Other(format!("--out-set: {e}; no set written")))?;
     let mut certs = Vec::new();
-    for theta in grid {
-        let fixed = pm.at(theta);
-        let prob = Problem::with_transform(&fixed, &best.problem.t, shape, best.problem.scale)?;
-        let v = roaguard_models::parametric::fix_params(&best.v, n, &pm.normalise(theta));
-        let mut st = StepStats::default();
-        let (g, b) = (best.gamma.gamma, best.beta.beta);
-        let checked = certify_at(&prob, best.degree, &v, g, b, opt, &mut st);
-        let Some(c) = checked.filter(|c| c.passes_checks()) else {
-            return Err(Error::Other(format!(
-                "--out-set: the robust V did not pass the re-check at {}={}; no set written",
-                param.name, theta[0]
-            )));
-        };
-        let cert = build_certificate(&fixed, &c)?;
+    for (theta, (fixed, cert)) in grid.iter().zip(&checked) {
         let path = dir.join(format!("{}.cert", fixed.name));
-        write_certificate(&path, &cert).map_err(|e| format!("{}: {e}", path.display()))?;
+        write_certificate(&path, cert).map_err(|e| format!("{}: {e}", path.display()))?;
         log::info!(
             "  {} = {}: certificate {}",
             param.name,

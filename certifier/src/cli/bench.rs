@@ -4,8 +4,9 @@
 use super::common::{load, resolve_shape};
 use clap::Args;
 use roaguard_certifier::certificate::{build_certificate, write_atomic};
-use roaguard_certifier::job::{Event, Job, Start};
+use roaguard_certifier::job::{robust_certificates, robust_grid, Event, Job, Start};
 use roaguard_certifier::roa::options::degrees_up_to;
+use roaguard_certifier::roa::options::DegreeSeed;
 use roaguard_certifier::roa::RoaOptions;
 use roaguard_certifier::shape::ShapeSpec;
 use roaguard_certifier::sos::{Backend, SolverSettings};
@@ -325,6 +326,127 @@ fn provenance() -> String {
     )
 }
 
+/// The robust rows of seed 001: (parametric model, shape, highest degree). Above degree
+/// 2 the quartic starts from the quadratic plus `V^2` (`--degree-seed power:1`): the
+/// default seed starts it far lower on these models.
+const ROBUST_ROWS: [(&str, &str, u32); 4] = [
+    ("rcam-sp-xcg", "sphere", 2),
+    ("rcam-sp-xcg", "sphere", 4),
+    ("rcam-long-xcg", "sphere", 2),
+    ("rcam-long-xcg", "sphere", 4),
+];
+
+/// Header of the robust table.
+const ROBUST_HEADER: &str = "| model | shape | degrees | robust beta | radius sqrt(beta) | 001's radius (its controller) | iterations | SDPs | certify s | post-solve check | exact proof at the grid values (s) |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
+
+/// One robust row: one V for every centre of gravity in the model's interval, then that V
+/// re-checked at three values of it and each of those certificates proved exactly. The
+/// claim for the whole interval rests on the post-solve check (the exact verifier proves
+/// certificates of fixed models).
+fn robust_row(name: &str, shape: &str, deg: u32, max_iter: usize) -> Result<String, String> {
+    let pm = roaguard_models::load_parametric(name)
+        .map_err(|e| e.to_string())?
+        .ok_or_else(|| format!("{name}: not a model with uncertain parameters"))?;
+    let (shape_name, matrix) =
+        resolve_shape(&pm.nominal, Some(&ShapeSpec::Named(shape.into())))?;
+    let degrees = degrees_up_to(deg)?;
+    let options = RoaOptions {
+        degrees: degrees.clone(),
+        max_iterations: max_iter,
+        degree_seed: if deg > 2 {
+            DegreeSeed::Power(1.0)
+        } else {
+            RoaOptions::default().degree_seed
+        },
+        ..RoaOptions::default()
+    };
+    log::info!("bench: {name} {shape} degrees {degrees:?}, one V for every parameter value");
+    let run = Job {
+        model: pm.nominal.clone(),
+        shape_name,
+        shape: matrix.clone(),
+        options: options.clone(),
+        start: Start::Robust(&pm),
+        checkpoint: None,
+    }
+    .run(|_| {})?;
+    let rep = &run.report;
+    let proof = match (&run.result.best, rep.verified) {
+        (Some(best), true) => {
+            log::info!("bench: {name}: the robust V at three parameter values, proved exactly");
+            let grid = robust_grid(&pm, 3);
+            let certs = robust_certificates(&pm, best, &matrix, &grid, &options)?;
+            let (mut proved, mut secs) = (0, 0.0);
+            for (fixed, cert) in &certs {
+                let v = verify(cert, fixed)?;
+                proved += usize::from(v.verified);
+                secs += v.wall_s;
+            }
+            format!("{proved} of {} proved ({secs:.1})", certs.len())
+        }
+        _ => "no certificate".into(),
+    };
+    let paper = pm
+        .nominal
+        .published("gamma_sphere_xcg")
+        .map_or("-".into(), |g| g.to_string());
+    Ok(format!(
+        "| {name} | {shape} | {} | {:.4} | {:.4} | {paper} | {} | {} | {:.1} | {} | {proof} |",
+        join_degrees(&degrees),
+        rep.beta,
+        rep.beta.max(0.0).sqrt(),
+        rep.iterations,
+        rep.sdp_solves,
+        rep.wall_s,
+        if rep.verified { "passed" } else { "FAILED" },
+    ))
+}
+
+/// Writes the results file: provenance, the seed table and its total, the robust table
+/// and the SDP-path comparison (each only when it has rows).
+fn write_results(
+    out: &std::path::Path,
+    header: &str,
+    table: &str,
+    total: &str,
+    robust: &str,
+    paths: &str,
+) -> Result<(), String> {
+    let robust = if robust.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "\n## Robust regions (001)\n\nOne V for every centre of gravity in the model's \
+             interval (0.15 to 0.31 cbar), with the trim moving with it. The claim for the \
+             interval rests on the post-solve check; the robust V is then re-checked at three \
+             values of the interval, and each of those certificates is proved exactly.\n\n\
+             {ROBUST_HEADER}{robust}"
+        )
+    };
+    let comparison = if paths.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "\n## SDP paths\n\nEach row again on each SDP path, at most the given iterations per \
+             degree (the paths' iterates differ slightly, so their SDP counts do too). \
+             Solver s: wall time inside the solver; the ratios are against CSDP in process \
+             (per SDP: solver time per SDP; per run: the whole run).\n\n\
+             | model | shape | degrees | iterations per degree (at most) | SDP path | SDPs | solver s | ms per SDP | run s | beta | per SDP | per run |\n\
+             |---|---|---|---|---|---|---|---|---|---|---|---|\n{paths}"
+        )
+    };
+    let seed = if table.lines().count() > 2 {
+        format!("{table}{total}")
+    } else {
+        String::new()
+    };
+    let text = format!(
+        "# roaguard bench\n\n{header}- command: `{}`\n\n{seed}{robust}{comparison}",
+        std::env::args().collect::<Vec<_>>().join(" ")
+    );
+    write_atomic(out, text.as_bytes()).map_err(|e| format!("{}: {e}", out.display()))
+}
+
 pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
     if a.scaling {
         return cmd_scaling(&a);
@@ -348,9 +470,11 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
         (0.0, 0.0, 0usize, 0usize, 0usize);
     let header = provenance();
     let mut paths = String::new();
+    let mut last_total = String::new();
     log::info!(
-        "bench: {} rows (results in {})",
+        "bench: {} rows and {} robust rows (results in {})",
         rows.len(),
+        ROBUST_ROWS.len(),
         a.out.display()
     );
     for (name, shape, deg, paper, ptime) in rows {
@@ -423,23 +547,20 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
             "| total ({count} rows) | | | | | | | {total_sdps} | | | {total_certify:.1} | | | {proved} of {count} proved ({total_proof:.1}) |\n"
         );
         // Written after every row, so that an interrupted bench keeps what it measured.
-        let comparison = if paths.is_empty() {
-            String::new()
-        } else {
-            format!(
-                "\n## SDP paths\n\nEach row again on each SDP path, at most the given iterations per \
-                 degree (the paths' iterates differ slightly, so their SDP counts do too). \
-                 Solver s: wall time inside the solver; the ratios are against CSDP in process \
-                 (per SDP: solver time per SDP; per run: the whole run).\n\n\
-                 | model | shape | degrees | iterations per degree (at most) | SDP path | SDPs | solver s | ms per SDP | run s | beta | per SDP | per run |\n\
-                 |---|---|---|---|---|---|---|---|---|---|---|---|\n{paths}"
-            )
-        };
-        let text = format!(
-            "# roaguard bench\n\n{header}- command: `{}`\n\n{table}{total}{comparison}",
-            std::env::args().collect::<Vec<_>>().join(" ")
-        );
-        write_atomic(&a.out, text.as_bytes()).map_err(|e| format!("{}: {e}", a.out.display()))?;
+        write_results(&a.out, &header, &table, &total, "", &paths)?;
+        last_total = total;
+    }
+    let mut robust = String::new();
+    for (name, shape, deg) in ROBUST_ROWS {
+        if a.only.as_ref().is_some_and(|o| !row_selected(o, name, deg))
+            || a.max_degree.is_some_and(|m| deg > m)
+        {
+            continue;
+        }
+        let row = robust_row(name, shape, deg, a.max_iter)?;
+        println!("{row}");
+        let _ = writeln!(robust, "{row}");
+        write_results(&a.out, &header, &table, &last_total, &robust, &paths)?;
     }
     log::info!("results written: {}", a.out.display());
     Ok(ExitCode::SUCCESS)
