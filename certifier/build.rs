@@ -13,6 +13,8 @@ fn main() {
     println!("cargo::rustc-check-cfg=cfg(csdp_library)");
     println!("cargo::rustc-check-cfg=cfg(csdp_second_instance)");
     println!("cargo::rerun-if-changed=csrc/csdp_inprocess.c");
+    println!("cargo::rerun-if-changed=csrc/csdp_schur.c");
+    println!("cargo::rerun-if-env-changed=ROAGUARD_CSDP_LIBSDP_SCHUR");
     println!("cargo::rerun-if-env-changed=ROAGUARD_NO_CSDP_LIBRARY");
     let lib_dir = std::env::var("ROAGUARD_CSDP_LIB_DIR").unwrap_or_else(|_| CSDP_LIB_DIR.into());
     let wanted = std::env::var_os("CARGO_FEATURE_CSDP_LIBRARY").is_some()
@@ -48,6 +50,11 @@ fn main() {
 /// The build of the shim `csrc/csdp_inprocess.c` against Debian's CSDP headers.
 fn shim() -> cc::Build {
     let mut b = cc::Build::new();
+    // `csdp_schur.c` replaces libsdp's op_o (the Schur complement); with
+    // ROAGUARD_CSDP_LIBSDP_SCHUR=1 libsdp's own is linked (for comparisons).
+    if std::env::var_os("ROAGUARD_CSDP_LIBSDP_SCHUR").is_none() {
+        b.file("csrc/csdp_schur.c");
+    }
     b.file("csrc/csdp_inprocess.c")
         .include("/usr/include")
         .opt_level(2)

@@ -347,8 +347,7 @@ fn robust_row(name: &str, shape: &str, deg: u32, max_iter: usize) -> Result<Stri
     let pm = roaguard_models::load_parametric(name)
         .map_err(|e| e.to_string())?
         .ok_or_else(|| format!("{name}: not a model with uncertain parameters"))?;
-    let (shape_name, matrix) =
-        resolve_shape(&pm.nominal, Some(&ShapeSpec::Named(shape.into())))?;
+    let (shape_name, matrix) = resolve_shape(&pm.nominal, Some(&ShapeSpec::Named(shape.into())))?;
     let degrees = degrees_up_to(deg)?;
     let options = RoaOptions {
         degrees: degrees.clone(),

@@ -635,14 +635,66 @@ mod tests {
             exe.solution().expect("program"),
         );
         assert_eq!(a.len(), b.len());
-        for (x, y) in a.iter().zip(b) {
-            assert!(
-                (x - y).abs() <= 1e-9 * (1.0 + y.abs()),
-                "{a:?} against {b:?}"
-            );
-        }
+        // The same optimum (the in-process path forms the Schur complement with its own
+        // routine, so the iterates differ in rounding: the optimal Gram matrices are not
+        // unique and the two may stop at different points of the optimal face).
+        let objective = |o: &SolveOutcome| match o {
+            SolveOutcome::Solved { objective, .. } => *objective,
+            other => panic!("{other:?}"),
+        };
+        let (fa, fb) = (objective(&lib), objective(&exe));
+        assert!(
+            (fa - fb).abs() <= 1e-7 * (1.0 + fb.abs()),
+            "{fa} against {fb}"
+        );
         // The margin is capped at 0.5 by the `>= 0` row.
         assert!(a.iter().any(|v| (v - 0.5).abs() < 1e-6), "{a:?}");
+        assert!(b.iter().any(|v| (v - 0.5).abs() < 1e-6), "{b:?}");
+    }
+
+    /// The in-process path forms the Schur complement with its own routine
+    /// (`csrc/csdp_schur.c`); the `csdp` program with libsdp's. On a program whose
+    /// coefficient rows overlap in a large Gram block (the lower bound of a dense sextic in 3
+    /// variables: Gram 20, entries shared across rows, 84 coefficient rows) both reach the same optimum.
+    /// (Iteration counts are not compared: the program's are read from its log and differ
+    /// from the in-process count here with libsdp's own routine too, 20 against 25.)
+    #[test]
+    fn the_own_schur_complement_solves_as_libsdps_does() {
+        if !super::library_linked() {
+            return;
+        }
+        let mut terms = Vec::new();
+        let mut seed = 7u64;
+        for a in 0..=6u32 {
+            for b in 0..=6 - a {
+                for c in 0..=6 - a - b {
+                    seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+                    let r = (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                    let even = a % 2 == 0 && b % 2 == 0 && c % 2 == 0;
+                    let top = a + b + c == 6;
+                    let v = if top && even { 4.0 } else { 0.3 * r };
+                    terms.push((vec![a, b, c], v));
+                }
+            }
+        }
+        let p = Poly::from_terms(3, &terms);
+        let (prog, t) = lower_bound_program(&p);
+        let settings = csdp_settings();
+        let (lib, _, _) = prog.solve(&settings);
+        let (exe, _, _) = prog.solve(&SolverSettings {
+            backend: Backend::CsdpProgram,
+            ..settings
+        });
+        let (a, b) = (
+            lib.solution().expect("library"),
+            exe.solution().expect("program"),
+        );
+        assert!(
+            (a[t] - b[t]).abs() <= 1e-9 * (1.0 + b[t].abs()),
+            "{} against {}",
+            a[t],
+            b[t]
+        );
     }
 
     #[test]
