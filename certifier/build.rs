@@ -57,7 +57,8 @@ fn shim() -> cc::Build {
     }
     b.file("csrc/csdp_inprocess.c")
         .include("/usr/include")
-        .opt_level(2)
+        // O3: the Schur complement's inner loops are vectorised.
+        .opt_level(3)
         .warnings(true);
     b
 }

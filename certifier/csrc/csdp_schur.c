@@ -98,8 +98,8 @@ static int matrix_block(int ldo, struct sparseblock **list, int count, const dou
       for (int pass = 0; pass < (r == s ? 1 : 2); pass++) {
         int rr = pass ? s : r, ss = pass ? r : s;
         memcpy(lm + (size_t)c * n, zi + ijtok(1, rr, n), (size_t)n * sizeof(double));
-        const double *xs = x + ijtok(1, ss, n);
-        double *rc = rm + (size_t)c * n;
+        const double *restrict xs = x + ijtok(1, ss, n);
+        double *restrict rc = rm + (size_t)c * n;
         for (int q = 0; q < n; q++) rc[q] = v * xs[q];
         c++;
       }
