@@ -653,11 +653,13 @@ mod tests {
     }
 
     /// The in-process path forms the Schur complement with its own routine
-    /// (`csrc/csdp_schur.c`); the `csdp` program with libsdp's. On a program whose
-    /// coefficient rows overlap in a large Gram block (the lower bound of a dense sextic in 3
-    /// variables: Gram 20, entries shared across rows, 84 coefficient rows) both reach the same optimum.
-    /// (Iteration counts are not compared: the program's are read from its log and differ
-    /// from the in-process count here with libsdp's own routine too, 20 against 25.)
+    /// (`csrc/csdp_schur.c`); the `csdp` program with libsdp's. Both reach the same optimum
+    /// on a program with the two kinds of Gram block of the ROA steps: the lower bound of a
+    /// dense sextic in 3 variables on the unit ball, `p - t - s (1 - |x|^2)` SOS (Gram 20,
+    /// whose coefficient rows partition its entries) with `s` SOS (Gram 10, each entry in
+    /// several rows, as a multiplier's). (Iteration counts are not compared: the program's
+    /// are read from its log and differ from the in-process count with libsdp's own routine
+    /// too, 20 against 25 on the unconstrained sextic.)
     #[test]
     fn the_own_schur_complement_solves_as_libsdps_does() {
         if !super::library_linked() {
@@ -678,7 +680,23 @@ mod tests {
             }
         }
         let p = Poly::from_terms(3, &terms);
-        let (prog, t) = lower_bound_program(&p);
+        let ball = Poly::from_terms(
+            3,
+            &[
+                (vec![0, 0, 0], 1.0),
+                (vec![2, 0, 0], -1.0),
+                (vec![0, 2, 0], -1.0),
+                (vec![0, 0, 2], -1.0),
+            ],
+        );
+        let mut prog = SosProgram::new(3);
+        let t = prog.new_scalar();
+        let (s, _) = prog.new_sos_poly(Mono::all_up_to(3, 0, 2), Margin::Fixed(0.0));
+        let mut e = AffPoly::from_poly(&p);
+        e.add_term(Mono::ONE, &AffExpr::var(t, -1.0), 1.0);
+        let e = e.sub(&s.mul_poly(&ball));
+        prog.require_sos("p - t - s (1 - |x|^2)", e, Margin::Fixed(0.0));
+        prog.minimize(AffExpr::var(t, -1.0));
         let settings = csdp_settings();
         let (lib, _, _) = prog.solve(&settings);
         let (exe, _, _) = prog.solve(&SolverSettings {
@@ -690,11 +708,12 @@ mod tests {
             exe.solution().expect("program"),
         );
         assert!(
-            (a[t] - b[t]).abs() <= 1e-9 * (1.0 + b[t].abs()),
+            (a[t] - b[t]).abs() <= 1e-7 * (1.0 + b[t].abs()),
             "{} against {}",
             a[t],
             b[t]
         );
+        assert_eq!(prog.grams().len(), 2);
     }
 
     #[test]

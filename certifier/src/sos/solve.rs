@@ -113,9 +113,10 @@ pub struct SolverSettings {
     /// Tolerance of the V step's first solve (default 1e-6, never below `tolerance`): of
     /// its solution only the level it reaches is used, to place the second solve's target.
     pub target_tolerance: f64,
-    /// Tolerance of the V step's second solve (default 1e-8, never below `tolerance`): the
-    /// V it returns is checked with its Gram matrices, and then proved again by the level
-    /// steps that follow, so it need not be optimal to the last digits, only inside.
+    /// Tolerance of the V step's second solve (default 1e-9, never below `tolerance`): the
+    /// V it returns is checked with its Gram matrices and then proved again by the level
+    /// steps that follow. 1e-8 saves about a tenth of its iterations, but near convergence
+    /// its margins are that small: the gtm-design quartic then ended 0.06% lower.
     pub candidate_tolerance: f64,
 }
 
@@ -147,7 +148,7 @@ impl Default for SolverSettings {
             verbose: false,
             tolerance: 1e-9,
             target_tolerance: 1e-6,
-            candidate_tolerance: 1e-8,
+            candidate_tolerance: 1e-9,
         }
     }
 }
