@@ -374,14 +374,24 @@ fn robust_row(name: &str, shape: &str, deg: u32, max_iter: usize) -> Result<Stri
         (Some(best), true) => {
             log::info!("bench: {name}: the robust V at three parameter values, proved exactly");
             let grid = robust_grid(&pm, 3);
-            let certs = robust_certificates(&pm, best, &matrix, &grid, &options)?;
-            let (mut proved, mut secs) = (0, 0.0);
-            for (fixed, cert) in &certs {
-                let v = verify(cert, fixed)?;
-                proved += usize::from(v.verified);
-                secs += v.wall_s;
+            // A value where the robust V does not pass the re-check is a finding of the
+            // row (the robust claim still rests on its post-solve check), not the end of
+            // the bench.
+            match robust_certificates(&pm, best, &matrix, &grid, &options) {
+                Ok(certs) => {
+                    let (mut proved, mut secs) = (0, 0.0);
+                    for (fixed, cert) in &certs {
+                        let v = verify(cert, fixed)?;
+                        proved += usize::from(v.verified);
+                        secs += v.wall_s;
+                    }
+                    format!("{proved} of {} proved ({secs:.1})", certs.len())
+                }
+                Err(e) => {
+                    log::warn!("bench: {name}: {e}");
+                    format!("not proved: {e}")
+                }
             }
-            format!("{proved} of {} proved ({secs:.1})", certs.len())
         }
         _ => "no certificate".into(),
     };
