@@ -43,6 +43,7 @@ static struct sparseblock **lists = NULL;
 static int *starts = NULL;
 static size_t cap_lists = 0, cap_starts = 0;
 
+/* Grows the workspace *p to `want` elements of `size` bytes; 0 when memory is short. */
 static int grow_ptrs(void **p, size_t *cap, size_t want, size_t size) {
   if (want <= *cap) return 1;
   void *q = realloc(*p, want * size);
@@ -53,16 +54,12 @@ static int grow_ptrs(void **p, size_t *cap, size_t want, size_t size) {
 }
 
 static int grow(double **p, size_t *cap, size_t want) {
-  if (want <= *cap) return 1;
-  double *q = realloc(*p, want * sizeof(double));
-  if (!q) return 0;
-  *p = q;
-  *cap = want;
-  return 1;
+  return grow_ptrs((void **)p, cap, want, sizeof(double));
 }
 
 /* One MATRIX block b: adds tr(A_i Zi A_j X) over the block to O for every pair of
-   constraints with entries in it (byblocks[b], linked by nextbyblock). Returns 0 when
+   constraints with entries in it (`list`: the block's constraint blocks in increasing
+   constraint order, `count` of them). Returns 0 when
    memory could not be had. */
 static int matrix_block(int ldo, struct sparseblock **list, int count, const double *zi,
                         const double *x, int n, double *o) {

@@ -374,15 +374,10 @@ pub fn robust_certificates(
         let (g, b) = (best.gamma.gamma, best.beta.beta);
         let checked = certify_at(&prob, best.degree, &v, g, b, opt, &mut st);
         let Some(c) = checked.filter(|c| c.passes_checks()) else {
-            let at: Vec<String> = pm
-                .params
-                .iter()
-                .zip(theta)
-                .map(|(p, v)| format!("{}={v}", p.name))
-                .collect();
+            // The fixed model's name carries the values (`NAME[xcg=0.15]`).
             return Err(Error::Other(format!(
-                "the robust V did not pass the re-check at {}",
-                at.join(", ")
+                "the robust V did not pass the re-check for {}",
+                fixed.name
             )));
         };
         let cert = build_certificate(&fixed, &c)?;
