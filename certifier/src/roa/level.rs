@@ -29,23 +29,43 @@ fn linear_step<T>(
 }
 
 /// First upward steps (relative) of the gamma and beta searches from known levels
-/// ([`steps::maximize_level`]). The iteration sets them from the growth of the previous
-/// iteration, so that a level that barely moves costs two probes instead of six.
+/// ([`steps::maximize_level`]), and the relative tolerances the searches stop at. The
+/// iteration sets them from the growth of the previous iteration, so that a level that barely
+/// moves costs two probes instead of six, and a level that moves fast is not bisected to a
+/// precision the next iteration overtakes anyway.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct UpSteps {
     gamma: f64,
     beta: f64,
+    /// The gamma search's tolerance; `None`: `bisect_rel_tol`.
+    gamma_tol: Option<f64>,
+    /// The beta search's tolerance; `None`: `bisect_rel_tol`.
+    beta_tol: Option<f64>,
 }
 
+/// [`UpSteps::from_growth`]: a level that grew by `g` is next searched to `g /
+/// GROWTH_PER_TOLERANCE`, so that the bisection stops three halvings below the first
+/// upward step `2 g`.
+const GROWTH_PER_TOLERANCE: f64 = 4.0;
+
+/// [`UpSteps::from_growth`]: the coarsest tolerance, as a multiple of `bisect_rel_tol`.
+const COARSEST_TOLERANCE: f64 = 5.0;
+
 impl UpSteps {
-    /// Without history: [`LEVEL_UP_STEP`] for both.
+    /// Without history: [`LEVEL_UP_STEP`] for both, at `bisect_rel_tol`.
     pub(crate) const DEFAULT: UpSteps = UpSteps {
         gamma: LEVEL_UP_STEP,
         beta: LEVEL_UP_STEP,
+        gamma_tol: None,
+        beta_tol: None,
     };
 
     /// Twice the relative growth of each level in the last iteration (`new / known - 1`),
-    /// at least twice the bisection tolerance and at most 1.
+    /// at least twice the bisection tolerance `rel_tol` and at most 1; the tolerance a
+    /// quarter of that growth, from `rel_tol` (a level that has nearly converged) up to
+    /// [`COARSEST_TOLERANCE`] times `rel_tol`. The search never returns less than its known
+    /// level, so a coarse tolerance costs at most that fraction of one iteration's growth,
+    /// and near convergence the searches are at `rel_tol` again.
     pub(super) fn from_growth(gamma_growth: f64, beta_growth: f64, rel_tol: f64) -> UpSteps {
         let step = |g: f64| {
             if g.is_finite() {
@@ -54,9 +74,15 @@ impl UpSteps {
                 LEVEL_UP_STEP
             }
         };
+        let tol = |g: f64| {
+            g.is_finite()
+                .then(|| (g / GROWTH_PER_TOLERANCE).clamp(rel_tol, COARSEST_TOLERANCE * rel_tol))
+        };
         UpSteps {
             gamma: step(gamma_growth),
             beta: step(beta_growth),
+            gamma_tol: tol(gamma_growth),
+            beta_tol: tol(beta_growth),
         }
     }
 }
@@ -80,7 +106,7 @@ pub(super) fn certify_v(
     st: &mut StepStats,
 ) -> Option<(GammaCert, BetaCert, f64, f64)> {
     let t0 = Instant::now();
-    let tol = opt.bisect_rel_tol;
+    let tol = up.gamma_tol.unwrap_or(opt.bisect_rel_tol);
     let gc = match (known_g, opt.level_search.resolve(prob.n)) {
         (Some(k), LevelSearch::Linear) => {
             let top = steps::gamma_max_fixed(prob, v, &k.s2, opt, st);
@@ -154,6 +180,7 @@ pub(super) fn certify_v(
                 },
                 None => (None, false),
             };
+            let tol = up.beta_tol.unwrap_or(opt.bisect_rel_tol);
             maximize_level_speculative(feasible_b, known, start, start_failed, tol, up.beta, st)?.1
         }
     };
@@ -417,6 +444,48 @@ mod tests {
             assert_eq!(st.solves, probed.len());
             assert!(probed.len() <= 2 * sequential.len(), "{probed:?}");
         }
+    }
+
+    #[test]
+    fn a_fast_growing_level_is_searched_coarsely_and_a_converging_one_finely() {
+        use super::UpSteps;
+        let rel_tol = 2e-3;
+        // Gamma grew 4%: step 8%, tolerance 1% (a quarter of the growth, under the cap of
+        // 5 rel_tol). Beta grew 0.01%: step 2 rel_tol, tolerance rel_tol.
+        let up = UpSteps::from_growth(0.04, 1e-4, rel_tol);
+        assert!((up.gamma - 0.08).abs() < 1e-15, "{up:?}");
+        assert_eq!(up.gamma_tol, Some(0.01));
+        assert_eq!(up.beta, 2.0 * rel_tol);
+        assert_eq!(up.beta_tol, Some(rel_tol));
+        // A huge growth is capped at 5 rel_tol; an unknown one keeps the defaults.
+        let up = UpSteps::from_growth(3.0, f64::NAN, rel_tol);
+        assert_eq!(up.gamma_tol, Some(5.0 * rel_tol));
+        assert_eq!(up.beta_tol, None);
+        assert_eq!(up.beta, super::LEVEL_UP_STEP);
+        // The coarse search stops within its tolerance of the optimum, never below the known
+        // level, with fewer probes than the fine one.
+        let (coarse, coarse_probes) = {
+            let mut probes = Vec::new();
+            let found = maximize_level(
+                |x| {
+                    probes.push(x);
+                    (x <= 3.0).then_some(x)
+                },
+                Some((2.9, 2.9)),
+                0.0,
+                false,
+                0.01,
+                0.08,
+            );
+            (found.map(|f| f.0), probes)
+        };
+        let coarse = coarse.expect("the known level certifies");
+        assert!((3.0 * (1.0 - 0.01)..=3.0).contains(&coarse), "{coarse}");
+        let (_, fine_probes) = search(Some(2.9), 0.0, false, 0.08);
+        assert!(
+            coarse_probes.len() < fine_probes.len(),
+            "{coarse_probes:?} against {fine_probes:?}"
+        );
     }
 
     #[test]
