@@ -372,7 +372,16 @@ pub fn robust_certificates(
         let v = roaguard_models::parametric::fix_params(&best.v, n, &pm.normalise(theta));
         let mut st = StepStats::default();
         let (g, b) = (best.gamma.gamma, best.beta.beta);
-        let checked = certify_at(&prob, best.degree, &v, g, b, opt, &mut st);
+        // The robust s2 at this value has the robust s2's degree in the states, which the
+        // fixed field's degree (lower: the parameter's terms are gone) may not give.
+        let s2_states = best
+            .gamma
+            .s2
+            .terms()
+            .map(|(m, _)| roaguard_models::parametric::state_degree(m, n))
+            .max()
+            .unwrap_or(0);
+        let checked = certify_at(&prob, best.degree, &v, g, b, s2_states, opt, &mut st);
         let Some(c) = checked.filter(|c| c.passes_checks()) else {
             // The fixed model's name carries the values (`NAME[xcg=0.15]`).
             return Err(Error::Other(format!(

@@ -124,6 +124,9 @@ pub struct CertifyReport {
     pub solver_panics: usize,
     /// Largest Gram block of any SDP solved (the size that dominates the cost).
     pub sdp_max_gram: usize,
+    /// Most equality rows of any SDP solved.
+    #[serde(default)]
+    pub sdp_max_rows: usize,
     /// The paper's figures.
     pub paper: PaperFigures,
     /// Extents of the certified ellipsoid.
@@ -306,6 +309,7 @@ pub fn build_report(
         sdp_speculative: r.speculative,
         solver_panics: r.panics,
         sdp_max_gram: r.history.iter().map(|h| h.max_gram).max().unwrap_or(0),
+        sdp_max_rows: r.history.iter().map(|h| h.max_rows).max().unwrap_or(0),
         paper: paper_figures(model, shape_name, degree.max(*degrees.last().unwrap_or(&2))),
         envelope: envelope(model, shape, beta),
         v_terms,

@@ -434,8 +434,8 @@ pub fn verify_with(
             let c = prog.require_sos("positivity", AffPoly::from_poly(&target.to_poly()), margin);
             let (out, _, _) = prog.solve(&opt.solver);
             let y = out.solution()?;
-            let g = &prog.grams()[prog.constraints()[c].gram];
-            let proof = prove_sos(&target, &g.basis, &g.value(y));
+            let g = prog.gram_matrix(prog.constraints()[c].gram, y);
+            let proof = prove_sos(&target, &g.basis, &g.q);
             Some(condition("positivity", g.size(), proof, true))
         },
     ));
@@ -473,13 +473,16 @@ pub fn verify_with(
             let c = prog.require_sos("beta containment", h, margin);
             let (out, _, _) = prog.solve(&opt.solver);
             let y = out.solution()?;
-            let (s1q, s1_ok) = exact_multiplier(&basis, &prog.grams()[g1].value(y), n);
+            let (s1q, s1_ok) = {
+                let m = prog.gram_matrix(g1, y);
+                exact_multiplier(&m.basis, &m.q, n)
+            };
             let target = QPoly::zero(n)
                 .sub(&ex.v)
                 .add_const(&gamma)
                 .add(&s1q.mul(&ex.p.add_const(&-beta.clone())));
-            let g = &prog.grams()[prog.constraints()[c].gram];
-            let proof = prove_sos(&target, &g.basis, &g.value(y));
+            let g = prog.gram_matrix(prog.constraints()[c].gram, y);
+            let proof = prove_sos(&target, &g.basis, &g.q);
             Some(condition("beta containment", g.size(), proof, s1_ok))
         },
     ));
@@ -509,11 +512,14 @@ pub fn verify_with(
                 let c = prog.require_sos(&name, h, margin);
                 let (out, _, _) = prog.solve(&opt.solver);
                 let y = out.solution()?;
-                let (sq, s_ok) = exact_multiplier(&basis, &prog.grams()[gs].value(y), n);
+                let (sq, s_ok) = {
+                    let m = prog.gram_matrix(gs, y);
+                    exact_multiplier(&m.basis, &m.q, n)
+                };
                 let target =
                     g.sub(&sq.mul(&QPoly::zero(n).sub(&ex.v).add_const(&rational(side_gamma))));
-                let gram = &prog.grams()[prog.constraints()[c].gram];
-                let proof = prove_sos(&target, &gram.basis, &gram.value(y));
+                let gram = prog.gram_matrix(prog.constraints()[c].gram, y);
+                let proof = prove_sos(&target, &gram.basis, &gram.q);
                 Some(condition(&name, gram.size(), proof, s_ok))
             },
         ));
@@ -561,12 +567,15 @@ fn field_gamma_containment(
             let c = prog.require_sos("gamma containment", h, margin);
             let (out, _, _) = prog.solve(&opt.solver);
             let y = out.solution()?;
-            let (s2q, s2_ok) = exact_multiplier(&basis, &prog.grams()[g2].value(y), n);
+            let (s2q, s2_ok) = {
+                let m = prog.gram_matrix(g2, y);
+                exact_multiplier(&m.basis, &m.q, n)
+            };
             let target = s2q
                 .mul(&ex.v.add_const(&-gamma.clone()))
                 .sub(&vdot.add(eps_zz));
-            let g = &prog.grams()[prog.constraints()[c].gram];
-            let proof = prove_sos(&target, &g.basis, &g.value(y));
+            let g = prog.gram_matrix(prog.constraints()[c].gram, y);
+            let proof = prove_sos(&target, &g.basis, &g.q);
             Some(condition("gamma containment", g.size(), proof, s2_ok))
         },
     )
@@ -655,8 +664,8 @@ fn remainder_gamma_containment(
             let c = prog.require_sos(name, AffPoly::from_poly(&target.to_poly()), margin);
             let (out, _, _) = prog.solve(&opt.solver);
             let y = out.solution()?;
-            let g = &prog.grams()[prog.constraints()[c].gram];
-            let proof = prove_sos(&target, &g.basis, &g.value(y));
+            let g = prog.gram_matrix(prog.constraints()[c].gram, y);
+            let proof = prove_sos(&target, &g.basis, &g.q);
             Some(condition(name, g.size(), proof, s2_ok))
         },
     )

@@ -79,7 +79,7 @@ fn peak_memory_mib(reset: bool) -> Option<f64> {
 fn cmd_scaling(a: &BenchArgs) -> Result<ExitCode, String> {
     let header = provenance();
     let mut table = String::from(
-        "| model | states | V degree | largest Gram: bound / solved | rows (bound) | iterations | SDPs | beta | seconds | peak memory (MiB) | stopped |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| model | states | V degree | largest Gram: bound / solved | rows: bound / solved | iterations | SDPs | beta | seconds | peak memory (MiB) | stopped |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let svg = a.out.with_extension("svg");
     let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
@@ -105,11 +105,12 @@ fn cmd_scaling(a: &BenchArgs) -> Result<ExitCode, String> {
             format!("{:?}", s.reason).to_lowercase()
         });
         let row = format!(
-            "| {name} | {} | {degree} | {} / {} | {} | {} | {} | {:.4} | {:.1} | {} | {stopped} |",
+            "| {name} | {} | {degree} | {} / {} | {} / {} | {} | {} | {:.4} | {:.1} | {} | {stopped} |",
             2 * k,
             planned.map_or("-".into(), |p| p.gram.to_string()),
             rep.sdp_max_gram,
             planned.map_or("-".into(), |p| p.rows.to_string()),
+            rep.sdp_max_rows,
             rep.iterations,
             rep.sdp_solves,
             rep.beta,
@@ -129,7 +130,7 @@ fn cmd_scaling(a: &BenchArgs) -> Result<ExitCode, String> {
             &series,
         )?;
         let text = format!(
-            "# roaguard bench --scaling\n\n{header}- command: `{}`\n- family: `vdp-chain-K`, K time-reversed Van der Pol oscillators coupled in a line (2K states, cubic field), shape I; seconds against states: [{}]({})\n\n{table}",
+            "# roaguard bench --scaling\n\n{header}- command: `{}`\n- family: `vdp-chain-K`, K time-reversed Van der Pol oscillators coupled in a line (2K states, cubic field, odd: the programs split by sign symmetry), shape I; seconds against states: [{}]({})\n\n{SIZE_NOTE}\n\n{table}",
             std::env::args().collect::<Vec<_>>().join(" "),
             svg.display(),
             svg.file_name().map_or(String::new(), |f| f.to_string_lossy().into_owned()),
@@ -326,6 +327,13 @@ fn provenance() -> String {
     )
 }
 
+/// What the size columns of the tables mean.
+const SIZE_NOTE: &str = "Sizes: *bound* is the row's largest program as planned before the \
+     run, with a Gram basis of every monomial up to half its degree and a row for every \
+     coefficient; *solved* is the largest PSD block and the most equality rows of any SDP \
+     the run solved, after the Gram bases are pruned to the half Newton polytope's degree \
+     bounds and split by sign symmetry where the program has one.";
+
 /// The robust rows of seed 001: (parametric model, shape, highest degree). Above degree
 /// 2 the quartic starts from the quadratic plus `V^2` (`--degree-seed power:1`): the
 /// default seed starts it far lower on these models.
@@ -445,7 +453,7 @@ fn write_results(
         )
     };
     let seed = if table.lines().count() > 2 {
-        format!("{table}{total}")
+        format!("{SIZE_NOTE}\n\n{table}{total}")
     } else {
         String::new()
     };
@@ -473,7 +481,7 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
         ("f18-revised", "N", 4, 4.299, "7.4 h"),
     ];
     let mut table = String::from(
-        "| model | shape | degrees | our beta | paper beta | paper MC ceiling | iterations | SDPs | largest Gram: bound / solved | rows (bound) | certify s | paper time | post-solve check | exact proof (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| model | shape | degrees | our beta | paper beta | paper MC ceiling | iterations | SDPs | largest Gram: bound / solved | rows: bound / solved | certify s | paper time | post-solve check | exact proof (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let (mut total_certify, mut total_proof, mut total_sdps, mut proved, mut count) =
         (0.0, 0.0, 0usize, 0usize, 0usize);
@@ -528,7 +536,7 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
             proved += usize::from(ok);
         }
         let row = format!(
-            "| {name} | {shape} | {} | {:.4} | {paper} | {} | {} | {} | {} / {} | {} | {:.1} | {ptime} | {} | {} |",
+            "| {name} | {shape} | {} | {:.4} | {paper} | {} | {} | {} | {} / {} | {} / {} | {:.1} | {ptime} | {} | {} |",
             join_degrees(&degrees),
             rep.beta,
             mc.map_or("-".into(), |m| m.to_string()),
@@ -537,6 +545,7 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
             planned.map_or("-".into(), |p| p.gram.to_string()),
             rep.sdp_max_gram,
             planned.map_or("-".into(), |p| p.rows.to_string()),
+            rep.sdp_max_rows,
             rep.wall_s,
             if rep.verified { "passed" } else { "FAILED" },
             match proof {

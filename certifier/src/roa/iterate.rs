@@ -102,6 +102,7 @@ pub fn certify<R: Proceed>(
                 joint: false,
                 solves: st.solves,
                 max_gram: st.max_gram,
+                max_rows: st.max_rows,
             };
             interrupted = progress(&rec, None).stops();
             history.push(rec);
@@ -336,6 +337,7 @@ fn iterate_degrees<R: Proceed>(
                 joint,
                 solves: ist.solves,
                 max_gram: ist.max_gram,
+                max_rows: ist.max_rows,
             };
             let stop = progress(&rec, best.as_ref().filter(|_| improved)).stops();
             history.push(rec);
@@ -701,25 +703,28 @@ fn normalize(prob: &Problem, cur: &mut Certified, opt: &RoaOptions, st: &mut Ste
         return;
     }
     let v = cur.v.scale(1.0 / g);
-    if let Some(c) = certify_at(prob, cur.degree, &v, 1.0, cur.beta.beta, opt, st) {
+    if let Some(c) = certify_at(prob, cur.degree, &v, 1.0, cur.beta.beta, 0, opt, st) {
         *cur = c;
     }
 }
 
 /// Certifies a given V at given levels, with fresh multipliers: positivity, the gamma
 /// containment at `gamma` and the beta containment of `p = z'z` at `beta` (in `prob`'s
-/// scaled units), each checked after its solve. `None` if any step fails.
+/// scaled units), each checked after its solve. `None` if any step fails. The gamma
+/// multiplier has degree at least `min_s2_degree` (see [`steps::gamma_feasible_from`]).
+#[allow(clippy::too_many_arguments)]
 pub fn certify_at(
     prob: &Problem,
     degree: u32,
     v: &Poly,
     gamma: f64,
     beta: f64,
+    min_s2_degree: u32,
     opt: &RoaOptions,
     st: &mut StepStats,
 ) -> Option<Certified> {
     let positivity = steps::positivity(prob, v, opt, st)?;
-    let gc = steps::gamma_feasible(prob, degree, v, gamma, opt, st)?;
+    let gc = steps::gamma_feasible_from(prob, degree, v, gamma, min_s2_degree, opt, st)?;
     let shape = prob.shape_poly();
     let bc = steps::beta_feasible(prob, degree, v, &shape, gamma, beta, opt, st)?;
     Some(Certified {

@@ -1,6 +1,7 @@
 //! The problem a certification solves: a model's field and a shape in scaled coordinates.
 
 use crate::error::Error;
+use crate::sos::symmetry::{self, Flip};
 use roaguard_models::{linear, ParametricModel, Poly, PolyModel};
 
 /// A model and a shape, in the scaled coordinates `z = T x` with `p = z'z`.
@@ -180,6 +181,26 @@ impl Problem {
                 }
             })
             .collect()
+    }
+
+    /// Generators of the sign flips of the states (never the parameters) that this problem
+    /// and the polynomials `data` keep: `f_i(Fz) = +-f_i(z)` with the sign of `z_i` under
+    /// the flip `F`, and every side constraint and every polynomial of `data` unchanged
+    /// (see [`crate::sos::symmetry`]). The shape `z'z` and the margins `eps z'z` are always
+    /// kept. Empty for a problem without sign symmetry, such as any model with a trim offset
+    /// in its polynomial terms of even degree.
+    pub fn sign_symmetries(&self, data: &[&Poly]) -> Vec<Flip> {
+        let n = self.n;
+        let field = self.f.iter().take(n).enumerate().flat_map(|(i, fi)| {
+            fi.terms()
+                .map(move |(m, _)| symmetry::odd_variables(m, n) ^ (1 << i))
+        });
+        let kept = self
+            .side
+            .iter()
+            .chain(data.iter().copied())
+            .flat_map(|p| p.terms().map(|(m, _)| symmetry::odd_variables(m, n)));
+        symmetry::null_space(field.chain(kept), (1u64 << n) - 1)
     }
 
     /// Degree of the vector field (in states and parameters together).

@@ -16,8 +16,8 @@
 
 use super::level::maximize_level;
 use super::steps::{
-    beta_feasible, check_constraint, even_ceil, max_gram, multiplier, program, require_side,
-    side_certs, vanishing_basis, BetaCert, SideCert, StepStats,
+    beta_feasible, check_constraint, even_ceil, multiplier, program, require_side, side_certs,
+    vanishing_basis, BetaCert, SideCert, StepStats,
 };
 use super::{Problem, RoaOptions};
 use crate::sos::{AffExpr, AffPoly, Margin};
@@ -106,7 +106,7 @@ pub fn remainder_gamma_feasible(
             pairs.push(None);
             continue;
         }
-        let (_, g) = prog.new_sos_poly(vec![Mono::ONE, Mono::var(0)], Margin::Fixed(0.0));
+        let g = prog.new_psd_block(vec![Mono::ONE, Mono::var(0)], Margin::Fixed(0.0));
         let block = &prog.grams()[g];
         let (lam, mu, off) = (block.var(0, 0), block.var(1, 1), block.var(0, 1));
         let mut e = AffExpr::var(off, 1.0);
@@ -123,8 +123,8 @@ pub fn remainder_gamma_feasible(
         Margin::Fixed(opt.gram_margin),
     );
     let sides = require_side(prob, &mut prog, v, gamma, degree, opt);
-    let (out, _, secs) = prog.solve(&opt.solver);
-    stats.record(&out, secs, max_gram(&prog));
+    let (out, size, secs) = prog.solve(&opt.solver);
+    stats.record(&out, &size, secs);
     if log::log_enabled!(log::Level::Debug) && out.solution().is_none() {
         log::debug!("remainder gamma {gamma} solve failed: {out:?}");
     }
@@ -139,7 +139,10 @@ pub fn remainder_gamma_feasible(
         }
     }
     let s2n = multiplier(&prog, g2, y);
-    let s2_gram = (prog.grams()[g2].basis.clone(), prog.grams()[g2].value(y));
+    let s2_gram = {
+        let g = prog.gram_matrix(g2, y);
+        (g.basis, g.q)
+    };
     let p = &(&(&s2n * &v_minus_g) - &vdot_l2) - &remainder_term(v, rho, &lambda, &mu);
     let margin = check_constraint(&prog, con, &p, y);
     let side = side_certs(prob, &prog, &sides, &v_minus_g, y);
@@ -260,8 +263,8 @@ pub fn remainder_v_step(
             h4 = h4.sub(&AffPoly::from_poly(&sc.s.scale(gamma)));
             prog.require_sos("side constraint", h4, margin);
         }
-        let (out, _, secs) = prog.solve(&opt.solver);
-        stats.record(&out, secs, max_gram(&prog));
+        let (out, size, secs) = prog.solve(&opt.solver);
+        stats.record(&out, &size, secs);
         let y = out.solution()?;
         Some((v.eval_decision(y), y[beta]))
     };

@@ -31,6 +31,9 @@ pub struct IterationRecord {
     pub solves: usize,
     /// Largest Gram block in this iteration.
     pub max_gram: usize,
+    /// Most equality rows of one SDP in this iteration.
+    #[serde(default)]
+    pub max_rows: usize,
 }
 
 /// A certified result in the scaled coordinates of its own [`Problem`].

@@ -7,7 +7,7 @@
 
 use super::{Problem, RoaOptions};
 use crate::sos::check::{check_gram, clip_psd, gram_poly};
-use crate::sos::{AffExpr, AffPoly, Margin, SolveOutcome, SosProgram};
+use crate::sos::{AffExpr, AffPoly, GramSetId, Margin, SdpSize, SolveOutcome, SosProgram};
 use roaguard_models::{Mono, Poly};
 use roaguard_shared::ConstraintMargin;
 
@@ -22,6 +22,8 @@ pub struct StepStats {
     pub panics: usize,
     /// Largest Gram block.
     pub max_gram: usize,
+    /// Most equality rows of one SDP.
+    pub max_rows: usize,
     /// Level probes solved beside another on a second thread, speculatively (their SDPs
     /// are in `solves`; see [`super::level::maximize_level_speculative`]).
     pub speculative: usize,
@@ -34,13 +36,17 @@ impl StepStats {
         self.solver_s += other.solver_s;
         self.panics += other.panics;
         self.max_gram = self.max_gram.max(other.max_gram);
+        self.max_rows = self.max_rows.max(other.max_rows);
         self.speculative += other.speculative;
     }
 
-    pub(super) fn record(&mut self, out: &SolveOutcome, secs: f64, max_gram: usize) {
+    /// Counts one solve of a program of `size` that took `secs`.
+    pub(super) fn record(&mut self, out: &SolveOutcome, size: &SdpSize, secs: f64) {
         self.solves += 1;
         self.solver_s += secs;
-        self.max_gram = self.max_gram.max(max_gram);
+        let largest = size.gram_sizes.iter().copied().max().unwrap_or(0);
+        self.max_gram = self.max_gram.max(largest);
+        self.max_rows = self.max_rows.max(size.equality_rows);
         if matches!(out, SolveOutcome::SolverPanic(_)) {
             self.panics += 1;
         }
@@ -96,7 +102,7 @@ pub(super) fn require_side(
     gamma: f64,
     degree: u32,
     opt: &RoaOptions,
-) -> Vec<(usize, usize)> {
+) -> Vec<(usize, GramSetId)> {
     let g_minus_v = (-v).add_const(gamma);
     prob.side
         .iter()
@@ -116,7 +122,7 @@ pub(super) fn require_side(
 pub(super) fn side_certs(
     prob: &Problem,
     prog: &SosProgram,
-    sides: &[(usize, usize)],
+    sides: &[(usize, GramSetId)],
     v_minus_g: &Poly,
     y: &[f64],
 ) -> Vec<SideCert> {
@@ -180,9 +186,14 @@ pub(super) fn s2_extra(prob: &Problem, opt: &RoaOptions) -> u32 {
 /// V of degree > 2 however small its top part; `extra = 2` makes the top part
 /// `V_top s2_top` instead, which lets a quartic V grow from a quadratic one.
 pub fn s2_basis(prob: &Problem, v_degree: u32, extra: u32) -> Vec<Mono> {
+    vanishing_basis(prob, s2_degree(prob, v_degree, extra) / 2)
+}
+
+/// The degree of the gamma-step multiplier s2 for a V of degree `v_degree` (even): that of
+/// `Vdot - V`, at least 2, plus `extra` above degree 2.
+fn s2_degree(prob: &Problem, v_degree: u32, extra: u32) -> u32 {
     let vdot_deg = v_degree as i64 - 1 + prob.field_degree() as i64;
-    let d = even_ceil(vdot_deg - v_degree as i64).max(2) + if v_degree > 2 { extra } else { 0 };
-    vanishing_basis(prob, d / 2)
+    even_ceil(vdot_deg - v_degree as i64).max(2) + if v_degree > 2 { extra } else { 0 }
 }
 
 /// Monomials in the problem's variables (states and parameters) of degree `1..=half` with
@@ -210,6 +221,15 @@ pub fn v_basis(prob: &Problem, degree: u32, opt: &RoaOptions) -> Vec<Mono> {
         .iter()
         .flat_map(|x| params.iter().map(move |u| x.mul(*u)))
         .collect()
+}
+
+/// An empty SOS program over the problem's variables whose multipliers keep the sign
+/// symmetries of the problem and of the held polynomials `data` (V, multipliers, shapes:
+/// every polynomial the program's constraints contain that is not a decision). Nothing is
+/// lost by that (see [`crate::sos::symmetry`]); a decision V must then be built over
+/// [`SosProgram::invariant_monomials`].
+pub(super) fn symmetric_program(prob: &Problem, data: &[&Poly]) -> SosProgram {
+    program(prob).with_sign_symmetries(prob.sign_symmetries(data))
 }
 
 /// An empty SOS program over the problem's variables.
@@ -261,7 +281,7 @@ pub(super) fn require_on_box(
 /// the Gram blocks of its box multipliers (none on a problem without parameters).
 pub(super) struct OnBox {
     pub(super) constraint: usize,
-    pub(super) box_grams: Vec<usize>,
+    pub(super) box_grams: Vec<GramSetId>,
 }
 
 impl OnBox {
@@ -304,11 +324,15 @@ pub fn eps_norm(n: usize, eps: f64) -> Poly {
     p
 }
 
-/// Extracts a multiplier `z'Qz` with `Q` projected onto the PSD cone.
-pub(super) fn multiplier(prog: &SosProgram, gram: usize, y: &[f64]) -> Poly {
-    let g = &prog.grams()[gram];
-    let (q, _) = clip_psd(&g.value(y), g.size());
-    gram_poly(&g.basis, &q, prog.nvars())
+/// Extracts a multiplier `z'Qz` with `Q` projected onto the PSD cone (block by block, so
+/// that a block-diagonal `Q` keeps its sign symmetry exactly).
+pub(super) fn multiplier(prog: &SosProgram, gram: GramSetId, y: &[f64]) -> Poly {
+    let mut p = Poly::zero(prog.nvars());
+    for g in prog.gram_blocks(gram) {
+        let (q, _) = clip_psd(&g.value(y), g.size());
+        p = &p + &gram_poly(&g.basis, &q, prog.nvars());
+    }
+    p
 }
 
 /// Checks constraint `c` of a solved program against the recomputed polynomial `p`.
@@ -318,13 +342,8 @@ pub(super) fn check_constraint(
     p: &Poly,
     y: &[f64],
 ) -> ConstraintMargin {
-    let con = &prog.constraints()[c];
-    let g = &prog.grams()[con.gram];
-    check_gram(p, &g.basis, &g.value(y))
-}
-
-pub(super) fn max_gram(prog: &SosProgram) -> usize {
-    prog.grams().iter().map(|g| g.size()).max().unwrap_or(0)
+    let g = prog.gram_matrix(prog.constraints()[c].gram, y);
+    check_gram(p, &g.basis, &g.q)
 }
 
 /// Gamma step at a fixed level (multiplier degrees chosen for a V of degree `degree`): is `{V <= gamma}` inside `{Vdot < 0}` (with l2)?
@@ -336,12 +355,29 @@ pub fn gamma_feasible(
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<GammaCert> {
+    gamma_feasible_from(prob, degree, v, gamma, 0, opt, stats)
+}
+
+/// [`gamma_feasible`] with a multiplier s2 of degree at least `min_s2_degree` (for example
+/// that of a robust certificate's s2, re-checked at one parameter value: its s2 there is a
+/// polynomial of that degree, which the fixed model's own multiplier degree may not reach
+/// when the field's degree in the states alone is lower).
+pub fn gamma_feasible_from(
+    prob: &Problem,
+    degree: u32,
+    v: &Poly,
+    gamma: f64,
+    min_s2_degree: u32,
+    opt: &RoaOptions,
+    stats: &mut StepStats,
+) -> Option<GammaCert> {
     if gamma > MAX_GAMMA_RATIO * v.max_abs_coeff() {
         return None;
     }
     let vdot_l2 = &v.lie_derivative(&prob.f) + &prob.norm_squared(opt.eps_l2);
-    let mut prog = program(prob);
-    let basis = s2_basis(prob, degree, s2_extra(prob, opt));
+    let mut prog = symmetric_program(prob, &[v]);
+    let s2_deg = s2_degree(prob, degree, s2_extra(prob, opt)).max(even_ceil(min_s2_degree as i64));
+    let basis = vanishing_basis(prob, s2_deg / 2);
     let (s2, g2) = prog.new_sos_poly(basis, Margin::Fixed(opt.gram_margin));
     let v_minus_g = v.add_const(-gamma);
     let h = s2.mul_poly(&v_minus_g).sub(&AffPoly::from_poly(&vdot_l2));
@@ -355,8 +391,8 @@ pub fn gamma_feasible(
         opt,
     );
     let sides = require_side(prob, &mut prog, v, gamma, degree, opt);
-    let (out, _, secs) = prog.solve(&opt.solver);
-    stats.record(&out, secs, max_gram(&prog));
+    let (out, size, secs) = prog.solve(&opt.solver);
+    stats.record(&out, &size, secs);
     if log::log_enabled!(log::Level::Debug) && out.solution().is_none() {
         log::debug!("gamma {gamma} solve failed: {out:?}");
     }
@@ -391,7 +427,7 @@ pub fn beta_feasible(
     if beta * prob.scale > MAX_BETA {
         return None;
     }
-    let mut prog = program(prob);
+    let mut prog = symmetric_program(prob, &[v, p]);
     let (s1, g1) = prog.new_sos_poly(s1_basis(prob, degree), Margin::Fixed(opt.gram_margin));
     let g_minus_v = (-v).add_const(gamma);
     let p_minus_b = p.add_const(-beta);
@@ -405,8 +441,8 @@ pub fn beta_feasible(
         false,
         opt,
     );
-    let (out, _, secs) = prog.solve(&opt.solver);
-    stats.record(&out, secs, max_gram(&prog));
+    let (out, size, secs) = prog.solve(&opt.solver);
+    stats.record(&out, &size, secs);
     let y = out.solution()?;
     let s1n = multiplier(&prog, g1, y);
     let margin = con.check(prob, &prog, &(&g_minus_v + &(&s1n * &p_minus_b)), y);
@@ -467,15 +503,15 @@ pub(super) fn max_level_fixed(
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<f64> {
-    let mut prog = program(prob);
+    let mut prog = symmetric_program(prob, &[base, multiplier]);
     let level = prog.new_scalar();
     let mut h = AffPoly::from_poly(base);
     h.add_var_times(level, multiplier, -1.0);
     let (name, vanishing) = constraint;
     require_on_box(prob, &mut prog, name, h, Margin::Fixed(0.0), vanishing, opt);
     prog.minimize(AffExpr::var(level, -1.0));
-    let (out, _, secs) = prog.solve(&opt.solver);
-    stats.record(&out, secs, max_gram(&prog));
+    let (out, size, secs) = prog.solve(&opt.solver);
+    stats.record(&out, &size, secs);
     out.solution()
         .map(|y| y[level])
         .filter(|l| l.is_finite() && *l > 0.0)
@@ -517,8 +553,8 @@ pub fn top_degree_seed(
     let top = |p: &Poly, d: u32| p.filter(|m, _| m.degree() == d);
     let s2_top = top(s2_prev, s2_degree);
     let f_top: Vec<Poly> = prob.f.iter().map(|fi| top(fi, field_degree)).collect();
-    let mut prog = program(prob);
-    let q = prog.new_free_poly(&Mono::all_up_to(prob.n, degree, degree));
+    let mut prog = symmetric_program(prob, &[s2_prev]);
+    let q = prog.new_free_poly(&prog.invariant_monomials(&Mono::all_up_to(prob.n, degree, degree)));
     let round = prob.norm_squared(1.0).pow(degree / 2);
     prog.require_sos(
         "seed lower bound",
@@ -536,8 +572,8 @@ pub fn top_degree_seed(
     h.add_var_times(kappa, &reference, 1.0);
     prog.require_sos("seed top-degree containment", h, Margin::Fixed(0.0));
     prog.minimize(AffExpr::var(kappa, 1.0));
-    let (out, _, secs) = prog.solve(&opt.solver);
-    stats.record(&out, secs, max_gram(&prog));
+    let (out, size, secs) = prog.solve(&opt.solver);
+    stats.record(&out, &size, secs);
     let y = out.solution()?;
     let qn = q.eval_decision(y);
     let k = y[kappa];
@@ -551,7 +587,7 @@ pub fn positivity(
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<ConstraintMargin> {
-    let mut prog = program(prob);
+    let mut prog = symmetric_program(prob, &[v]);
     let p = v - &prob.norm_squared(opt.eps_l1);
     let con = require_on_box(
         prob,
@@ -562,8 +598,8 @@ pub fn positivity(
         true,
         opt,
     );
-    let (out, _, secs) = prog.solve(&opt.solver);
-    stats.record(&out, secs, max_gram(&prog));
+    let (out, size, secs) = prog.solve(&opt.solver);
+    stats.record(&out, &size, secs);
     let y = out.solution()?;
     let m = con.check(prob, &prog, &p, y);
     m.passes().then_some(m)
@@ -575,8 +611,8 @@ pub fn positivity(
 /// `P <= t I` and `t` minimised (the smallest such P). One SDP; `None` when infeasible.
 pub fn robust_quadratic(prob: &Problem, opt: &RoaOptions, stats: &mut StepStats) -> Option<Poly> {
     let n = prob.n;
-    let mut prog = program(prob);
-    let v = prog.new_free_poly(&Mono::all_up_to(n, 2, 2));
+    let mut prog = symmetric_program(prob, &[]);
+    let v = prog.new_free_poly(&prog.invariant_monomials(&Mono::all_up_to(n, 2, 2)));
     let t = prog.new_scalar();
     let zz = prob.norm_squared(1.0);
     prog.require_sos(
@@ -608,8 +644,8 @@ pub fn robust_quadratic(prob: &Problem, opt: &RoaOptions, stats: &mut StepStats)
         opt,
     );
     prog.minimize(AffExpr::var(t, 1.0));
-    let (out, _, secs) = prog.solve(&opt.solver);
-    stats.record(&out, secs, max_gram(&prog));
+    let (out, size, secs) = prog.solve(&opt.solver);
+    stats.record(&out, &size, secs);
     let y = out.solution()?;
     Some(v.eval_decision(y))
 }

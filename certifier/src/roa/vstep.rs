@@ -43,6 +43,19 @@ pub struct VStep {
     pub beta_margins: Vec<ConstraintMargin>,
 }
 
+/// The held polynomials of a V-step program: `extra`, each containment's shape and
+/// multiplier, and the side-constraint multipliers of `gc` (for [`symmetric_program`]).
+fn held_data<'a>(
+    extra: &[&'a Poly],
+    contain: &[Containment<'a>],
+    gc: &'a GammaCert,
+) -> Vec<&'a Poly> {
+    let mut data = extra.to_vec();
+    data.extend(contain.iter().flat_map(|c| [c.p, c.s1]));
+    data.extend(gc.side.iter().map(|c| &c.s));
+    data
+}
+
 /// Whether the V step frees the level gamma: exactly when every beta multiplier s1 is a
 /// constant c (a quadratic V). Then the beta constraint's constant term is `gamma - c beta`,
 /// and with gamma held the V step cannot move beta past `gamma / c`, the old beta: it would
@@ -75,8 +88,8 @@ pub fn v_step(
     let debug = log::log_enabled!(log::Level::Debug);
     // Phase 1: beta* with plain PSD Gram matrices.
     let VStepProgram { prog, beta, .. } = v_step_program(prob, degree, contain, gc, opt, None);
-    let (out, _, secs) = prog.solve(&opt.solver.for_target());
-    stats.record(&out, secs, max_gram(&prog));
+    let (out, size, secs) = prog.solve(&opt.solver.for_target());
+    stats.record(&out, &size, secs);
     if debug && out.solution().is_none() {
         log::debug!("v_step phase 1 failed: {out:?}");
     }
@@ -176,8 +189,8 @@ pub fn joint_candidate(
 ) -> Option<(Poly, f64)> {
     let s2_0 = &gc.s2;
     let gamma = gc.gamma;
-    let mut prog = program(prob);
-    let v = prog.new_free_poly(&v_basis(prob, degree, opt));
+    let mut prog = symmetric_program(prob, &held_data(&[v0, s2_0], contain, gc));
+    let v = prog.new_free_poly(&prog.invariant_monomials(&v_basis(prob, degree, opt)));
     let beta = prog.new_scalar();
     let margin = Margin::Fixed(opt.gram_margin);
     let (s2, _) = prog.new_sos_poly(s2_basis(prob, degree, s2_extra(prob, opt)), margin);
@@ -211,8 +224,8 @@ pub fn joint_candidate(
         prog.require_sos("side constraint", h4, margin);
     }
     prog.minimize(AffExpr::var(beta, -1.0));
-    let (out, _, secs) = prog.solve(&opt.solver);
-    stats.record(&out, secs, max_gram(&prog));
+    let (out, size, secs) = prog.solve(&opt.solver);
+    stats.record(&out, &size, secs);
     if log::log_enabled!(log::Level::Debug) && out.solution().is_none() {
         log::debug!("joint step failed: {out:?}");
     }
@@ -273,8 +286,8 @@ fn v_step_at(
         cons,
         ..
     } = v_step_program(prob, degree, contain, gc, opt, Some(b));
-    let (out, _, secs) = prog.solve(&opt.solver.for_candidate());
-    stats.record(&out, secs, max_gram(&prog));
+    let (out, size, secs) = prog.solve(&opt.solver.for_candidate());
+    stats.record(&out, &size, secs);
     if debug && out.solution().is_none() {
         log::debug!("v_step phase 2 failed: {out:?}");
     }
@@ -365,8 +378,8 @@ fn v_step_program(
     fixed_beta: Option<f64>,
 ) -> VStepProgram {
     let s2 = &gc.s2;
-    let mut prog = program(prob);
-    let v = prog.new_free_poly(&v_basis(prob, degree, opt));
+    let mut prog = symmetric_program(prob, &held_data(&[s2], contain, gc));
+    let v = prog.new_free_poly(&prog.invariant_monomials(&v_basis(prob, degree, opt)));
     let beta = prog.new_scalar();
     let gamma = prog.new_scalar();
     if gamma_free(contain) {

@@ -397,8 +397,9 @@ mod tests {
 
     #[test]
     fn writes_a_univariate_program() {
-        // max t s.t. x^2 + 1 - t in SOS: one Gram block of size 2 (basis 1, x), one free t.
-        let p = Poly::from_terms(1, &[(vec![2], 1.0), (vec![0], 1.0)]);
+        // max t s.t. x^2 + x + 1 - t in SOS: one Gram block of size 2 (basis 1, x; the odd
+        // term keeps it whole), one free t.
+        let p = Poly::from_terms(1, &[(vec![2], 1.0), (vec![1], 1.0), (vec![0], 1.0)]);
         let (prog, _) = lower_bound_program(&p);
         let (s, _) = prog.to_sdpa();
         let lines: Vec<&str> = s.lines().collect();

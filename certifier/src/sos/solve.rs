@@ -34,7 +34,7 @@ pub enum Backend {
     /// CSDP as the `csdp` program on an SDPA file, even when the library is linked (for
     /// comparisons, and for programs too large to risk in process).
     CsdpProgram,
-    /// Clarabel for programs whose Gram blocks are all smaller than [`AUTO_CSDP_GRAM`] (a
+    /// Clarabel for programs whose Gram matrices are all smaller than [`AUTO_CSDP_GRAM`] (a
     /// solve takes milliseconds with either, and Clarabel's solutions of the level probes
     /// are more central, which measured up to 0.04% more beta on the seed rows), CSDP for
     /// the rest: in process when the build linked CSDP's library (5-10x faster than
@@ -63,7 +63,16 @@ impl Backend {
                 } else {
                     AUTO_CSDP_PROGRAM_GRAM
                 };
-                if !size.gram_sizes.iter().any(|&k| k >= threshold) {
+                // On the whole Gram matrix, so that a block-diagonal one goes where the same
+                // matrix without its symmetry would.
+                let largest = size
+                    .gram_sizes
+                    .iter()
+                    .copied()
+                    .chain([size.largest_gram_matrix])
+                    .max()
+                    .unwrap_or(0);
+                if largest < threshold {
                     return Backend::Clarabel;
                 }
                 let found = linked
@@ -162,6 +171,9 @@ pub struct SdpSize {
     pub equality_rows: usize,
     /// Gram block sizes.
     pub gram_sizes: Vec<usize>,
+    /// The largest Gram matrix of one SOS polynomial, all its blocks together (a sign
+    /// symmetry splits one matrix into several blocks; see [`super::symmetry`]).
+    pub largest_gram_matrix: usize,
     /// Nonzeros of `A`.
     pub nonzeros: usize,
 }
@@ -312,6 +324,7 @@ impl SosProgram {
             variables: self.n_decision,
             equality_rows: n_eq,
             gram_sizes: self.grams.iter().map(|g| g.size()).collect(),
+            largest_gram_matrix: self.largest_gram_matrix(),
             nonzeros: rows.a.iter().map(|r| r.len()).sum(),
         };
         (rows, cones, size)
@@ -444,7 +457,9 @@ mod tests {
         let (out, size, _) = prog.solve(&SolverSettings::default());
         let y = out.solution().expect("solved");
         assert!((y[t] + 0.25).abs() < 1e-6, "t = {}", y[t]);
-        assert_eq!(size.gram_sizes, vec![3]);
+        // An even polynomial: the Gram matrix over 1, x, x^2 splits into {1, x^2} and {x}.
+        assert_eq!(size.gram_sizes, vec![2, 1]);
+        assert_eq!(size.largest_gram_matrix, 3);
     }
 
     #[test]
