@@ -10,8 +10,9 @@ use crate::error::Error;
 use crate::report::{build_report, markdown, CertifyReport};
 use crate::roa::union::{rounds_002, rounds_auto, union_rounds};
 use crate::roa::{
-    certify, certify_at, certify_from, check_program_size, steps::StepStats, Certified,
-    IterationRecord, Problem, Proceed, ProgramSize, RoaOptions, RoaResult,
+    certify, certify_at, certify_from, check_program_size,
+    steps::{GammaRecheck, StepStats},
+    Certified, IterationRecord, Problem, Proceed, ProgramSize, RoaOptions, RoaResult,
 };
 use roaguard_models::{ParametricModel, PolyModel};
 use roaguard_shared::Certificate;
@@ -381,7 +382,11 @@ pub fn robust_certificates(
             .map(|(m, _)| roaguard_models::parametric::state_degree(m, n))
             .max()
             .unwrap_or(0);
-        let checked = certify_at(&prob, best.degree, &v, g, b, s2_states, opt, &mut st);
+        let recheck = GammaRecheck {
+            min_s2_degree: s2_states,
+            interior: true,
+        };
+        let checked = certify_at(&prob, best.degree, &v, g, b, recheck, opt, &mut st);
         let Some(c) = checked.filter(|c| c.passes_checks()) else {
             // The fixed model's name carries the values (`NAME[xcg=0.15]`).
             return Err(Error::Other(format!(

@@ -196,6 +196,21 @@ pub fn describe_model(m: &PolyModel) {
         let row: Vec<String> = (0..n).map(|j| format!("{:>12.6}", a[i * n + j])).collect();
         println!("      {:<16} {}", m.states[i].name, row.join(" "));
     }
+    let side: Vec<&roaguard_models::Poly> = m.side.iter().map(|c| &c.g).collect();
+    let flips = roaguard_certifier::sos::symmetry::field_flips(&m.f, n, &side);
+    if flips.is_empty() {
+        println!("    sign symmetry: none (no flip of states maps the field to itself)");
+    }
+    for f in &flips {
+        let names: Vec<&str> = (0..n)
+            .filter(|i| f >> i & 1 == 1)
+            .map(|i| m.states[i].name.as_str())
+            .collect();
+        println!(
+            "    sign symmetry: flipping {} maps the field to itself (the SOS programs split by it where the shape keeps it too)",
+            names.join(", ")
+        );
+    }
     match m.check_exponentially_stable() {
         Ok(()) => println!(
             "    the trim is exponentially stable (every eigenvalue has a negative real part)"

@@ -703,15 +703,16 @@ fn normalize(prob: &Problem, cur: &mut Certified, opt: &RoaOptions, st: &mut Ste
         return;
     }
     let v = cur.v.scale(1.0 / g);
-    if let Some(c) = certify_at(prob, cur.degree, &v, 1.0, cur.beta.beta, 0, opt, st) {
+    let plain = steps::GammaRecheck::default();
+    if let Some(c) = certify_at(prob, cur.degree, &v, 1.0, cur.beta.beta, plain, opt, st) {
         *cur = c;
     }
 }
 
 /// Certifies a given V at given levels, with fresh multipliers: positivity, the gamma
 /// containment at `gamma` and the beta containment of `p = z'z` at `beta` (in `prob`'s
-/// scaled units), each checked after its solve. `None` if any step fails. The gamma
-/// multiplier has degree at least `min_s2_degree` (see [`steps::gamma_feasible_from`]).
+/// scaled units), each checked after its solve. `None` if any step fails. The gamma step
+/// departs from the plain one as `recheck` says ([`steps::gamma_feasible_from`]).
 #[allow(clippy::too_many_arguments)]
 pub fn certify_at(
     prob: &Problem,
@@ -719,12 +720,12 @@ pub fn certify_at(
     v: &Poly,
     gamma: f64,
     beta: f64,
-    min_s2_degree: u32,
+    recheck: steps::GammaRecheck,
     opt: &RoaOptions,
     st: &mut StepStats,
 ) -> Option<Certified> {
     let positivity = steps::positivity(prob, v, opt, st)?;
-    let gc = steps::gamma_feasible_from(prob, degree, v, gamma, min_s2_degree, opt, st)?;
+    let gc = steps::gamma_feasible_from(prob, degree, v, gamma, recheck, opt, st)?;
     let shape = prob.shape_poly();
     let bc = steps::beta_feasible(prob, degree, v, &shape, gamma, beta, opt, st)?;
     Some(Certified {

@@ -190,17 +190,8 @@ impl Problem {
     /// kept. Empty for a problem without sign symmetry, such as any model with a trim offset
     /// in its polynomial terms of even degree.
     pub fn sign_symmetries(&self, data: &[&Poly]) -> Vec<Flip> {
-        let n = self.n;
-        let field = self.f.iter().take(n).enumerate().flat_map(|(i, fi)| {
-            fi.terms()
-                .map(move |(m, _)| symmetry::odd_variables(m, n) ^ (1 << i))
-        });
-        let kept = self
-            .side
-            .iter()
-            .chain(data.iter().copied())
-            .flat_map(|p| p.terms().map(|(m, _)| symmetry::odd_variables(m, n)));
-        symmetry::null_space(field.chain(kept), (1u64 << n) - 1)
+        let kept: Vec<&Poly> = self.side.iter().chain(data.iter().copied()).collect();
+        symmetry::field_flips(&self.f, self.n, &kept)
     }
 
     /// Degree of the vector field (in states and parameters together).

@@ -355,19 +355,31 @@ pub fn gamma_feasible(
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<GammaCert> {
-    gamma_feasible_from(prob, degree, v, gamma, 0, opt, stats)
+    gamma_feasible_from(prob, degree, v, gamma, GammaRecheck::default(), opt, stats)
 }
 
-/// [`gamma_feasible`] with a multiplier s2 of degree at least `min_s2_degree` (for example
-/// that of a robust certificate's s2, re-checked at one parameter value: its s2 there is a
-/// polynomial of that degree, which the fixed model's own multiplier degree may not reach
-/// when the field's degree in the states alone is lower).
+/// How [`gamma_feasible_from`] departs from the plain gamma step, for re-checking a V whose
+/// level is already known to hold (a robust V at one parameter value).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct GammaRecheck {
+    /// The multiplier s2 has at least this degree: a robust s2 at one parameter value is a
+    /// polynomial of the robust s2's degree in the states, which the fixed model's own
+    /// multiplier degree may not reach when its field's degree is lower.
+    pub min_s2_degree: u32,
+    /// Maximise the containment's Gram margin (`Q >= t I`, `t <= 1`) instead of accepting
+    /// the solver's first feasible point: at a level where the certificate is tight the first
+    /// point can sit on the boundary (an eigenvalue of -2e-10) while a strictly inside one
+    /// exists.
+    pub interior: bool,
+}
+
+/// [`gamma_feasible`] with the departures of `recheck`.
 pub fn gamma_feasible_from(
     prob: &Problem,
     degree: u32,
     v: &Poly,
     gamma: f64,
-    min_s2_degree: u32,
+    recheck: GammaRecheck,
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<GammaCert> {
@@ -376,20 +388,20 @@ pub fn gamma_feasible_from(
     }
     let vdot_l2 = &v.lie_derivative(&prob.f) + &prob.norm_squared(opt.eps_l2);
     let mut prog = symmetric_program(prob, &[v]);
-    let s2_deg = s2_degree(prob, degree, s2_extra(prob, opt)).max(even_ceil(min_s2_degree as i64));
+    let s2_deg =
+        s2_degree(prob, degree, s2_extra(prob, opt)).max(even_ceil(recheck.min_s2_degree as i64));
     let basis = vanishing_basis(prob, s2_deg / 2);
+    let margin = if recheck.interior {
+        Margin::Var(prog.maximize_margin())
+    } else {
+        Margin::Fixed(opt.gram_margin)
+    };
+    // The margin maximised is the containment's; s2 needs only to be SOS (its own
+    // smallest eigenvalue can be tiny in a perfectly good certificate).
     let (s2, g2) = prog.new_sos_poly(basis, Margin::Fixed(opt.gram_margin));
     let v_minus_g = v.add_const(-gamma);
     let h = s2.mul_poly(&v_minus_g).sub(&AffPoly::from_poly(&vdot_l2));
-    let con = require_on_box(
-        prob,
-        &mut prog,
-        "gamma containment",
-        h,
-        Margin::Fixed(opt.gram_margin),
-        true,
-        opt,
-    );
+    let con = require_on_box(prob, &mut prog, "gamma containment", h, margin, true, opt);
     let sides = require_side(prob, &mut prog, v, gamma, degree, opt);
     let (out, size, secs) = prog.solve(&opt.solver);
     stats.record(&out, &size, secs);
