@@ -328,11 +328,12 @@ fn provenance() -> String {
 }
 
 /// What the size columns of the tables mean.
-const SIZE_NOTE: &str = "Sizes: *bound* is the row's largest program as planned before the \
-     run, with a Gram basis of every monomial up to half its degree and a row for every \
+const SIZE_NOTE: &str = "Sizes: *bound* is the largest gamma containment as planned before \
+     the run, with a Gram basis of every monomial up to half its degree and a row for every \
      coefficient; *solved* is the largest PSD block and the most equality rows of any SDP \
      the run solved, after the Gram bases are pruned to the half Newton polytope's degree \
-     bounds and split by sign symmetry where the program has one.";
+     bounds and split by sign symmetry where the program has one. A V step holds several \
+     conditions in one SDP, so its rows can exceed the bound.";
 
 /// The robust rows of seed 001: (parametric model, shape, highest degree). Above degree
 /// 2 the quartic starts from the quadratic plus `V^2` (`--degree-seed power:1`): the
