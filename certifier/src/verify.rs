@@ -25,7 +25,7 @@ use crate::exact::{gram_qpoly, inverse, positive_definite, rational, to_f64, QPo
 use crate::roa::steps::{s1_basis, s2_basis};
 use crate::roa::{Problem, RoaOptions};
 use crate::sos::check::{clip_psd, min_eigenvalue, project_onto_coefficients};
-use crate::sos::{AffPoly, Margin, SosProgram};
+use crate::sos::{AffPoly, GramMatrix, Margin, SosProgram};
 use num_traits::Zero;
 use roaguard_models::{Mono, PolyModel};
 use roaguard_shared::Certificate;
@@ -300,9 +300,9 @@ fn on_grid(v: f64, grid: Option<f64>) -> f64 {
 }
 
 /// An exact SOS multiplier `m'(S + dI)m` from a solver block, with its PD proof.
-fn exact_multiplier(basis: &[Mono], block: &[f64], n: usize) -> (QPoly, bool) {
-    let k = basis.len();
-    let (s, _) = clip_psd(block, k);
+fn exact_multiplier(gram: &GramMatrix, n: usize) -> (QPoly, bool) {
+    let (basis, k) = (&gram.basis, gram.size());
+    let (s, _) = clip_psd(&gram.q, k);
     let scale = (0..k)
         .map(|i| s[i * k + i].abs())
         .fold(0.0, f64::max)
@@ -434,7 +434,7 @@ pub fn verify_with(
             let c = prog.require_sos("positivity", AffPoly::from_poly(&target.to_poly()), margin);
             let (out, _, _) = prog.solve(&opt.solver);
             let y = out.solution()?;
-            let g = prog.gram_matrix(prog.constraints()[c].gram, y);
+            let g = prog.constraint_gram(c, y);
             let proof = prove_sos(&target, &g.basis, &g.q);
             Some(condition("positivity", g.size(), proof, true))
         },
@@ -473,15 +473,12 @@ pub fn verify_with(
             let c = prog.require_sos("beta containment", h, margin);
             let (out, _, _) = prog.solve(&opt.solver);
             let y = out.solution()?;
-            let (s1q, s1_ok) = {
-                let m = prog.gram_matrix(g1, y);
-                exact_multiplier(&m.basis, &m.q, n)
-            };
+            let (s1q, s1_ok) = exact_multiplier(&prog.gram_matrix(g1, y), n);
             let target = QPoly::zero(n)
                 .sub(&ex.v)
                 .add_const(&gamma)
                 .add(&s1q.mul(&ex.p.add_const(&-beta.clone())));
-            let g = prog.gram_matrix(prog.constraints()[c].gram, y);
+            let g = prog.constraint_gram(c, y);
             let proof = prove_sos(&target, &g.basis, &g.q);
             Some(condition("beta containment", g.size(), proof, s1_ok))
         },
@@ -512,13 +509,10 @@ pub fn verify_with(
                 let c = prog.require_sos(&name, h, margin);
                 let (out, _, _) = prog.solve(&opt.solver);
                 let y = out.solution()?;
-                let (sq, s_ok) = {
-                    let m = prog.gram_matrix(gs, y);
-                    exact_multiplier(&m.basis, &m.q, n)
-                };
+                let (sq, s_ok) = exact_multiplier(&prog.gram_matrix(gs, y), n);
                 let target =
                     g.sub(&sq.mul(&QPoly::zero(n).sub(&ex.v).add_const(&rational(side_gamma))));
-                let gram = prog.gram_matrix(prog.constraints()[c].gram, y);
+                let gram = prog.constraint_gram(c, y);
                 let proof = prove_sos(&target, &gram.basis, &gram.q);
                 Some(condition(&name, gram.size(), proof, s_ok))
             },
@@ -567,14 +561,11 @@ fn field_gamma_containment(
             let c = prog.require_sos("gamma containment", h, margin);
             let (out, _, _) = prog.solve(&opt.solver);
             let y = out.solution()?;
-            let (s2q, s2_ok) = {
-                let m = prog.gram_matrix(g2, y);
-                exact_multiplier(&m.basis, &m.q, n)
-            };
+            let (s2q, s2_ok) = exact_multiplier(&prog.gram_matrix(g2, y), n);
             let target = s2q
                 .mul(&ex.v.add_const(&-gamma.clone()))
                 .sub(&vdot.add(eps_zz));
-            let g = prog.gram_matrix(prog.constraints()[c].gram, y);
+            let g = prog.constraint_gram(c, y);
             let proof = prove_sos(&target, &g.basis, &g.q);
             Some(condition("gamma containment", g.size(), proof, s2_ok))
         },
@@ -631,7 +622,7 @@ fn remainder_gamma_containment(
             "no multipliers found at this level (SDP not solved or its check failed)",
         );
     };
-    let (s2q, s2_ok) = exact_multiplier(&rc.s2_gram.0, &rc.s2_gram.1, n);
+    let (s2q, s2_ok) = exact_multiplier(&rc.s2_gram, n);
     let mut target = s2q
         .mul(&ex.v.add_const(&-rational(gamma)))
         .sub(&vdot.add(eps_zz));
@@ -664,7 +655,7 @@ fn remainder_gamma_containment(
             let c = prog.require_sos(name, AffPoly::from_poly(&target.to_poly()), margin);
             let (out, _, _) = prog.solve(&opt.solver);
             let y = out.solution()?;
-            let g = prog.gram_matrix(prog.constraints()[c].gram, y);
+            let g = prog.constraint_gram(c, y);
             let proof = prove_sos(&target, &g.basis, &g.q);
             Some(condition(name, g.size(), proof, s2_ok))
         },

@@ -20,7 +20,7 @@ use super::steps::{
     vanishing_basis, BetaCert, SideCert, StepStats,
 };
 use super::{Problem, RoaOptions};
-use crate::sos::{AffExpr, AffPoly, Margin};
+use crate::sos::{AffExpr, AffPoly, GramMatrix, Margin};
 use roaguard_models::{Mono, Poly};
 use roaguard_shared::ConstraintMargin;
 
@@ -31,9 +31,8 @@ pub struct RemainderGammaCert {
     pub gamma: f64,
     /// The multiplier (SOS by construction).
     pub s2: Poly,
-    /// The multiplier's Gram basis and the solver's Gram matrix (row-major), for an exact
-    /// proof.
-    pub s2_gram: (Vec<Mono>, Vec<f64>),
+    /// The multiplier's Gram matrix as the solver left it, for an exact proof.
+    pub s2_gram: GramMatrix,
     /// `lambda_k` per component.
     pub lambda: Vec<f64>,
     /// `mu_k` per component, `lambda_k mu_k >= 1`.
@@ -139,10 +138,7 @@ pub fn remainder_gamma_feasible(
         }
     }
     let s2n = multiplier(&prog, g2, y);
-    let s2_gram = {
-        let g = prog.gram_matrix(g2, y);
-        (g.basis, g.q)
-    };
+    let s2_gram = prog.gram_matrix(g2, y);
     let p = &(&(&s2n * &v_minus_g) - &vdot_l2) - &remainder_term(v, rho, &lambda, &mu);
     let margin = check_constraint(&prog, con, &p, y);
     let side = side_certs(prob, &prog, &sides, &v_minus_g, y);

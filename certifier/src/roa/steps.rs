@@ -342,7 +342,7 @@ pub(super) fn check_constraint(
     p: &Poly,
     y: &[f64],
 ) -> ConstraintMargin {
-    let g = prog.gram_matrix(prog.constraints()[c].gram, y);
+    let g = prog.constraint_gram(c, y);
     check_gram(p, &g.basis, &g.q)
 }
 

@@ -281,13 +281,20 @@ impl SosProgram {
         GramMatrix { basis, q }
     }
 
-    /// The size of the largest Gram matrix of one SOS polynomial (its blocks together).
+    /// The size of the largest Gram matrix: an SOS polynomial's blocks together, or a lone
+    /// PSD block ([`SosProgram::new_psd_block`]).
     pub fn largest_gram_matrix(&self) -> usize {
-        self.gram_sets
+        let sets = self
+            .gram_sets
             .iter()
-            .map(|set| set.iter().map(|&g| self.grams[g].size()).sum())
-            .max()
-            .unwrap_or(0)
+            .map(|set| set.iter().map(|&g| self.grams[g].size()).sum());
+        let blocks = self.grams.iter().map(|g| g.size());
+        sets.chain(blocks).max().unwrap_or(0)
+    }
+
+    /// The Gram matrix of constraint `c` at the decision vector `y` ([`SosProgram::gram_matrix`]).
+    pub fn constraint_gram(&self, c: usize, y: &[f64]) -> GramMatrix {
+        self.gram_matrix(self.constraints[c].gram, y)
     }
 
     /// The PSD blocks of the Gram matrix `set`.

@@ -65,14 +65,7 @@ impl Backend {
                 };
                 // On the whole Gram matrix, so that a block-diagonal one goes where the same
                 // matrix without its symmetry would.
-                let largest = size
-                    .gram_sizes
-                    .iter()
-                    .copied()
-                    .chain([size.largest_gram_matrix])
-                    .max()
-                    .unwrap_or(0);
-                if largest < threshold {
+                if size.largest_gram_matrix < threshold {
                     return Backend::Clarabel;
                 }
                 let found = linked
@@ -171,8 +164,8 @@ pub struct SdpSize {
     pub equality_rows: usize,
     /// Gram block sizes.
     pub gram_sizes: Vec<usize>,
-    /// The largest Gram matrix of one SOS polynomial, all its blocks together (a sign
-    /// symmetry splits one matrix into several blocks; see [`super::symmetry`]).
+    /// The largest Gram matrix: one SOS polynomial's blocks together (a sign symmetry
+    /// splits one matrix into several blocks; see [`super::symmetry`]), or a lone block.
     pub largest_gram_matrix: usize,
     /// Nonzeros of `A`.
     pub nonzeros: usize,
