@@ -109,6 +109,10 @@ fn second_instance(lib_dir: &str) -> Result<(), String> {
     }
     let mut renamed_shim = shim();
     renamed_shim.define("roaguard_csdp_solve", "roaguard_csdp_solve_b");
+    renamed_shim.define(
+        "roaguard_csdp_schur_threads",
+        "roaguard_csdp_schur_threads_b",
+    );
     for s in &symbols {
         renamed_shim.define(s, format!("{SECOND}{s}").as_str());
     }

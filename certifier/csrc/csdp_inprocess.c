@@ -34,7 +34,11 @@ struct roaguard_csdp_settings {
   struct paramstruc params;
   int printlevel;
   double time_limit_s;
+  int schur_threads;
 };
+
+/* csdp_schur.c's thread count (absent when libsdp's own op_o is linked: then unused). */
+extern int roaguard_csdp_schur_threads __attribute__((weak));
 
 static double now_s(void) {
   struct timespec t;
@@ -165,6 +169,7 @@ int roaguard_csdp_solve(int n_rows, int n_blocks, const int *block_sizes, const 
   current_printlevel = settings->printlevel;
   current_deadline = settings->time_limit_s > 0.0 ? now_s() + settings->time_limit_s : 0.0;
   iterations_done = 0;
+  if (&roaguard_csdp_schur_threads) roaguard_csdp_schur_threads = settings->schur_threads;
 
   initsoln(n, n_rows, C, a, constraints, &X, &y, &Z);
   ret = easy_sdp(n, n_rows, C, a, constraints, 0.0, &X, &y, &Z, pobj, dobj);

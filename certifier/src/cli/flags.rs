@@ -97,6 +97,16 @@ pub struct SolveFlags {
     /// SDP solver.
     #[arg(long, value_enum, default_value_t = SolverArg::Auto)]
     pub sdp_solver: SolverArg,
+    /// Use the model's sign symmetries (multipliers and V invariant under the flips that
+    /// keep the field, Gram matrices split by parity class). `false` solves the unsplit
+    /// programs: each SDP gives the same bound either way, but the iteration may take
+    /// another path.
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    pub sign_symmetry: bool,
+    /// Threads that form CSDP's Schur complement (0: every core when a solve runs alone,
+    /// one when solves run side by side). Certificates do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub solver_threads: usize,
     /// When a degree starts from the previous degree's V, add `c (z'z)^(d/2)` (`norm:c`),
     /// `c V^(d/deg V)` (`power:c`) or `c q` (`fit:c`, q fitted to the field's top-degree
     /// terms; one extra SDP). `auto`: `fit:1e-6` where s2 has its minimal degree (more than
@@ -142,10 +152,12 @@ impl SolveFlags {
             bisect_rel_tol: self.bisect_tol,
             s2_extra_degree: self.s2_extra,
             degree_seed: self.degree_seed,
+            sign_symmetry: self.sign_symmetry,
             solver: SolverSettings {
                 backend,
                 max_iter: self.solver_max_iter,
                 tolerance: self.solver_tol,
+                threads: self.solver_threads,
                 ..SolverSettings::default()
             },
             ..RoaOptions::default()

@@ -248,6 +248,7 @@ pub(crate) fn maximize_level_speculative<T: Clone + Send>(
         match q {
             Some(q) => {
                 let (mut st_p, mut st_q) = (StepStats::default(), StepStats::default());
+                let _both_cores = crate::sos::SideBySide::enter();
                 let (at_p, at_q) = std::thread::scope(|scope| {
                     let other = scope.spawn(|| feasible(q, &mut st_q));
                     let at_p = feasible(p, &mut st_p);

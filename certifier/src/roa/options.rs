@@ -63,6 +63,11 @@ pub struct RoaOptions {
     /// one V for every parameter value; 1 or 2: a parameter-dependent V(z, u) as in 001 Prog
     /// 2, whose level set moves with the parameter).
     pub v_param_degree: u32,
+    /// Use the model's sign symmetries (default true): multipliers and V invariant under
+    /// the flips that keep the field, and every Gram matrix block-diagonal by the parity
+    /// classes of its polynomial's support. Lossless for each SDP, but it changes the
+    /// numerical path of the iteration; false solves the unsplit programs.
+    pub sign_symmetry: bool,
     /// Solver settings.
     pub solver: SolverSettings,
 }
@@ -86,6 +91,7 @@ impl Default for RoaOptions {
             joint_step: JointStep::OnStall,
             joint_handover_rel_tol: 0.03,
             v_param_degree: 0,
+            sign_symmetry: true,
             solver: SolverSettings::default(),
         }
     }
@@ -333,6 +339,13 @@ impl SolverSettings {
             ("solver.candidate_tolerance", self.candidate_tolerance),
         ] {
             check_range(option, value, 1e-14, 1e-3, "in [1e-14, 1e-3]")?;
+        }
+        if self.threads > 256 {
+            return Err(Error::InvalidOption {
+                option: "--solver-threads (solver.threads)",
+                value: self.threads.to_string(),
+                expected: "from 0 (automatic) to 256",
+            });
         }
         check_range(
             "solver.time_limit",

@@ -91,7 +91,7 @@ pub fn remainder_gamma_feasible(
     let rho_deg = rho.iter().map(|r| r.degree()).max().unwrap_or(0);
     let top = vdot_l2.degree().max(2 * (degree - 1) + rho_deg);
     let s2_deg = even_ceil(top as i64 - degree as i64).max(2);
-    let mut prog = program(prob);
+    let mut prog = program(prob, opt);
     let (s2, g2) = prog.new_sos_poly(
         vanishing_basis(prob, s2_deg / 2),
         Margin::Fixed(opt.gram_margin),
@@ -212,7 +212,7 @@ pub fn remainder_v_step(
     stats: &mut StepStats,
 ) -> Option<Poly> {
     let solve = |fixed_beta: Option<f64>, stats: &mut StepStats| -> Option<(Poly, f64)> {
-        let mut prog = program(prob);
+        let mut prog = program(prob, opt);
         let v = prog.new_free_poly(&super::steps::v_basis(prob, degree, opt));
         let beta = prog.new_scalar();
         let margin = match fixed_beta {

@@ -228,13 +228,25 @@ pub fn v_basis(prob: &Problem, degree: u32, opt: &RoaOptions) -> Vec<Mono> {
 /// every polynomial the program's constraints contain that is not a decision). Nothing is
 /// lost by that (see [`crate::sos::symmetry`]); a decision V must then be built over
 /// [`SosProgram::invariant_monomials`].
-pub(super) fn symmetric_program(prob: &Problem, data: &[&Poly]) -> SosProgram {
-    program(prob).with_sign_symmetries(prob.sign_symmetries(data))
+/// Without `opt.sign_symmetry`, a plain [`program`].
+pub(super) fn symmetric_program(prob: &Problem, data: &[&Poly], opt: &RoaOptions) -> SosProgram {
+    let prog = program(prob, opt);
+    if opt.sign_symmetry {
+        prog.with_sign_symmetries(prob.sign_symmetries(data))
+    } else {
+        prog
+    }
 }
 
-/// An empty SOS program over the problem's variables.
-pub(super) fn program(prob: &Problem) -> SosProgram {
-    SosProgram::with_parameters(prob.nvars(), prob.n)
+/// An empty SOS program over the problem's variables; without `opt.sign_symmetry` its Gram
+/// matrices are not split by parity class.
+pub(super) fn program(prob: &Problem, opt: &RoaOptions) -> SosProgram {
+    let prog = SosProgram::with_parameters(prob.nvars(), prob.n);
+    if opt.sign_symmetry {
+        prog
+    } else {
+        prog.without_parity_split()
+    }
 }
 
 /// Requires `h >= 0` for every parameter in the box: `h - sum_k s_k (1 - u_k^2)` SOS, with a
@@ -387,7 +399,7 @@ pub fn gamma_feasible_from(
         return None;
     }
     let vdot_l2 = &v.lie_derivative(&prob.f) + &prob.norm_squared(opt.eps_l2);
-    let mut prog = symmetric_program(prob, &[v]);
+    let mut prog = symmetric_program(prob, &[v], opt);
     let s2_deg =
         s2_degree(prob, degree, s2_extra(prob, opt)).max(even_ceil(recheck.min_s2_degree as i64));
     let basis = vanishing_basis(prob, s2_deg / 2);
@@ -439,7 +451,7 @@ pub fn beta_feasible(
     if beta * prob.scale > MAX_BETA {
         return None;
     }
-    let mut prog = symmetric_program(prob, &[v, p]);
+    let mut prog = symmetric_program(prob, &[v, p], opt);
     let (s1, g1) = prog.new_sos_poly(s1_basis(prob, degree), Margin::Fixed(opt.gram_margin));
     let g_minus_v = (-v).add_const(gamma);
     let p_minus_b = p.add_const(-beta);
@@ -515,7 +527,7 @@ pub(super) fn max_level_fixed(
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<f64> {
-    let mut prog = symmetric_program(prob, &[base, multiplier]);
+    let mut prog = symmetric_program(prob, &[base, multiplier], opt);
     let level = prog.new_scalar();
     let mut h = AffPoly::from_poly(base);
     h.add_var_times(level, multiplier, -1.0);
@@ -565,7 +577,7 @@ pub fn top_degree_seed(
     let top = |p: &Poly, d: u32| p.filter(|m, _| m.degree() == d);
     let s2_top = top(s2_prev, s2_degree);
     let f_top: Vec<Poly> = prob.f.iter().map(|fi| top(fi, field_degree)).collect();
-    let mut prog = symmetric_program(prob, &[s2_prev]);
+    let mut prog = symmetric_program(prob, &[s2_prev], opt);
     let q = prog.new_free_poly(&prog.invariant_monomials(&Mono::all_up_to(prob.n, degree, degree)));
     let round = prob.norm_squared(1.0).pow(degree / 2);
     prog.require_sos(
@@ -599,7 +611,7 @@ pub fn positivity(
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<ConstraintMargin> {
-    let mut prog = symmetric_program(prob, &[v]);
+    let mut prog = symmetric_program(prob, &[v], opt);
     let p = v - &prob.norm_squared(opt.eps_l1);
     let con = require_on_box(
         prob,
@@ -623,7 +635,7 @@ pub fn positivity(
 /// `P <= t I` and `t` minimised (the smallest such P). One SDP; `None` when infeasible.
 pub fn robust_quadratic(prob: &Problem, opt: &RoaOptions, stats: &mut StepStats) -> Option<Poly> {
     let n = prob.n;
-    let mut prog = symmetric_program(prob, &[]);
+    let mut prog = symmetric_program(prob, &[], opt);
     let v = prog.new_free_poly(&prog.invariant_monomials(&Mono::all_up_to(n, 2, 2)));
     let t = prog.new_scalar();
     let zz = prob.norm_squared(1.0);

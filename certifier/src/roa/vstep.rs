@@ -189,7 +189,7 @@ pub fn joint_candidate(
 ) -> Option<(Poly, f64)> {
     let s2_0 = &gc.s2;
     let gamma = gc.gamma;
-    let mut prog = symmetric_program(prob, &held_data(&[v0, s2_0], contain, gc));
+    let mut prog = symmetric_program(prob, &held_data(&[v0, s2_0], contain, gc), opt);
     let v = prog.new_free_poly(&prog.invariant_monomials(&v_basis(prob, degree, opt)));
     let beta = prog.new_scalar();
     let margin = Margin::Fixed(opt.gram_margin);
@@ -378,7 +378,7 @@ fn v_step_program(
     fixed_beta: Option<f64>,
 ) -> VStepProgram {
     let s2 = &gc.s2;
-    let mut prog = symmetric_program(prob, &held_data(&[s2], contain, gc));
+    let mut prog = symmetric_program(prob, &held_data(&[s2], contain, gc), opt);
     let v = prog.new_free_poly(&prog.invariant_monomials(&v_basis(prob, degree, opt)));
     let beta = prog.new_scalar();
     let gamma = prog.new_scalar();

@@ -244,6 +244,7 @@ mod library {
         params: super::Parameters,
         printlevel: c_int,
         time_limit_s: c_double,
+        schur_threads: c_int,
     }
 
     /// The shim's entry point (`roaguard_csdp_solve` in `csrc/csdp_inprocess.c`).
@@ -395,6 +396,7 @@ mod library {
             params: super::Parameters::new(settings),
             printlevel: c_int::from(settings.verbose),
             time_limit_s: settings.time_limit,
+            schur_threads: c_int::try_from(settings.threads_now()).unwrap_or(1),
         };
         let (mut pobj, mut dobj, mut iterations) = (0.0, 0.0, 0);
         // Results must not depend on the machine's core count (see the Clarabel path).
@@ -660,11 +662,10 @@ mod tests {
     /// several rows, as a multiplier's). (Iteration counts are not compared: the program's
     /// are read from its log and differ from the in-process count with libsdp's own routine
     /// too, 20 against 25 on the unconstrained sextic.)
-    #[test]
-    fn the_own_schur_complement_solves_as_libsdps_does() {
-        if !super::library_linked() {
-            return;
-        }
+    /// The lower bound of a dense sextic in 3 variables on the unit ball, `p - t - s (1 -
+    /// |x|^2)` SOS (Gram 20, whose coefficient rows partition its entries) with `s` SOS
+    /// (Gram 10, each entry in several rows, as a multiplier's), and its `t`.
+    fn sextic_on_ball_program() -> (SosProgram, VarId) {
         let mut terms = Vec::new();
         let mut seed = 7u64;
         for a in 0..=6u32 {
@@ -697,6 +698,15 @@ mod tests {
         let e = e.sub(&s.mul_poly(&ball));
         prog.require_sos("p - t - s (1 - |x|^2)", e, Margin::Fixed(0.0));
         prog.minimize(AffExpr::var(t, -1.0));
+        (prog, t)
+    }
+
+    #[test]
+    fn the_own_schur_complement_solves_as_libsdps_does() {
+        if !super::library_linked() {
+            return;
+        }
+        let (prog, t) = sextic_on_ball_program();
         let settings = csdp_settings();
         let (lib, _, _) = prog.solve(&settings);
         let (exe, _, _) = prog.solve(&SolverSettings {
@@ -714,6 +724,26 @@ mod tests {
             b[t]
         );
         assert_eq!(prog.grams().len(), 2);
+    }
+
+    /// The Schur complement's columns are dealt to threads, each entry summed by one of
+    /// them in a fixed order: the answer is the same bit for bit for any thread count.
+    #[test]
+    fn the_schur_threads_do_not_change_the_answer() {
+        if !super::library_linked() {
+            return;
+        }
+        let (prog, _) = sextic_on_ball_program();
+        let solve = |threads| {
+            let (out, _, _) = prog.solve(&SolverSettings {
+                threads,
+                ..csdp_settings()
+            });
+            out.solution().expect("solved").to_vec()
+        };
+        let one = solve(1);
+        assert_eq!(one, solve(2));
+        assert_eq!(one, solve(3));
     }
 
     #[test]

@@ -16,7 +16,7 @@ pub mod svec;
 pub mod symmetry;
 
 pub use affine::{AffExpr, AffPoly, VarId};
-pub use solve::{Backend, SdpSize, SolveOutcome, SolverSettings};
+pub use solve::{Backend, SdpSize, SideBySide, SolveOutcome, SolverSettings};
 
 use roaguard_models::Mono;
 use std::collections::BTreeMap;
@@ -122,6 +122,9 @@ pub struct SosProgram {
     gram_sets: Vec<Vec<usize>>,
     /// Sign symmetries the program's multipliers keep ([`SosProgram::with_sign_symmetries`]).
     flips: Vec<symmetry::Flip>,
+    /// Whether [`SosProgram::require_sos`] splits Gram matrices by the parity classes of
+    /// their polynomial's support (default true).
+    parity_split: bool,
     constraints: Vec<SosConstraint>,
     equalities: Vec<AffExpr>,
     nonnegatives: Vec<AffExpr>,
@@ -138,6 +141,7 @@ impl SosProgram {
             grams: Vec::new(),
             gram_sets: Vec::new(),
             flips: Vec::new(),
+            parity_split: true,
             constraints: Vec::new(),
             equalities: Vec::new(),
             nonnegatives: Vec::new(),
@@ -182,6 +186,15 @@ impl SosProgram {
     /// this loses nothing (the average over the group of any solution is a solution).
     pub fn with_sign_symmetries(mut self, flips: Vec<symmetry::Flip>) -> SosProgram {
         self.flips = flips;
+        self
+    }
+
+    /// The program without sign symmetries of any kind: no declared flips, and
+    /// [`SosProgram::require_sos`] keeps each Gram matrix whole (for comparisons: the split
+    /// loses nothing in one SDP, but an iteration of SDPs may take another path).
+    pub fn without_parity_split(mut self) -> SosProgram {
+        self.flips.clear();
+        self.parity_split = false;
         self
     }
 
@@ -248,7 +261,11 @@ impl SosProgram {
     pub fn require_sos(&mut self, name: &str, poly: AffPoly, margin: Margin) -> usize {
         let support = poly.support();
         let basis = gram_basis(&support, self.nvars, self.state_vars);
-        let flips = symmetry::invariant_flips(&support, self.nvars);
+        let flips = if self.parity_split {
+            symmetry::invariant_flips(&support, self.nvars)
+        } else {
+            Vec::new()
+        };
         let blocks = symmetry::split_by_class(basis, self.nvars, &flips);
         let g = self.new_gram_set(blocks, margin);
         self.constraints.push(SosConstraint {

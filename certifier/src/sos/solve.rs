@@ -120,6 +120,10 @@ pub struct SolverSettings {
     /// steps that follow. 1e-8 saves about a tenth of its iterations, but near convergence
     /// its margins are that small: the gtm-design quartic then ended 0.06% lower.
     pub candidate_tolerance: f64,
+    /// Threads that form CSDP's Schur complement in process (0, the default: every core
+    /// this process may use when the solve runs alone, one when other solves run beside it,
+    /// see [`SideBySide`]). The answer is the same bit for bit whatever the count.
+    pub threads: usize,
 }
 
 impl SolverSettings {
@@ -151,7 +155,46 @@ impl Default for SolverSettings {
             tolerance: 1e-9,
             target_tolerance: 1e-6,
             candidate_tolerance: 1e-9,
+            threads: 0,
         }
+    }
+}
+
+/// How many sections of this process run solves side by side (see [`SideBySide`]).
+static SIDE_BY_SIDE: AtomicUsize = AtomicUsize::new(0);
+
+/// Marks a section in which solves run side by side (the level search's parallel probes, a
+/// sweep's points): while one is alive, each solve forms its Schur complement on one
+/// thread, so that two solves on two cores do not start four threads.
+#[must_use = "the section ends when the guard is dropped"]
+pub struct SideBySide(());
+
+impl SideBySide {
+    /// Starts such a section; it ends when the guard is dropped.
+    pub fn enter() -> SideBySide {
+        SIDE_BY_SIDE.fetch_add(1, Ordering::SeqCst);
+        SideBySide(())
+    }
+}
+
+impl Drop for SideBySide {
+    fn drop(&mut self) {
+        SIDE_BY_SIDE.fetch_sub(1, Ordering::SeqCst);
+    }
+}
+
+impl SolverSettings {
+    /// The threads a solve with these settings uses now: `threads` when set, else one
+    /// inside a [`SideBySide`] section or a rayon pool's worker, else every core this
+    /// process may use (at most 16).
+    pub fn threads_now(&self) -> usize {
+        if self.threads > 0 {
+            return self.threads;
+        }
+        if SIDE_BY_SIDE.load(Ordering::SeqCst) > 0 || rayon::current_thread_index().is_some() {
+            return 1;
+        }
+        std::thread::available_parallelism().map_or(1, |n| n.get().min(16))
     }
 }
 
