@@ -39,6 +39,12 @@ void dsyr2k_(const char *uplo, const char *trans, const int *n, const int *k,
 #define MAX_SCHUR_THREADS 16
 int roaguard_csdp_schur_threads = 1;
 
+/* Blocks smaller than this run on one thread whatever the count: their columns take about
+   a millisecond an interior-point iteration, less than starting threads costs when the
+   other cores are busy (measured: the gtm-sp-cubic sextic, blocks of 20 and less, took 8x
+   longer in its solves with 2 threads than with 1 while another job used both cores). */
+#define MIN_THREADED_BLOCK 64
+
 /* Workspace kept between calls (op_o runs once per interior-point iteration): grown as
    needed, never freed before exit. One per copy of this file (the second in-process CSDP
    compiles it again under other names), and each copy is used under its own lock. The
@@ -143,7 +149,7 @@ static int matrix_block(int ldo, struct sparseblock **list, int count, const dou
   int threads = roaguard_csdp_schur_threads;
   if (threads > MAX_SCHUR_THREADS) threads = MAX_SCHUR_THREADS;
   if (threads > count) threads = count;
-  if (threads < 1) threads = 1;
+  if (threads < 1 || n < MIN_THREADED_BLOCK) threads = 1;
   for (int k = 0; k < threads; k++)
     if (!grow(&column_work[k].y, &column_work[k].cap_y, (size_t)n * (size_t)n)) return 0;
   if (!grow(&work_w, &cap_w, entries + 1) ||

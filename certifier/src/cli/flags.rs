@@ -103,8 +103,9 @@ pub struct SolveFlags {
     /// another path.
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     pub sign_symmetry: bool,
-    /// Threads that form CSDP's Schur complement (0: every core when a solve runs alone,
-    /// one when solves run side by side). Certificates do not depend on it.
+    /// Threads that form CSDP's Schur complement on Gram blocks of 64 and more (0: every
+    /// core when a solve runs alone, one when solves run side by side). Certificates do not
+    /// depend on it.
     #[arg(long, default_value_t = 0)]
     pub solver_threads: usize,
     /// When a degree starts from the previous degree's V, add `c (z'z)^(d/2)` (`norm:c`),

@@ -654,45 +654,39 @@ mod tests {
         assert!(b.iter().any(|v| (v - 0.5).abs() < 1e-6), "{b:?}");
     }
 
-    /// The in-process path forms the Schur complement with its own routine
-    /// (`csrc/csdp_schur.c`); the `csdp` program with libsdp's. Both reach the same optimum
-    /// on a program with the two kinds of Gram block of the ROA steps: the lower bound of a
-    /// dense sextic in 3 variables on the unit ball, `p - t - s (1 - |x|^2)` SOS (Gram 20,
-    /// whose coefficient rows partition its entries) with `s` SOS (Gram 10, each entry in
-    /// several rows, as a multiplier's). (Iteration counts are not compared: the program's
-    /// are read from its log and differ from the in-process count with libsdp's own routine
-    /// too, 20 against 25 on the unconstrained sextic.)
-    /// The lower bound of a dense sextic in 3 variables on the unit ball, `p - t - s (1 -
-    /// |x|^2)` SOS (Gram 20, whose coefficient rows partition its entries) with `s` SOS
-    /// (Gram 10, each entry in several rows, as a multiplier's), and its `t`.
-    fn sextic_on_ball_program() -> (SosProgram, VarId) {
-        let mut terms = Vec::new();
+    /// The lower bound of a dense polynomial of degree `2 k` in `vars` variables on the
+    /// unit ball, `p - t - s (1 - |x|^2)` SOS (Gram of the monomials up to degree k, whose
+    /// coefficient rows partition its entries) with `s` SOS (Gram of those up to k - 1, each
+    /// entry in several rows, as a multiplier's), and its `t`. The coefficients are fixed
+    /// pseudo-random numbers in [-0.15, 0.15], with 4 on the even monomials of top degree.
+    fn dense_on_ball_program(vars: usize, k: u32) -> (SosProgram, VarId) {
         let mut seed = 7u64;
-        for a in 0..=6u32 {
-            for b in 0..=6 - a {
-                for c in 0..=6 - a - b {
-                    seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
-                    let r = (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
-                    let even = a % 2 == 0 && b % 2 == 0 && c % 2 == 0;
-                    let top = a + b + c == 6;
-                    let v = if top && even { 4.0 } else { 0.3 * r };
-                    terms.push((vec![a, b, c], v));
-                }
-            }
+        let terms: Vec<(Vec<u32>, f64)> = Mono::all_up_to(vars, 0, 2 * k)
+            .into_iter()
+            .map(|m| {
+                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+                let r = (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                let e = m.exponents(vars);
+                let even = e.iter().all(|a| a % 2 == 0);
+                let v = if m.degree() == 2 * k && even {
+                    4.0
+                } else {
+                    0.3 * r
+                };
+                (e, v)
+            })
+            .collect();
+        let p = Poly::from_terms(vars, &terms);
+        let mut ball_terms = vec![(vec![0; vars], 1.0)];
+        for i in 0..vars {
+            let mut e = vec![0; vars];
+            e[i] = 2;
+            ball_terms.push((e, -1.0));
         }
-        let p = Poly::from_terms(3, &terms);
-        let ball = Poly::from_terms(
-            3,
-            &[
-                (vec![0, 0, 0], 1.0),
-                (vec![2, 0, 0], -1.0),
-                (vec![0, 2, 0], -1.0),
-                (vec![0, 0, 2], -1.0),
-            ],
-        );
-        let mut prog = SosProgram::new(3);
+        let ball = Poly::from_terms(vars, &ball_terms);
+        let mut prog = SosProgram::new(vars);
         let t = prog.new_scalar();
-        let (s, _) = prog.new_sos_poly(Mono::all_up_to(3, 0, 2), Margin::Fixed(0.0));
+        let (s, _) = prog.new_sos_poly(Mono::all_up_to(vars, 0, k - 1), Margin::Fixed(0.0));
         let mut e = AffPoly::from_poly(&p);
         e.add_term(Mono::ONE, &AffExpr::var(t, -1.0), 1.0);
         let e = e.sub(&s.mul_poly(&ball));
@@ -701,12 +695,20 @@ mod tests {
         (prog, t)
     }
 
+    /// The in-process path forms the Schur complement with its own routine
+    /// (`csrc/csdp_schur.c`); the `csdp` program with libsdp's. Both reach the same optimum
+    /// on a program with the two kinds of Gram block of the ROA steps: the lower bound of a
+    /// dense sextic in 3 variables on the unit ball (Gram 20, whose coefficient rows
+    /// partition its entries, and 10, each entry in several rows, as a multiplier's).
+    /// (Iteration counts are not compared: the program's are read from its log and differ
+    /// from the in-process count with libsdp's own routine too, 20 against 25 on the
+    /// unconstrained sextic.)
     #[test]
     fn the_own_schur_complement_solves_as_libsdps_does() {
         if !super::library_linked() {
             return;
         }
-        let (prog, t) = sextic_on_ball_program();
+        let (prog, t) = dense_on_ball_program(3, 3);
         let settings = csdp_settings();
         let (lib, _, _) = prog.solve(&settings);
         let (exe, _, _) = prog.solve(&SolverSettings {
@@ -727,13 +729,16 @@ mod tests {
     }
 
     /// The Schur complement's columns are dealt to threads, each entry summed by one of
-    /// them in a fixed order: the answer is the same bit for bit for any thread count.
+    /// them in a fixed order: the answer is the same bit for bit for any thread count. On
+    /// a degree-20 polynomial in 2 variables: Gram blocks of 66 (threaded) and 55 (one
+    /// thread, below `MIN_THREADED_BLOCK`).
     #[test]
     fn the_schur_threads_do_not_change_the_answer() {
         if !super::library_linked() {
             return;
         }
-        let (prog, _) = sextic_on_ball_program();
+        let (prog, _) = dense_on_ball_program(2, 10);
+        assert!(prog.grams().iter().any(|g| g.size() >= 64));
         let solve = |threads| {
             let (out, _, _) = prog.solve(&SolverSettings {
                 threads,

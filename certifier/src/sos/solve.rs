@@ -120,9 +120,10 @@ pub struct SolverSettings {
     /// steps that follow. 1e-8 saves about a tenth of its iterations, but near convergence
     /// its margins are that small: the gtm-design quartic then ended 0.06% lower.
     pub candidate_tolerance: f64,
-    /// Threads that form CSDP's Schur complement in process (0, the default: every core
-    /// this process may use when the solve runs alone, one when other solves run beside it,
-    /// see [`SideBySide`]). The answer is the same bit for bit whatever the count.
+    /// Threads that form CSDP's Schur complement in process, on Gram blocks of 64 and more
+    /// (smaller ones take one; 0, the default: every core this process may use when the
+    /// solve runs alone, one when other solves run beside it, see [`SideBySide`]). The
+    /// answer is the same bit for bit whatever the count.
     pub threads: usize,
 }
 
