@@ -16,7 +16,10 @@ fn main() {
     println!("cargo::rerun-if-changed=csrc/csdp_schur.c");
     println!("cargo::rerun-if-env-changed=ROAGUARD_CSDP_LIBSDP_SCHUR");
     println!("cargo::rerun-if-env-changed=ROAGUARD_NO_CSDP_LIBRARY");
+    println!("cargo::rerun-if-env-changed=ROAGUARD_CSDP_LIB_DIR");
     let lib_dir = std::env::var("ROAGUARD_CSDP_LIB_DIR").unwrap_or_else(|_| CSDP_LIB_DIR.into());
+    watch(Path::new(CSDP_HEADER));
+    watch(&Path::new(&lib_dir).join("libsdp.a"));
     let wanted = std::env::var_os("CARGO_FEATURE_CSDP_LIBRARY").is_some()
         && std::env::var_os("ROAGUARD_NO_CSDP_LIBRARY").is_none();
     let found = Path::new(CSDP_HEADER).exists() && Path::new(&lib_dir).join("libsdp.a").exists();
@@ -45,6 +48,16 @@ fn main() {
     // Debian's system OpenBLAS (package libopenblas-dev), which provides both.
     println!("cargo::rustc-link-lib=openblas");
     println!("cargo::rustc-link-lib=m");
+}
+
+/// Reruns this script when `path` changes, or, while it does not exist, when the nearest
+/// directory above it that does changes (an install that adds the file changes its
+/// directory's time), so that installing libsdp-dev after a build takes effect on the next
+/// build instead of leaving a binary without CSDP's library.
+fn watch(path: &Path) {
+    if let Some(existing) = path.ancestors().find(|p| p.exists()) {
+        println!("cargo::rerun-if-changed={}", existing.display());
+    }
 }
 
 /// The build of the shim `csrc/csdp_inprocess.c` against Debian's CSDP headers.
