@@ -12,9 +12,9 @@
  * for A_j's entries (r, s) in R and S, and Y + Y' with it: one dsyr2k of inner dimension
  * 2 nnz(A_j), upper triangle. Then O_ij += tr(A_i Y) for every constraint i in the block
  * reads Y + Y' at A_i's (upper-triangle) entries. The same 2 n^4 flops for a
- * dense-covering block, but in BLAS-3 order. The columns j of a
- * block are independent, so they are dealt to roaguard_csdp_schur_threads threads
- * (deterministically: each entry is summed by one thread in a fixed order).
+ * dense-covering block, but in BLAS-3 order. The columns j of a block are independent, so
+ * they are dealt to roaguard_csdp_schur_threads threads (deterministically: each entry is
+ * summed by one thread in a fixed order).
  *
  * Conventions (csdp/blockmat.h, index.h): blocks are 1-based; MATRIX blocks are n x n
  * column-major (ijtok); DIAG blocks are vectors with indices 1..n; a constraint block's

@@ -227,8 +227,8 @@ pub fn v_basis(prob: &Problem, degree: u32, opt: &RoaOptions) -> Vec<Mono> {
 /// symmetries of the problem and of the held polynomials `data` (V, multipliers, shapes:
 /// every polynomial the program's constraints contain that is not a decision). Nothing is
 /// lost by that (see [`crate::sos::symmetry`]); a decision V must then be built over
-/// [`SosProgram::invariant_monomials`].
-/// Without `opt.sign_symmetry`, a plain [`program`].
+/// [`SosProgram::invariant_monomials`]. Without `opt.sign_symmetry`, a plain [`program`]
+/// (the search for flips is skipped).
 pub(super) fn symmetric_program(prob: &Problem, data: &[&Poly], opt: &RoaOptions) -> SosProgram {
     let prog = program(prob, opt);
     if opt.sign_symmetry {
@@ -245,7 +245,7 @@ pub(super) fn program(prob: &Problem, opt: &RoaOptions) -> SosProgram {
     if opt.sign_symmetry {
         prog
     } else {
-        prog.without_parity_split()
+        prog.without_sign_symmetry()
     }
 }
 

@@ -122,9 +122,9 @@ pub struct SosProgram {
     gram_sets: Vec<Vec<usize>>,
     /// Sign symmetries the program's multipliers keep ([`SosProgram::with_sign_symmetries`]).
     flips: Vec<symmetry::Flip>,
-    /// Whether [`SosProgram::require_sos`] splits Gram matrices by the parity classes of
-    /// their polynomial's support (default true).
-    parity_split: bool,
+    /// Whether the program uses sign symmetries at all (default true; see
+    /// [`SosProgram::without_sign_symmetry`]).
+    sign_symmetry: bool,
     constraints: Vec<SosConstraint>,
     equalities: Vec<AffExpr>,
     nonnegatives: Vec<AffExpr>,
@@ -141,7 +141,7 @@ impl SosProgram {
             grams: Vec::new(),
             gram_sets: Vec::new(),
             flips: Vec::new(),
-            parity_split: true,
+            sign_symmetry: true,
             constraints: Vec::new(),
             equalities: Vec::new(),
             nonnegatives: Vec::new(),
@@ -184,17 +184,20 @@ impl SosProgram {
     /// (see [`symmetry`]): every [`SosProgram::new_sos_poly`] is then invariant under them,
     /// its Gram matrix block-diagonal by parity class. For a problem whose data keep them
     /// this loses nothing (the average over the group of any solution is a solution).
+    /// On a program [`SosProgram::without_sign_symmetry`] the flips are ignored.
     pub fn with_sign_symmetries(mut self, flips: Vec<symmetry::Flip>) -> SosProgram {
-        self.flips = flips;
+        if self.sign_symmetry {
+            self.flips = flips;
+        }
         self
     }
 
     /// The program without sign symmetries of any kind: no declared flips, and
     /// [`SosProgram::require_sos`] keeps each Gram matrix whole (for comparisons: the split
     /// loses nothing in one SDP, but an iteration of SDPs may take another path).
-    pub fn without_parity_split(mut self) -> SosProgram {
+    pub fn without_sign_symmetry(mut self) -> SosProgram {
         self.flips.clear();
-        self.parity_split = false;
+        self.sign_symmetry = false;
         self
     }
 
@@ -261,7 +264,7 @@ impl SosProgram {
     pub fn require_sos(&mut self, name: &str, poly: AffPoly, margin: Margin) -> usize {
         let support = poly.support();
         let basis = gram_basis(&support, self.nvars, self.state_vars);
-        let flips = if self.parity_split {
+        let flips = if self.sign_symmetry {
             symmetry::invariant_flips(&support, self.nvars)
         } else {
             Vec::new()

@@ -143,6 +143,19 @@ impl SolverSettings {
             ..self.clone()
         }
     }
+
+    /// The threads a solve with these settings uses now: `threads` when set, else one
+    /// inside a [`SideBySide`] section or a rayon pool's worker, else every core this
+    /// process may use (at most 16).
+    pub fn threads_now(&self) -> usize {
+        if self.threads > 0 {
+            return self.threads;
+        }
+        if SIDE_BY_SIDE.load(Ordering::SeqCst) > 0 || rayon::current_thread_index().is_some() {
+            return 1;
+        }
+        std::thread::available_parallelism().map_or(1, |n| n.get().min(16))
+    }
 }
 
 impl Default for SolverSettings {
@@ -181,21 +194,6 @@ impl SideBySide {
 impl Drop for SideBySide {
     fn drop(&mut self) {
         SIDE_BY_SIDE.fetch_sub(1, Ordering::SeqCst);
-    }
-}
-
-impl SolverSettings {
-    /// The threads a solve with these settings uses now: `threads` when set, else one
-    /// inside a [`SideBySide`] section or a rayon pool's worker, else every core this
-    /// process may use (at most 16).
-    pub fn threads_now(&self) -> usize {
-        if self.threads > 0 {
-            return self.threads;
-        }
-        if SIDE_BY_SIDE.load(Ordering::SeqCst) > 0 || rayon::current_thread_index().is_some() {
-            return 1;
-        }
-        std::thread::available_parallelism().map_or(1, |n| n.get().min(16))
     }
 }
 
