@@ -225,6 +225,7 @@ fn degree_two_v_step_raises_beta() {
         &contain,
         &start.gamma,
         start.beta.beta,
+        None,
         &opt,
         &mut st,
     )
@@ -237,6 +238,58 @@ fn degree_two_v_step_raises_beta() {
     );
     assert!(vs.positivity.passes() && vs.gamma_margin.passes());
     assert!(vs.beta_margins.iter().all(|m| m.passes()));
+    assert!(vs.margin > 0.0, "margin {}", vs.margin);
+
+    // With a margin to keep, one SDP: the largest beta at half the margin the two-solve step
+    // kept lies on the same frontier, beyond that step's beta (the frontier falls from the
+    // previous beta to beta*).
+    let solves = st.solves;
+    let hint = 0.5 * vs.margin;
+    let at = vstep::v_step(
+        prob,
+        2,
+        &contain,
+        &start.gamma,
+        start.beta.beta,
+        Some(hint),
+        &opt,
+        &mut st,
+    )
+    .expect("one-solve V step");
+    assert_eq!(st.solves, solves + 1, "one SDP");
+    assert_eq!(at.margin, hint);
+    assert!(
+        at.beta > vs.beta,
+        "beta {} at margin {hint}, {} at {}",
+        at.beta,
+        vs.beta,
+        vs.margin
+    );
+    assert!(at.positivity.passes() && at.gamma_margin.passes());
+    assert!(at.beta_margins.iter().all(|m| m.passes()));
+
+    // A margin no V can keep (every Gram matrix >= 1e6 I, with gamma capped at 100 times
+    // the old one): that solve fails and the step falls back to the two solves, with the
+    // same result as without a hint.
+    let solves = st.solves;
+    let back = vstep::v_step(
+        prob,
+        2,
+        &contain,
+        &start.gamma,
+        start.beta.beta,
+        Some(1e6),
+        &opt,
+        &mut st,
+    )
+    .expect("two-solve V step after a failed one");
+    assert!(st.solves >= solves + 3, "{} solves", st.solves - solves);
+    assert!(
+        (back.beta - vs.beta).abs() <= 1e-9 * vs.beta,
+        "{} {}",
+        back.beta,
+        vs.beta
+    );
 }
 
 /// `--degree-seed fit`: on the Van der Pol field (top-degree part `(0, x1^2 x2)`) with the

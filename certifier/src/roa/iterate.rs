@@ -280,7 +280,7 @@ fn iterate_degrees<R: Proceed>(
         normalize(prob, &mut cur, opt, &mut st);
         consider(&mut best, &cur);
         let mut recent: Vec<f64> = vec![cur.beta_model()];
-        let mut up = UpSteps::DEFAULT;
+        let mut hints = NextHints::DEFAULT;
         let mut joint = opt.joint_step == JointStep::Always;
         // OnStall: the joint steps run once per degree, between two stretches of the
         // alternation (the second one picks up what the joint steps leave).
@@ -300,14 +300,14 @@ fn iterate_degrees<R: Proceed>(
             let step = if joint {
                 joint_iteration(prob, degree, &cur, &contain, &mut radius, opt, &mut ist)
             } else {
-                alternation_iteration(prob, degree, &cur, &contain, up, opt, &mut ist)
+                alternation_iteration(prob, degree, &cur, &contain, hints, opt, &mut ist)
             };
             let Some(IterationStep {
                 next,
                 t_gamma_s: tg,
                 t_beta_s: tb,
                 t_v_s: tv,
-                up: next_up,
+                hints: next_hints,
             }) = step
             else {
                 if joint && opt.joint_step == JointStep::OnStall {
@@ -321,9 +321,16 @@ fn iterate_degrees<R: Proceed>(
                 reason = StopReason::StepFailed;
                 break;
             };
-            up = next_up;
+            hints = next_hints;
+            // The one-solve V step only while beta grows fast (see V_ONE_SOLVE_MIN_GROWTH).
+            if next.beta.beta < cur.beta.beta * (1.0 + V_ONE_SOLVE_MIN_GROWTH) {
+                hints.v_margin = None;
+            }
             cur = next;
-            normalize(prob, &mut cur, opt, &mut ist);
+            if normalize(prob, &mut cur, opt, &mut ist) {
+                // Margins scale with V.
+                hints.v_margin = None;
+            }
             let improved = consider(&mut best, &cur);
             let rec = IterationRecord {
                 degree,
@@ -375,6 +382,7 @@ fn iterate_degrees<R: Proceed>(
             if !(0.25..=4.0).contains(&cur.beta.beta) {
                 if let Some(moved) = rescale_epoch(&cur, opt, &mut st) {
                     cur = moved;
+                    hints.v_margin = None;
                     cur_prob = cur.problem.clone();
                 }
             }
@@ -405,8 +413,26 @@ struct IterationStep {
     t_gamma_s: f64,
     t_beta_s: f64,
     t_v_s: f64,
-    /// The first upward steps of the next iteration's level searches.
+    /// Where the next iteration's searches start.
+    hints: NextHints,
+}
+
+/// What an iteration passes to the next: where its searches start.
+#[derive(Clone, Copy, Debug)]
+struct NextHints {
+    /// The first upward steps of the level searches.
     up: UpSteps,
+    /// The Gram margin the last V step kept (`None`: no margin to aim at, so the next V
+    /// step takes two solves; see [`V_MARGIN_DECAY`]).
+    v_margin: Option<f64>,
+}
+
+impl NextHints {
+    /// No history: the default upward steps and no margin.
+    const DEFAULT: NextHints = NextHints {
+        up: UpSteps::DEFAULT,
+        v_margin: None,
+    };
 }
 
 /// One iteration of the seeds' alternation: the V step with `cur`'s multipliers, then the
@@ -416,12 +442,22 @@ fn alternation_iteration(
     degree: u32,
     cur: &Certified,
     contain: &[vstep::Containment<'_>],
-    up: UpSteps,
+    hints: NextHints,
     opt: &RoaOptions,
     ist: &mut StepStats,
 ) -> Option<IterationStep> {
     let t0 = Instant::now();
-    let vs = vstep::v_step(prob, degree, contain, &cur.gamma, cur.beta.beta, opt, ist)?;
+    let hint = hints.v_margin.map(|m| m * V_MARGIN_DECAY);
+    let vs = vstep::v_step(
+        prob,
+        degree,
+        contain,
+        &cur.gamma,
+        cur.beta.beta,
+        hint,
+        opt,
+        ist,
+    )?;
     let tv = t0.elapsed().as_secs_f64();
     // The V step proves (gamma, s2) and (beta, s1) still work for the new V: they are the
     // lower ends of the next searches.
@@ -453,7 +489,7 @@ fn alternation_iteration(
         Some(known_g),
         Some(known_b),
         None,
-        up,
+        hints.up,
         opt,
         ist,
     )?;
@@ -474,9 +510,24 @@ fn alternation_iteration(
         t_gamma_s: tg,
         t_beta_s: tb,
         t_v_s: tv,
-        up,
+        hints: NextHints {
+            up,
+            v_margin: Some(vs.margin),
+        },
     })
 }
+
+/// The fraction of the last V step's Gram margin that the next V step keeps (see
+/// [`vstep::v_step`]). Decaying, so that the margin follows the frontier down as beta
+/// converges; on the gtm-design quartic, keeping the whole margin (1.0) slowed beta's
+/// growth from 12% to 3-5% an iteration, while 0.5 outgrew the two-solve step.
+const V_MARGIN_DECAY: f64 = 0.5;
+
+/// The least growth of beta in an iteration (relative) after which the next V step tries
+/// one solve at the decayed margin ([`V_MARGIN_DECAY`]); below it, the two solves. On the
+/// gtm-design quartic the one-solve steps all the way to convergence left V with margins
+/// of 1e-10 and stalled at 1.9563 (the two solves: 1.9572).
+const V_ONE_SOLVE_MIN_GROWTH: f64 = 0.01;
 
 /// The trust radius the first joint step starts with (see [`steps::joint_candidate`]).
 const JOINT_RADIUS_START: f64 = 0.25;
@@ -607,7 +658,7 @@ fn joint_line_search(
                 t_gamma_s: tg,
                 t_beta_s: tb,
                 t_v_s: 0.0,
-                up: UpSteps::DEFAULT,
+                hints: NextHints::DEFAULT,
             });
         }
     }
@@ -697,15 +748,19 @@ fn rescale_epoch(cur: &Certified, opt: &RoaOptions, st: &mut StepStats) -> Optio
 /// Rescales V to level 1 when gamma has drifted outside [0.5, 2] (for conditioning), and
 /// re-checks every constraint on the rescaled polynomials so that the recorded margins are
 /// those of what is recorded. If a re-check fails, `cur` is left as it was.
-fn normalize(prob: &Problem, cur: &mut Certified, opt: &RoaOptions, st: &mut StepStats) {
+fn normalize(prob: &Problem, cur: &mut Certified, opt: &RoaOptions, st: &mut StepStats) -> bool {
     let g = cur.gamma.gamma;
     if (0.5..=2.0).contains(&g) {
-        return;
+        return false;
     }
     let v = cur.v.scale(1.0 / g);
     let plain = steps::GammaRecheck::default();
-    if let Some(c) = certify_at(prob, cur.degree, &v, 1.0, cur.beta.beta, plain, opt, st) {
-        *cur = c;
+    match certify_at(prob, cur.degree, &v, 1.0, cur.beta.beta, plain, opt, st) {
+        Some(c) => {
+            *cur = c;
+            true
+        }
+        None => false,
     }
 }
 

@@ -41,6 +41,9 @@ pub struct VStep {
     pub side_margins: Vec<ConstraintMargin>,
     /// Check of each beta containment with its old s1, in the order given.
     pub beta_margins: Vec<ConstraintMargin>,
+    /// The common Gram margin the solve kept (`Q >= margin I` on every block of the
+    /// program, before the check): where the next V step aims ([`v_step`]).
+    pub margin: f64,
 }
 
 /// The held polynomials of a V-step program: `extra`, each containment's shape and
@@ -67,16 +70,57 @@ fn gamma_free(contain: &[Containment<'_>]) -> bool {
 
 /// The V step: with the multipliers `s1` (of each containment) and `s2` held, find a new V
 /// (degree `degree`, no constant or linear part) that maximises beta subject to all the SOS
-/// conditions, and with it the level gamma when the s1 are constants ([`gamma_free`]). Two
-/// SDPs: the first finds the largest beta*, the
-/// second fixes beta between the previous beta and beta* and maximises the common Gram
-/// margin `t` (`Q >= t I` for every Gram matrix, `t <= 1`), so that the new V is strictly
-/// inside every constraint and passes the post-solve check. If the second fails, it is
-/// retried nearer the previous beta ([`v_step_targets`]), at most twice; if only the previous
-/// beta passes, once more where the margins' chord says it still should ([`chord_target`]).
-/// Returns the new V and its beta, or `None` when every try failed.
+/// conditions, and with it the level gamma when the s1 are constants ([`gamma_free`]).
+///
+/// The V step's feasible set trades beta against the common Gram margin `t` (`Q >= t I` on
+/// every block): a concave frontier from the previous beta (largest margin) to beta* (margin
+/// 0). Any point of it with a positive margin is a valid step. With `margin_hint` (the
+/// margin the previous V step kept) one SDP finds the largest beta at that margin; it is
+/// kept if it passes the post-solve check and beats `beta_prev` by more than the level
+/// search's tolerance (by less, it is kept only if the two solves below do no better).
+/// Otherwise, or without a hint, two SDPs: the first finds beta*, the
+/// second fixes beta between the previous beta and beta* and maximises `t` (`t <= 1`), so
+/// that the new V is strictly inside every constraint and passes the post-solve check. If
+/// the second fails, it is retried nearer the previous beta ([`v_step_targets`]), at most
+/// twice; if only the previous beta passes, once more where the margins' chord says it
+/// still should ([`chord_target`]). Returns the new V and its beta, or `None` when every
+/// try failed.
 #[allow(clippy::too_many_arguments)]
 pub fn v_step(
+    prob: &Problem,
+    degree: u32,
+    contain: &[Containment<'_>],
+    gc: &GammaCert,
+    beta_prev: f64,
+    margin_hint: Option<f64>,
+    opt: &RoaOptions,
+    stats: &mut StepStats,
+) -> Option<VStep> {
+    // The one-solve step, when it gains less than the tolerance: kept in case the two
+    // solves do no better (near convergence they can fail where it passed).
+    let mut small_gain = None;
+    if let Some(margin) = margin_hint.filter(|m| m.is_finite() && *m > 0.0) {
+        let goal = Objective::Beta { margin };
+        let one = v_step_solve(prob, degree, contain, gc, goal, opt, stats).0;
+        log::debug!(
+            "v_step at margin {margin}: beta {:?} (previous {beta_prev})",
+            one.as_ref().map(|vs| vs.beta)
+        );
+        match one {
+            Some(vs) if vs.beta > beta_prev * (1.0 + opt.bisect_rel_tol) => return Some(vs),
+            Some(vs) if vs.beta > beta_prev => small_gain = Some(vs),
+            _ => {}
+        }
+    }
+    let two = two_solve_v_step(prob, degree, contain, gc, beta_prev, opt, stats);
+    match (two, small_gain) {
+        (Some(two), Some(one)) => Some(if one.beta > two.beta { one } else { two }),
+        (two, one) => two.or(one),
+    }
+}
+
+/// The two-solve V step of [`v_step`]: beta*, then the largest margin part of the way back.
+fn two_solve_v_step(
     prob: &Problem,
     degree: u32,
     contain: &[Containment<'_>],
@@ -87,7 +131,10 @@ pub fn v_step(
 ) -> Option<VStep> {
     let debug = log::log_enabled!(log::Level::Debug);
     // Phase 1: beta* with plain PSD Gram matrices.
-    let VStepProgram { prog, beta, .. } = v_step_program(prob, degree, contain, gc, opt, None);
+    let goal = Objective::Beta {
+        margin: opt.gram_margin,
+    };
+    let VStepProgram { prog, beta, .. } = v_step_program(prob, degree, contain, gc, opt, goal);
     let (out, size, secs) = prog.solve(&opt.solver.for_target());
     stats.record(&out, &size, secs);
     if debug && out.solution().is_none() {
@@ -103,7 +150,15 @@ pub fn v_step(
     let mut nearest_failure: Option<(f64, f64)> = None;
     let mut recentred = None;
     for b in v_step_targets(b_star, beta_prev, opt.v_step_backoff) {
-        match v_step_at(prob, degree, contain, gc, b, opt, stats) {
+        match v_step_solve(
+            prob,
+            degree,
+            contain,
+            gc,
+            Objective::Margin { beta: b },
+            opt,
+            stats,
+        ) {
             (Some(vs), t0) if b == beta_prev => {
                 recentred = Some((vs, t0));
                 break;
@@ -130,7 +185,8 @@ pub fn v_step(
         .zip(nearest_failure)
         .and_then(|(t0, (b1, t1))| chord_target(beta_prev, t0, b1, t1));
     if let Some(bc) = chord {
-        if let (Some(better), _) = v_step_at(prob, degree, contain, gc, bc, opt, stats) {
+        let goal = Objective::Margin { beta: bc };
+        if let (Some(better), _) = v_step_solve(prob, degree, contain, gc, goal, opt, stats) {
             return Some(better);
         }
         if debug {
@@ -263,16 +319,17 @@ fn v_step_targets(b_star: Option<f64>, beta_prev: f64, backoff: f64) -> Vec<f64>
     }
 }
 
-/// Phase 2 of [`v_step`] at a fixed beta `b`: maximise the common Gram margin, then check
-/// every constraint with the numeric V. Returns the step (`None` if the solve or a check
-/// fails) and the solved margin `t` (`None` if the solve failed).
-#[allow(clippy::too_many_arguments)]
-fn v_step_at(
+/// One checked V-step solve at the candidate tolerance: phase 2 of [`v_step`]
+/// ([`Objective::Margin`]: beta fixed, the common Gram margin maximised) or its one-solve
+/// path ([`Objective::Beta`] with a positive margin), then a check of every constraint with
+/// the numeric V. Returns the step (`None` if the solve or a check fails) and the solved
+/// margin `t` of a margin objective (`None` if the solve failed or there is none).
+fn v_step_solve(
     prob: &Problem,
     degree: u32,
     contain: &[Containment<'_>],
     gc: &GammaCert,
-    b: f64,
+    goal: Objective,
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> (Option<VStep>, Option<f64>) {
@@ -281,20 +338,28 @@ fn v_step_at(
     let VStepProgram {
         prog,
         v,
+        beta: beta_var,
         gamma: gamma_var,
         t,
         cons,
-        ..
-    } = v_step_program(prob, degree, contain, gc, opt, Some(b));
-    let (out, size, secs) = prog.solve(&opt.solver.for_candidate());
+    } = v_step_program(prob, degree, contain, gc, opt, goal);
+    let mut settings = opt.solver.for_candidate();
+    if let Objective::Beta { margin } = goal {
+        settings.tolerance = margin_solve_tolerance(margin, settings.tolerance);
+    }
+    let (out, size, secs) = prog.solve(&settings);
     stats.record(&out, &size, secs);
     if debug && out.solution().is_none() {
-        log::debug!("v_step phase 2 failed: {out:?}");
+        log::debug!("v_step solve for {goal:?} failed: {out:?}");
     }
     let Some(y) = out.solution() else {
         return (None, None);
     };
     let t_solved = t.map(|t| y[t]);
+    let (b, margin) = match goal {
+        Objective::Margin { beta } => (beta, t_solved.unwrap_or(0.0)),
+        Objective::Beta { margin } => (y[beta_var], margin),
+    };
     let vn = v.eval_decision(y);
     let gamma = y[gamma_var];
     if !(gamma.is_finite() && gamma > 0.0) {
@@ -331,10 +396,7 @@ fn v_step_at(
         && m3.iter().all(|m| m.passes())
         && m4.iter().all(|m| m.passes());
     if debug {
-        log::debug!(
-            "v_step at beta {b}: t {} checks {m1:?} {m2:?} {m3:?}",
-            t_solved.unwrap_or(0.0)
-        );
+        log::debug!("v_step at beta {b}: t {margin} checks {m1:?} {m2:?} {m3:?}");
     }
     let step = (ok && b.is_finite() && b > 0.0).then_some(VStep {
         v: vn,
@@ -344,6 +406,7 @@ fn v_step_at(
         gamma_margin: m2,
         side_margins: m4,
         beta_margins: m3,
+        margin,
     });
     (step, t_solved)
 }
@@ -364,8 +427,33 @@ struct VStepProgram {
     cons: Vec<OnBox>,
 }
 
-/// Builds the V-step program. With `fixed_beta = None` beta is a decision variable to
-/// maximise; with `Some(b)` beta is fixed and the common Gram margin `t` is maximised. The
+/// The solver tolerance of a one-solve V step at Gram margin `margin`: `margin` times
+/// [`MARGIN_TOLERANCE_RATIO`], between `candidate` (the phase-2 tolerance) and
+/// [`MARGIN_TOLERANCE_MAX`]. Every Gram matrix is kept `>= margin I` exactly by the
+/// interior-point iterates; what the tolerance bounds is the coefficient residual, which
+/// the post-solve check needs well below `margin / basis size`.
+fn margin_solve_tolerance(margin: f64, candidate: f64) -> f64 {
+    (margin * MARGIN_TOLERANCE_RATIO).clamp(candidate, MARGIN_TOLERANCE_MAX.max(candidate))
+}
+
+/// See [`margin_solve_tolerance`].
+const MARGIN_TOLERANCE_RATIO: f64 = 1e-3;
+
+/// See [`margin_solve_tolerance`]. On the gtm-design quartic (margins 2e-4 to 2e-3) the
+/// one-solve V step took 42-50 interior-point iterations at 1e-7 against 80 at 1e-9, with
+/// the same beta to four digits.
+const MARGIN_TOLERANCE_MAX: f64 = 1e-7;
+
+/// What a V-step program optimises.
+#[derive(Clone, Copy, Debug)]
+enum Objective {
+    /// Maximise beta with every Gram matrix `>= margin I`.
+    Beta { margin: f64 },
+    /// Fix beta and maximise the common Gram margin `t`.
+    Margin { beta: f64 },
+}
+
+/// Builds the V-step program for `goal` ([`Objective`]). The
 /// multipliers s1 and s2 are held. Gamma is held at the old level
 /// unless [`gamma_free`]; then it is free, at most `V_STEP_GAMMA_GROWTH` times the old
 /// one (a guard against an unbounded step; V is renormalised afterwards).
@@ -375,7 +463,7 @@ fn v_step_program(
     contain: &[Containment<'_>],
     gc: &GammaCert,
     opt: &RoaOptions,
-    fixed_beta: Option<f64>,
+    goal: Objective,
 ) -> VStepProgram {
     let s2 = &gc.s2;
     let mut prog = symmetric_program(prob, &held_data(&[s2], contain, gc), opt);
@@ -391,9 +479,9 @@ fn v_step_program(
         held.constant = -gc.gamma;
         prog.require_zero(held);
     }
-    let (margin, t) = match fixed_beta {
-        None => (Margin::Fixed(opt.gram_margin), None),
-        Some(b) => {
+    let (margin, t) = match goal {
+        Objective::Beta { margin } => (Margin::Fixed(margin), None),
+        Objective::Margin { beta: b } => {
             prog.require_zero({
                 let mut e = AffExpr::var(beta, 1.0);
                 e.constant = -b;
@@ -435,7 +523,7 @@ fn v_step_program(
             box_grams: Vec::new(),
         });
     }
-    if fixed_beta.is_none() {
+    if let Objective::Beta { .. } = goal {
         prog.minimize(AffExpr::var(beta, -1.0));
     }
     VStepProgram {
@@ -453,7 +541,21 @@ const V_STEP_GAMMA_GROWTH: f64 = 100.0;
 
 #[cfg(test)]
 mod tests {
-    use super::{chord_target, v_step_targets, CHORD_SAFETY};
+    use super::{
+        chord_target, margin_solve_tolerance, v_step_targets, CHORD_SAFETY, MARGIN_TOLERANCE_MAX,
+    };
+
+    #[test]
+    fn the_one_solve_tolerance_follows_the_margin_within_bounds() {
+        // A large margin: the loosest tolerance; a tiny one: the candidate tolerance.
+        assert_eq!(margin_solve_tolerance(1e-2, 1e-9), MARGIN_TOLERANCE_MAX);
+        assert_eq!(margin_solve_tolerance(1e-10, 1e-9), 1e-9);
+        // In between, a thousandth of the margin.
+        let t = margin_solve_tolerance(1e-5, 1e-9);
+        assert!((t - 1e-8).abs() < 1e-20, "{t}");
+        // A candidate tolerance looser than the cap wins.
+        assert_eq!(margin_solve_tolerance(1e-2, 1e-6), 1e-6);
+    }
 
     #[test]
     fn chord_target_lies_short_of_the_chords_zero() {
