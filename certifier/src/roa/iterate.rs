@@ -542,9 +542,10 @@ const JOINT_LINE_SEARCH: [f64; 3] = [1.0, 0.5, 0.25];
 /// linearised), then a line search from `cur`'s V towards it ([`joint_line_search`]).
 /// When no point of the line passes, the trust radius is cut to a quarter and the
 /// candidate is solved again, [`JOINT_TRIES`] times in all. `None` when every try failed,
-/// or at once when the candidate's linearised beta is within the level search's tolerance
-/// of the current one (a smaller trust region cannot do better: the joint steps have
-/// converged).
+/// or when the candidate's linearised beta is within the level search's tolerance of the
+/// current one at the starting radius [`JOINT_RADIUS_START`] or wider (a smaller trust
+/// region cannot do better: the joint steps have converged); at a narrower radius the
+/// candidate is solved again at the starting one first.
 fn joint_iteration(
     prob: &Problem,
     degree: u32,
@@ -571,6 +572,12 @@ fn joint_iteration(
             );
         }
         if b_lin < cur.beta.beta * (1.0 + opt.bisect_rel_tol) {
+            // A small gain in a trust region that the line searches have shrunk says little:
+            // widen it to the start once before calling the joint steps converged.
+            if *radius < JOINT_RADIUS_START {
+                *radius = JOINT_RADIUS_START;
+                continue;
+            }
             return None;
         }
         if let Some(mut step) = joint_line_search(prob, degree, cur, &v1, radius, opt, ist) {
