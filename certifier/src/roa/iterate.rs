@@ -322,10 +322,6 @@ fn iterate_degrees<R: Proceed>(
                 break;
             };
             hints = next_hints;
-            // The one-solve V step only while beta grows fast (see V_ONE_SOLVE_MIN_GROWTH).
-            if next.beta.beta < cur.beta.beta * (1.0 + V_ONE_SOLVE_MIN_GROWTH) {
-                hints.v_margin = None;
-            }
             cur = next;
             if normalize(prob, &mut cur, opt, &mut ist) {
                 // Margins scale with V.
@@ -422,8 +418,8 @@ struct IterationStep {
 struct NextHints {
     /// The first upward steps of the level searches.
     up: UpSteps,
-    /// The Gram margin the last V step kept (`None`: no margin to aim at, so the next V
-    /// step takes two solves; see [`V_MARGIN_DECAY`]).
+    /// The Gram margin the next V step keeps in one solve (`None`: it takes two; see
+    /// [`V_MARGIN_DECAY`] and [`V_ONE_SOLVE_MIN_GROWTH`]).
     v_margin: Option<f64>,
 }
 
@@ -447,14 +443,13 @@ fn alternation_iteration(
     ist: &mut StepStats,
 ) -> Option<IterationStep> {
     let t0 = Instant::now();
-    let hint = hints.v_margin.map(|m| m * V_MARGIN_DECAY);
     let vs = vstep::v_step(
         prob,
         degree,
         contain,
         &cur.gamma,
         cur.beta.beta,
-        hint,
+        hints.v_margin,
         opt,
         ist,
     )?;
@@ -498,6 +493,9 @@ fn alternation_iteration(
         b2.beta / vs.beta - 1.0,
         opt.bisect_rel_tol,
     );
+    // The one-solve V step only while beta grows fast.
+    let grows_fast = b2.beta >= cur.beta.beta * (1.0 + V_ONE_SOLVE_MIN_GROWTH);
+    let v_margin = grows_fast.then_some(vs.margin * V_MARGIN_DECAY);
     Some(IterationStep {
         next: Certified {
             problem: prob.clone(),
@@ -510,10 +508,7 @@ fn alternation_iteration(
         t_gamma_s: tg,
         t_beta_s: tb,
         t_v_s: tv,
-        hints: NextHints {
-            up,
-            v_margin: Some(vs.margin),
-        },
+        hints: NextHints { up, v_margin },
     })
 }
 
