@@ -2,7 +2,7 @@
 //! degree's V, alternating V steps (or joint V-s2 steps) with gamma and beta steps until beta
 //! stops growing.
 
-use super::level::{certify_v, UpSteps};
+use super::level::{certify_v, KnownGamma, UpSteps};
 use super::options::{DegreeSeed, JointStep, RoaOptions};
 use super::problem::Problem;
 use super::result::{Certified, DegreeStop, IterationRecord, Proceed, RoaResult, StopReason};
@@ -481,7 +481,7 @@ fn alternation_iteration(
         prob,
         degree,
         &vs.v,
-        Some(known_g),
+        Some(KnownGamma::Held(known_g)),
         Some(known_b),
         None,
         hints.up,
@@ -540,7 +540,9 @@ const JOINT_LINE_SEARCH: [f64; 3] = [1.0, 0.5, 0.25];
 /// or when the candidate's linearised beta is within the level search's tolerance of the
 /// current one at the starting radius [`JOINT_RADIUS_START`] or wider (a smaller trust
 /// region cannot do better: the joint steps have converged); at a narrower radius the
-/// candidate is solved again at the starting one first.
+/// candidate is solved again at the starting one first. Also `None` when a candidate in the
+/// shrunken region gains what the last failed one did ([`trust_region_idle`]): the region
+/// did not bind, and its line search would fail again.
 fn joint_iteration(
     prob: &Problem,
     degree: u32,
@@ -551,6 +553,8 @@ fn joint_iteration(
     ist: &mut StepStats,
 ) -> Option<IterationStep> {
     let debug = log::log_enabled!(log::Level::Debug);
+    // The linearised beta of the last candidate whose line search failed.
+    let mut failed_b_lin: Option<f64> = None;
     for _ in 0..JOINT_TRIES {
         let t0 = Instant::now();
         let candidate =
@@ -575,14 +579,36 @@ fn joint_iteration(
             }
             return None;
         }
+        if failed_b_lin.is_some_and(|b| trust_region_idle(cur.beta.beta, b, b_lin)) {
+            if debug {
+                log::debug!("joint candidate: the trust region did not bind; giving up here");
+            }
+            return None;
+        }
         if let Some(mut step) = joint_line_search(prob, degree, cur, &v1, radius, opt, ist) {
             step.t_v_s = t_v_s;
             return Some(step);
         }
+        failed_b_lin = Some(b_lin);
         *radius *= 0.25;
     }
     None
 }
+
+/// Whether a joint candidate solved in a smaller trust region gained the same over the
+/// current `beta` as the last one (`b_failed`, whose line search failed) did, to
+/// [`JOINT_SAME_GAIN`]: then the region did not bind, the candidate is the same V, and its
+/// line search would fail the same way. Measured on the gtm-design quartic: at radii
+/// 0.0156, 0.0039 and 0.00098 the linearised beta was 1.1986325, 1.1986325 and 1.1986285
+/// (from 1.1928457), and every line search failed at the current level.
+fn trust_region_idle(beta: f64, b_failed: f64, b_lin: f64) -> bool {
+    let gain = b_failed - beta;
+    gain > 0.0 && (b_lin - b_failed).abs() <= JOINT_SAME_GAIN * gain
+}
+
+/// See [`trust_region_idle`]: the relative change in the linearised gain below which two
+/// candidates count as the same.
+const JOINT_SAME_GAIN: f64 = 1e-3;
 
 /// The line search of [`joint_iteration`]: the points `V + alpha (v1 - V)` for each alpha
 /// of [`JOINT_LINE_SEARCH`], each certified from scratch by the gamma and beta steps and
@@ -619,10 +645,10 @@ fn joint_line_search(
             prob,
             degree,
             &v,
-            Some(at_level),
+            Some(KnownGamma::Fresh(at_level)),
             None,
             None,
-            UpSteps::DEFAULT,
+            UpSteps::after_joint_step(opt.bisect_rel_tol),
             opt,
             ist,
         );
@@ -800,4 +826,21 @@ pub fn certify_at(
 fn same_up_to_rounding(a: &Poly, b: &Poly) -> bool {
     let diff = a - b;
     diff.max_abs_coeff() <= 1e-12
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_unchanged_linearised_gain_means_the_trust_region_did_not_bind() {
+        // The measured gtm-design radii 0.0156 and 0.0039: the same gain.
+        assert!(trust_region_idle(1.1928457, 1.1986325, 1.1986325));
+        assert!(trust_region_idle(1.1928457, 1.1986325, 1.1986285));
+        // A region that binds: a quarter of the radius, a clearly smaller gain.
+        assert!(!trust_region_idle(1.1928457, 1.1986325, 1.1960));
+        // No gain to compare against.
+        assert!(!trust_region_idle(1.2, 1.2, 1.2));
+        assert!(!trust_region_idle(1.2, 1.1, 1.1));
+    }
 }

@@ -60,6 +60,19 @@ impl UpSteps {
         beta_tol: None,
     };
 
+    /// After a joint step, which holds gamma and spends the slack it leaves on beta: the
+    /// gamma search only checks that the level does not move (its first step up is twice
+    /// the tolerance `rel_tol`, three probes when it fails); beta is searched as without
+    /// history. Measured on the gtm-design quartic: after every joint step the default
+    /// search (5% up, then halving to `rel_tol`) probed six levels above the held one, and
+    /// none certified.
+    pub(super) fn after_joint_step(rel_tol: f64) -> UpSteps {
+        UpSteps {
+            gamma: 2.0 * rel_tol,
+            ..UpSteps::DEFAULT
+        }
+    }
+
     /// Twice the relative growth of each level in the last iteration (`new / known - 1`),
     /// at least twice the bisection tolerance `rel_tol` and at most 1; the tolerance a
     /// quarter of that growth, from `rel_tol` (a level that has nearly converged) up to
@@ -87,6 +100,17 @@ impl UpSteps {
     }
 }
 
+/// A gamma certificate known for the V that [`certify_v`] certifies: the lower end of its
+/// gamma search.
+#[derive(Clone, Debug)]
+pub(super) enum KnownGamma {
+    /// An older V's multiplier, proved for this V (the V step's): if nothing higher
+    /// certifies, the level is solved again for a fresh multiplier.
+    Held(GammaCert),
+    /// Solved for this V already (its multiplier is fresh).
+    Fresh(GammaCert),
+}
+
 /// Gamma step then beta step for a fixed V, starting from known certificates when given
 /// (their levels are then lower bounds of the search), else by bisection. `gamma_hint`
 /// (without `known_g`): a level expected to be just below the optimum, for example that of
@@ -98,7 +122,7 @@ pub(super) fn certify_v(
     prob: &Problem,
     degree: u32,
     v: &Poly,
-    known_g: Option<GammaCert>,
+    known_g: Option<KnownGamma>,
     known_b: Option<BetaCert>,
     gamma_hint: Option<f64>,
     up: UpSteps,
@@ -107,6 +131,11 @@ pub(super) fn certify_v(
 ) -> Option<(GammaCert, BetaCert, f64, f64)> {
     let t0 = Instant::now();
     let tol = up.gamma_tol.unwrap_or(opt.bisect_rel_tol);
+    let (known_g, fresh) = match known_g {
+        Some(KnownGamma::Held(k)) => (Some(k), false),
+        Some(KnownGamma::Fresh(k)) => (Some(k), true),
+        None => (None, false),
+    };
     let gc = match (known_g, opt.level_search.resolve(prob.n)) {
         (Some(k), LevelSearch::Linear) => {
             let top = steps::gamma_max_fixed(prob, v, &k.s2, opt, st);
@@ -116,10 +145,9 @@ pub(super) fn certify_v(
             .1
         }
         (Some(k), _) => {
-            // Search upward from the known level, whose old multiplier the V step proved
-            // for the new V. Only if nothing higher certifies is the known level re-solved:
-            // the alternation needs *fresh* multipliers for the new V (the old one is then
-            // the fallback).
+            // Search upward from the known level. If nothing higher certifies, a held level
+            // (the V step's, with the old multiplier) is solved again: the alternation needs
+            // *fresh* multipliers for the new V (the old one is then the fallback).
             let level = k.gamma;
             let (found, cert) = maximize_level_speculative(
                 |g, st: &mut StepStats| steps::gamma_feasible(prob, degree, v, g, opt, st),
@@ -130,7 +158,7 @@ pub(super) fn certify_v(
                 up.gamma,
                 st,
             )?;
-            if found == level {
+            if found == level && !fresh {
                 steps::gamma_feasible(prob, degree, v, level, opt, st).unwrap_or(cert)
             } else {
                 cert
@@ -381,7 +409,7 @@ pub fn maximize_level<T>(
 
 #[cfg(test)]
 mod tests {
-    use super::maximize_level;
+    use super::{maximize_level, UpSteps};
 
     /// Runs [`maximize_level`] against "feasible up to 3": returns the level and the probes.
     fn search(known: Option<f64>, start: f64, start_failed: bool, up: f64) -> (f64, Vec<f64>) {
@@ -525,5 +553,31 @@ mod tests {
         let (level, narrow) = search(Some(2.999), 0.0, false, 0.002);
         assert!(level >= 2.999);
         assert!(narrow.len() < wide.len(), "{narrow:?} against {wide:?}");
+    }
+
+    #[test]
+    fn after_a_joint_step_a_held_optimum_costs_three_probes() {
+        // The known level is the optimum (nothing above it certifies).
+        let probes = |up: UpSteps| {
+            let mut probes = Vec::new();
+            let found = maximize_level(
+                |x| {
+                    probes.push(x);
+                    (x <= 1.0).then_some(())
+                },
+                Some((1.0, ())),
+                1.0,
+                false,
+                2e-3,
+                up.gamma,
+            );
+            assert_eq!(found.map(|f| f.0), Some(1.0));
+            probes
+        };
+        let held = probes(UpSteps::after_joint_step(2e-3));
+        assert!(held.len() <= 3, "{held:?}");
+        let default = probes(UpSteps::DEFAULT);
+        assert!(default.len() >= held.len() + 3, "{default:?}");
+        assert_eq!(UpSteps::after_joint_step(2e-3).beta, UpSteps::DEFAULT.beta);
     }
 }
