@@ -541,8 +541,8 @@ const JOINT_LINE_SEARCH: [f64; 3] = [1.0, 0.5, 0.25];
 /// current one at the starting radius [`JOINT_RADIUS_START`] or wider (a smaller trust
 /// region cannot do better: the joint steps have converged); at a narrower radius the
 /// candidate is solved again at the starting one first. Also `None` when a candidate in the
-/// shrunken region gains what the last failed one did ([`trust_region_idle`]): the region
-/// did not bind, and its line search would fail again.
+/// shrunken region is the last failed one again ([`trust_region_idle`]): the region did not
+/// bind, and its line search would fail again.
 fn joint_iteration(
     prob: &Problem,
     degree: u32,
@@ -553,8 +553,8 @@ fn joint_iteration(
     ist: &mut StepStats,
 ) -> Option<IterationStep> {
     let debug = log::log_enabled!(log::Level::Debug);
-    // The linearised beta of the last candidate whose line search failed.
-    let mut failed_b_lin: Option<f64> = None;
+    // The last candidate whose line search failed, and its linearised beta.
+    let mut failed: Option<(Poly, f64)> = None;
     for _ in 0..JOINT_TRIES {
         let t0 = Instant::now();
         let candidate =
@@ -579,7 +579,10 @@ fn joint_iteration(
             }
             return None;
         }
-        if failed_b_lin.is_some_and(|b| trust_region_idle(cur.beta.beta, b, b_lin)) {
+        let idle = failed.as_ref().is_some_and(|(v_failed, b_failed)| {
+            trust_region_idle(&cur.v, cur.beta.beta, (v_failed, *b_failed), (&v1, b_lin))
+        });
+        if idle {
             if debug {
                 log::debug!("joint candidate: the trust region did not bind; giving up here");
             }
@@ -589,25 +592,35 @@ fn joint_iteration(
             step.t_v_s = t_v_s;
             return Some(step);
         }
-        failed_b_lin = Some(b_lin);
+        failed = Some((v1, b_lin));
         *radius *= 0.25;
     }
     None
 }
 
-/// Whether a joint candidate solved in a smaller trust region gained the same over the
-/// current `beta` as the last one (`b_failed`, whose line search failed) did, to
-/// [`JOINT_SAME_GAIN`]: then the region did not bind, the candidate is the same V, and its
-/// line search would fail the same way. Measured on the gtm-design quartic: at radii
-/// 0.0156, 0.0039 and 0.00098 the linearised beta was 1.1986325, 1.1986325 and 1.1986285
-/// (from 1.1928457), and every line search failed at the current level.
-fn trust_region_idle(beta: f64, b_failed: f64, b_lin: f64) -> bool {
+/// Whether a joint candidate `(v1, b_lin)` solved in a smaller trust region is the last one
+/// whose line search failed, `(v_failed, b_failed)`, again: the same linearised gain over
+/// the current `beta` and the same move from the current `v0`, both to [`JOINT_SAME_GAIN`]
+/// (the move's largest coefficient). Then the region did not bind and the line search
+/// would test the same points. The gain alone does not say so: where the linearised optimum
+/// is not unique, a smaller region can give another V with the same gain, whose line search
+/// may pass. Measured on the gtm-design quartic: at radii 0.0156, 0.0039 and 0.00098 the
+/// linearised beta was 1.1986325, 1.1986325 and 1.1986285 (from 1.1928457), and every line
+/// search failed at the current level.
+fn trust_region_idle(
+    v0: &Poly,
+    beta: f64,
+    (v_failed, b_failed): (&Poly, f64),
+    (v1, b_lin): (&Poly, f64),
+) -> bool {
     let gain = b_failed - beta;
-    gain > 0.0 && (b_lin - b_failed).abs() <= JOINT_SAME_GAIN * gain
+    let same_gain = gain > 0.0 && (b_lin - b_failed).abs() <= JOINT_SAME_GAIN * gain;
+    let moved = (v_failed - v0).max_abs_coeff();
+    same_gain && moved > 0.0 && (v1 - v_failed).max_abs_coeff() <= JOINT_SAME_GAIN * moved
 }
 
-/// See [`trust_region_idle`]: the relative change in the linearised gain below which two
-/// candidates count as the same.
+/// See [`trust_region_idle`]: the relative difference in the linearised gain, and in the
+/// move of V, below which two joint candidates count as the same.
 const JOINT_SAME_GAIN: f64 = 1e-3;
 
 /// The line search of [`joint_iteration`]: the points `V + alpha (v1 - V)` for each alpha
@@ -833,14 +846,23 @@ mod tests {
     use super::*;
 
     #[test]
-    fn an_unchanged_linearised_gain_means_the_trust_region_did_not_bind() {
-        // The measured gtm-design radii 0.0156 and 0.0039: the same gain.
-        assert!(trust_region_idle(1.1928457, 1.1986325, 1.1986325));
-        assert!(trust_region_idle(1.1928457, 1.1986325, 1.1986285));
-        // A region that binds: a quarter of the radius, a clearly smaller gain.
-        assert!(!trust_region_idle(1.1928457, 1.1986325, 1.1960));
-        // No gain to compare against.
-        assert!(!trust_region_idle(1.2, 1.2, 1.2));
-        assert!(!trust_region_idle(1.2, 1.1, 1.1));
+    fn the_trust_region_did_not_bind_only_when_gain_and_move_repeat() {
+        // V = x0^2 + x1^2 moved to a candidate; the measured gtm-design gains.
+        let v0 = Poly::from_terms(2, &[(vec![2, 0], 1.0), (vec![0, 2], 1.0)]);
+        let moved = |a: f64, b: f64| Poly::from_terms(2, &[(vec![2, 0], a), (vec![0, 2], b)]);
+        let failed = moved(1.1, 0.9);
+        let idle = |v1: &Poly, b_failed: f64, b_lin: f64| {
+            trust_region_idle(&v0, 1.1928457, (&failed, b_failed), (v1, b_lin))
+        };
+        // The same V again, to rounding, with the same gain (radii 0.0156 and 0.0039).
+        assert!(idle(&moved(1.1, 0.9), 1.1986325, 1.1986325));
+        assert!(idle(&moved(1.10001, 0.9), 1.1986325, 1.1986285));
+        // Another V at the same gain (a degenerate linearised optimum): try its line search.
+        assert!(!idle(&moved(1.05, 0.95), 1.1986325, 1.1986325));
+        // A region that binds: a clearly smaller gain.
+        assert!(!idle(&moved(1.1, 0.9), 1.1986325, 1.1960));
+        // No gain, or no move, to compare against.
+        assert!(!idle(&failed, 1.1928457, 1.1928457));
+        assert!(!trust_region_idle(&v0, 1.2, (&v0, 1.3), (&v0, 1.3)));
     }
 }
