@@ -540,9 +540,9 @@ const JOINT_LINE_SEARCH: [f64; 3] = [1.0, 0.5, 0.25];
 /// or when the candidate's linearised beta is within the level search's tolerance of the
 /// current one at the starting radius [`JOINT_RADIUS_START`] or wider (a smaller trust
 /// region cannot do better: the joint steps have converged); at a narrower radius the
-/// candidate is solved again at the starting one first. Also `None` when a candidate in the
-/// shrunken region is the last failed one again ([`trust_region_idle`]): the region did not
-/// bind, and its line search would fail again.
+/// candidate is solved again at the starting one first. A candidate in a shrunken region
+/// that is the last failed one again ([`trust_region_idle`]: the region did not bind) is not
+/// line-searched (its points just failed); the radius is quartered for the next try.
 fn joint_iteration(
     prob: &Problem,
     degree: u32,
@@ -583,10 +583,13 @@ fn joint_iteration(
             trust_region_idle(&cur.v, cur.beta.beta, (v_failed, *b_failed), (&v1, b_lin))
         });
         if idle {
+            // Its line search would test the points that just failed; a smaller region
+            // may still bind.
             if debug {
-                log::debug!("joint candidate: the trust region did not bind; giving up here");
+                log::debug!("joint candidate: the trust region did not bind; shrinking it");
             }
-            return None;
+            *radius *= 0.25;
+            continue;
         }
         if let Some(mut step) = joint_line_search(prob, degree, cur, &v1, radius, opt, ist) {
             step.t_v_s = t_v_s;
@@ -604,9 +607,11 @@ fn joint_iteration(
 /// (the move's largest coefficient). Then the region did not bind and the line search
 /// would test the same points. The gain alone does not say so: where the linearised optimum
 /// is not unique, a smaller region can give another V with the same gain, whose line search
-/// may pass. Measured on the gtm-design quartic: at radii 0.0156, 0.0039 and 0.00098 the
-/// linearised beta was 1.1986325, 1.1986325 and 1.1986285 (from 1.1928457), and every line
-/// search failed at the current level.
+/// may pass. A region that did not bind may still bind when it is smaller: on the robust
+/// rcam-long-xcg quartic, ending the joint iteration here instead of shrinking on cost
+/// beta 0.8952 -> 0.8858. Measured on the gtm-design quartic: at radii 0.0156, 0.0039 and
+/// 0.00098 the linearised beta was 1.1986325, 1.1986325 and 1.1986285 (from 1.1928457), and
+/// every line search failed at the current level.
 fn trust_region_idle(
     v0: &Poly,
     beta: f64,
