@@ -588,14 +588,12 @@ fn joint_iteration(
             if debug {
                 log::debug!("joint candidate: the trust region did not bind; shrinking it");
             }
-            *radius *= 0.25;
-            continue;
-        }
-        if let Some(mut step) = joint_line_search(prob, degree, cur, &v1, radius, opt, ist) {
+        } else if let Some(mut step) = joint_line_search(prob, degree, cur, &v1, radius, opt, ist) {
             step.t_v_s = t_v_s;
             return Some(step);
+        } else {
+            failed = Some((v1, b_lin));
         }
-        failed = Some((v1, b_lin));
         *radius *= 0.25;
     }
     None
