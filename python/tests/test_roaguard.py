@@ -279,7 +279,17 @@ def test_options_are_the_rust_options() -> None:
     assert roaguard.Options().max_iterations == 100
 
 
-def test_ctrl_c_keeps_the_best_certificate_so_far(builtin_sp, tmp_path) -> None:
+@pytest.fixture
+def ctrl_c_handler():
+    """Python's own Ctrl-C handler for the test: a job started in the background by a shell
+    without job control (CI runners, `cmd &` in a script) inherits SIGINT as ignored, and
+    then Python installs no handler and a SIGINT does nothing."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
+def test_ctrl_c_keeps_the_best_certificate_so_far(builtin_sp, tmp_path, ctrl_c_handler) -> None:
     out = tmp_path / "interrupted.cert"
     seen = []
 
