@@ -531,7 +531,7 @@ const JOINT_RADIUS_START: f64 = 0.25;
 const JOINT_TRIES: usize = 3;
 
 /// The fractions of a joint candidate's move that [`joint_iteration`] tries, in order.
-const JOINT_LINE_SEARCH: [f64; 3] = [1.0, 0.5, 0.25];
+const JOINT_LINE_SEARCH: [f64; 4] = [1.0, 0.75, 0.5, 0.25];
 
 /// One joint iteration: a candidate V from [`steps::joint_candidate`] (V and s2 together,
 /// linearised), then a line search from `cur`'s V towards it ([`joint_line_search`]).
