@@ -153,6 +153,46 @@ fn bad_input_gets_clear_errors() {
 }
 
 #[test]
+fn bench_only_selects_rows_of_the_scaling_family_too() {
+    let dir = scratch("bench-only");
+    let out_file = dir.join("scaling.md");
+    let out = roaguard()
+        .args([
+            "bench",
+            "--scaling",
+            "-q",
+            "--only",
+            "vdp-chain-1:2",
+            "--out",
+        ])
+        .arg(&out_file)
+        .output()
+        .unwrap();
+    assert_success(&out);
+    let text = std::fs::read_to_string(&out_file).unwrap();
+    let rows: Vec<&str> = text
+        .lines()
+        .filter(|l| l.starts_with("| vdp-chain"))
+        .collect();
+    assert_eq!(rows.len(), 1, "{text}");
+    assert!(rows[0].starts_with("| vdp-chain-1 | 2 | 2 |"), "{text}");
+    // A selection that matches nothing is refused before anything runs or is written.
+    for args in [&["bench", "--scaling"][..], &["bench"][..]] {
+        let none = dir.join("none.md");
+        let out = roaguard()
+            .args(args)
+            .args(["--only", "vdp-chain-9", "--out"])
+            .arg(&none)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("--only 'vdp-chain-9' selects no row"), "{err}");
+        assert!(!none.exists());
+    }
+}
+
+#[test]
 fn power_seed_starts_the_quartic_from_the_quadratic_level_sets() {
     // `--degree-seed power:1` starts degree 4 from V + V^2, whose level set is the
     // quadratic's: the quartic's first certificate is then at least about as large.

@@ -18,7 +18,8 @@ use std::process::ExitCode;
 #[derive(Args)]
 pub struct BenchArgs {
     /// Run only these rows: comma-separated, each a text the model name contains, with
-    /// `:D` for the row of highest degree D only (`gtm-sp,f18-baseline:2`).
+    /// `:D` for the row of highest degree D only (`gtm-sp,f18-baseline:2`; with `--scaling`,
+    /// `vdp-chain-6:2`).
     #[arg(long)]
     only: Option<String>,
     /// V-s iterations per degree at most.
@@ -81,13 +82,25 @@ fn cmd_scaling(a: &BenchArgs) -> Result<ExitCode, String> {
     let mut table = String::from(
         "| model | states | V degree | largest Gram: bound / solved | rows: bound / solved | iterations | SDPs | beta | seconds | peak memory (MiB) | stopped |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
+    let names: Vec<(String, u32)> = SCALING_ROWS
+        .iter()
+        .map(|&(k, d)| (format!("vdp-chain-{k}"), d))
+        .collect();
+    check_only_selects(
+        a.only.as_deref(),
+        names.iter().map(|(n, d)| (n.as_str(), *d)),
+    )?;
     let svg = a.out.with_extension("svg");
     let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
     for (k, degree) in SCALING_ROWS {
-        if a.max_degree.is_some_and(|m| degree > m) {
+        let name = format!("vdp-chain-{k}");
+        if a.max_degree.is_some_and(|m| degree > m)
+            || a.only
+                .as_ref()
+                .is_some_and(|o| !row_selected(o, &name, degree))
+        {
             continue;
         }
-        let name = format!("vdp-chain-{k}");
         log::info!(
             "bench --scaling: {name} ({} states), V degree {degree}",
             2 * k
@@ -281,6 +294,33 @@ fn row_selected(only: &str, name: &str, deg: u32) -> bool {
             Some((text, d)) => name.contains(text) && d.parse() == Ok(deg),
             None => name.contains(item),
         })
+}
+
+/// An error when `--only` selects none of `rows` (model name, highest degree), naming the
+/// rows there are: checked before any row runs.
+fn check_only_selects<'a>(
+    only: Option<&str>,
+    rows: impl IntoIterator<Item = (&'a str, u32)> + Clone,
+) -> Result<(), String> {
+    let Some(only) = only else { return Ok(()) };
+    if rows
+        .clone()
+        .into_iter()
+        .any(|(n, d)| row_selected(only, n, d))
+    {
+        return Ok(());
+    }
+    let mut names: Vec<String> = Vec::new();
+    for (n, d) in rows {
+        let name = format!("{n}:{d}");
+        if !names.contains(&name) {
+            names.push(name);
+        }
+    }
+    Err(format!(
+        "--only '{only}' selects no row; the rows are {}",
+        names.join(", ")
+    ))
 }
 
 /// What the results file says about where they were measured.
@@ -481,6 +521,12 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
         ("f18-revised", "N", 2, 3.719, "0.11 h"),
         ("f18-revised", "N", 4, 4.299, "7.4 h"),
     ];
+    check_only_selects(
+        a.only.as_deref(),
+        rows.iter()
+            .map(|r| (r.0, r.2))
+            .chain(ROBUST_ROWS.iter().map(|r| (r.0, r.2))),
+    )?;
     let mut table = String::from(
         "| model | shape | degrees | our beta | paper beta | paper MC ceiling | iterations | SDPs | largest Gram: bound / solved | rows: bound / solved | certify s | paper time | post-solve check | exact proof (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
