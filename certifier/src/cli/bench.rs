@@ -82,18 +82,17 @@ fn cmd_scaling(a: &BenchArgs) -> Result<ExitCode, String> {
     let mut table = String::from(
         "| model | states | V degree | largest Gram: bound / solved | rows: bound / solved | iterations | SDPs | beta | seconds | peak memory (MiB) | stopped |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
-    let names: Vec<(String, u32)> = SCALING_ROWS
+    let rows: Vec<(usize, u32, String)> = SCALING_ROWS
         .iter()
-        .map(|&(k, d)| (format!("vdp-chain-{k}"), d))
+        .map(|&(k, d)| (k, d, format!("vdp-chain-{k}")))
         .collect();
     check_only_selects(
         a.only.as_deref(),
-        names.iter().map(|(n, d)| (n.as_str(), *d)),
+        rows.iter().map(|(_, d, n)| (n.as_str(), *d)),
     )?;
     let svg = a.out.with_extension("svg");
     let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
-    for (k, degree) in SCALING_ROWS {
-        let name = format!("vdp-chain-{k}");
+    for (k, degree, name) in rows {
         if a.max_degree.is_some_and(|m| degree > m)
             || a.only
                 .as_ref()
@@ -300,14 +299,11 @@ fn row_selected(only: &str, name: &str, deg: u32) -> bool {
 /// rows there are: checked before any row runs.
 fn check_only_selects<'a>(
     only: Option<&str>,
-    rows: impl IntoIterator<Item = (&'a str, u32)> + Clone,
+    rows: impl IntoIterator<Item = (&'a str, u32)>,
 ) -> Result<(), String> {
     let Some(only) = only else { return Ok(()) };
-    if rows
-        .clone()
-        .into_iter()
-        .any(|(n, d)| row_selected(only, n, d))
-    {
+    let rows: Vec<(&str, u32)> = rows.into_iter().collect();
+    if rows.iter().any(|&(n, d)| row_selected(only, n, d)) {
         return Ok(());
     }
     let mut names: Vec<String> = Vec::new();
