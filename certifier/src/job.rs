@@ -11,7 +11,7 @@ use crate::report::{build_report, markdown, CertifyReport};
 use crate::roa::union::{rounds_002, rounds_auto, union_rounds};
 use crate::roa::{
     certify, certify_at, certify_from, check_program_size,
-    steps::{GammaRecheck, StepStats},
+    steps::{GammaProbe, StepStats},
     Certified, IterationRecord, Problem, Proceed, ProgramSize, RoaOptions, RoaResult,
 };
 use roaguard_models::{ParametricModel, PolyModel};
@@ -382,11 +382,12 @@ pub fn robust_certificates(
             .map(|(m, _)| roaguard_models::parametric::state_degree(m, n))
             .max()
             .unwrap_or(0);
-        let recheck = GammaRecheck {
+        let probe = GammaProbe {
             min_s2_degree: s2_states,
             interior: true,
+            ..GammaProbe::default()
         };
-        let checked = certify_at(&prob, best.degree, &v, g, b, recheck, opt, &mut st);
+        let checked = certify_at(&prob, best.degree, &v, g, b, probe, opt, &mut st);
         let Some(c) = checked.filter(|c| c.passes_checks()) else {
             // The fixed model's name carries the values (`NAME[xcg=0.15]`).
             return Err(Error::Other(format!(

@@ -547,6 +547,7 @@ pub fn exact_certificate_file(
             s2: exact.gamma.s2.clone(),
             margin: exact.gamma.margin,
             side: exact.gamma.side.clone(),
+            end: None,
         },
         beta,
         positivity,

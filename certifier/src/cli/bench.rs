@@ -31,9 +31,10 @@ pub struct BenchArgs {
     /// Results file to write (Markdown: the machine, date, commit and the table).
     #[arg(long, default_value = "bench-results.md")]
     out: PathBuf,
-    /// After each row, run it again on each SDP path (CSDP in process, the `csdp` program,
-    /// Clarabel) for at most this many iterations per degree, and tabulate the time per SDP
-    /// and per run of each against the in-process path (a second table).
+    /// After each row, run it again on each SDP path (CSDP in process with and without warm
+    /// starts, the `csdp` program, Clarabel) for at most this many iterations per degree,
+    /// and tabulate the time per SDP and per run of each against the in-process path (a
+    /// second table).
     #[arg(long, value_name = "ITERATIONS")]
     compare_solvers: Option<usize>,
     /// Instead of the seed table, the scaling family `vdp-chain-K` (K coupled Van der Pol
@@ -153,11 +154,14 @@ fn cmd_scaling(a: &BenchArgs) -> Result<ExitCode, String> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The SDP paths `--compare-solvers` runs, in the table's order; the first is the reference.
-const COMPARED: [(Backend, &str); 3] = [
-    (Backend::Csdp, "CSDP in process"),
-    (Backend::CsdpProgram, "`csdp` program"),
-    (Backend::Clarabel, "Clarabel"),
+/// The SDP paths `--compare-solvers` runs, in the table's order, each with whether CSDP
+/// warm-starts the level probes ([`SolverSettings::warm_start`]); the first is the
+/// reference.
+const COMPARED: [(Backend, bool, &str); 4] = [
+    (Backend::Csdp, false, "CSDP in process"),
+    (Backend::Csdp, true, "CSDP in process, warm starts"),
+    (Backend::CsdpProgram, false, "`csdp` program"),
+    (Backend::Clarabel, false, "Clarabel"),
 ];
 
 /// `--compare-solvers` leaves Clarabel out of rows whose largest Gram block is above this:
@@ -225,7 +229,7 @@ fn compare_paths(
 ) -> Result<String, String> {
     let mut runs: Vec<PathRun> = Vec::new();
     let mut out = String::new();
-    for (backend, path) in COMPARED {
+    for (backend, warm_start, path) in COMPARED {
         if backend == Backend::Clarabel
             && planned_gram.is_some_and(|g| g > CLARABEL_COMPARE_MAX_GRAM)
         {
@@ -243,6 +247,7 @@ fn compare_paths(
             max_iterations: iterations,
             solver: SolverSettings {
                 backend,
+                warm_start,
                 ..SolverSettings::default()
             },
             ..RoaOptions::default()

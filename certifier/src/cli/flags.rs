@@ -108,6 +108,11 @@ pub struct SolveFlags {
     /// depend on it.
     #[arg(long, default_value_t = 0)]
     pub solver_threads: usize,
+    /// Start CSDP's solves of each gamma search from the solution that certified the last
+    /// V's level (25-30% less time in the gamma steps; the run's path, and so its beta,
+    /// changes slightly). Default: every SDP from CSDP's own start.
+    #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
+    pub warm_start: bool,
     /// When a degree starts from the previous degree's V, add `c (z'z)^(d/2)` (`norm:c`),
     /// `c V^(d/deg V)` (`power:c`) or `c q` (`fit:c`, q fitted to the field's top-degree
     /// terms; one extra SDP). `auto`: `fit:1e-6` where s2 has its minimal degree (more than
@@ -159,6 +164,7 @@ impl SolveFlags {
                 max_iter: self.solver_max_iter,
                 tolerance: self.solver_tol,
                 threads: self.solver_threads,
+                warm_start: self.warm_start,
                 ..SolverSettings::default()
             },
             ..RoaOptions::default()

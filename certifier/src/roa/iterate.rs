@@ -259,7 +259,7 @@ fn iterate_degrees<R: Proceed>(
         .and_then(|(g, b, _, _)| {
             steps::positivity(prob, &v_start, opt, &mut st).map(|p| (g, b, p))
         });
-        let Some((gc0, bc0, pos0)) = first else {
+        let Some((mut gc0, bc0, pos0)) = first else {
             total.merge(&st);
             stops.push(DegreeStop::new(
                 degree,
@@ -269,6 +269,10 @@ fn iterate_degrees<R: Proceed>(
             ));
             break;
         };
+        // The first V step moves the seed far (its top-degree terms start near zero): gamma
+        // probes warm-started from the seed's end point took 62-68 CSDP iterations on the
+        // F/A-18 quartic where cold ones take 15, so the first search starts cold.
+        gc0.end = None;
         let mut cur = Certified {
             problem: prob.clone(),
             degree,
@@ -288,6 +292,8 @@ fn iterate_degrees<R: Proceed>(
         let mut radius = JOINT_RADIUS_START;
         let mut reason = StopReason::IterationLimit;
         let mut betas = vec![cur.beta_model()];
+        // Whether the last failed step was followed by a cold re-solve of the gamma level.
+        let mut recentred = false;
         for it in 1..=opt.max_iterations {
             let prob = &cur.problem.clone();
             let mut ist = StepStats::default();
@@ -317,10 +323,27 @@ fn iterate_degrees<R: Proceed>(
                     st.merge(&ist);
                     continue;
                 }
+                // A warm-started probe's multiplier can sit nearer the cone's boundary than
+                // a cold solve's and leave the V step less room: certify the level once
+                // more from CSDP's own start, and try the V step again.
+                if !joint && !recentred && opt.solver.warm_start && cur.gamma.end.is_some() {
+                    recentred = true;
+                    if let Some(g) = recentre_gamma(prob, degree, &cur, opt, &mut ist) {
+                        log::info!(
+                            "degree {degree}: the V step failed; gamma {:.6} certified again \
+                             from a cold start",
+                            g.gamma
+                        );
+                        cur.gamma = g;
+                        st.merge(&ist);
+                        continue;
+                    }
+                }
                 st.merge(&ist);
                 reason = StopReason::StepFailed;
                 break;
             };
+            recentred = false;
             hints = next_hints;
             cur = next;
             if normalize(prob, &mut cur, opt, &mut ist) {
@@ -403,6 +426,21 @@ fn iterate_degrees<R: Proceed>(
     best
 }
 
+/// `cur`'s gamma level certified once more with a fresh multiplier from CSDP's own start
+/// (not a warm start), at the same level, so that `cur`'s beta certificate still holds;
+/// `None` when that solve does not certify it. Tried with the containment's Gram margin
+/// maximised instead ([`steps::GammaProbe::interior`]): at the tight level where the V step
+/// failed, that solve ended with an eigenvalue of -1.4e-9 and did not certify.
+fn recentre_gamma(
+    prob: &Problem,
+    degree: u32,
+    cur: &Certified,
+    opt: &RoaOptions,
+    st: &mut StepStats,
+) -> Option<GammaCert> {
+    steps::gamma_feasible(prob, degree, &cur.v, cur.gamma.gamma, opt, st)
+}
+
 /// One iteration's result: the new certified V and the times of its steps.
 struct IterationStep {
     next: Certified,
@@ -470,6 +508,7 @@ fn alternation_iteration(
                 margin: *m,
             })
             .collect(),
+        end: cur.gamma.end.clone(),
     };
     let known_b = BetaCert {
         beta: vs.beta,
@@ -649,7 +688,18 @@ fn joint_line_search(
         // A point that loses the current level is where the linearisation broke down: one
         // SDP says so, and the search only steps up from the level when it holds.
         let t_level = Instant::now();
-        let at_level = steps::gamma_feasible(prob, degree, &v, cur.gamma.gamma, opt, ist);
+        let at_level = steps::gamma_feasible_from(
+            prob,
+            degree,
+            &v,
+            cur.gamma.gamma,
+            steps::GammaProbe {
+                start: cur.gamma.warm_start(),
+                ..steps::GammaProbe::default()
+            },
+            opt,
+            ist,
+        );
         tg += t_level.elapsed().as_secs_f64();
         let Some(at_level) = at_level else {
             if debug {
@@ -798,7 +848,7 @@ fn normalize(prob: &Problem, cur: &mut Certified, opt: &RoaOptions, st: &mut Ste
         return false;
     }
     let v = cur.v.scale(1.0 / g);
-    let plain = steps::GammaRecheck::default();
+    let plain = steps::GammaProbe::default();
     match certify_at(prob, cur.degree, &v, 1.0, cur.beta.beta, plain, opt, st) {
         Some(c) => {
             *cur = c;
@@ -811,7 +861,7 @@ fn normalize(prob: &Problem, cur: &mut Certified, opt: &RoaOptions, st: &mut Ste
 /// Certifies a given V at given levels, with fresh multipliers: positivity, the gamma
 /// containment at `gamma` and the beta containment of `p = z'z` at `beta` (in `prob`'s
 /// scaled units), each checked after its solve. `None` if any step fails. The gamma step
-/// departs from the plain one as `recheck` says ([`steps::gamma_feasible_from`]).
+/// departs from the plain one as `probe` says ([`steps::gamma_feasible_from`]).
 #[allow(clippy::too_many_arguments)]
 pub fn certify_at(
     prob: &Problem,
@@ -819,12 +869,12 @@ pub fn certify_at(
     v: &Poly,
     gamma: f64,
     beta: f64,
-    recheck: steps::GammaRecheck,
+    probe: steps::GammaProbe<'_>,
     opt: &RoaOptions,
     st: &mut StepStats,
 ) -> Option<Certified> {
     let positivity = steps::positivity(prob, v, opt, st)?;
-    let gc = steps::gamma_feasible_from(prob, degree, v, gamma, recheck, opt, st)?;
+    let gc = steps::gamma_feasible_from(prob, degree, v, gamma, probe, opt, st)?;
     let shape = prob.shape_poly();
     let bc = steps::beta_feasible(prob, degree, v, &shape, gamma, beta, opt, st)?;
     Some(Certified {

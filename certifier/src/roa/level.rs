@@ -5,6 +5,7 @@
 use super::options::{LevelSearch, RoaOptions};
 use super::problem::Problem;
 use super::steps::{self, BetaCert, GammaCert, StepStats};
+use crate::sos::WarmStart;
 use roaguard_models::Poly;
 use std::time::Instant;
 
@@ -136,13 +137,19 @@ pub(super) fn certify_v(
         Some(KnownGamma::Fresh(k)) => (Some(k), true),
         None => (None, false),
     };
+    // Every probe of the search starts from the known certificate's end point (the same
+    // one, so the result does not depend on which probe the two threads solve first).
+    let start = known_g.as_ref().and_then(|k| k.end.clone());
+    let probe = steps::GammaProbe {
+        start: start.as_deref().map_or(WarmStart::Cold, WarmStart::From),
+        ..steps::GammaProbe::default()
+    };
+    let feasible_g =
+        |g: f64, st: &mut StepStats| steps::gamma_feasible_from(prob, degree, v, g, probe, opt, st);
     let gc = match (known_g, opt.level_search.resolve(prob.n)) {
         (Some(k), LevelSearch::Linear) => {
             let top = steps::gamma_max_fixed(prob, v, &k.s2, opt, st);
-            linear_step(k.gamma, k, top, opt.v_step_backoff, |g| {
-                steps::gamma_feasible(prob, degree, v, g, opt, st)
-            })
-            .1
+            linear_step(k.gamma, k, top, opt.v_step_backoff, |g| feasible_g(g, st)).1
         }
         (Some(k), _) => {
             // Search upward from the known level. If nothing higher certifies, a held level
@@ -150,7 +157,7 @@ pub(super) fn certify_v(
             // *fresh* multipliers for the new V (the old one is then the fallback).
             let level = k.gamma;
             let (found, cert) = maximize_level_speculative(
-                |g, st: &mut StepStats| steps::gamma_feasible(prob, degree, v, g, opt, st),
+                feasible_g,
                 Some((level, k)),
                 level,
                 false,
@@ -159,17 +166,16 @@ pub(super) fn certify_v(
                 st,
             )?;
             if found == level && !fresh {
-                steps::gamma_feasible(prob, degree, v, level, opt, st).unwrap_or(cert)
+                feasible_g(level, st).unwrap_or(cert)
             } else {
                 cert
             }
         }
         (None, _) => {
-            let known = gamma_hint
-                .and_then(|h| steps::gamma_feasible(prob, degree, v, h, opt, st).map(|c| (h, c)));
+            let known = gamma_hint.and_then(|h| feasible_g(h, st).map(|c| (h, c)));
             let hint_failed = gamma_hint.is_some() && known.is_none();
             maximize_level_speculative(
-                |g, st: &mut StepStats| steps::gamma_feasible(prob, degree, v, g, opt, st),
+                feasible_g,
                 known,
                 gamma_hint.unwrap_or(1.0),
                 hint_failed,

@@ -7,9 +7,12 @@
 
 use super::{Problem, RoaOptions};
 use crate::sos::check::{check_gram, clip_psd, gram_poly};
-use crate::sos::{AffExpr, AffPoly, GramSetId, Margin, SdpSize, SolveOutcome, SosProgram};
+use crate::sos::{
+    AffExpr, AffPoly, CsdpPoint, GramSetId, Margin, SdpSize, SolveOutcome, SosProgram, WarmStart,
+};
 use roaguard_models::{Mono, Poly};
 use roaguard_shared::ConstraintMargin;
+use std::sync::Arc;
 
 /// Statistics of one step (possibly many SDPs in a bisection).
 #[derive(Clone, Copy, Debug, Default)]
@@ -75,6 +78,17 @@ pub struct GammaCert {
     pub margin: ConstraintMargin,
     /// One per side constraint of the problem, in order.
     pub side: Vec<SideCert>,
+    /// CSDP's end point of the solve that certified it, if CSDP solved it in process: where
+    /// the gamma probes of the next V start ([`GammaProbe::start`]).
+    pub end: Option<Arc<CsdpPoint>>,
+}
+
+impl GammaCert {
+    /// Where the gamma probes of a nearby V start: this certificate's CSDP end point, if
+    /// it has one.
+    pub fn warm_start(&self) -> WarmStart<'_> {
+        self.end.as_deref().map_or(WarmStart::Cold, WarmStart::From)
+    }
 }
 
 /// A checked side-constraint containment: `g - s (gamma - V)` is SOS, so `g >= 0` on
@@ -367,13 +381,14 @@ pub fn gamma_feasible(
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<GammaCert> {
-    gamma_feasible_from(prob, degree, v, gamma, GammaRecheck::default(), opt, stats)
+    gamma_feasible_from(prob, degree, v, gamma, GammaProbe::default(), opt, stats)
 }
 
-/// How [`gamma_feasible_from`] departs from the plain gamma step, for re-checking a V whose
-/// level is already known to hold (a robust V at one parameter value).
+/// How [`gamma_feasible_from`] departs from the plain gamma step: a warm start, and for
+/// re-checking a V whose level is already known to hold (a robust V at one parameter
+/// value), a multiplier degree and an interior solution.
 #[derive(Clone, Copy, Debug, Default)]
-pub struct GammaRecheck {
+pub struct GammaProbe<'a> {
     /// The multiplier s2 has at least this degree: a robust s2 at one parameter value is a
     /// polynomial of the robust s2's degree in the states, which the fixed model's own
     /// multiplier degree may not reach when its field's degree is lower.
@@ -383,15 +398,18 @@ pub struct GammaRecheck {
     /// point can sit on the boundary (an eigenvalue of -2e-10) while a strictly inside one
     /// exists.
     pub interior: bool,
+    /// Where CSDP starts: the gamma probes of a search start from the end point of the
+    /// probe that certified the last V's level (same shape, nearby coefficients).
+    pub start: WarmStart<'a>,
 }
 
-/// [`gamma_feasible`] with the departures of `recheck`.
+/// [`gamma_feasible`] with the departures of `probe`.
 pub fn gamma_feasible_from(
     prob: &Problem,
     degree: u32,
     v: &Poly,
     gamma: f64,
-    recheck: GammaRecheck,
+    probe: GammaProbe<'_>,
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<GammaCert> {
@@ -401,9 +419,9 @@ pub fn gamma_feasible_from(
     let vdot_l2 = &v.lie_derivative(&prob.f) + &prob.norm_squared(opt.eps_l2);
     let mut prog = symmetric_program(prob, &[v], opt);
     let s2_deg =
-        s2_degree(prob, degree, s2_extra(prob, opt)).max(even_ceil(recheck.min_s2_degree as i64));
+        s2_degree(prob, degree, s2_extra(prob, opt)).max(even_ceil(probe.min_s2_degree as i64));
     let basis = vanishing_basis(prob, s2_deg / 2);
-    let margin = if recheck.interior {
+    let margin = if probe.interior {
         Margin::Var(prog.maximize_margin())
     } else {
         Margin::Fixed(opt.gram_margin)
@@ -415,7 +433,7 @@ pub fn gamma_feasible_from(
     let h = s2.mul_poly(&v_minus_g).sub(&AffPoly::from_poly(&vdot_l2));
     let con = require_on_box(prob, &mut prog, "gamma containment", h, margin, true, opt);
     let sides = require_side(prob, &mut prog, v, gamma, degree, opt);
-    let (out, size, secs) = prog.solve(&opt.solver);
+    let (out, size, secs) = prog.solve_from(&opt.solver, probe.start);
     stats.record(&out, &size, secs);
     if log::log_enabled!(log::Level::Debug) && out.solution().is_none() {
         log::debug!("gamma {gamma} solve failed: {out:?}");
@@ -427,11 +445,16 @@ pub fn gamma_feasible_from(
     if log::log_enabled!(log::Level::Debug) {
         log::debug!("gamma {gamma} check {margin:?}");
     }
+    let end = match &out {
+        SolveOutcome::Solved { end, .. } => end.clone(),
+        _ => None,
+    };
     (margin.passes() && side.iter().all(|c| c.margin.passes())).then_some(GammaCert {
         gamma,
         s2: s2n,
         margin,
         side,
+        end,
     })
 }
 

@@ -165,6 +165,83 @@ fn iterations(log: &str) -> u32 {
         .unwrap_or(0)
 }
 
+/// CSDP's primal-dual point at the end of an in-process solve: X, y and Z in the layout of
+/// its SDPA problem (each block's `k*k` values column-major, `|k|` for a diagonal block).
+/// It starts another solve of a program of the same shape ([`WarmStart`]), for example the
+/// next V's gamma probes, whose SDPs differ only in their coefficients.
+pub struct CsdpPoint {
+    /// The SDPA problem's rows and blocks (a start is used only on the same shape).
+    rows: usize,
+    blocks: Vec<i64>,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    z: Vec<f64>,
+}
+
+impl std::fmt::Debug for CsdpPoint {
+    /// The shape only (the values are thousands of numbers).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "CsdpPoint {{ rows: {}, blocks: {:?} }}",
+            self.rows, self.blocks
+        )
+    }
+}
+
+impl CsdpPoint {
+    /// True when this point can start a solve of `problem` (same rows and blocks).
+    fn fits(&self, problem: &super::sdpa::SdpaProblem) -> bool {
+        self.rows == problem.rhs.len() && self.blocks == problem.blocks
+    }
+
+    /// This point with `shift * I` added to X and Z: an end point lies on the boundary of
+    /// the cones (a complementary pair), and CSDP started there took 30-48 iterations
+    /// where a cold start takes 13-15; shifted into the interior, 8-10.
+    fn shifted(&self, shift: f64) -> (Vec<f64>, Vec<f64>) {
+        let (mut x, mut z) = (self.x.clone(), self.z.clone());
+        let mut at = 0;
+        for &k in &self.blocks {
+            let n = k.unsigned_abs() as usize;
+            for i in 0..n {
+                let d = if k < 0 { at + i } else { at + i * n + i };
+                x[d] += shift;
+                z[d] += shift;
+            }
+            at += super::sdpa::SdpaProblem::dense_len(k);
+        }
+        (x, z)
+    }
+}
+
+/// What a CSDP solve starts from: CSDP's default point, or the end point of an earlier solve
+/// of a program of the same shape, shifted into the interior by [`WarmStart::SHIFT`]. A
+/// warm start changes the point a solve ends at (not whether the program is feasible), so
+/// the post-solve check judges its result as any other. Clarabel ignores it.
+#[derive(Clone, Copy, Debug, Default)]
+pub enum WarmStart<'a> {
+    /// CSDP's own start (`initsoln`).
+    #[default]
+    Cold,
+    /// Start from this point when its shape fits the program, else cold.
+    From(&'a CsdpPoint),
+}
+
+impl WarmStart<'_> {
+    /// The shift of a warm start's X and Z (absolute: both are of order 1 at the end of
+    /// the gamma probes). Measured on gtm-design's quartic gamma probes (Gram blocks 34 and
+    /// 125, 996 rows) started from the previous iteration's accepted probe: 1e-3 took 8-10
+    /// CSDP iterations against 13-15 cold, with every verdict the same; 1e-2 and 1e-1 took
+    /// 10-11; 0 took 30-48.
+    pub const SHIFT: f64 = 1e-3;
+
+    /// The most CSDP iterations a warm-started solve may take before it is given up and
+    /// solved cold. A good start takes 4-11 on the seed rows' quartic probes, where a cold
+    /// solve takes 13-16; a start far from the new program took 30-68 (the F/A-18 quartic's
+    /// first iterations), several ending stuck (codes 5 and 7).
+    pub const MAX_ITER: u32 = 20;
+}
+
 /// True when this build links CSDP's C library (the in-process path).
 pub const fn library_linked() -> bool {
     cfg!(csdp_library)
@@ -184,13 +261,33 @@ pub const fn in_process_instances() -> usize {
 }
 
 /// Solves `prog` with CSDP: in process when the library is linked and the program fits in
-/// memory ([`in_process_fits`]), else with the `csdp` program.
-pub fn solve(prog: &SosProgram, settings: &SolverSettings) -> SolveOutcome {
+/// memory ([`in_process_fits`]), from `start` when it fits the program; else with the
+/// `csdp` program (from CSDP's own start).
+pub fn solve(prog: &SosProgram, settings: &SolverSettings, start: WarmStart<'_>) -> SolveOutcome {
     #[cfg(csdp_library)]
     {
         let (problem, layout) = prog.to_sdpa_problem();
         if in_process_fits(&problem) {
-            return library::solve(prog, &problem, &layout, settings);
+            let point = match start {
+                WarmStart::From(p) if p.fits(&problem) => Some(p),
+                _ => None,
+            };
+            if let Some(p) = point {
+                let capped = SolverSettings {
+                    max_iter: settings.max_iter.min(WarmStart::MAX_ITER),
+                    ..settings.clone()
+                };
+                let (out, code, its) = library::solve(prog, &problem, &layout, &capped, Some(p));
+                log::debug!("warm-started CSDP solve: {its} iterations, code {code}");
+                // A solved, infeasible or timed-out warm solve stands; numerical trouble or
+                // the iteration cap may be the start's, so that program is solved again
+                // from CSDP's own.
+                if matches!(code, 0 | 1 | 3 | 10) {
+                    return out;
+                }
+                log::debug!("warm-started CSDP solve failed ({out:?}); solving it cold");
+            }
+            return library::solve(prog, &problem, &layout, settings, None).0;
         }
         log::info!(
             "an SDP with {} rows needs more memory than is free for CSDP in process \
@@ -198,6 +295,7 @@ pub fn solve(prog: &SosProgram, settings: &SolverSettings) -> SolveOutcome {
             problem.rhs.len()
         );
     }
+    let _ = start;
     solve_program(prog, settings)
 }
 
@@ -247,6 +345,14 @@ mod library {
         schur_threads: c_int,
     }
 
+    /// A start point (`struct roaguard_csdp_point`): X and Z in the shim's layout, and y.
+    #[repr(C)]
+    struct Point {
+        x: *const c_double,
+        y: *const c_double,
+        z: *const c_double,
+    }
+
     /// The shim's entry point (`roaguard_csdp_solve` in `csrc/csdp_inprocess.c`).
     type SolveFn = unsafe extern "C" fn(
         n_rows: c_int,
@@ -260,7 +366,10 @@ mod library {
         col: *const c_int,
         val: *const c_double,
         settings: *const Settings,
+        start: *const Point,
         x_out: *mut c_double,
+        y_out: *mut c_double,
+        z_out: *mut c_double,
         pobj: *mut c_double,
         dobj: *mut c_double,
         iterations: *mut c_int,
@@ -285,7 +394,10 @@ mod library {
                         col: *const c_int,
                         val: *const c_double,
                         settings: *const Settings,
+                        start: *const Point,
                         x_out: *mut c_double,
+                        y_out: *mut c_double,
+                        z_out: *mut c_double,
                         pobj: *mut c_double,
                         dobj: *mut c_double,
                         iterations: *mut c_int,
@@ -340,15 +452,18 @@ mod library {
         f(*solve)
     }
 
-    /// Solves the SDPA form of `prog` with CSDP in process. Codes 0 and 3 are solutions (the
-    /// post-solve check judges them); everything else is a failed step.
+    /// Solves the SDPA form of `prog` with CSDP in process, from `start` if given, with
+    /// CSDP's return code and iteration count. Codes 0 and 3 are solutions (the post-solve
+    /// check judges them); everything else is a failed step.
     pub(super) fn solve(
         prog: &SosProgram,
         problem: &SdpaProblem,
         layout: &SdpaLayout,
         settings: &SolverSettings,
-    ) -> SolveOutcome {
-        let too_big = |what: &str| SolveOutcome::Failed(format!("SDP too large for CSDP: {what}"));
+        start: Option<&super::CsdpPoint>,
+    ) -> (SolveOutcome, c_int, c_int) {
+        let failed = |m: String| (SolveOutcome::Failed(m), -1, 0);
+        let too_big = |what: &str| failed(format!("SDP too large for CSDP: {what}"));
         let Ok(n_rows) = c_int::try_from(problem.rhs.len()) else {
             return too_big("rows");
         };
@@ -361,7 +476,7 @@ mod library {
             return too_big("block size");
         };
         if n_rows == 0 || block_sizes.is_empty() {
-            return SolveOutcome::Failed("empty SDP".into());
+            return failed("empty SDP".into());
         }
         let n = problem.entries.len();
         let (mut mat, mut blk, mut row, mut col, mut val) = (
@@ -391,7 +506,15 @@ mod library {
             .iter()
             .map(|&k| SdpaProblem::dense_len(k))
             .sum();
-        let mut x = vec![0.0; x_len];
+        let (mut x, mut z) = (vec![0.0; x_len], vec![0.0; x_len]);
+        let mut y_dual = vec![0.0; problem.rhs.len()];
+        // The start's arrays live until the solve returns.
+        let shifted = start.map(|p| (p.shifted(super::WarmStart::SHIFT), &p.y));
+        let start_point = shifted.as_ref().map(|((sx, sz), sy)| Point {
+            x: sx.as_ptr(),
+            y: sy.as_ptr(),
+            z: sz.as_ptr(),
+        });
         let params = Settings {
             params: super::Parameters::new(settings),
             printlevel: c_int::from(settings.verbose),
@@ -406,8 +529,10 @@ mod library {
             // arrays for `n`, `block_sizes` for its length, `rhs` for `n_rows`), the
             // entries are sorted and 1-based with i <= j within their blocks (as the
             // BTreeMap of `to_sdpa_problem` keeps them), and `x` holds k*k values per
-            // matrix block and k per diagonal block, as the shim writes them. The copy's
-            // lock keeps its static state to one solve at a time.
+            // matrix block and k per diagonal block, as the shim writes them, and so does
+            // `z`; `y_dual` holds `n_rows` values. A start's X and Z have the layout of
+            // `x` and its y `n_rows` values ([`super::CsdpPoint::fits`] checked the shape).
+            // The copy's lock keeps its static state to one solve at a time.
             unsafe {
                 solve(
                     n_rows,
@@ -421,7 +546,12 @@ mod library {
                     col.as_ptr(),
                     val.as_ptr(),
                     &params,
+                    start_point
+                        .as_ref()
+                        .map_or(std::ptr::null(), |p| p as *const Point),
                     x.as_mut_ptr(),
+                    y_dual.as_mut_ptr(),
+                    z.as_mut_ptr(),
                     &mut pobj,
                     &mut dobj,
                     &mut iterations,
@@ -429,11 +559,12 @@ mod library {
             }
         });
         if code != 0 && code != 3 {
-            return SolveOutcome::Failed(if code < 0 {
+            let message = if code < 0 {
                 "CSDP: malformed SDP or out of memory".to_string()
             } else {
                 super::status_name(code).to_string()
-            });
+            };
+            return (SolveOutcome::Failed(message), code, iterations);
         }
         // X's upper triangles, 1-based, as a solution file lists them.
         let mut entries = Vec::new();
@@ -457,11 +588,20 @@ mod library {
         }
         let y = layout.decision(prog, &entries);
         let objective = prog.objective.eval(&y);
-        SolveOutcome::Solved {
+        let end = super::CsdpPoint {
+            rows: problem.rhs.len(),
+            blocks: problem.blocks.clone(),
+            x,
+            y: y_dual,
+            z,
+        };
+        let out = SolveOutcome::Solved {
             y,
             objective,
             iterations: iterations.max(0) as u32,
-        }
+            end: Some(std::sync::Arc::new(end)),
+        };
+        (out, code, iterations)
     }
 }
 
@@ -545,6 +685,7 @@ pub fn solve_program(prog: &SosProgram, settings: &SolverSettings) -> SolveOutco
         y,
         objective,
         iterations: iterations(&log),
+        end: None,
     }
 }
 
@@ -660,6 +801,12 @@ mod tests {
     /// entry in several rows, as a multiplier's), and its `t`. The coefficients are fixed
     /// pseudo-random numbers in [-0.15, 0.15], with 4 on the even monomials of top degree.
     fn dense_on_ball_program(vars: usize, k: u32) -> (SosProgram, VarId) {
+        tilted_on_ball_program(vars, k, 0.0)
+    }
+
+    /// [`dense_on_ball_program`] with the pseudo-random coefficients scaled by `1 + tilt`: a
+    /// program of the same shape with nearby coefficients.
+    fn tilted_on_ball_program(vars: usize, k: u32, tilt: f64) -> (SosProgram, VarId) {
         let mut seed = 7u64;
         let terms: Vec<(Vec<u32>, f64)> = Mono::all_up_to(vars, 0, 2 * k)
             .into_iter()
@@ -671,7 +818,7 @@ mod tests {
                 let v = if m.degree() == 2 * k && even {
                     4.0
                 } else {
-                    0.3 * r
+                    0.3 * r * (1.0 + tilt)
                 };
                 (e, v)
             })
@@ -783,6 +930,54 @@ mod tests {
                 }
             }
         });
+    }
+
+    /// A solve started from the end point of a nearby program's (same shape, coefficients
+    /// 5% apart) reaches the cold solve's optimum in fewer CSDP iterations; a start of
+    /// another shape, or with warm starts switched off, is a cold solve to the bit.
+    #[test]
+    fn a_warm_start_from_a_nearby_program_saves_iterations() {
+        if !super::library_linked() {
+            return;
+        }
+        let settings = SolverSettings {
+            warm_start: true,
+            ..csdp_settings()
+        };
+        let solved = |o: &SolveOutcome| match o {
+            SolveOutcome::Solved {
+                y, iterations, end, ..
+            } => (y.clone(), *iterations, end.clone()),
+            other => panic!("{other:?}"),
+        };
+        let (first, _) = tilted_on_ball_program(3, 3, 0.0);
+        let (_, _, end) = solved(&first.solve(&settings).0);
+        let end = end.expect("CSDP in process returns its end point");
+        let (near, t) = tilted_on_ball_program(3, 3, 0.05);
+        let (cold_y, cold_it, _) = solved(&near.solve(&settings).0);
+        let (warm_y, warm_it, _) = solved(&near.solve_from(&settings, WarmStart::From(&end)).0);
+        assert!(
+            (warm_y[t] - cold_y[t]).abs() <= 1e-7 * (1.0 + cold_y[t].abs()),
+            "{} against {}",
+            warm_y[t],
+            cold_y[t]
+        );
+        assert!(
+            warm_it < cold_it,
+            "warm {warm_it} against cold {cold_it} iterations"
+        );
+        // Off: the start is not used.
+        let off = SolverSettings {
+            warm_start: false,
+            ..settings.clone()
+        };
+        let (off_y, off_it, _) = solved(&near.solve_from(&off, WarmStart::From(&end)).0);
+        assert_eq!((off_y, off_it), (cold_y.clone(), cold_it));
+        // Another shape (Gram blocks of another size): solved cold.
+        let (other, _) = tilted_on_ball_program(2, 3, 0.0);
+        let (other_cold, _, _) = solved(&other.solve(&settings).0);
+        let (other_warm, _, _) = solved(&other.solve_from(&settings, WarmStart::From(&end)).0);
+        assert_eq!(other_warm, other_cold);
     }
 
     #[test]

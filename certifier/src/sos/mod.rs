@@ -16,6 +16,7 @@ pub mod svec;
 pub mod symmetry;
 
 pub use affine::{AffExpr, AffPoly, VarId};
+pub use csdp::{CsdpPoint, WarmStart};
 pub use solve::{Backend, SdpSize, SideBySide, SolveOutcome, SolverSettings};
 
 use roaguard_models::Mono;

@@ -10,6 +10,7 @@
 //! Clarabel 0.11 can panic inside the PSD step length on near-infeasible problems; such a
 //! panic is caught here and reported as [`SolveOutcome::SolverPanic`], a failed step.
 
+use super::csdp::WarmStart;
 use super::{svec, AffExpr, Margin, SosProgram};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -125,6 +126,12 @@ pub struct SolverSettings {
     /// solve runs alone, one when other solves run beside it, see [`SideBySide`]). The
     /// answer is the same bit for bit whatever the count.
     pub threads: usize,
+    /// Let CSDP start a solve from the end point of an earlier one where the caller gives
+    /// one ([`WarmStart`]): the level probes of each gamma search start from the probe that
+    /// certified the last V. Off by default: the gamma steps take 25-30% less time, but on
+    /// the gtm-design quartic the run ends 0.03% lower (1.95665-1.95710 against 1.95715
+    /// cold), below the seed row's floor.
+    pub warm_start: bool,
 }
 
 impl SolverSettings {
@@ -170,6 +177,7 @@ impl Default for SolverSettings {
             target_tolerance: 1e-6,
             candidate_tolerance: 1e-9,
             threads: 0,
+            warm_start: false,
         }
     }
 }
@@ -224,6 +232,9 @@ pub enum SolveOutcome {
         objective: f64,
         /// Interior-point iterations.
         iterations: u32,
+        /// CSDP's end point, which can start a solve of a program of the same shape
+        /// ([`super::csdp::WarmStart`]); `None` from Clarabel and the `csdp` program.
+        end: Option<std::sync::Arc<super::csdp::CsdpPoint>>,
     },
     /// Infeasible, inaccurate or out of iterations; the status as Clarabel prints it.
     Failed(String),
@@ -368,16 +379,31 @@ impl SosProgram {
     /// Solves with the solver `settings.backend` resolves to (see [`Backend::resolve`]).
     /// Returns the outcome, the SDP size and the wall time of the solve (s).
     pub fn solve(&self, settings: &SolverSettings) -> (SolveOutcome, SdpSize, f64) {
+        self.solve_from(settings, WarmStart::Cold)
+    }
+
+    /// [`SosProgram::solve`], CSDP starting from `start` (see [`WarmStart`]) unless
+    /// `settings.warm_start` is off.
+    pub fn solve_from(
+        &self,
+        settings: &SolverSettings,
+        start: WarmStart<'_>,
+    ) -> (SolveOutcome, SdpSize, f64) {
+        let start = if settings.warm_start {
+            start
+        } else {
+            WarmStart::Cold
+        };
         self.dump_sdpa();
         let (rows, cones, size) = self.compile();
         let backend = settings.backend.resolve(&size);
-        let start = Instant::now();
+        let clock = Instant::now();
         let outcome = match backend {
-            Backend::Csdp => super::csdp::solve(self, settings),
+            Backend::Csdp => super::csdp::solve(self, settings, start),
             Backend::CsdpProgram => super::csdp::solve_program(self, settings),
             _ => self.solve_clarabel(rows, &cones, settings),
         };
-        let elapsed = start.elapsed().as_secs_f64();
+        let elapsed = clock.elapsed().as_secs_f64();
         if log::log_enabled!(log::Level::Debug) {
             let status = match &outcome {
                 SolveOutcome::Solved {
@@ -472,6 +498,7 @@ impl SosProgram {
                     y: x,
                     objective: obj + self.objective.constant,
                     iterations: iters,
+                    end: None,
                 },
                 other => SolveOutcome::Failed(format!("{other:?}")),
             },
