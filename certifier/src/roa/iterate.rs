@@ -326,7 +326,7 @@ fn iterate_degrees<R: Proceed>(
                 // A warm-started probe's multiplier can sit nearer the cone's boundary than
                 // a cold solve's and leave the V step less room: certify the level once
                 // more from CSDP's own start, and try the V step again.
-                if !joint && !recentred && opt.solver.warm_start && cur.gamma.end.is_some() {
+                if !joint && !recentred && cur.gamma.end.is_some() {
                     recentred = true;
                     if let Some(g) = recentre_gamma(prob, degree, &cur, opt, &mut ist) {
                         log::info!(

@@ -78,8 +78,8 @@ pub struct GammaCert {
     pub margin: ConstraintMargin,
     /// One per side constraint of the problem, in order.
     pub side: Vec<SideCert>,
-    /// CSDP's end point of the solve that certified it, if CSDP solved it in process: where
-    /// the gamma probes of the next V start ([`GammaProbe::start`]).
+    /// CSDP's end point of the solve that certified it, if CSDP solved it in process with
+    /// warm starts on: where the gamma probes of the next V start ([`GammaProbe::start`]).
     pub end: Option<Arc<CsdpPoint>>,
 }
 

@@ -506,8 +506,22 @@ mod library {
             .iter()
             .map(|&k| SdpaProblem::dense_len(k))
             .sum();
-        let (mut x, mut z) = (vec![0.0; x_len], vec![0.0; x_len]);
-        let mut y_dual = vec![0.0; problem.rhs.len()];
+        // Z and y are only kept as the next solve's start when warm starts are on.
+        let keep_end = settings.warm_start;
+        let mut x = vec![0.0; x_len];
+        let (mut z, mut y_dual) = if keep_end {
+            (vec![0.0; x_len], vec![0.0; problem.rhs.len()])
+        } else {
+            (Vec::new(), Vec::new())
+        };
+        let out_or_null = |v: &mut Vec<f64>| {
+            if keep_end {
+                v.as_mut_ptr()
+            } else {
+                std::ptr::null_mut()
+            }
+        };
+        let (y_out, z_out) = (out_or_null(&mut y_dual), out_or_null(&mut z));
         // The start's arrays live until the solve returns.
         let shifted = start.map(|p| (p.shifted(super::WarmStart::SHIFT), &p.y));
         let start_point = shifted.as_ref().map(|((sx, sz), sy)| Point {
@@ -530,7 +544,8 @@ mod library {
             // entries are sorted and 1-based with i <= j within their blocks (as the
             // BTreeMap of `to_sdpa_problem` keeps them), and `x` holds k*k values per
             // matrix block and k per diagonal block, as the shim writes them, and so does
-            // `z`; `y_dual` holds `n_rows` values. A start's X and Z have the layout of
+            // `z`; `y_dual` holds `n_rows` values (both are passed as NULL, which the shim
+            // skips, when warm starts are off). A start's X and Z have the layout of
             // `x` and its y `n_rows` values ([`super::CsdpPoint::fits`] checked the shape).
             // The copy's lock keeps its static state to one solve at a time.
             unsafe {
@@ -550,8 +565,8 @@ mod library {
                         .as_ref()
                         .map_or(std::ptr::null(), |p| p as *const Point),
                     x.as_mut_ptr(),
-                    y_dual.as_mut_ptr(),
-                    z.as_mut_ptr(),
+                    y_out,
+                    z_out,
                     &mut pobj,
                     &mut dobj,
                     &mut iterations,
@@ -588,18 +603,20 @@ mod library {
         }
         let y = layout.decision(prog, &entries);
         let objective = prog.objective.eval(&y);
-        let end = super::CsdpPoint {
-            rows: problem.rhs.len(),
-            blocks: problem.blocks.clone(),
-            x,
-            y: y_dual,
-            z,
-        };
+        let end = keep_end.then(|| {
+            std::sync::Arc::new(super::CsdpPoint {
+                rows: problem.rhs.len(),
+                blocks: problem.blocks.clone(),
+                x,
+                y: y_dual,
+                z,
+            })
+        });
         let out = SolveOutcome::Solved {
             y,
             objective,
             iterations: iterations.max(0) as u32,
-            end: Some(std::sync::Arc::new(end)),
+            end,
         };
         (out, code, iterations)
     }
@@ -934,7 +951,8 @@ mod tests {
 
     /// A solve started from the end point of a nearby program's (same shape, coefficients
     /// 5% apart) reaches the cold solve's optimum in fewer CSDP iterations; a start of
-    /// another shape, or with warm starts switched off, is a cold solve to the bit.
+    /// another shape, or with warm starts switched off, is a cold solve to the bit (and with
+    /// them off no end point is kept).
     #[test]
     fn a_warm_start_from_a_nearby_program_saves_iterations() {
         if !super::library_linked() {
@@ -971,8 +989,9 @@ mod tests {
             warm_start: false,
             ..settings.clone()
         };
-        let (off_y, off_it, _) = solved(&near.solve_from(&off, WarmStart::From(&end)).0);
+        let (off_y, off_it, off_end) = solved(&near.solve_from(&off, WarmStart::From(&end)).0);
         assert_eq!((off_y, off_it), (cold_y.clone(), cold_it));
+        assert!(off_end.is_none(), "an end point kept with warm starts off");
         // Another shape (Gram blocks of another size): solved cold.
         let (other, _) = tilted_on_ball_program(2, 3, 0.0);
         let (other_cold, _, _) = solved(&other.solve(&settings).0);

@@ -233,7 +233,8 @@ pub enum SolveOutcome {
         /// Interior-point iterations.
         iterations: u32,
         /// CSDP's end point, which can start a solve of a program of the same shape
-        /// ([`super::csdp::WarmStart`]); `None` from Clarabel and the `csdp` program.
+        /// ([`super::csdp::WarmStart`]), kept only with `warm_start` on; `None` from Clarabel and
+        /// the `csdp` program.
         end: Option<std::sync::Arc<super::csdp::CsdpPoint>>,
     },
     /// Infeasible, inaccurate or out of iterations; the status as Clarabel prints it.
