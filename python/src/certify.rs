@@ -354,7 +354,13 @@ pub fn certify(
             .result
             .stops
             .iter()
-            .map(|s| format!("degree {}: {:?}", s.degree, s.reason))
+            .map(|s| {
+                format!(
+                    "{}: {:?}",
+                    roaguard_certifier::roa::stretch_name(s.degree, s.minimal_s2),
+                    s.reason
+                )
+            })
             .collect();
         return Err(raise(
             Kind::NotCertified,

@@ -14,7 +14,7 @@ use roaguard_certifier::job::{
 };
 use roaguard_certifier::plot::{default_plane, plot_slice, SliceInput};
 use roaguard_certifier::roa::union::rounds_002;
-use roaguard_certifier::roa::{Problem, RoaOptions};
+use roaguard_certifier::roa::{stretch_name, Problem, RoaOptions};
 use roaguard_certifier::verify::verify;
 use roaguard_models::ParametricModel;
 use std::path::PathBuf;
@@ -473,8 +473,8 @@ pub(super) fn run_with_progress(job: Job<'_>) -> Result<Run, String> {
         }
         Event::Iteration(rec) => {
             log::info!(
-                "degree {} iteration {:>2}: beta = {:.5} (best {:.5}), gamma step {:.2}s, beta step {:.2}s, {} {:.2}s, {} SDPs, Gram <= {}",
-                rec.degree,
+                "{} iteration {:>2}: beta = {:.5} (best {:.5}), gamma step {:.2}s, beta step {:.2}s, {} {:.2}s, {} SDPs, Gram <= {}",
+                stretch_name(rec.degree, rec.minimal_s2),
                 rec.iteration,
                 rec.beta,
                 rec.best_beta,
@@ -486,8 +486,9 @@ pub(super) fn run_with_progress(job: Job<'_>) -> Result<Run, String> {
                 rec.max_gram
             );
             spinner.message(format!(
-                "degree {} best beta {:.5}",
-                rec.degree, rec.best_beta
+                "{} best beta {:.5}",
+                stretch_name(rec.degree, rec.minimal_s2),
+                rec.best_beta
             ));
         }
         Event::Checkpoint { path, beta } => {
@@ -515,15 +516,19 @@ pub(super) fn stop_line(s: &roaguard_certifier::roa::DegreeStop, opt: &RoaOption
             opt.stall_window
         )
     });
-    format!("degree {}: {why} at beta {:.5}{growth}", s.degree, s.beta)
+    format!(
+        "{}: {why} at beta {:.5}{growth}",
+        stretch_name(s.degree, s.minimal_s2),
+        s.beta
+    )
 }
 
 /// Why each degree stopped; where the iteration limit cut a degree short while beta still
 /// grew, the command that goes on from the certificate.
 fn print_stops(rep: &roaguard_certifier::report::CertifyReport, opt: &RoaOptions, a: &CertifyArgs) {
-    for s in &rep.stops {
+    for (k, s) in rep.stops.iter().enumerate() {
         println!("  {}", stop_line(s, opt));
-        let last = rep.stops.last().is_some_and(|l| l.degree == s.degree);
+        let last = k + 1 == rep.stops.len();
         if s.cut_short(opt.warm_start_stall_rel_tol) && !last {
             println!(
                 "  degree {} was cut short while beta still grew (a larger --max-iter gives it more)",

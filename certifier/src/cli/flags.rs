@@ -87,6 +87,11 @@ pub struct SolveFlags {
     /// models with at most 4 states, else 0; larger means bigger SDPs).
     #[arg(long)]
     pub s2_extra: Option<u32>,
+    /// A degree whose s2 has an extra degree and a gamma Gram block of 150 or more (the
+    /// sextic of a 4-state model) first runs with the minimal s2 (smaller SDPs) until beta
+    /// converges to 0.1%, then with the extra degree from there.
+    #[arg(long, default_value_t = RoaOptions::default().minimal_s2_first, action = clap::ArgAction::Set)]
+    pub minimal_s2_first: bool,
     /// Interior-point iteration limit of each SDP solve (a solve that reaches it is a
     /// failed step).
     #[arg(long, default_value_t = SolverSettings::default().max_iter)]
@@ -157,6 +162,7 @@ impl SolveFlags {
             },
             bisect_rel_tol: self.bisect_tol,
             s2_extra_degree: self.s2_extra,
+            minimal_s2_first: self.minimal_s2_first,
             degree_seed: self.degree_seed,
             sign_symmetry: self.sign_symmetry,
             solver: SolverSettings {

@@ -3,7 +3,7 @@
 //! stops growing.
 
 use super::level::{certify_v, KnownGamma, UpSteps};
-use super::options::{DegreeSeed, JointStep, RoaOptions};
+use super::options::{containment_size, DegreeSeed, JointStep, RoaOptions};
 use super::problem::Problem;
 use super::result::{Certified, DegreeStop, IterationRecord, Proceed, RoaResult, StopReason};
 use super::steps::{self, BetaCert, GammaCert, StepStats};
@@ -103,6 +103,7 @@ pub fn certify<R: Proceed>(
                 solves: st.solves,
                 max_gram: st.max_gram,
                 max_rows: st.max_rows,
+                minimal_s2: false,
             };
             interrupted = progress(&rec, None).stops();
             history.push(rec);
@@ -218,9 +219,22 @@ fn iterate_degrees<R: Proceed>(
         v_start = cur_prob.rescale_v(&v_start, first_beta);
         cur_prob = cur_prob.rescaled(first_beta);
     }
-    for &degree in &opt.degrees {
+    let stages = stages(prob, &v_start, opt);
+    for (k, &(degree, minimal_s2)) in stages.iter().enumerate() {
+        let stage_opt;
+        let opt = if minimal_s2 {
+            stage_opt = RoaOptions {
+                s2_extra_degree: Some(0),
+                ..opt.clone()
+            };
+            log::info!("degree {degree}: first with the minimal s2 (smaller SDPs)");
+            &stage_opt
+        } else {
+            opt
+        };
+        let name = super::result::stretch_name(degree, minimal_s2);
         let mut st = StepStats::default();
-        let stall_tol = if Some(&degree) == opt.degrees.last() {
+        let stall_tol = if k + 1 == stages.len() {
             opt.stall_rel_tol
         } else {
             opt.warm_start_stall_rel_tol
@@ -261,12 +275,10 @@ fn iterate_degrees<R: Proceed>(
         });
         let Some((mut gc0, bc0, pos0)) = first else {
             total.merge(&st);
-            stops.push(DegreeStop::new(
-                degree,
-                StopReason::NoFirstCertificate,
-                0.0,
-                None,
-            ));
+            stops.push(DegreeStop {
+                minimal_s2,
+                ..DegreeStop::new(degree, StopReason::NoFirstCertificate, 0.0, None)
+            });
             break;
         };
         // The first V step moves the seed far (its top-degree terms start near zero): gamma
@@ -317,7 +329,7 @@ fn iterate_degrees<R: Proceed>(
             }) = step
             else {
                 if joint && opt.joint_step == JointStep::OnStall {
-                    log::info!("degree {degree}: joint steps converged; back to the alternation");
+                    log::info!("{name}: joint steps converged; back to the alternation");
                     (joint, joint_done) = (false, true);
                     recent = vec![cur.beta_model()];
                     st.merge(&ist);
@@ -330,7 +342,7 @@ fn iterate_degrees<R: Proceed>(
                     recentred = true;
                     if let Some(g) = recentre_gamma(prob, degree, &cur, opt, &mut ist) {
                         log::info!(
-                            "degree {degree}: the V step failed; gamma {:.6} certified again \
+                            "{name}: the V step failed; gamma {:.6} certified again \
                              from a cold start",
                             g.gamma
                         );
@@ -364,6 +376,7 @@ fn iterate_degrees<R: Proceed>(
                 solves: ist.solves,
                 max_gram: ist.max_gram,
                 max_rows: ist.max_rows,
+                minimal_s2,
             };
             let stop = progress(&rec, best.as_ref().filter(|_| improved)).stops();
             history.push(rec);
@@ -384,13 +397,11 @@ fn iterate_degrees<R: Proceed>(
                     && cur.beta_model() < old * (1.0 + opt.joint_handover_rel_tol);
                 let stalled = cur.beta_model() < old * (1.0 + stall_tol);
                 if handover {
-                    log::info!(
-                        "degree {degree}: the alternation slowed down; joint V-s2 steps from here"
-                    );
+                    log::info!("{name}: the alternation slowed down; joint V-s2 steps from here");
                     joint = true;
                     recent = vec![cur.beta_model()];
                 } else if stalled && joint && on_stall {
-                    log::info!("degree {degree}: joint steps stalled; back to the alternation");
+                    log::info!("{name}: joint steps stalled; back to the alternation");
                     (joint, joint_done) = (false, true);
                     recent = vec![cur.beta_model()];
                 } else if stalled {
@@ -413,7 +424,10 @@ fn iterate_degrees<R: Proceed>(
             betas[betas.len() - 1] / old - 1.0
         });
         let at_degree = betas.iter().copied().fold(0.0, f64::max);
-        stops.push(DegreeStop::new(degree, reason, at_degree, growth));
+        stops.push(DegreeStop {
+            minimal_s2,
+            ..DegreeStop::new(degree, reason, at_degree, growth)
+        });
         if reason == StopReason::Interrupted {
             break;
         }
@@ -424,6 +438,40 @@ fn iterate_degrees<R: Proceed>(
         }
     }
     best
+}
+
+/// [`RoaOptions::minimal_s2_first`] applies where the gamma containment with the extra
+/// degree would have a Gram block of at least this ([`containment_size`]): the sextic V of
+/// a 4-state model with a quintic field (209, against 125 with the minimal s2), not its
+/// quartic (125 against 69). On gtm-design's quartic the minimal s2 first made the run 1.45x
+/// faster (232 s against 335 s) but it ended at 1.95698 against 1.95715; on the GTM short
+/// period (blocks of 20 against 10) the minimal s2's quartic ended at 0.958 where the
+/// quadratic had reached 1.507, so there it only cost time.
+pub const MINIMAL_S2_FIRST_GRAM: usize = 150;
+
+/// The stretches of the iteration, in order: each degree of `opt.degrees` (the lowest may
+/// be `v_start`'s own, which continues it), with whether it runs with the minimal s2. A
+/// degree whose s2 has an extra degree, whose programs are large ([`MINIMAL_S2_FIRST_GRAM`])
+/// and that starts from a lower degree's V first runs with the minimal s2
+/// ([`RoaOptions::minimal_s2_first`]): its SDPs are far smaller (Gram blocks of 125 against
+/// 209 on the gtm-long sextic) and take beta most of the way, and the stretch with the extra
+/// degree only has the last part left.
+fn stages(prob: &Problem, v_start: &Poly, opt: &RoaOptions) -> Vec<(u32, bool)> {
+    let extra = steps::s2_extra(prob, opt);
+    let warm_up = |d: u32| {
+        opt.minimal_s2_first
+            && d > 2
+            && d > v_start.degree()
+            && extra > 0
+            && containment_size(prob, d, extra, opt).gram >= MINIMAL_S2_FIRST_GRAM
+    };
+    opt.degrees
+        .iter()
+        .flat_map(|&d| {
+            let first = warm_up(d).then_some((d, true));
+            first.into_iter().chain([(d, false)])
+        })
+        .collect()
 }
 
 /// `cur`'s gamma level certified once more with a fresh multiplier from CSDP's own start
@@ -897,6 +945,56 @@ fn same_up_to_rounding(a: &Poly, b: &Poly) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_large_extra_s2_programs_run_with_the_minimal_s2_first() {
+        let problem = |name: &str| {
+            let model = roaguard_models::builtin(name).unwrap();
+            Problem::new(&model, &model.shapes[0].matrix).unwrap()
+        };
+        let opt = |degrees: Vec<u32>| RoaOptions {
+            degrees,
+            ..RoaOptions::default()
+        };
+        // 4 states, quintic field: blocks of 125 (quartic) and 209 (sextic) with the extra
+        // degree.
+        let gtm = problem("gtm-design");
+        let run = opt(vec![2, 4, 6]);
+        let v2 = Poly::from_terms(4, &[(vec![2, 0, 0, 0], 1.0)]);
+        assert_eq!(
+            stages(&gtm, &v2, &run),
+            vec![(2, false), (4, false), (6, true), (6, false)]
+        );
+        // Resuming a sextic continues it with the extra degree at once.
+        let v6 = Poly::from_terms(4, &[(vec![6, 0, 0, 0], 1.0)]);
+        assert_eq!(stages(&gtm, &v6, &opt(vec![6])), vec![(6, false)]);
+        let v4 = Poly::from_terms(4, &[(vec![4, 0, 0, 0], 1.0)]);
+        assert_eq!(
+            stages(&gtm, &v4, &opt(vec![6])),
+            vec![(6, true), (6, false)]
+        );
+        // Off, or no extra degree.
+        let off = RoaOptions {
+            minimal_s2_first: false,
+            ..run.clone()
+        };
+        let none = RoaOptions {
+            s2_extra_degree: Some(0),
+            ..run.clone()
+        };
+        for o in [&off, &none] {
+            assert_eq!(
+                stages(&gtm, &v2, o),
+                vec![(2, false), (4, false), (6, false)]
+            );
+        }
+        // 2 states: blocks of 20 at most.
+        let sp = problem("gtm-sp-cubic");
+        assert_eq!(
+            stages(&sp, &Poly::from_terms(2, &[(vec![2, 0], 1.0)]), &run),
+            vec![(2, false), (4, false), (6, false)]
+        );
+    }
 
     #[test]
     fn the_trust_region_did_not_bind_only_when_gain_and_move_repeat() {

@@ -28,4 +28,6 @@ pub use options::{
     check_program_size, DegreeSeed, JointStep, LevelSearch, ProgramSize, RoaOptions,
 };
 pub use problem::Problem;
-pub use result::{Certified, DegreeStop, IterationRecord, Proceed, RoaResult, StopReason};
+pub use result::{
+    stretch_name, Certified, DegreeStop, IterationRecord, Proceed, RoaResult, StopReason,
+};

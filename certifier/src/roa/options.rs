@@ -49,6 +49,12 @@ pub struct RoaOptions {
     /// [`steps::S2_EXTRA_MAX_STATES`] states, else 0
     /// (the Gram blocks grow too fast with more states).
     pub s2_extra_degree: Option<u32>,
+    /// A degree whose s2 has an extra degree and whose programs are large (a gamma Gram
+    /// block of [`super::iterate::MINIMAL_S2_FIRST_GRAM`] or more), entered from a lower
+    /// degree's V, first runs with the minimal s2 (its smaller SDPs) until beta grows by less
+    /// than `warm_start_stall_rel_tol`, and then with the extra degree from there (default
+    /// true).
+    pub minimal_s2_first: bool,
     /// How the gamma and beta steps search their levels inside the iteration
     /// (`--level-search`, default [`LevelSearch::Auto`]; the first certificate of each
     /// degree always bisects).
@@ -87,6 +93,7 @@ impl Default for RoaOptions {
             bisect_rel_tol: 2e-3,
             degree_seed: DegreeSeed::Auto,
             s2_extra_degree: None,
+            minimal_s2_first: true,
             level_search: LevelSearch::Auto,
             joint_step: JointStep::OnStall,
             joint_handover_rel_tol: 0.03,
@@ -382,37 +389,49 @@ pub struct ProgramSize {
     pub rows: usize,
 }
 
+/// The gamma containment's size at V degree `d` with s2 of extra degree `extra` (applied
+/// above degree 2), from the degrees alone: a Gram block of every monomial up to half its
+/// degree `max(deg s2 + d, d - 1 + deg f)` but the constant, a row for every coefficient.
+pub fn containment_size(
+    prob: &super::Problem,
+    d: u32,
+    extra: u32,
+    opt: &RoaOptions,
+) -> ProgramSize {
+    let nv = prob.nvars();
+    let deg_f = prob.field_degree() as i64;
+    let (d, extra) = (d as i64, extra as i64);
+    let vdot = d - 1 + deg_f;
+    let even = |x: i64| x + x.rem_euclid(2);
+    let s2 = even(vdot - d).max(2) + if d > 2 { extra } else { 0 };
+    let h = (s2 + d).max(vdot) + (opt.v_param_degree as i64);
+    let half = ((h + 1) / 2) as usize;
+    ProgramSize {
+        degree: d as u32,
+        gram: monomials_up_to(nv, half).saturating_sub(1),
+        rows: monomials_up_to(nv, h as usize),
+    }
+}
+
 /// The largest gamma containment of the run `opt` describes on `prob`
 /// (`s2 (V - gamma) - Vdot - l2`, whose degree is `max(deg s2 + deg V, deg V - 1 + deg f)`),
 /// or [`Error::ProgramTooLarge`] when it exceeds [`MAX_GRAM`] or [`MAX_ROWS`], with what
 /// would make it smaller. Computed from counts, without building anything, so it answers at
 /// once.
 pub fn check_program_size(prob: &super::Problem, opt: &RoaOptions) -> Result<ProgramSize, Error> {
-    let nv = prob.nvars();
-    let deg_f = prob.field_degree() as i64;
+    let deg_f = prob.field_degree();
     let extra = opt
         .s2_extra_degree
-        .unwrap_or(super::steps::default_s2_extra(prob.n)) as i64;
+        .unwrap_or(super::steps::default_s2_extra(prob.n));
     let mut largest = ProgramSize {
         degree: 0,
         gram: 0,
         rows: 0,
     };
     for &d in &opt.degrees {
-        let d = d as i64;
-        let vdot = d - 1 + deg_f;
-        let even = |x: i64| x + x.rem_euclid(2);
-        let s2 = even(vdot - d).max(2) + if d > 2 { extra } else { 0 };
-        let h = (s2 + d).max(vdot) + (opt.v_param_degree as i64);
-        let half = ((h + 1) / 2) as usize;
-        let gram = monomials_up_to(nv, half).saturating_sub(1);
-        let rows = monomials_up_to(nv, h as usize);
-        if gram > largest.gram {
-            largest = ProgramSize {
-                degree: d as u32,
-                gram,
-                rows,
-            };
+        let size = containment_size(prob, d, extra, opt);
+        if size.gram > largest.gram {
+            largest = size;
         }
     }
     if largest.gram > MAX_GRAM || largest.rows > MAX_ROWS {

@@ -34,6 +34,20 @@ pub struct IterationRecord {
     /// Most equality rows of one SDP in this iteration.
     #[serde(default)]
     pub max_rows: usize,
+    /// Whether the degree ran with its minimal s2 here, before the extra degree
+    /// ([`super::RoaOptions::minimal_s2_first`]).
+    #[serde(default)]
+    pub minimal_s2: bool,
+}
+
+/// `degree D`, or `degree D (minimal s2)` for a degree's stretch before its s2 gets the
+/// extra degree ([`super::RoaOptions::minimal_s2_first`]).
+pub fn stretch_name(degree: u32, minimal_s2: bool) -> String {
+    if minimal_s2 {
+        format!("degree {degree} (minimal s2)")
+    } else {
+        format!("degree {degree}")
+    }
 }
 
 /// A certified result in the scaled coordinates of its own [`Problem`].
@@ -143,6 +157,9 @@ pub struct DegreeStop {
     pub beta: f64,
     /// beta's relative growth over the last `stall_window` iterations, when that many ran.
     pub growth: Option<f64>,
+    /// Whether this was the degree's stretch with the minimal s2, which only starts the
+    /// stretch with the extra degree ([`super::RoaOptions::minimal_s2_first`]).
+    pub minimal_s2: bool,
 }
 
 impl DegreeStop {
@@ -153,6 +170,7 @@ impl DegreeStop {
             reason,
             beta,
             growth,
+            minimal_s2: false,
         }
     }
 
