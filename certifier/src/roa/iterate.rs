@@ -295,6 +295,9 @@ fn iterate_degrees<R: Proceed>(
         };
         normalize(prob, &mut cur, opt, &mut st);
         consider(&mut best, &cur);
+        // The stretch's own best: a minimal-s2 stretch hands it to the next one even when
+        // it stays below a lower degree's beta.
+        let mut stage_best = cur.clone();
         let mut recent: Vec<f64> = vec![cur.beta_model()];
         let mut hints = NextHints::DEFAULT;
         let mut joint = opt.joint_step == JointStep::Always;
@@ -363,6 +366,9 @@ fn iterate_degrees<R: Proceed>(
                 hints.v_margin = None;
             }
             let improved = consider(&mut best, &cur);
+            if cur.beta_model() > stage_best.beta_model() {
+                stage_best = cur.clone();
+            }
             let rec = IterationRecord {
                 degree,
                 iteration: it,
@@ -431,7 +437,15 @@ fn iterate_degrees<R: Proceed>(
         if reason == StopReason::Interrupted {
             break;
         }
-        if let Some(b) = &best {
+        // The next degree starts from the best V so far; the stretch with the extra s2
+        // continues the minimal s2's own V (re-seeding a lower degree's V, with the extra
+        // s2, started the gtm-long sextic at beta 0.498 where the minimal s2 had reached 2.60).
+        let next = if minimal_s2 {
+            Some(&stage_best)
+        } else {
+            best.as_ref()
+        };
+        if let Some(b) = next {
             v_start = b.v.clone();
             gamma_hint = Some(b.gamma.gamma);
             cur_prob = b.problem.clone();
