@@ -525,3 +525,60 @@ fn the_same_first_candidate_is_searched_once() {
     assert_eq!(firsts, 1, "{:?}", r.history);
     assert!(r.best.is_some());
 }
+
+/// With the minimal s2 first (here at every block size), the quartic runs twice: with the
+/// minimal s2, then with the extra degree from the V that stretch reached, even where it
+/// stayed below the quadratic's beta (on the short period it does); the stretch with the
+/// extra degree starts at least as high, and the result passes its checks.
+#[test]
+fn the_minimal_s2_stretch_hands_its_v_to_the_extra_degree() {
+    let (_, prob) = short_period_n1();
+    let opt = RoaOptions {
+        degrees: vec![2, 4],
+        max_iterations: 8,
+        minimal_s2_first: Some(0),
+        ..RoaOptions::default()
+    };
+    let r = certify(&prob, &opt, |_, _| {});
+    let stretches: Vec<(u32, bool)> = r.stops.iter().map(|s| (s.degree, s.minimal_s2)).collect();
+    assert_eq!(stretches, vec![(2, false), (4, true), (4, false)]);
+    let quartic = |minimal: bool| -> Vec<f64> {
+        r.history
+            .iter()
+            .filter(|h| h.degree == 4 && h.minimal_s2 == minimal)
+            .map(|h| h.beta)
+            .collect()
+    };
+    let (first, second) = (quartic(true), quartic(false));
+    let reached = first.iter().copied().fold(0.0, f64::max);
+    assert!(!first.is_empty() && !second.is_empty(), "{:?}", r.history);
+    assert!(
+        second[0] >= 0.99 * reached,
+        "the extra degree's first iteration {} against the minimal s2's {reached}",
+        second[0]
+    );
+    assert!(r.best.expect("certified").passes_checks());
+    // Off: one stretch per degree, the quartic seeded from the quadratic's V. Had the
+    // stretch with the extra degree been seeded from the quadratic too (the best V so far),
+    // it would have repeated this run's quartic exactly.
+    let off = certify(
+        &prob,
+        &RoaOptions {
+            minimal_s2_first: None,
+            ..opt.clone()
+        },
+        |_, _| {},
+    );
+    assert!(off.stops.iter().all(|s| !s.minimal_s2));
+    assert_eq!(off.stops.len(), 2);
+    let off_quartic: Vec<f64> = off
+        .history
+        .iter()
+        .filter(|h| h.degree == 4)
+        .map(|h| h.beta)
+        .collect();
+    assert!(
+        (second[0] - off_quartic[0]).abs() > 1e-6 * off_quartic[0],
+        "the extra degree's stretch started from the quadratic's V: {second:?}"
+    );
+}

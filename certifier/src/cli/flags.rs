@@ -4,6 +4,7 @@
 
 use roaguard_certifier::error::Error;
 use roaguard_certifier::roa::options::degrees_up_to;
+use roaguard_certifier::roa::options::MINIMAL_S2_FIRST_GRAM;
 use roaguard_certifier::roa::{DegreeSeed, JointStep, LevelSearch, RoaOptions};
 use roaguard_certifier::shape::ShapeSpec;
 use roaguard_certifier::sos::{Backend, SolverSettings};
@@ -90,7 +91,7 @@ pub struct SolveFlags {
     /// A degree whose s2 has an extra degree and a gamma Gram block of 150 or more (the
     /// sextic of a 4-state model) first runs with the minimal s2 (smaller SDPs) until beta
     /// converges to 0.1%, then with the extra degree from there.
-    #[arg(long, default_value_t = RoaOptions::default().minimal_s2_first, action = clap::ArgAction::Set)]
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     pub minimal_s2_first: bool,
     /// Interior-point iteration limit of each SDP solve (a solve that reaches it is a
     /// failed step).
@@ -162,7 +163,7 @@ impl SolveFlags {
             },
             bisect_rel_tol: self.bisect_tol,
             s2_extra_degree: self.s2_extra,
-            minimal_s2_first: self.minimal_s2_first,
+            minimal_s2_first: self.minimal_s2_first.then_some(MINIMAL_S2_FIRST_GRAM),
             degree_seed: self.degree_seed,
             sign_symmetry: self.sign_symmetry,
             solver: SolverSettings {

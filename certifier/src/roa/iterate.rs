@@ -454,30 +454,22 @@ fn iterate_degrees<R: Proceed>(
     best
 }
 
-/// [`RoaOptions::minimal_s2_first`] applies where the gamma containment with the extra
-/// degree would have a Gram block of at least this ([`containment_size`]): the sextic V of
-/// a 4-state model with a quintic field (209, against 125 with the minimal s2), not its
-/// quartic (125 against 69). On gtm-design's quartic the minimal s2 first made the run 1.45x
-/// faster (232 s against 335 s) but it ended at 1.95698 against 1.95715; on the GTM short
-/// period (blocks of 20 against 10) the minimal s2's quartic ended at 0.958 where the
-/// quadratic had reached 1.507, so there it only cost time.
-pub const MINIMAL_S2_FIRST_GRAM: usize = 150;
-
 /// The stretches of the iteration, in order: each degree of `opt.degrees` (the lowest may
 /// be `v_start`'s own, which continues it), with whether it runs with the minimal s2. A
-/// degree whose s2 has an extra degree, whose programs are large ([`MINIMAL_S2_FIRST_GRAM`])
-/// and that starts from a lower degree's V first runs with the minimal s2
+/// degree whose s2 has an extra degree, whose programs are large (the option's block) and
+/// that starts from a lower degree's V first runs with the minimal s2
 /// ([`RoaOptions::minimal_s2_first`]): its SDPs are far smaller (Gram blocks of 125 against
 /// 209 on the gtm-long sextic) and take beta most of the way, and the stretch with the extra
 /// degree only has the last part left.
 fn stages(prob: &Problem, v_start: &Poly, opt: &RoaOptions) -> Vec<(u32, bool)> {
     let extra = steps::s2_extra(prob, opt);
     let warm_up = |d: u32| {
-        opt.minimal_s2_first
-            && d > 2
-            && d > v_start.degree()
-            && extra > 0
-            && containment_size(prob, d, extra, opt).gram >= MINIMAL_S2_FIRST_GRAM
+        opt.minimal_s2_first.is_some_and(|block| {
+            d > 2
+                && d > v_start.degree()
+                && extra > 0
+                && containment_size(prob, d, extra, opt).gram >= block
+        })
     };
     opt.degrees
         .iter()
@@ -989,7 +981,7 @@ mod tests {
         );
         // Off, or no extra degree.
         let off = RoaOptions {
-            minimal_s2_first: false,
+            minimal_s2_first: None,
             ..run.clone()
         };
         let none = RoaOptions {

@@ -49,12 +49,12 @@ pub struct RoaOptions {
     /// [`steps::S2_EXTRA_MAX_STATES`] states, else 0
     /// (the Gram blocks grow too fast with more states).
     pub s2_extra_degree: Option<u32>,
-    /// A degree whose s2 has an extra degree and whose programs are large (a gamma Gram
-    /// block of [`super::iterate::MINIMAL_S2_FIRST_GRAM`] or more), entered from a lower
-    /// degree's V, first runs with the minimal s2 (its smaller SDPs) until beta grows by less
-    /// than `warm_start_stall_rel_tol`, and then with the extra degree from there (default
-    /// true).
-    pub minimal_s2_first: bool,
+    /// `Some(block)`: a degree whose s2 has an extra degree and whose gamma Gram block with
+    /// it would be `block` or more, entered from a lower degree's V, first runs with the
+    /// minimal s2 (its smaller SDPs) until beta grows by less than
+    /// `warm_start_stall_rel_tol`, and then with the extra degree from the V it reached.
+    /// Default `Some(`[`MINIMAL_S2_FIRST_GRAM`]`)`; `None`: never.
+    pub minimal_s2_first: Option<usize>,
     /// How the gamma and beta steps search their levels inside the iteration
     /// (`--level-search`, default [`LevelSearch::Auto`]; the first certificate of each
     /// degree always bisects).
@@ -93,7 +93,7 @@ impl Default for RoaOptions {
             bisect_rel_tol: 2e-3,
             degree_seed: DegreeSeed::Auto,
             s2_extra_degree: None,
-            minimal_s2_first: true,
+            minimal_s2_first: Some(MINIMAL_S2_FIRST_GRAM),
             level_search: LevelSearch::Auto,
             joint_step: JointStep::OnStall,
             joint_handover_rel_tol: 0.03,
@@ -215,6 +215,15 @@ impl LevelSearch {
         }
     }
 }
+
+/// The default of [`RoaOptions::minimal_s2_first`]: it applies where the gamma containment
+/// with the extra degree would have a Gram block of at least this ([`containment_size`]):
+/// the sextic V of a 4-state model with a quintic field (209, against 125 with the minimal
+/// s2), not its quartic (125 against 69). On gtm-design's quartic the minimal s2 first made the run 1.45x
+/// faster (232 s against 335 s) but it ended at 1.95698 against 1.95715; on the GTM short
+/// period (blocks of 20 against 10) the minimal s2's quartic ended at 0.958 where the
+/// quadratic had reached 1.507, so there it only cost time.
+pub const MINIMAL_S2_FIRST_GRAM: usize = 150;
 
 /// Highest Lyapunov degree.
 pub const MAX_V_DEGREE: u32 = 8;
