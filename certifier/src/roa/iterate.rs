@@ -960,6 +960,7 @@ mod tests {
         };
         let opt = |degrees: Vec<u32>| RoaOptions {
             degrees,
+            minimal_s2_first: Some(super::super::options::MINIMAL_S2_FIRST_GRAM),
             ..RoaOptions::default()
         };
         // 4 states, quintic field: blocks of 125 (quartic) and 209 (sextic) with the extra

@@ -53,7 +53,8 @@ pub struct RoaOptions {
     /// it would be `block` or more, entered from a lower degree's V, first runs with the
     /// minimal s2 (its smaller SDPs) until beta grows by less than
     /// `warm_start_stall_rel_tol`, and then with the extra degree from the V it reached.
-    /// Default `Some(`[`MINIMAL_S2_FIRST_GRAM`]`)`; `None`: never.
+    /// Default `None` (never): measured faster, but ending lower on the rows it changes
+    /// (see [`MINIMAL_S2_FIRST_GRAM`], the block `--minimal-s2-first true` uses).
     pub minimal_s2_first: Option<usize>,
     /// How the gamma and beta steps search their levels inside the iteration
     /// (`--level-search`, default [`LevelSearch::Auto`]; the first certificate of each
@@ -93,7 +94,7 @@ impl Default for RoaOptions {
             bisect_rel_tol: 2e-3,
             degree_seed: DegreeSeed::Auto,
             s2_extra_degree: None,
-            minimal_s2_first: Some(MINIMAL_S2_FIRST_GRAM),
+            minimal_s2_first: None,
             level_search: LevelSearch::Auto,
             joint_step: JointStep::OnStall,
             joint_handover_rel_tol: 0.03,
@@ -216,13 +217,14 @@ impl LevelSearch {
     }
 }
 
-/// The default of [`RoaOptions::minimal_s2_first`]: it applies where the gamma containment
-/// with the extra degree would have a Gram block of at least this ([`containment_size`]):
-/// the sextic V of a 4-state model with a quintic field (209, against 125 with the minimal
-/// s2), not its quartic (125 against 69). On gtm-design's quartic the minimal s2 first made the run 1.45x
-/// faster (232 s against 335 s) but it ended at 1.95698 against 1.95715; on the GTM short
-/// period (blocks of 20 against 10) the minimal s2's quartic ended at 0.958 where the
-/// quadratic had reached 1.507, so there it only cost time.
+/// The block from which `--minimal-s2-first true` runs the minimal s2 first
+/// ([`RoaOptions::minimal_s2_first`], [`containment_size`]): the sextic V of a 4-state model
+/// with a quintic field (209, against 125 with the minimal s2), not its quartic (125 against
+/// 69). Measured (docs/algorithm.md, "The minimal s2 first"): gtm-long 2/4/6 with it ended at
+/// 3.5402 in 46 min, below the committed sextic's 3.5494; from 60 up, gtm-design's quartic
+/// took 232 s against 335 s but ended at 1.95698 against 1.95715; on the GTM short period
+/// (blocks of 20 against 10) the minimal s2's quartic ended at 0.958 where the quadratic
+/// had reached 1.507.
 pub const MINIMAL_S2_FIRST_GRAM: usize = 150;
 
 /// Highest Lyapunov degree.
