@@ -89,9 +89,9 @@ pub struct SolveFlags {
     #[arg(long)]
     pub s2_extra: Option<u32>,
     /// A degree whose s2 has an extra degree and a gamma Gram block of 150 or more (the
-    /// sextic of a 4-state model) first runs with the minimal s2 (smaller SDPs) until beta
-    /// converges to 0.1%, then with the extra degree from there (smaller SDPs for most of the
-    /// degree; on the rows measured it ended lower).
+    /// sextic of a 4-state model) first runs with the minimal s2 until beta converges to 0.1%,
+    /// then with the extra degree from there (smaller SDPs for most of the degree; on the
+    /// rows measured it ended lower).
     #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
     pub minimal_s2_first: bool,
     /// Interior-point iteration limit of each SDP solve (a solve that reaches it is a
