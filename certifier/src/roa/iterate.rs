@@ -429,10 +429,9 @@ fn iterate_degrees<R: Proceed>(
             let old = betas[betas.len() - 1 - opt.stall_window];
             betas[betas.len() - 1] / old - 1.0
         });
-        let at_degree = betas.iter().copied().fold(0.0, f64::max);
         stops.push(DegreeStop {
             minimal_s2,
-            ..DegreeStop::new(degree, reason, at_degree, growth)
+            ..DegreeStop::new(degree, reason, stage_best.beta_model(), growth)
         });
         if reason == StopReason::Interrupted {
             break;

@@ -5,7 +5,6 @@
 use super::options::{LevelSearch, RoaOptions};
 use super::problem::Problem;
 use super::steps::{self, BetaCert, GammaCert, StepStats};
-use crate::sos::WarmStart;
 use roaguard_models::Poly;
 use std::time::Instant;
 
@@ -141,7 +140,7 @@ pub(super) fn certify_v(
     // one, so the result does not depend on which probe the two threads solve first).
     let start = known_g.as_ref().and_then(|k| k.end.clone());
     let probe = steps::GammaProbe {
-        start: start.as_deref().map_or(WarmStart::Cold, WarmStart::From),
+        start: start.as_deref().into(),
         ..steps::GammaProbe::default()
     };
     let feasible_g =

@@ -87,7 +87,7 @@ impl GammaCert {
     /// Where the gamma probes of a nearby V start: this certificate's CSDP end point, if
     /// it has one.
     pub fn warm_start(&self) -> WarmStart<'_> {
-        self.end.as_deref().map_or(WarmStart::Cold, WarmStart::From)
+        self.end.as_deref().into()
     }
 }
 

@@ -227,6 +227,13 @@ pub enum WarmStart<'a> {
     From(&'a CsdpPoint),
 }
 
+impl<'a> From<Option<&'a CsdpPoint>> for WarmStart<'a> {
+    /// From the point if there is one, else cold.
+    fn from(point: Option<&'a CsdpPoint>) -> Self {
+        point.map_or(WarmStart::Cold, WarmStart::From)
+    }
+}
+
 impl WarmStart<'_> {
     /// The shift of a warm start's X and Z (absolute: both are of order 1 at the end of
     /// the gamma probes). Measured on gtm-design's quartic gamma probes (Gram blocks 34 and
