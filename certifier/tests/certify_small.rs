@@ -582,3 +582,31 @@ fn the_minimal_s2_stretch_hands_its_v_to_the_extra_degree() {
         "the extra degree's stretch started from the quadratic's V: {second:?}"
     );
 }
+
+/// `DegreeSeed::Lift`'s V: from a converged quartic certificate of the short period, a sextic
+/// V for the quartic's s2 held and a fresh s1, which certifies (with fresh multipliers of
+/// the sextic's degree) the quartic's gamma and beta backed off by 1%.
+#[test]
+fn a_lifted_v_certifies_the_lower_degrees_levels() {
+    let (_, prob) = short_period_n1();
+    let opt = RoaOptions {
+        degrees: vec![2, 4],
+        max_iterations: 6,
+        ..RoaOptions::default()
+    };
+    let lower = certify(&prob, &opt, |_, _| {})
+        .best
+        .expect("a quartic certificate");
+    assert_eq!(lower.degree, 4);
+    let prob = &lower.problem;
+    let mut st = steps::StepStats::default();
+    let v = vstep::lifted_v(prob, 6, &lower.gamma, lower.beta.beta, &opt, &mut st)
+        .expect("the lifted program has a positive margin");
+    assert_eq!(v.degree(), 6, "{v:?}");
+    let (gamma, beta) = (0.99 * lower.gamma.gamma, 0.99 * lower.beta.beta);
+    let gc = steps::gamma_feasible(prob, 6, &v, gamma, &opt, &mut st);
+    assert!(gc.is_some_and(|g| g.margin.passes()), "gamma {gamma}");
+    let bc = steps::beta_feasible(prob, 6, &v, &prob.shape_poly(), gamma, beta, &opt, &mut st);
+    assert!(bc.is_some_and(|b| b.margin.passes()), "beta {beta}");
+    assert!(steps::positivity(prob, &v, &opt, &mut st).is_some());
+}

@@ -122,8 +122,10 @@ pub struct SolveFlags {
     pub warm_start: bool,
     /// When a degree starts from the previous degree's V, add `c (z'z)^(d/2)` (`norm:c`),
     /// `c V^(d/deg V)` (`power:c`) or `c q` (`fit:c`, q fitted to the field's top-degree
-    /// terms; one extra SDP). `auto`: `fit:1e-6` where s2 has its minimal degree (more than
-    /// 4 states, or `--s2-extra 0`), `norm:1e-4` otherwise.
+    /// terms; one extra SDP). `lift`: no added term; the degree starts from a V step at the
+    /// new degree with the lower certificate's s2 held and a fresh s1, 1% below its levels
+    /// (falls back to `norm:1e-4`). `auto`: `fit:1e-6` where s2 has its minimal degree (more
+    /// than 4 states, or `--s2-extra 0`), `norm:1e-4` otherwise.
     #[arg(long, default_value = "auto")]
     pub degree_seed: DegreeSeed,
 }

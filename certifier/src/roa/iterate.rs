@@ -220,6 +220,9 @@ fn iterate_degrees<R: Proceed>(
         cur_prob = cur_prob.rescaled(first_beta);
     }
     let stages = stages(prob, &v_start, opt);
+    // The certificate the next degree starts from, with its multipliers (none for a V
+    // given from outside): what [`DegreeSeed::Lift`] lifts.
+    let mut lift_from: Option<Certified> = None;
     for (k, &(degree, minimal_s2)) in stages.iter().enumerate() {
         let stage_opt;
         let opt = if minimal_s2 {
@@ -243,9 +246,23 @@ fn iterate_degrees<R: Proceed>(
         // Start from the previous degree's V plus a small positive top-degree term, so that
         // every Gram matrix of this degree can be strictly positive definite; certify it at
         // this degree's multiplier degrees.
-        if v_start.degree() < degree {
+        let seed = opt.degree_seed.resolve(prob.n, opt.s2_extra_degree);
+        let lifted = if seed == DegreeSeed::Lift && v_start.degree() < degree {
+            // A V given from outside (a `--start` file) gets its multipliers at its own
+            // degree first.
+            let lower = lift_from.clone().or_else(|| {
+                let own = v_start.degree();
+                certify_fresh(prob, own, v_start.clone(), gamma_hint, opt, &mut st)
+            });
+            lower.and_then(|lower| lifted_start(&lower, degree, opt, &mut st))
+        } else {
+            None
+        };
+        if let Some(l) = &lifted {
+            v_start = l.v.clone();
+        } else if v_start.degree() < degree {
             let round = || prob.norm_squared(1.0).pow(degree / 2);
-            let (top, c) = match opt.degree_seed.resolve(prob.n, opt.s2_extra_degree) {
+            let (top, c) = match seed {
                 DegreeSeed::Power(c) => (v_start.pow(degree / v_start.degree().max(1)), c),
                 DegreeSeed::Fit(c) => (
                     fitted_seed(prob, &v_start, gamma_hint, degree, opt, &mut st)
@@ -253,26 +270,29 @@ fn iterate_degrees<R: Proceed>(
                     c,
                 ),
                 DegreeSeed::Norm(c) => (round(), c),
-                // `resolve` never returns Auto.
-                DegreeSeed::Auto => (round(), 1e-4),
+                // `resolve` never returns Auto; a lift that did not apply falls back here.
+                DegreeSeed::Auto | DegreeSeed::Lift => (round(), 1e-4),
             };
             v_start = &v_start + &top.scale(c);
         }
         // The degree's first certificate: its levels, then V's positivity.
-        let first = certify_v(
-            prob,
-            degree,
-            &v_start,
-            None,
-            None,
-            gamma_hint,
-            UpSteps::DEFAULT,
-            opt,
-            &mut st,
-        )
-        .and_then(|(g, b, _, _)| {
-            steps::positivity(prob, &v_start, opt, &mut st).map(|p| (g, b, p))
-        });
+        let first = match lifted {
+            Some(l) => Some((l.gamma, l.beta, l.positivity)),
+            None => certify_v(
+                prob,
+                degree,
+                &v_start,
+                None,
+                None,
+                gamma_hint,
+                UpSteps::DEFAULT,
+                opt,
+                &mut st,
+            )
+            .and_then(|(g, b, _, _)| {
+                steps::positivity(prob, &v_start, opt, &mut st).map(|p| (g, b, p))
+            }),
+        };
         let Some((mut gc0, bc0, pos0)) = first else {
             total.merge(&st);
             stops.push(DegreeStop {
@@ -448,6 +468,7 @@ fn iterate_degrees<R: Proceed>(
             v_start = b.v.clone();
             gamma_hint = Some(b.gamma.gamma);
             cur_prob = b.problem.clone();
+            lift_from = Some(b.clone());
         }
     }
     best
@@ -810,6 +831,70 @@ fn joint_line_search(
         }
     }
     None
+}
+
+/// [`DegreeSeed::Lift`]: the first certificate of `degree` from `lower`, a certificate of a
+/// lower degree: V from [`vstep::lifted_v`] at `lower`'s gamma and beta, then its level
+/// searches with fresh multipliers of this degree from `lower`'s gamma, then positivity.
+/// The seeds' added term must instead be certified at a fresh level: on the gtm-long
+/// sextic, whose quartic converged with Gram margins near zero, `norm:1e-4` started at
+/// gamma 0.17 against the quartic's 1.82. `None` (with a message) when a step fails.
+fn lifted_start(
+    lower: &Certified,
+    degree: u32,
+    opt: &RoaOptions,
+    st: &mut StepStats,
+) -> Option<Certified> {
+    let prob = &lower.problem;
+    let lifted = vstep::lifted_v(prob, degree, &lower.gamma, lower.beta.beta, opt, st)
+        .and_then(|v| certify_fresh(prob, degree, v, Some(lower.gamma.gamma), opt, st));
+    match &lifted {
+        Some(c) => log::info!(
+            "degree {degree} seed: lifted from degree {} at beta {:.5} (from {:.5})",
+            lower.degree,
+            c.beta_model(),
+            lower.beta_model()
+        ),
+        None => log::info!(
+            "degree {degree} seed: the lift from degree {} failed; adding 1e-4 (z'z)^{}",
+            lower.degree,
+            degree / 2
+        ),
+    }
+    lifted
+}
+
+/// `v` certified at `degree` with fresh multipliers (levels searched from `gamma_hint`,
+/// then positivity): [`lifted_start`]'s lifted V, a V given from outside at its own degree
+/// (for the multipliers a lift needs), or the union method's final V.
+pub(super) fn certify_fresh(
+    prob: &Problem,
+    degree: u32,
+    v: Poly,
+    gamma_hint: Option<f64>,
+    opt: &RoaOptions,
+    st: &mut StepStats,
+) -> Option<Certified> {
+    let (gamma, beta, _, _) = certify_v(
+        prob,
+        degree,
+        &v,
+        None,
+        None,
+        gamma_hint,
+        UpSteps::DEFAULT,
+        opt,
+        st,
+    )?;
+    let positivity = steps::positivity(prob, &v, opt, st)?;
+    Some(Certified {
+        problem: prob.clone(),
+        degree,
+        v,
+        gamma,
+        beta,
+        positivity,
+    })
 }
 
 /// [`DegreeSeed::Fit`]: re-solves the gamma step of `v_prev` (its own degree) at

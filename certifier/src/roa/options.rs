@@ -123,6 +123,11 @@ pub enum DegreeSeed {
     /// V's multiplier ([`super::steps::top_degree_seed`], one SDP); `Norm` where that does
     /// not apply or fails.
     Fit(f64),
+    /// No added term: the degree's first certificate is a V step at the new degree with the
+    /// lower degree's multipliers held (the lower V, whose new top-degree part is zero, is
+    /// feasible there), then its level searches; `norm:1e-4` where there is no lower
+    /// certificate (a `--start` file) or that step fails.
+    Lift,
 }
 
 impl DegreeSeed {
@@ -144,7 +149,7 @@ impl DegreeSeed {
     /// The coefficient `c` (`Auto`: none until resolved).
     pub fn coefficient(self) -> Option<f64> {
         match self {
-            DegreeSeed::Auto => None,
+            DegreeSeed::Auto | DegreeSeed::Lift => None,
             DegreeSeed::Norm(c) | DegreeSeed::Power(c) | DegreeSeed::Fit(c) => Some(c),
         }
     }
@@ -157,10 +162,12 @@ impl FromStr for DegreeSeed {
         let bad = || Error::InvalidOption {
             option: "--degree-seed (degree_seed)",
             value: s.to_string(),
-            expected: "auto, or norm:C, power:C or fit:C with C in [0, 1]",
+            expected: "auto, lift, or norm:C, power:C or fit:C with C in [0, 1]",
         };
-        if s == "auto" {
-            return Ok(DegreeSeed::Auto);
+        match s {
+            "auto" => return Ok(DegreeSeed::Auto),
+            "lift" => return Ok(DegreeSeed::Lift),
+            _ => {}
         }
         let (kind, c) = s.split_once(':').ok_or_else(bad)?;
         let c: f64 = c.parse().map_err(|_| bad())?;

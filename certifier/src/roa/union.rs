@@ -15,7 +15,7 @@
 //! certificate reports), and every SOS condition is checked after the solve as for the
 //! single-shape iteration.
 
-use super::level::{self, certify_v, maximize_level, UpSteps};
+use super::level::{self, maximize_level};
 use super::steps::{self, BetaCert, StepStats};
 use super::vstep::{self, Containment};
 use super::{Certified, Problem, RoaOptions};
@@ -224,29 +224,8 @@ pub fn union_rounds(
     }
     // Certify the final V for the problem's own shape, every condition checked.
     let mut st = StepStats::default();
-    let (gamma, beta, _, _) = certify_v(
-        prob,
-        degree,
-        &v,
-        None,
-        None,
-        Some(1.0),
-        UpSteps::DEFAULT,
-        opt,
-        &mut st,
-    )?;
-    let positivity = steps::positivity(prob, &v, opt, &mut st)?;
-    Some((
-        Certified {
-            problem: prob.clone(),
-            degree,
-            v,
-            gamma,
-            beta,
-            positivity,
-        },
-        records,
-    ))
+    let cert = super::iterate::certify_fresh(prob, degree, v, Some(1.0), opt, &mut st)?;
+    Some((cert, records))
 }
 
 /// 002 Table 1, rounds 2 and 3, for the 2-state short period `[alpha, q]`: angles psi in

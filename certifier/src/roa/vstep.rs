@@ -539,6 +539,67 @@ fn v_step_program(
 /// See [`v_step_program`].
 const V_STEP_GAMMA_GROWTH: f64 = 100.0;
 
+/// How far below the lower degree's gamma and beta [`lifted_v`] holds them (relative): at
+/// the lower degree's own levels the converged gamma containment has no margin left, and
+/// neither does the lifted program.
+const LIFT_BACKOFF: f64 = 0.01;
+
+/// The V that [`DegreeSeed::Lift`](super::options::DegreeSeed::Lift) starts a degree from:
+/// a V of `degree` (no constant or linear part) for the multiplier of `gc` held, with a
+/// fresh beta multiplier s1 of this degree, gamma and beta fixed [`LIFT_BACKOFF`] below
+/// `gc`'s level and `beta` (the
+/// program is then linear), every Gram matrix's common margin maximised. A lower degree's
+/// certificate is a point of this program (its V with a zero top-degree part), where a held
+/// lower-degree s1 would force V's new top-degree part to zero (the beta containment's top
+/// degree is `-V`'s). The result is a candidate for fresh level searches. `None` when the
+/// solve fails or the margin it reaches is not positive.
+pub fn lifted_v(
+    prob: &Problem,
+    degree: u32,
+    gc: &GammaCert,
+    beta: f64,
+    opt: &RoaOptions,
+    stats: &mut StepStats,
+) -> Option<Poly> {
+    let s2 = &gc.s2;
+    let (level, beta) = (gc.gamma * (1.0 - LIFT_BACKOFF), beta * (1.0 - LIFT_BACKOFF));
+    let shape = prob.shape_poly();
+    let side: Vec<&Poly> = gc.side.iter().map(|c| &c.s).collect();
+    let mut data = vec![s2, &shape];
+    data.extend(side.iter().copied());
+    let mut prog = symmetric_program(prob, &data, opt);
+    let v = prog.new_free_poly(&prog.invariant_monomials(&v_basis(prob, degree, opt)));
+    let t = prog.maximize_margin();
+    let margin = Margin::Var(t);
+    let gamma = AffPoly::from_poly(&Poly::constant(prob.n, level));
+    require_positive_v(prob, &mut prog, &v, margin, opt);
+    // (V - gamma) s2 - Vdot - l2 in SOS (on the parameter box)
+    let h2 = v
+        .mul_poly(s2)
+        .sub(&v.lie_derivative(&prob.f))
+        .sub(&AffPoly::from_poly(&prob.norm_squared(opt.eps_l2)))
+        .sub(&AffPoly::from_poly(&(s2 * &Poly::constant(prob.n, level))));
+    require_on_box(prob, &mut prog, "gamma containment", h2, margin, true, opt);
+    // (gamma - V) + (p - beta) s1 in SOS, s1 fresh
+    let (s1, _) = prog.new_sos_poly(s1_basis(prob, degree), margin);
+    let h3 = gamma.sub(&v).add(&s1.mul_poly(&shape.add_const(-beta)));
+    require_on_box(prob, &mut prog, "beta containment", h3, margin, false, opt);
+    // g - s (gamma - V) in SOS, for each side constraint, with its multiplier held
+    for (g, sc) in prob.side.iter().zip(&gc.side) {
+        let h4 = AffPoly::from_poly(g)
+            .add(&v.mul_poly(&sc.s))
+            .sub(&AffPoly::from_poly(
+                &(&sc.s * &Poly::constant(prob.n, level)),
+            ));
+        prog.require_sos("side constraint", h4, margin);
+    }
+    let (out, size, secs) = prog.solve(&opt.solver.for_candidate());
+    stats.record(&out, &size, secs);
+    let y = out.solution()?;
+    log::debug!("lifted V at degree {degree}, beta {beta}: margin {}", y[t]);
+    (y[t] > 0.0).then(|| v.eval_decision(y))
+}
+
 #[cfg(test)]
 mod tests {
     use super::{
