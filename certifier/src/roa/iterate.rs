@@ -243,9 +243,9 @@ fn iterate_degrees<R: Proceed>(
             opt.warm_start_stall_rel_tol
         };
         let prob = &cur_prob.clone();
-        // Start from the previous degree's V plus a small positive top-degree term, so that
-        // every Gram matrix of this degree can be strictly positive definite; certify it at
-        // this degree's multiplier degrees.
+        // Start from the previous degree's V lifted to this degree (`DegreeSeed::Lift`), or
+        // plus a small positive top-degree term, so that every Gram matrix of this degree
+        // can be strictly positive definite; certify it at this degree's multiplier degrees.
         let seed = opt.degree_seed.resolve(prob.n, opt.s2_extra_degree);
         let lifted = if seed == DegreeSeed::Lift && v_start.degree() < degree {
             // A V given from outside (a `--start` file) gets its multipliers at its own
