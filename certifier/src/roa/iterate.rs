@@ -3,7 +3,7 @@
 //! stops growing.
 
 use super::level::{certify_v, KnownGamma, UpSteps};
-use super::options::{containment_size, DegreeSeed, JointStep, RoaOptions};
+use super::options::{containment_size, DegreeSeed, JointStep, RoaOptions, AUTO_LIFT_GRAM};
 use super::problem::Problem;
 use super::result::{Certified, DegreeStop, IterationRecord, Proceed, RoaResult, StopReason};
 use super::steps::{self, BetaCert, GammaCert, StepStats};
@@ -246,7 +246,7 @@ fn iterate_degrees<R: Proceed>(
         // Start from the previous degree's V lifted to this degree (`DegreeSeed::Lift`), or
         // plus a small positive top-degree term, so that every Gram matrix of this degree
         // can be strictly positive definite; certify it at this degree's multiplier degrees.
-        let seed = opt.degree_seed.resolve(prob.n, opt.s2_extra_degree);
+        let seed = degree_seed(prob, degree, opt);
         let lifted = if seed == DegreeSeed::Lift && v_start.degree() < degree {
             // A V given from outside (a `--start` file) gets its multipliers at its own
             // degree first.
@@ -833,6 +833,18 @@ fn joint_line_search(
     None
 }
 
+/// How `degree` starts from a lower degree's V: `opt.degree_seed`, with `Auto` resolved
+/// ([`DegreeSeed::resolve`]), but lifted ([`DegreeSeed::Lift`]) where s2 has an extra degree
+/// and the gamma containment a Gram block of [`AUTO_LIFT_GRAM`] or more.
+fn degree_seed(prob: &Problem, degree: u32, opt: &RoaOptions) -> DegreeSeed {
+    let extra = steps::s2_extra(prob, opt);
+    let large = || containment_size(prob, degree, extra, opt).gram >= AUTO_LIFT_GRAM;
+    match opt.degree_seed {
+        DegreeSeed::Auto if degree > 2 && extra > 0 && large() => DegreeSeed::Lift,
+        seed => seed.resolve(prob.n, opt.s2_extra_degree),
+    }
+}
+
 /// [`DegreeSeed::Lift`]: the first certificate of `degree` from `lower`, a certificate of a
 /// lower degree: V from [`vstep::lifted_v`] at `lower`'s gamma and beta, then its level
 /// searches with fresh multipliers of this degree from `lower`'s gamma, then positivity.
@@ -1035,6 +1047,35 @@ fn same_up_to_rounding(a: &Poly, b: &Poly) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn auto_lifts_only_degrees_whose_extra_s2_programs_are_large() {
+        use super::super::options::DegreeSeed;
+        let problem = |name: &str| {
+            let model = roaguard_models::builtin(name).unwrap();
+            Problem::new(&model, &model.shapes[0].matrix).unwrap()
+        };
+        let auto = RoaOptions::default();
+        // gtm-design (4 states, quintic field): blocks of 125 (quartic), 209 (sextic).
+        let gtm = problem("gtm-design");
+        assert_eq!(degree_seed(&gtm, 4, &auto), DegreeSeed::Norm(1e-4));
+        assert_eq!(degree_seed(&gtm, 6, &auto), DegreeSeed::Lift);
+        let minimal = RoaOptions {
+            s2_extra_degree: Some(0),
+            ..auto.clone()
+        };
+        assert_eq!(degree_seed(&gtm, 6, &minimal), DegreeSeed::Fit(1e-6));
+        let norm = RoaOptions {
+            degree_seed: DegreeSeed::Norm(1e-2),
+            ..auto.clone()
+        };
+        assert_eq!(degree_seed(&gtm, 6, &norm), DegreeSeed::Norm(1e-2));
+        // The short period's sextic: a block of 20.
+        assert_eq!(
+            degree_seed(&problem("gtm-sp-cubic"), 6, &auto),
+            DegreeSeed::Norm(1e-4)
+        );
+    }
 
     #[test]
     fn only_large_extra_s2_programs_run_with_the_minimal_s2_first() {

@@ -111,8 +111,10 @@ impl Default for RoaOptions {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum DegreeSeed {
     /// `fit:1e-6` where s2 has its minimal degree (more than
-    /// [`super::steps::S2_EXTRA_MAX_STATES`] states, or `s2_extra_degree = Some(0)`),
-    /// `norm:1e-4` elsewhere.
+    /// [`super::steps::S2_EXTRA_MAX_STATES`] states, or `s2_extra_degree = Some(0)`);
+    /// [`DegreeSeed::Lift`] where s2 has an extra degree and the degree's gamma containment
+    /// a Gram block of [`AUTO_LIFT_GRAM`] or more ([`containment_size`]); `norm:1e-4`
+    /// elsewhere.
     Auto,
     /// `c (z'z)^(d/2)`: the same in every direction.
     Norm(f64),
@@ -233,6 +235,14 @@ impl LevelSearch {
 /// (blocks of 20 against 10) the minimal s2's quartic ended at 0.958 where the quadratic
 /// had reached 1.507.
 pub const MINIMAL_S2_FIRST_GRAM: usize = 150;
+
+/// The gamma containment's Gram block from which [`DegreeSeed::Auto`] lifts a degree
+/// ([`DegreeSeed::Lift`]) where s2 has an extra degree: the sextic of a 4-state model with a
+/// quintic field (209), not its quartic (125). Measured on the 2-core machine: the gtm-long
+/// sextic starts at beta 3.3405 lifted against 0.498 with `norm:1e-4` and passed 3.5494 (the
+/// committed sextic's) at its 7th iteration; lifted, gtm-design 2/4 (block 125) ended at
+/// 1.95691 against 1.95715 and gtm-sp-cubic N2 2/4/6 (block 20) at 5.73705 against 5.73736.
+pub const AUTO_LIFT_GRAM: usize = 150;
 
 /// Highest Lyapunov degree.
 pub const MAX_V_DEGREE: u32 = 8;
