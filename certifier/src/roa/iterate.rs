@@ -258,9 +258,7 @@ fn iterate_degrees<R: Proceed>(
         } else {
             None
         };
-        if let Some(l) = &lifted {
-            v_start = l.v.clone();
-        } else if v_start.degree() < degree {
+        if lifted.is_none() && v_start.degree() < degree {
             let round = || prob.norm_squared(1.0).pow(degree / 2);
             let (top, c) = match seed {
                 DegreeSeed::Power(c) => (v_start.pow(degree / v_start.degree().max(1)), c),
@@ -276,24 +274,9 @@ fn iterate_degrees<R: Proceed>(
             v_start = &v_start + &top.scale(c);
         }
         // The degree's first certificate: its levels, then V's positivity.
-        let first = match lifted {
-            Some(l) => Some((l.gamma, l.beta, l.positivity)),
-            None => certify_v(
-                prob,
-                degree,
-                &v_start,
-                None,
-                None,
-                gamma_hint,
-                UpSteps::DEFAULT,
-                opt,
-                &mut st,
-            )
-            .and_then(|(g, b, _, _)| {
-                steps::positivity(prob, &v_start, opt, &mut st).map(|p| (g, b, p))
-            }),
-        };
-        let Some((mut gc0, bc0, pos0)) = first else {
+        let first = lifted
+            .or_else(|| certify_fresh(prob, degree, v_start.clone(), gamma_hint, opt, &mut st));
+        let Some(mut cur) = first else {
             total.merge(&st);
             stops.push(DegreeStop {
                 minimal_s2,
@@ -304,15 +287,7 @@ fn iterate_degrees<R: Proceed>(
         // The first V step moves the seed far (its top-degree terms start near zero): gamma
         // probes warm-started from the seed's end point took 62-68 CSDP iterations on the
         // F/A-18 quartic where cold ones take 15, so the first search starts cold.
-        gc0.end = None;
-        let mut cur = Certified {
-            problem: prob.clone(),
-            degree,
-            v: v_start.clone(),
-            gamma: gc0,
-            beta: bc0,
-            positivity: pos0,
-        };
+        cur.gamma.end = None;
         normalize(prob, &mut cur, opt, &mut st);
         consider(&mut best, &cur);
         // The stretch's own best: a minimal-s2 stretch hands it to the next one even when

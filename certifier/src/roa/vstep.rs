@@ -564,33 +564,31 @@ pub fn lifted_v(
     let s2 = &gc.s2;
     let (level, beta) = (gc.gamma * (1.0 - LIFT_BACKOFF), beta * (1.0 - LIFT_BACKOFF));
     let shape = prob.shape_poly();
-    let side: Vec<&Poly> = gc.side.iter().map(|c| &c.s).collect();
     let mut data = vec![s2, &shape];
-    data.extend(side.iter().copied());
+    data.extend(gc.side.iter().map(|c| &c.s));
     let mut prog = symmetric_program(prob, &data, opt);
     let v = prog.new_free_poly(&prog.invariant_monomials(&v_basis(prob, degree, opt)));
     let t = prog.maximize_margin();
     let margin = Margin::Var(t);
-    let gamma = AffPoly::from_poly(&Poly::constant(prob.n, level));
     require_positive_v(prob, &mut prog, &v, margin, opt);
     // (V - gamma) s2 - Vdot - l2 in SOS (on the parameter box)
     let h2 = v
         .mul_poly(s2)
         .sub(&v.lie_derivative(&prob.f))
-        .sub(&AffPoly::from_poly(&prob.norm_squared(opt.eps_l2)))
-        .sub(&AffPoly::from_poly(&(s2 * &Poly::constant(prob.n, level))));
+        .sub(&AffPoly::from_poly(
+            &(&prob.norm_squared(opt.eps_l2) + &s2.scale(level)),
+        ));
     require_on_box(prob, &mut prog, "gamma containment", h2, margin, true, opt);
     // (gamma - V) + (p - beta) s1 in SOS, s1 fresh
     let (s1, _) = prog.new_sos_poly(s1_basis(prob, degree), margin);
-    let h3 = gamma.sub(&v).add(&s1.mul_poly(&shape.add_const(-beta)));
+    let mut h3 = v.scale(-1.0).add(&s1.mul_poly(&shape.add_const(-beta)));
+    h3.add_term(Mono::ONE, &AffExpr::constant(level), 1.0);
     require_on_box(prob, &mut prog, "beta containment", h3, margin, false, opt);
     // g - s (gamma - V) in SOS, for each side constraint, with its multiplier held
     for (g, sc) in prob.side.iter().zip(&gc.side) {
-        let h4 = AffPoly::from_poly(g)
-            .add(&v.mul_poly(&sc.s))
-            .sub(&AffPoly::from_poly(
-                &(&sc.s * &Poly::constant(prob.n, level)),
-            ));
+        let h4 = v
+            .mul_poly(&sc.s)
+            .add(&AffPoly::from_poly(&(g - &sc.s.scale(level))));
         prog.require_sos("side constraint", h4, margin);
     }
     let (out, size, secs) = prog.solve(&opt.solver.for_candidate());
