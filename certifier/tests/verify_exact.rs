@@ -66,13 +66,14 @@ fn a_thin_margin_certificate_verifies_with_the_most_interior_gram_matrix() {
     );
 }
 
-/// The certificates whose gamma-step Gram block is 119 or 125: the gtm-long sextic (beta
-/// 3.5494 against 000's 3.36), the gtm-design quartic with s2 two degrees above the minimum
-/// (`--s2-extra 2`, beta 1.9570 against 004's 1.86), the F/A-18 quartics (baseline and
-/// revised law, with joint V-s2 steps; 003: 2.006 and 4.299) and the gtm-long quartic with
-/// the larger s2 (beta 3.3798, above 000's sextic 3.36). Each exact proof takes 10 s to 5
-/// minutes in a release build and up to 3.5 GB, so they are not part of the CI run: `cargo
-/// test --release -p roaguard-certifier --test verify_exact -- --ignored`.
+/// The certificates whose gamma-step Gram block is 119, 125 or 209: the gtm-long sextic
+/// (beta 3.5664 against 000's 3.36; `roaguard certify gtm-long --degree 6` with the
+/// defaults), the gtm-design quartic with s2 two degrees above the minimum (`--s2-extra 2`,
+/// beta 1.9570 against 004's 1.86), the F/A-18 quartics (baseline and revised law, with joint
+/// V-s2 steps; 003: 2.006 and 4.299) and the gtm-long quartic with the larger s2 (beta
+/// 3.3798, above 000's sextic 3.36). Each exact proof takes 10 s to 5 minutes in a release
+/// build (the gtm-long sextic, block 209: 27 s) and up to 3.5 GB, so they are not part of the
+/// CI run: `cargo test --release -p roaguard-certifier --test verify_exact -- --ignored`.
 #[test]
 #[ignore]
 fn large_certificates_verify() {

@@ -230,18 +230,19 @@ impl LevelSearch {
 /// ([`RoaOptions::minimal_s2_first`], [`containment_size`]): the sextic V of a 4-state model
 /// with a quintic field (209, against 125 with the minimal s2), not its quartic (125 against
 /// 69). Measured (docs/algorithm.md, "The minimal s2 first"): gtm-long 2/4/6 with it ended at
-/// 3.5402 in 46 min, below the committed sextic's 3.5494; from 60 up, gtm-design's quartic
-/// took 232 s against 335 s but ended at 1.95698 against 1.95715; on the GTM short period
-/// (blocks of 20 against 10) the minimal s2's quartic ended at 0.958 where the quadratic
-/// had reached 1.507.
+/// 3.5402 in 46 min, below the default path's 3.5664 (the lifted sextic); from 60 up,
+/// gtm-design's quartic took 232 s against 335 s but ended at 1.95698 against 1.95715; on the
+/// GTM short period (blocks of 20 against 10) the minimal s2's quartic ended at 0.958 where
+/// the quadratic had reached 1.507.
 pub const MINIMAL_S2_FIRST_GRAM: usize = 150;
 
 /// The gamma containment's Gram block from which [`DegreeSeed::Auto`] lifts a degree
 /// ([`DegreeSeed::Lift`]) where s2 has an extra degree: the sextic of a 4-state model with a
 /// quintic field (209), not its quartic (125). Measured on the 2-core machine: the gtm-long
-/// sextic starts at beta 3.3405 lifted against 0.498 with `norm:1e-4` and passed 3.5494 (the
-/// committed sextic's) at its 7th iteration; lifted, gtm-design 2/4 (block 125) ended at
-/// 1.95691 against 1.95715 and gtm-sp-cubic N2 2/4/6 (block 20) at 5.73705 against 5.73736.
+/// sextic starts at beta 3.3405 lifted against 0.498 with `norm:1e-4`, and gtm-long 2/4/6
+/// ends at 3.5664 in 24 min (the earlier fixture, minimal s2: 3.5494); lifted, gtm-design 2/4
+/// (block 125) ended at 1.95691 against 1.95715 and gtm-sp-cubic N2 2/4/6 (block 20) at
+/// 5.73705 against 5.73736.
 pub const AUTO_LIFT_GRAM: usize = 150;
 
 /// Highest Lyapunov degree.
