@@ -524,8 +524,32 @@ pub(super) fn stop_line(s: &roaguard_certifier::roa::DegreeStop, opt: &RoaOption
 }
 
 /// Why each degree stopped; where the iteration limit cut a degree short while beta still
-/// grew, the command that goes on from the certificate.
+/// grew, or the last degree's steps failed while it still grew, the command that goes on
+/// from the certificate.
 fn print_stops(rep: &roaguard_certifier::report::CertifyReport, opt: &RoaOptions, a: &CertifyArgs) {
+    let resume = |degree: u32, more_iterations: bool| {
+        let max_iter = if more_iterations {
+            format!(" --max-iter {}", 2 * opt.max_iterations)
+        } else {
+            String::new()
+        };
+        match &a.out {
+            Some(out) => format!(
+                "roaguard certify {} --start {} --degree {degree}{max_iter}",
+                a.model,
+                out.display(),
+            ),
+            None if more_iterations => format!(
+                "roaguard certify {} --degree {}{max_iter} (add --out FILE to keep and resume it)",
+                a.model, a.solve.degree,
+            ),
+            // The same command again runs the same path: only a resumed run differs.
+            None => format!(
+                "roaguard certify {} --start FILE --degree {degree}, FILE written with --out",
+                a.model,
+            ),
+        }
+    };
     for (k, s) in rep.stops.iter().enumerate() {
         println!("  {}", stop_line(s, opt));
         let last = k + 1 == rep.stops.len();
@@ -535,24 +559,17 @@ fn print_stops(rep: &roaguard_certifier::report::CertifyReport, opt: &RoaOptions
                 s.degree
             );
         } else if s.cut_short(opt.stall_rel_tol) {
-            let resume = match &a.out {
-                Some(out) => format!(
-                    "roaguard certify {} --start {} --degree {} --max-iter {}",
-                    a.model,
-                    out.display(),
-                    s.degree,
-                    2 * opt.max_iterations
-                ),
-                None => format!(
-                    "roaguard certify {} --degree {} --max-iter {} (add --out FILE to keep and resume it)",
-                    a.model,
-                    a.solve.degree,
-                    2 * opt.max_iterations
-                ),
-            };
             println!(
-                "  degree {} was cut short while beta still grew; go on with: {resume}",
-                s.degree
+                "  degree {} was cut short while beta still grew; go on with: {}",
+                s.degree,
+                resume(s.degree, true)
+            );
+        } else if last && s.failed_while_growing(opt.stall_rel_tol) {
+            println!(
+                "  degree {} had not converged (beta still grew when its V step failed); a run \
+                 resumed from the certificate certifies V afresh and may go further: {}",
+                s.degree,
+                resume(s.degree, false)
             );
         }
     }

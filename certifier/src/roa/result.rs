@@ -179,4 +179,31 @@ impl DegreeStop {
     pub fn cut_short(&self, stall_rel_tol: f64) -> bool {
         self.reason == StopReason::IterationLimit && self.growth.is_none_or(|g| g >= stall_rel_tol)
     }
+
+    /// Whether no further step certified while beta was still growing by `stall_rel_tol` or
+    /// more over the last iterations: the degree had not converged, and a run resumed from
+    /// its certificate (which certifies V afresh) may go further.
+    pub fn failed_while_growing(&self, stall_rel_tol: f64) -> bool {
+        self.reason == StopReason::StepFailed && self.growth.is_some_and(|g| g >= stall_rel_tol)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{DegreeStop, StopReason};
+
+    #[test]
+    fn a_stop_is_cut_short_or_failed_while_growing_only_above_the_tolerance() {
+        let tol = 3e-4;
+        let stop = |reason, growth| DegreeStop::new(6, reason, 3.56643, growth);
+        // The gtm-long sextic's stop: its V step failed with beta 0.55% up over 3 iterations.
+        let failed = stop(StopReason::StepFailed, Some(5.5e-3));
+        assert!(failed.failed_while_growing(tol) && !failed.cut_short(tol));
+        let limit = stop(StopReason::IterationLimit, Some(5.5e-3));
+        assert!(limit.cut_short(tol) && !limit.failed_while_growing(tol));
+        // Below the tolerance, or too few iterations to tell: a failure is not flagged.
+        assert!(!stop(StopReason::StepFailed, Some(1e-4)).failed_while_growing(tol));
+        assert!(!stop(StopReason::StepFailed, None).failed_while_growing(tol));
+        assert!(!stop(StopReason::Converged, Some(5.5e-3)).failed_while_growing(tol));
+    }
 }
