@@ -190,6 +190,21 @@ fn bench_only_selects_rows_of_the_scaling_family_too() {
         assert!(err.contains("--only 'vdp-chain-9' selects no row"), "{err}");
         assert!(!none.exists());
     }
+    // So is one that `--max-degree` empties (the short period's only row is of degree 6).
+    let none = dir.join("none.md");
+    let out = roaguard()
+        .args(["bench", "--only", "gtm-sp", "--max-degree", "2", "--out"])
+        .arg(&none)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--only 'gtm-sp' with --max-degree 2 selects no row")
+            && err.contains("gtm-sp-cubic:6"),
+        "{err}"
+    );
+    assert!(!none.exists());
 }
 
 #[test]

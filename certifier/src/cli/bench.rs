@@ -87,8 +87,9 @@ fn cmd_scaling(a: &BenchArgs) -> Result<ExitCode, String> {
         .iter()
         .map(|&(k, d)| (k, d, format!("vdp-chain-{k}")))
         .collect();
-    check_only_selects(
+    check_selection(
         a.only.as_deref(),
+        a.max_degree,
         rows.iter().map(|(_, d, n)| (n.as_str(), *d)),
     )?;
     let svg = a.out.with_extension("svg");
@@ -300,15 +301,18 @@ fn row_selected(only: &str, name: &str, deg: u32) -> bool {
         })
 }
 
-/// An error when `--only` selects none of `rows` (model name, highest degree), naming the
-/// rows there are: checked before any row runs.
-fn check_only_selects<'a>(
+/// Refuses a selection (`--only`, `--max-degree`) that keeps none of `rows` (model name,
+/// highest degree), naming the rows there are: checked before any row runs.
+fn check_selection<'a>(
     only: Option<&str>,
+    max_degree: Option<u32>,
     rows: impl IntoIterator<Item = (&'a str, u32)>,
 ) -> Result<(), String> {
-    let Some(only) = only else { return Ok(()) };
     let rows: Vec<(&str, u32)> = rows.into_iter().collect();
-    if rows.iter().any(|&(n, d)| row_selected(only, n, d)) {
+    let kept = |&(n, d): &(&str, u32)| {
+        only.is_none_or(|o| row_selected(o, n, d)) && max_degree.is_none_or(|m| d <= m)
+    };
+    if rows.iter().any(kept) {
         return Ok(());
     }
     let mut names: Vec<String> = Vec::new();
@@ -318,8 +322,14 @@ fn check_only_selects<'a>(
             names.push(name);
         }
     }
+    let selection = match (only, max_degree) {
+        (Some(o), Some(m)) => format!("--only '{o}' with --max-degree {m}"),
+        (Some(o), None) => format!("--only '{o}'"),
+        (None, Some(m)) => format!("--max-degree {m}"),
+        (None, None) => "the selection".to_string(),
+    };
     Err(format!(
-        "--only '{only}' selects no row; the rows are {}",
+        "{selection} selects no row; the rows are {}",
         names.join(", ")
     ))
 }
@@ -522,8 +532,9 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
         ("f18-revised", "N", 2, 3.719, "0.11 h"),
         ("f18-revised", "N", 4, 4.299, "7.4 h"),
     ];
-    check_only_selects(
+    check_selection(
         a.only.as_deref(),
+        a.max_degree,
         rows.iter()
             .map(|r| (r.0, r.2))
             .chain(ROBUST_ROWS.iter().map(|r| (r.0, r.2))),
@@ -536,17 +547,19 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
     let header = provenance();
     let mut paths = String::new();
     let mut last_total = String::new();
+    // Whether `--only` and `--max-degree` keep a row.
+    let selected = |name: &str, deg: u32| {
+        a.only.as_ref().is_none_or(|o| row_selected(o, name, deg))
+            && a.max_degree.is_none_or(|m| deg <= m)
+    };
     log::info!(
         "bench: {} rows and {} robust rows (results in {})",
-        rows.len(),
-        ROBUST_ROWS.len(),
+        rows.iter().filter(|r| selected(r.0, r.2)).count(),
+        ROBUST_ROWS.iter().filter(|r| selected(r.0, r.2)).count(),
         a.out.display()
     );
     for (name, shape, deg, paper, ptime) in rows {
-        if a.only.as_ref().is_some_and(|o| !row_selected(o, name, deg)) {
-            continue;
-        }
-        if a.max_degree.is_some_and(|m| deg > m) {
+        if !selected(name, deg) {
             continue;
         }
         let degrees = degrees_up_to(deg)?;
@@ -618,9 +631,7 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
     }
     let mut robust = String::new();
     for (name, shape, deg) in ROBUST_ROWS {
-        if a.only.as_ref().is_some_and(|o| !row_selected(o, name, deg))
-            || a.max_degree.is_some_and(|m| deg > m)
-        {
+        if !selected(name, deg) {
             continue;
         }
         let row = robust_row(name, shape, deg, a.max_iter)?;
