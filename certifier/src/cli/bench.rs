@@ -45,6 +45,17 @@ pub struct BenchArgs {
     scaling: bool,
 }
 
+impl BenchArgs {
+    /// Whether `--only` and `--max-degree` keep the row of model `name` at highest degree
+    /// `deg`.
+    fn keeps(&self, name: &str, deg: u32) -> bool {
+        self.only
+            .as_ref()
+            .is_none_or(|o| row_selected(o, name, deg))
+            && self.max_degree.is_none_or(|m| deg <= m)
+    }
+}
+
 /// Rows of `--scaling`: (oscillators K, V degree); 2K states.
 const SCALING_ROWS: [(usize, u32); 10] = [
     (1, 2),
@@ -87,19 +98,11 @@ fn cmd_scaling(a: &BenchArgs) -> Result<ExitCode, String> {
         .iter()
         .map(|&(k, d)| (k, d, format!("vdp-chain-{k}")))
         .collect();
-    check_selection(
-        a.only.as_deref(),
-        a.max_degree,
-        rows.iter().map(|(_, d, n)| (n.as_str(), *d)),
-    )?;
+    check_selection(a, rows.iter().map(|(_, d, n)| (n.as_str(), *d)))?;
     let svg = a.out.with_extension("svg");
     let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
     for (k, degree, name) in rows {
-        if a.max_degree.is_some_and(|m| degree > m)
-            || a.only
-                .as_ref()
-                .is_some_and(|o| !row_selected(o, &name, degree))
-        {
+        if !a.keeps(&name, degree) {
             continue;
         }
         log::info!(
@@ -304,15 +307,11 @@ fn row_selected(only: &str, name: &str, deg: u32) -> bool {
 /// Refuses a selection (`--only`, `--max-degree`) that keeps none of `rows` (model name,
 /// highest degree), naming the rows there are: checked before any row runs.
 fn check_selection<'a>(
-    only: Option<&str>,
-    max_degree: Option<u32>,
+    a: &BenchArgs,
     rows: impl IntoIterator<Item = (&'a str, u32)>,
 ) -> Result<(), String> {
     let rows: Vec<(&str, u32)> = rows.into_iter().collect();
-    let kept = |&(n, d): &(&str, u32)| {
-        only.is_none_or(|o| row_selected(o, n, d)) && max_degree.is_none_or(|m| d <= m)
-    };
-    if rows.iter().any(kept) {
+    if rows.iter().any(|&(n, d)| a.keeps(n, d)) {
         return Ok(());
     }
     let mut names: Vec<String> = Vec::new();
@@ -322,7 +321,7 @@ fn check_selection<'a>(
             names.push(name);
         }
     }
-    let selection = match (only, max_degree) {
+    let selection = match (&a.only, a.max_degree) {
         (Some(o), Some(m)) => format!("--only '{o}' with --max-degree {m}"),
         (Some(o), None) => format!("--only '{o}'"),
         (None, Some(m)) => format!("--max-degree {m}"),
@@ -533,8 +532,7 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
         ("f18-revised", "N", 4, 4.299, "7.4 h"),
     ];
     check_selection(
-        a.only.as_deref(),
-        a.max_degree,
+        &a,
         rows.iter()
             .map(|r| (r.0, r.2))
             .chain(ROBUST_ROWS.iter().map(|r| (r.0, r.2))),
@@ -547,19 +545,14 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
     let header = provenance();
     let mut paths = String::new();
     let mut last_total = String::new();
-    // Whether `--only` and `--max-degree` keep a row.
-    let selected = |name: &str, deg: u32| {
-        a.only.as_ref().is_none_or(|o| row_selected(o, name, deg))
-            && a.max_degree.is_none_or(|m| deg <= m)
-    };
     log::info!(
         "bench: {} rows and {} robust rows (results in {})",
-        rows.iter().filter(|r| selected(r.0, r.2)).count(),
-        ROBUST_ROWS.iter().filter(|r| selected(r.0, r.2)).count(),
+        rows.iter().filter(|r| a.keeps(r.0, r.2)).count(),
+        ROBUST_ROWS.iter().filter(|r| a.keeps(r.0, r.2)).count(),
         a.out.display()
     );
     for (name, shape, deg, paper, ptime) in rows {
-        if !selected(name, deg) {
+        if !a.keeps(name, deg) {
             continue;
         }
         let degrees = degrees_up_to(deg)?;
@@ -631,7 +624,7 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
     }
     let mut robust = String::new();
     for (name, shape, deg) in ROBUST_ROWS {
-        if !selected(name, deg) {
+        if !a.keeps(name, deg) {
             continue;
         }
         let row = robust_row(name, shape, deg, a.max_iter)?;
