@@ -1055,3 +1055,49 @@ fn exact_model_files_certify_and_bad_ones_are_refused_by_name() {
         assert!(err.contains(says), "{to}: {err}");
     }
 }
+
+/// Runs `roaguard ARGS` with standard output a pipe whose reader has already gone (as
+/// under `roaguard ... | head`), standard error captured.
+fn run_into_closed_pipe(args: &[&str]) -> std::process::Output {
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    roaguard()
+        .args(args)
+        .stdout(writer)
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn a_reader_that_goes_away_ends_no_command_in_a_panic_and_loses_no_file() {
+    let out = run_into_closed_pipe(&["models"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "models: {stderr}");
+    assert!(!stderr.contains("panicked"), "models: {stderr}");
+
+    let dir = scratch("closed-stdout");
+    let cert = dir.join("sp.cert");
+    let cert_arg = cert.to_str().unwrap();
+    let out = run_into_closed_pipe(&[
+        "certify",
+        "gtm-sp-cubic",
+        "--degree",
+        "2",
+        "--max-iter",
+        "4",
+        "--bound-sims",
+        "0",
+        "--out",
+        cert_arg,
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "certify: {stderr}");
+    assert!(!stderr.contains("panicked"), "certify: {stderr}");
+    let out = roaguard().args(["inspect", cert_arg]).output().unwrap();
+    assert_success(&out);
+
+    let out = run_into_closed_pipe(&["inspect", cert_arg]);
+    assert!(out.status.success() && !String::from_utf8_lossy(&out.stderr).contains("panicked"));
+    std::fs::remove_dir_all(&dir).ok();
+}

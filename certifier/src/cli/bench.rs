@@ -134,7 +134,7 @@ fn cmd_scaling(a: &BenchArgs) -> Result<ExitCode, String> {
             rep.wall_s,
             peak.map_or("-".into(), |m| format!("{m:.0}")),
         );
-        println!("{row}");
+        outln!("{row}");
         let _ = writeln!(table, "{row}");
         let label = format!("V degree {degree}");
         match series.iter_mut().find(|s| s.0 == label) {
@@ -608,11 +608,11 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
                 None => "no certificate".into(),
             }
         );
-        println!("{row}");
+        outln!("{row}");
         let _ = writeln!(table, "{row}");
         if let Some(iterations) = a.compare_solvers {
             let rows = compare_paths(name, shape, &degrees, iterations, planned.map(|p| p.gram))?;
-            print!("{rows}");
+            out!("{rows}");
             paths.push_str(&rows);
         }
         let total = format!(
@@ -628,7 +628,7 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
             continue;
         }
         let row = robust_row(name, shape, deg, a.max_iter)?;
-        println!("{row}");
+        outln!("{row}");
         let _ = writeln!(robust, "{row}");
         write_results(&a.out, &header, &table, &last_total, &robust, &paths)?;
     }

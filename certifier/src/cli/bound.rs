@@ -60,7 +60,7 @@ pub fn cmd_bound(a: BoundArgs) -> Result<ExitCode, String> {
         .or_else(|| model.published("beta_mc"));
     match (r.beta_mc, &r.x_div_physical) {
         (Some(b), Some(x)) => {
-            println!(
+            outln!(
                 "{}: beta_MC = {b:.5} (paper {}) with shape {shape_name}",
                 model.name,
                 paper.map_or("-".to_string(), |p| format!("{p}"))
@@ -72,20 +72,26 @@ pub fn cmd_bound(a: BoundArgs) -> Result<ExitCode, String> {
                 .zip(&model.states)
                 .map(|((n, v), s)| format!("{n} = {v:.6} {}", s.unit))
                 .collect();
-            println!(
+            outln!(
                 "  an initial condition that does not return to trim ({}): {}",
                 r.x_div_fate.as_deref().unwrap_or("leaves"),
                 parts.join(", ")
             );
         }
-        _ => println!(
+        _ => outln!(
             "{}: every state tried returned to trim in {} simulations (no upper bound)",
-            model.name, r.sims
+            model.name,
+            r.sims
         ),
     }
-    println!(
+    outln!(
         "  {} sims ({} not returning, {} undecided) in {:.2} s: {:.0} sims/s on {} threads",
-        r.sims, r.divergent_runs, r.undecided_runs, r.wall_s, r.sims_per_s, r.threads
+        r.sims,
+        r.divergent_runs,
+        r.undecided_runs,
+        r.wall_s,
+        r.sims_per_s,
+        r.threads
     );
     if let Some(path) = &a.report {
         let mut v = serde_json::to_value(&r).map_err(|e| e.to_string())?;

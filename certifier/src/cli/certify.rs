@@ -272,7 +272,7 @@ pub fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
     print_summary(&rep);
     print_stops(&rep, &opt, &a);
     if let Some(c) = below_start {
-        println!(
+        outln!(
             "  result: the starting certificate (degree {}, beta {:.5}), which the run did not improve on",
             c.v_degree_hi, c.beta
         );
@@ -441,7 +441,7 @@ pub fn cmd_certify_robust(a: CertifyArgs, mut pm: ParametricModel) -> Result<Exi
     }
     print_summary(&rep);
     if let Some(r) = rep.robust.as_ref().and_then(|r| r.sphere_radius) {
-        println!(
+        outln!(
             "  certified sphere radius sqrt(beta) = {r:.5} for every {}",
             params.join(", ")
         );
@@ -551,21 +551,21 @@ fn print_stops(rep: &roaguard_certifier::report::CertifyReport, opt: &RoaOptions
         }
     };
     for (k, s) in rep.stops.iter().enumerate() {
-        println!("  {}", stop_line(s, opt));
+        outln!("  {}", stop_line(s, opt));
         let last = k + 1 == rep.stops.len();
         if s.cut_short(opt.warm_start_stall_rel_tol) && !last {
-            println!(
+            outln!(
                 "  degree {} was cut short while beta still grew (a larger --max-iter gives it more)",
                 s.degree
             );
         } else if s.cut_short(opt.stall_rel_tol) {
-            println!(
+            outln!(
                 "  degree {} was cut short while beta still grew; go on with: {}",
                 s.degree,
                 resume(s.degree, true)
             );
         } else if last && s.failed_while_growing(opt.stall_rel_tol) {
-            println!(
+            outln!(
                 "  degree {} had not converged (beta still grew when its V step failed); a run \
                  resumed from the certificate certifies V afresh and may go further: {}",
                 s.degree,

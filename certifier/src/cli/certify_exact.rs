@@ -275,7 +275,7 @@ pub fn cmd_certify_exact(a: CertifyArgs, model: NonPolyModel) -> Result<ExitCode
         write_report(path, &rep)?;
     }
     print_summary(&rep);
-    println!(
+    outln!(
         "  for the exact equations of {} inside its validity box (the Taylor polynomial alone: {}); Monte Carlo upper bound on the exact equations: {}",
         model.name,
         beta_taylor.map_or("not certified".into(), |b| format!("{b:.5}")),

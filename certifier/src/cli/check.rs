@@ -5,7 +5,6 @@
 
 use clap::Args;
 use roaguard_monitor::{Check, Monitor, ScheduledSet};
-use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -121,9 +120,7 @@ pub fn cmd_check(a: CheckArgs) -> Result<ExitCode, String> {
     match &a.out {
         Some(path) => roaguard_certifier::certificate::write_atomic(path, out.as_bytes())
             .map_err(|e| format!("{}: {e}", path.display()))?,
-        None => std::io::stdout()
-            .write_all(out.as_bytes())
-            .map_err(|e| e.to_string())?,
+        None => out!("{out}"),
     }
     Ok(ExitCode::SUCCESS)
 }

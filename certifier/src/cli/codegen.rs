@@ -22,7 +22,7 @@ pub fn cmd_codegen(a: CodegenArgs) -> Result<ExitCode, String> {
             write_atomic(p, code.as_bytes()).map_err(|e| format!("{}: {e}", p.display()))?;
             log::info!("wrote {} (V and p of {})", p.display(), a.file.display());
         }
-        None => print!("{code}"),
+        None => out!("{code}"),
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -80,7 +80,7 @@ pub fn read_json(path: &Path) -> Result<serde_json::Value, String> {
 }
 
 pub fn print_summary(rep: &roaguard_certifier::report::CertifyReport) {
-    println!(
+    outln!(
         "{}: beta = {:.5} (paper {}), gamma = {:.5}, degree {}, {} iterations, {:.2} s, verified = {}",
         rep.model,
         rep.beta,
@@ -92,7 +92,7 @@ pub fn print_summary(rep: &roaguard_certifier::report::CertifyReport) {
         rep.verified
     );
     if let Some(m) = &rep.margins {
-        println!(
+        outln!(
             "  margins (min eig / max residual / basis): positivity {:.2e}/{:.1e}/{}, gamma {:.2e}/{:.1e}/{}, beta {:.2e}/{:.1e}/{}",
             m.positivity.min_eig,
             m.positivity.max_residual,
@@ -106,7 +106,7 @@ pub fn print_summary(rep: &roaguard_certifier::report::CertifyReport) {
         );
     }
     if rep.beta >= 0.99 * roaguard_certifier::roa::steps::MAX_BETA {
-        println!(
+        outln!(
             "  beta reached the largest level the search tries ({:e}, an ellipsoid 1e4 times the shape's): the region of attraction contains it and may be unbounded (a globally stable field)",
             roaguard_certifier::roa::steps::MAX_BETA
         );

@@ -2,6 +2,10 @@
 //! ([`flags`]), one module per subcommand, and one output channel ([`output`]). The work
 //! itself is the library's (`roaguard_certifier::job` and the modules it uses).
 
+// First, for its `outln!` and `out!` macros.
+#[macro_use]
+mod output;
+
 mod bench;
 mod bound;
 mod certify;
@@ -11,7 +15,6 @@ mod codegen;
 mod common;
 mod flags;
 mod models;
-mod output;
 mod plot;
 mod simulate;
 mod sweep;

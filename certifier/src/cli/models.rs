@@ -49,7 +49,7 @@ pub fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
             Some(p) => {
                 write_atomic(&p, text.as_bytes()).map_err(|e| format!("{}: {e}", p.display()))?
             }
-            None => print!("{text}"),
+            None => out!("{text}"),
         }
         return Ok(ExitCode::SUCCESS);
     }
@@ -82,16 +82,16 @@ pub fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
                 })
             })
             .collect();
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&arr).map_err(|e| e.to_string())?
         );
         return Ok(ExitCode::SUCCESS);
     }
     for m in &models {
-        println!("{}  ({} states, degree {})", m.name, m.dim(), m.degree());
+        outln!("{}  ({} states, degree {})", m.name, m.dim(), m.degree());
         if !m.description.is_empty() {
-            println!("    {}", m.description);
+            outln!("    {}", m.description);
         }
         let list = |items: &mut dyn Iterator<Item = (&str, &str, f64)>| {
             items
@@ -103,20 +103,20 @@ pub fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
             .states
             .iter()
             .map(|s| (s.name.as_str(), s.unit.as_str(), s.trim));
-        println!("    trim: {}", list(&mut states));
+        outln!("    trim: {}", list(&mut states));
         if !m.held_inputs.is_empty() {
             let mut held = m
                 .held_inputs
                 .iter()
                 .map(|h| (h.name.as_str(), h.unit.as_str(), h.trim));
-            println!("    held: {}", list(&mut held));
+            outln!("    held: {}", list(&mut held));
         }
         let ev: Vec<String> = m
             .eigenvalues()
             .iter()
             .map(|e| roaguard_models::linear::format_eigenvalue(*e, 4))
             .collect();
-        println!("    eigenvalues: {}", ev.join(", "));
+        outln!("    eigenvalues: {}", ev.join(", "));
         if let Some(b) = &m.validity {
             let parts: Vec<String> = m
                 .states
@@ -124,17 +124,17 @@ pub fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
                 .zip(b)
                 .map(|(s, iv)| format!("{} in [{}, {}]", s.name, iv.lo, iv.hi))
                 .collect();
-            println!("    validity box: {}", parts.join(", "));
+            outln!("    validity box: {}", parts.join(", "));
         }
-        println!("    fingerprint: {:016x}", m.fingerprint());
+        outln!("    fingerprint: {:016x}", m.fingerprint());
         for c in &m.side {
-            println!(
+            outln!(
                 "    side constraint: {} >= 0 ({})",
                 c.g.to_string_with(&m.state_names(), 6),
                 c.name
             );
         }
-        println!(
+        outln!(
             "    shapes: {}",
             m.shapes
                 .iter()
@@ -163,25 +163,25 @@ pub fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
                 )
             })
             .collect();
-        println!(
+        outln!(
             "{name}  ({} states, uncertain: {}; certified robustly)",
             pm.dim(),
             params.join(", ")
         );
-        println!("    {}", pm.nominal.description);
+        outln!("    {}", pm.nominal.description);
     }
     for name in roaguard_models::NONPOLY_NAMES {
         let Some(m) = roaguard_models::builtin_nonpoly(name) else {
             continue;
         };
         let states: Vec<&str> = m.states.iter().map(|s| s.name.as_str()).collect();
-        println!(
+        outln!(
             "{name}  ({} state{}: {}; non-polynomial field, certified for its own equations inside its box)",
             m.dim(),
             if m.dim() == 1 { "" } else { "s" },
             states.join(", ")
         );
-        println!("    {}", m.description);
+        outln!("    {}", m.description);
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -191,35 +191,35 @@ pub fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
 pub fn describe_model(m: &PolyModel) {
     let n = m.dim();
     let a = m.linearization();
-    println!("    linearisation A = df/dx at trim (rows):");
+    outln!("    linearisation A = df/dx at trim (rows):");
     for i in 0..n {
         let row: Vec<String> = (0..n).map(|j| format!("{:>12.6}", a[i * n + j])).collect();
-        println!("      {:<16} {}", m.states[i].name, row.join(" "));
+        outln!("      {:<16} {}", m.states[i].name, row.join(" "));
     }
     let side: Vec<&roaguard_models::Poly> = m.side.iter().map(|c| &c.g).collect();
     let flips = roaguard_certifier::sos::symmetry::field_flips(&m.f, n, &side);
     if flips.is_empty() {
-        println!("    sign symmetry: none (no flip of states maps the field to itself)");
+        outln!("    sign symmetry: none (no flip of states maps the field to itself)");
     }
     for f in &flips {
         let names: Vec<&str> = (0..n)
             .filter(|i| f >> i & 1 == 1)
             .map(|i| m.states[i].name.as_str())
             .collect();
-        println!(
+        outln!(
             "    sign symmetry: flipping {} maps the field to itself (the SOS programs split by it where the shape keeps it too)",
             names.join(", ")
         );
     }
     match m.check_exponentially_stable() {
-        Ok(()) => println!(
+        Ok(()) => outln!(
             "    the trim is exponentially stable (every eigenvalue has a negative real part)"
         ),
-        Err(e) => println!("    NOT CERTIFIABLE: {e}"),
+        Err(e) => outln!("    NOT CERTIFIABLE: {e}"),
     }
     for s in &m.shapes {
         let check = roaguard_certifier::shape::check_shape_matrix(&s.matrix, n);
-        println!(
+        outln!(
             "    shape {}: {}",
             s.name,
             match check {
@@ -229,6 +229,6 @@ pub fn describe_model(m: &PolyModel) {
         );
     }
     for p in &m.published {
-        println!("    published {} = {} ({})", p.key, p.value, p.source);
+        outln!("    published {} = {} ({})", p.key, p.value, p.source);
     }
 }

@@ -1,10 +1,50 @@
 //! The command line's one output channel to standard error: a `log` logger whose lines go
 //! above the progress spinner when one is running (so they never interleave with it), and
-//! the spinner itself. Results go to standard output with `println!`.
+//! the spinner itself. Results go to standard output through [`out`] (the `outln!` and
+//! `out!` macros), which outlive a reader that went away.
 
 use indicatif::{ProgressBar, ProgressStyle};
+use std::io::Write;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 use std::time::Duration;
+
+/// Set once standard output has gone (its reader closed the pipe, as `head` does).
+static STDOUT_GONE: AtomicBool = AtomicBool::new(false);
+
+/// Writes results text to standard output. When the reader has gone (a broken pipe, as in
+/// `roaguard models | head -3`) this text and every later result are dropped and the work
+/// goes on, so that the files it writes are still written and its exit code still says how
+/// it went; another write error is a warning, once.
+pub fn out(text: std::fmt::Arguments) {
+    if STDOUT_GONE.load(Ordering::Relaxed) {
+        return;
+    }
+    let mut stdout = std::io::stdout().lock();
+    if let Err(e) = stdout.write_fmt(text).and_then(|()| stdout.flush()) {
+        STDOUT_GONE.store(true, Ordering::Relaxed);
+        if e.kind() != std::io::ErrorKind::BrokenPipe {
+            log::warn!("cannot write to standard output ({e}); results go to files only");
+        }
+    }
+}
+
+/// `println!` to standard output through [`out`].
+macro_rules! outln {
+    () => {
+        $crate::cli::output::out(format_args!("\n"))
+    };
+    ($($arg:tt)*) => {
+        $crate::cli::output::out(format_args!("{}\n", format_args!($($arg)*)))
+    };
+}
+
+/// `print!` to standard output through [`out`].
+macro_rules! out {
+    ($($arg:tt)*) => {
+        $crate::cli::output::out(format_args!($($arg)*))
+    };
+}
 
 /// The spinner in use, if any.
 static BAR: Mutex<Option<ProgressBar>> = Mutex::new(None);

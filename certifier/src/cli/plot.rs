@@ -135,7 +135,7 @@ pub fn cmd_coverage(a: CoverageArgs) -> Result<ExitCode, String> {
     let (cert, model) = certificate_and_model(&a.file, a.model.as_deref())?;
     let plane = parse_plane(&model, a.plane.as_deref())?;
     let c = coverage(&model, &cert, plane, a.grid)?;
-    println!(
+    outln!(
         "{}: coverage {:.1}% in the {}-{} plane of the validity box ({}x{} grid): {} stable points, {} of them certified; {} unstable, {} undecided; {} certified points not stable; {:.1} s",
         model.name,
         100.0 * c.coverage,

@@ -92,7 +92,7 @@ pub fn cmd_simulate(a: SimulateArgs) -> Result<ExitCode, String> {
     }
     match a.out {
         Some(p) => write_atomic(&p, csv.as_bytes()).map_err(|e| format!("{}: {e}", p.display()))?,
-        None => print!("{csv}"),
+        None => out!("{csv}"),
     }
     log::info!(
         "outcome: {:?} at t = {:.3} s after {} steps",

@@ -224,7 +224,7 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
             &line,
         )?;
     }
-    println!(
+    outln!(
         "set written: {} ({} certificates, {len} bytes); plot: {}",
         set_path.display(),
         certs.len(),

@@ -49,7 +49,7 @@ pub fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
             (verify(&cert, &model)?, model.fingerprint())
         }
     };
-    println!(
+    outln!(
         "{}: model {} (fingerprint {:016x} {})",
         a.file.display(),
         r.model,
@@ -61,11 +61,11 @@ pub fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
         }
     );
     for why in &r.binding {
-        println!("  not bound to the model: {why}");
+        outln!("  not bound to the model: {why}");
     }
     for c in &r.conditions {
         if c.verified {
-            println!(
+            outln!(
                 "  {:<18} proved: Gram {} x {}, lambda_min >= {:.3e} (||E||_F = {:.1e}){}",
                 c.name,
                 c.basis_size,
@@ -79,14 +79,14 @@ pub fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
                 }
             );
         } else {
-            println!(
+            outln!(
                 "  {:<18} NOT PROVED: {}",
                 c.name,
                 c.failure.as_deref().unwrap_or("unknown")
             );
         }
     }
-    println!(
+    outln!(
         "  {} (gamma = {}, beta = {}) in {:.2} s",
         if r.verified {
             "VERIFIED"
@@ -98,7 +98,7 @@ pub fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
         r.wall_s
     );
     if r.verified {
-        println!(
+        outln!(
             "  certificate digest {digest:016x}: flight software pins this file with \
              Monitor::load_pinned / roaguard_monitor_load_pinned (fingerprint {fingerprint:016x})"
         );
@@ -196,13 +196,13 @@ pub fn cmd_upgrade(a: UpgradeArgs) -> Result<ExitCode, String> {
                 c.failure.as_deref().unwrap_or("not proved")
             );
         }
-        println!("{}: NOT VERIFIED, nothing written", a.file.display());
+        outln!("{}: NOT VERIFIED, nothing written", a.file.display());
         return Ok(ExitCode::from(1));
     }
     let out = a.out.as_deref().unwrap_or(&a.file);
     let n = write_certificate(out, &cert)
         .map_err(|e| format!("cannot write {}: {e}", out.display()))?;
-    println!(
+    outln!(
         "{}: format version {} ({n} bytes), model fingerprint {:016x}, VERIFIED in {:.2} s",
         out.display(),
         roaguard_shared::FORMAT_VERSION,
@@ -214,12 +214,12 @@ pub fn cmd_upgrade(a: UpgradeArgs) -> Result<ExitCode, String> {
 
 pub fn cmd_inspect(file: &Path) -> Result<ExitCode, String> {
     let (c, digest) = read_certificate_file(file)?;
-    println!(
+    outln!(
         "certificate {} ({}, digest {digest:016x})",
         file.display(),
         c.certifier_version
     );
-    println!(
+    outln!(
         "  model {} fingerprint {:016x} (field digest {:016x})",
         c.model_name,
         c.model_fingerprint(),
@@ -232,7 +232,7 @@ pub fn cmd_inspect(file: &Path) -> Result<ExitCode, String> {
         .zip(&c.trim)
         .map(|((n, u), t)| format!("{n} [{u}] trim {t:.6}"))
         .collect();
-    println!("  states: {}", states.join(", "));
+    outln!("  states: {}", states.join(", "));
     if !c.validity_lo.is_empty() {
         let b: Vec<String> = c
             .state_names
@@ -240,17 +240,17 @@ pub fn cmd_inspect(file: &Path) -> Result<ExitCode, String> {
             .zip(c.validity_lo.iter().zip(&c.validity_hi))
             .map(|(n, (lo, hi))| format!("{n} in [{lo:.6}, {hi:.6}]"))
             .collect();
-        println!("  limited to the box: {}", b.join(", "));
+        outln!("  limited to the box: {}", b.join(", "));
     }
-    println!("  about the {}", c.model_kind.describe());
-    println!(
+    outln!("  about the {}", c.model_kind.describe());
+    outln!(
         "  V: degree {}..{}, {} terms; gamma = {:.6}",
         c.v_degree_lo,
         c.v_degree_hi,
         c.v_coeffs.len(),
         c.gamma
     );
-    println!(
+    outln!(
         "  beta = {:.6} (level of x'Nx, x = deviation from trim)",
         c.beta
     );
@@ -259,7 +259,7 @@ pub fn cmd_inspect(file: &Path) -> Result<ExitCode, String> {
         ("gamma", c.margin_gamma),
         ("beta", c.margin_beta),
     ] {
-        println!(
+        outln!(
             "  {name}: min eig {:.3e}, max residual {:.3e}, basis {}, passes {}",
             m.min_eig,
             m.max_residual,
@@ -268,6 +268,6 @@ pub fn cmd_inspect(file: &Path) -> Result<ExitCode, String> {
         );
     }
     let v = certificate_v(&c);
-    println!("  V(0) = {}", v.eval(&vec![0.0; c.dim()]));
+    outln!("  V(0) = {}", v.eval(&vec![0.0; c.dim()]));
     Ok(ExitCode::SUCCESS)
 }
