@@ -219,17 +219,21 @@ fn degree_two_v_step_raises_beta() {
     }];
     let mut st = steps::StepStats::default();
     let opt = RoaOptions::default();
-    let vs = vstep::v_step(
-        prob,
-        2,
-        &contain,
-        &start.gamma,
-        start.beta.beta,
-        None,
-        &opt,
-        &mut st,
-    )
-    .expect("V step solved and checked");
+    // The V step from the start with a margin hint and a predicted reach.
+    let step = |margin: Option<f64>, reach: Option<f64>, st: &mut steps::StepStats| {
+        vstep::v_step(
+            prob,
+            2,
+            &contain,
+            &start.gamma,
+            start.beta.beta,
+            margin,
+            reach,
+            &opt,
+            st,
+        )
+    };
+    let vs = step(None, None, &mut st).expect("V step solved and checked");
     assert!(
         vs.beta > 1.05 * start.beta.beta,
         "V step beta {} from {}",
@@ -239,23 +243,45 @@ fn degree_two_v_step_raises_beta() {
     assert!(vs.positivity.passes() && vs.gamma_margin.passes());
     assert!(vs.beta_margins.iter().all(|m| m.passes()));
     assert!(vs.margin > 0.0, "margin {}", vs.margin);
+    let reach = vs.gap.expect("the two solves measure the frontier's reach");
+    assert!(
+        reach > 0.0 && vs.beta < start.beta.beta * (1.0 + reach),
+        "reach {reach}, beta {} from {}",
+        vs.beta,
+        start.beta.beta
+    );
+
+    // With that reach predicted, one SDP at the target it places (the two solves' own,
+    // since the reach is exact), the same step; a reach far beyond the frontier fails and
+    // falls back to the two solves, with the same result.
+    let solves = st.solves;
+    let predicted = step(None, Some(reach), &mut st).expect("V step at the predicted target");
+    assert_eq!(st.solves, solves + 1, "one SDP");
+    assert_eq!(predicted.gap, None, "nothing measured");
+    assert!(
+        (predicted.beta - vs.beta).abs() <= 1e-9 * vs.beta,
+        "{} {}",
+        predicted.beta,
+        vs.beta
+    );
+    assert!(predicted.positivity.passes() && predicted.gamma_margin.passes());
+    let solves = st.solves;
+    let beyond = step(None, Some(10.0 * reach), &mut st)
+        .expect("two-solve V step after a predicted target beyond the frontier");
+    assert!(st.solves >= solves + 3, "{} solves", st.solves - solves);
+    assert!(
+        (beyond.beta - vs.beta).abs() <= 1e-9 * vs.beta && beyond.gap == vs.gap,
+        "{} {}",
+        beyond.beta,
+        vs.beta
+    );
 
     // With a margin to keep, one SDP: the largest beta at half the margin the two-solve step
     // kept lies on the same frontier, beyond that step's beta (the frontier falls from the
     // previous beta to beta*).
     let solves = st.solves;
     let hint = 0.5 * vs.margin;
-    let at = vstep::v_step(
-        prob,
-        2,
-        &contain,
-        &start.gamma,
-        start.beta.beta,
-        Some(hint),
-        &opt,
-        &mut st,
-    )
-    .expect("one-solve V step");
+    let at = step(Some(hint), None, &mut st).expect("one-solve V step");
     assert_eq!(st.solves, solves + 1, "one SDP");
     assert_eq!(at.margin, hint);
     assert!(
@@ -272,17 +298,7 @@ fn degree_two_v_step_raises_beta() {
     // the old one): that solve fails and the step falls back to the two solves, with the
     // same result as without a hint.
     let solves = st.solves;
-    let back = vstep::v_step(
-        prob,
-        2,
-        &contain,
-        &start.gamma,
-        start.beta.beta,
-        Some(1e6),
-        &opt,
-        &mut st,
-    )
-    .expect("two-solve V step after a failed one");
+    let back = step(Some(1e6), None, &mut st).expect("two-solve V step after a failed one");
     assert!(st.solves >= solves + 3, "{} solves", st.solves - solves);
     assert!(
         (back.beta - vs.beta).abs() <= 1e-9 * vs.beta,

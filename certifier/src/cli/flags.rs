@@ -120,6 +120,12 @@ pub struct SolveFlags {
     /// changes slightly). Default: every SDP from CSDP's own start.
     #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
     pub warm_start: bool,
+    /// Let a V step aim at the target that the last two V steps' measured reach of the
+    /// frontier predicts, skipping the SDP that measures it while that target certifies
+    /// (Gram blocks of 24 or more). Faster to the same beta on the rows measured, but the
+    /// path, and so the beta, changes. Default: every such V step measures.
+    #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
+    pub predict_v_target: bool,
     /// When a degree starts from the previous degree's V, add `c (z'z)^(d/2)` (`norm:c`),
     /// `c V^(d/deg V)` (`power:c`) or `c q` (`fit:c`, q fitted to the field's top-degree
     /// terms; one extra SDP). `lift`: no added term; the degree starts from a V step at the
@@ -170,6 +176,7 @@ impl SolveFlags {
             minimal_s2_first: self.minimal_s2_first.then_some(MINIMAL_S2_FIRST_GRAM),
             degree_seed: self.degree_seed,
             sign_symmetry: self.sign_symmetry,
+            predict_v_target: self.predict_v_target,
             solver: SolverSettings {
                 backend,
                 max_iter: self.solver_max_iter,

@@ -508,14 +508,75 @@ struct NextHints {
     /// The Gram margin the next V step keeps in one solve (`None`: it takes two; see
     /// [`V_MARGIN_DECAY`] and [`V_ONE_SOLVE_MIN_GROWTH`]).
     v_margin: Option<f64>,
+    /// The frontier's reach as the two-solve V steps measured it, for predicting the next.
+    reach: Option<Reach>,
 }
 
 impl NextHints {
-    /// No history: the default upward steps and no margin.
+    /// No history: the default upward steps, no margin and no reach.
     const DEFAULT: NextHints = NextHints {
         up: UpSteps::DEFAULT,
         v_margin: None,
+        reach: None,
     };
+}
+
+/// The smallest Gram block of a V step's SDPs for which the next V step may aim at a
+/// predicted target ([`Reach`]): the Gram size from which the default solver choice runs
+/// CSDP and one V-step SDP takes a second or more. Below it a solve takes milliseconds,
+/// and on the one such seed row where it was measured (gtm-sp-cubic N2 2/4/6) the
+/// predicted targets took 1.9 s instead of 2.5 s but ended at 5.73727 instead of 5.73736.
+const REACH_MIN_GRAM: usize = crate::sos::AUTO_CSDP_GRAM;
+
+/// How many V steps in a row may aim at a predicted target ([`Reach::predict`]) before one
+/// measures the reach again.
+const REACH_PREDICTIONS: u32 = 2;
+
+/// The relative reach `beta* / beta - 1` of the V step's frontier ([`vstep::VStep::gap`])
+/// as last measured, and how it shrinks: near convergence it falls by a roughly constant
+/// factor an iteration (0.55-0.65 on vdp-chain-6's quadratic), so the next V step can place
+/// its target without the solve that measures beta*.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Reach {
+    /// The last measured reach.
+    last: f64,
+    /// Its factor per iteration between the last two measurements (`None` after one).
+    ratio: Option<f64>,
+    /// V steps since the last measurement.
+    age: u32,
+}
+
+impl Reach {
+    /// The reach after a V step that measured `gap` (or not: `None`), from `prev`.
+    fn after(prev: Option<Reach>, gap: Option<f64>) -> Option<Reach> {
+        match (prev, gap) {
+            (_, Some(g)) => Some(Reach {
+                last: g,
+                ratio: prev
+                    .map(|p| (g / p.last).powf(1.0 / f64::from(p.age + 1)))
+                    .filter(|q| q.is_finite() && *q > 0.0 && *q < 1.0),
+                age: 0,
+            }),
+            (Some(p), None) => Some(Reach {
+                age: p.age + 1,
+                ..p
+            }),
+            (None, None) => None,
+        }
+    }
+
+    /// The reach the next V step predicts, when two measurements say how it shrinks, at most
+    /// [`REACH_PREDICTIONS`] steps after the last, and when the gain it aims at is no smaller
+    /// than `min_gain` (relative; below, near the stall rule's threshold, the step measures
+    /// again, so that the stop is decided on measured steps).
+    fn predict(&self, backoff: f64, min_gain: f64) -> Option<f64> {
+        let q = self.ratio?;
+        if self.age >= REACH_PREDICTIONS {
+            return None;
+        }
+        let r = self.last * q.powi(self.age as i32 + 1);
+        ((1.0 - backoff) * r >= min_gain).then_some(r)
+    }
 }
 
 /// One iteration of the seeds' alternation: the V step with `cur`'s multipliers, then the
@@ -537,6 +598,9 @@ fn alternation_iteration(
         &cur.gamma,
         cur.beta.beta,
         hints.v_margin,
+        hints
+            .reach
+            .and_then(|r| r.predict(opt.v_step_backoff, opt.stall_rel_tol)),
         opt,
         ist,
     )?;
@@ -596,7 +660,13 @@ fn alternation_iteration(
         t_gamma_s: tg,
         t_beta_s: tb,
         t_v_s: tv,
-        hints: NextHints { up, v_margin },
+        hints: NextHints {
+            up,
+            v_margin,
+            reach: (opt.predict_v_target && ist.max_gram >= REACH_MIN_GRAM)
+                .then(|| Reach::after(hints.reach, vs.gap))
+                .flatten(),
+        },
     })
 }
 
@@ -1022,6 +1092,32 @@ fn same_up_to_rounding(a: &Poly, b: &Poly) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_reach_is_predicted_from_two_measurements_for_two_steps_above_the_least_gain() {
+        let first = Reach::after(None, Some(0.004)).unwrap();
+        assert_eq!(first.ratio, None);
+        assert_eq!(
+            first.predict(0.25, 3e-4),
+            None,
+            "one measurement says no trend"
+        );
+        let second = Reach::after(Some(first), Some(0.002)).unwrap();
+        assert_eq!((second.ratio, second.age), (Some(0.5), 0));
+        assert_eq!(second.predict(0.25, 3e-4), Some(0.001));
+        // A predicted step measures nothing: the next prediction goes on shrinking.
+        let aged = Reach::after(Some(second), None).unwrap();
+        assert_eq!(aged.predict(0.25, 3e-4), Some(0.0005));
+        let aged = Reach::after(Some(aged), None).unwrap();
+        assert_eq!(aged.predict(0.25, 1e-6), None, "measured again after two");
+        // Measured two steps later: the factor is per step.
+        let third = Reach::after(Some(aged), Some(0.002 * 0.25 * 0.5)).unwrap();
+        assert!((third.ratio.unwrap() - 0.5).abs() < 1e-12);
+        // A gain below the least: measured.
+        assert_eq!(second.predict(0.25, 1e-3), None);
+        // A reach that grew is no trend to extrapolate.
+        assert_eq!(Reach::after(Some(first), Some(0.005)).unwrap().ratio, None);
+    }
 
     #[test]
     fn auto_lifts_only_degrees_whose_extra_s2_programs_are_large() {

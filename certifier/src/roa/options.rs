@@ -75,6 +75,13 @@ pub struct RoaOptions {
     /// classes of its polynomial's support. Lossless for each SDP, but it changes the
     /// numerical path of the iteration; false solves the unsplit programs.
     pub sign_symmetry: bool,
+    /// Let a two-solve V step aim at the target that the frontier's reach, extrapolated from
+    /// the last two measured steps, places, and skip the solve that measures beta* while that
+    /// target certifies (`--predict-v-target`; default false). Faster to the same beta where
+    /// it was measured (vdp-chain-6's quadratic 1.6x, gtm-design 2/4 9%), but the path
+    /// changes: f18-baseline 2/4 then stopped at 2.0211 (a V step failed after the joint
+    /// steps) where the default path reaches 2.0240.
+    pub predict_v_target: bool,
     /// Solver settings.
     pub solver: SolverSettings,
 }
@@ -100,6 +107,7 @@ impl Default for RoaOptions {
             joint_handover_rel_tol: 0.03,
             v_param_degree: 0,
             sign_symmetry: true,
+            predict_v_target: false,
             solver: SolverSettings::default(),
         }
     }

@@ -197,7 +197,8 @@ pub fn union_rounds(
             for (b, c) in betas.iter_mut().zip(&certs) {
                 *b = c.as_ref().map_or(0.0, |c| c.beta);
             }
-            let Some(vs) = vstep::v_step(prob, degree, &contain, &gc, 1.0, None, opt, &mut st)
+            let Some(vs) =
+                vstep::v_step(prob, degree, &contain, &gc, 1.0, None, None, opt, &mut st)
             else {
                 break;
             };

@@ -17,7 +17,7 @@ pub mod symmetry;
 
 pub use affine::{AffExpr, AffPoly, VarId};
 pub use csdp::{CsdpPoint, WarmStart};
-pub use solve::{Backend, SdpSize, SideBySide, SolveOutcome, SolverSettings};
+pub use solve::{Backend, SdpSize, SideBySide, SolveOutcome, SolverSettings, AUTO_CSDP_GRAM};
 
 use roaguard_models::Mono;
 use std::collections::BTreeMap;
