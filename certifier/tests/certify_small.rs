@@ -243,7 +243,9 @@ fn degree_two_v_step_raises_beta() {
     assert!(vs.positivity.passes() && vs.gamma_margin.passes());
     assert!(vs.beta_margins.iter().all(|m| m.passes()));
     assert!(vs.margin > 0.0, "margin {}", vs.margin);
-    let reach = vs.gap.expect("the two solves measure the frontier's reach");
+    let reach = vs
+        .reach
+        .expect("the two solves measure the frontier's reach");
     assert!(
         reach > 0.0 && vs.beta < start.beta.beta * (1.0 + reach),
         "reach {reach}, beta {} from {}",
@@ -257,7 +259,7 @@ fn degree_two_v_step_raises_beta() {
     let solves = st.solves;
     let predicted = step(None, Some(reach), &mut st).expect("V step at the predicted target");
     assert_eq!(st.solves, solves + 1, "one SDP");
-    assert_eq!(predicted.gap, None, "nothing measured");
+    assert_eq!(predicted.reach, None, "nothing measured");
     assert!(
         (predicted.beta - vs.beta).abs() <= 1e-9 * vs.beta,
         "{} {}",
@@ -270,7 +272,7 @@ fn degree_two_v_step_raises_beta() {
         .expect("two-solve V step after a predicted target beyond the frontier");
     assert!(st.solves >= solves + 3, "{} solves", st.solves - solves);
     assert!(
-        (beyond.beta - vs.beta).abs() <= 1e-9 * vs.beta && beyond.gap == vs.gap,
+        (beyond.beta - vs.beta).abs() <= 1e-9 * vs.beta && beyond.reach == vs.reach,
         "{} {}",
         beyond.beta,
         vs.beta

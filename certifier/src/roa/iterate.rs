@@ -532,7 +532,7 @@ const REACH_MIN_GRAM: usize = crate::sos::AUTO_CSDP_GRAM;
 /// measures the reach again.
 const REACH_PREDICTIONS: u32 = 2;
 
-/// The relative reach `beta* / beta - 1` of the V step's frontier ([`vstep::VStep::gap`])
+/// The relative reach `beta* / beta - 1` of the V step's frontier ([`vstep::VStep::reach`])
 /// as last measured, and how it shrinks: near convergence it falls by a roughly constant
 /// factor an iteration (0.55-0.65 on vdp-chain-6's quadratic), so the next V step can place
 /// its target without the solve that measures beta*.
@@ -547,9 +547,9 @@ struct Reach {
 }
 
 impl Reach {
-    /// The reach after a V step that measured `gap` (or not: `None`), from `prev`.
-    fn after(prev: Option<Reach>, gap: Option<f64>) -> Option<Reach> {
-        match (prev, gap) {
+    /// The reach after a V step whose first solve measured the reach `measured` (`None`: it did not run), from `prev`.
+    fn after(prev: Option<Reach>, measured: Option<f64>) -> Option<Reach> {
+        match (prev, measured) {
             (_, Some(g)) => Some(Reach {
                 last: g,
                 ratio: prev
@@ -664,7 +664,7 @@ fn alternation_iteration(
             up,
             v_margin,
             reach: (opt.predict_v_target && ist.max_gram >= REACH_MIN_GRAM)
-                .then(|| Reach::after(hints.reach, vs.gap))
+                .then(|| Reach::after(hints.reach, vs.reach))
                 .flatten(),
         },
     })

@@ -46,8 +46,8 @@ pub struct VStep {
     pub margin: f64,
     /// The frontier's relative reach `beta* / beta_prev - 1` that the two-solve step's first
     /// solve measured, when it ran (`None` for a one-solve step or a predicted target):
-    /// where later V steps aim without that solve ([`v_step`]'s `gap_hint`).
-    pub gap: Option<f64>,
+    /// where later V steps aim without that solve ([`v_step`]'s `reach_hint`).
+    pub reach: Option<f64>,
 }
 
 /// The held polynomials of a V-step program: `extra`, each containment's shape and
@@ -87,7 +87,7 @@ fn gamma_free(contain: &[Containment<'_>]) -> bool {
 /// that the new V is strictly inside every constraint and passes the post-solve check. If
 /// the second fails, it is retried nearer the previous beta ([`v_step_targets`]), at most
 /// twice; if only the previous beta passes, once more where the margins' chord says it
-/// still should ([`chord_target`]). With `gap_hint`, a predicted reach `r` of the frontier
+/// still should ([`chord_target`]). With `reach_hint`, a predicted reach `r` of the frontier
 /// (`beta* ~ beta_prev (1 + r)`, from the reach earlier steps measured), the two solves
 /// start with the second one at the target that prediction places, and run the first only
 /// when that fails: one SDP instead of two while the prediction holds. Returns the new V and
@@ -100,7 +100,7 @@ pub fn v_step(
     gc: &GammaCert,
     beta_prev: f64,
     margin_hint: Option<f64>,
-    gap_hint: Option<f64>,
+    reach_hint: Option<f64>,
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<VStep> {
@@ -120,7 +120,7 @@ pub fn v_step(
             _ => {}
         }
     }
-    let two = two_solve_v_step(prob, degree, contain, gc, beta_prev, gap_hint, opt, stats);
+    let two = two_solve_v_step(prob, degree, contain, gc, beta_prev, reach_hint, opt, stats);
     match (two, small_gain) {
         (Some(two), Some(one)) => Some(if one.beta > two.beta { one } else { two }),
         (two, one) => two.or(one),
@@ -128,7 +128,7 @@ pub fn v_step(
 }
 
 /// The two-solve V step of [`v_step`]: beta*, then the largest margin part of the way back;
-/// with `gap_hint`, first the second solve alone at the target the predicted beta* places.
+/// with `reach_hint`, first the second solve alone at the target the predicted beta* places.
 #[allow(clippy::too_many_arguments)]
 fn two_solve_v_step(
     prob: &Problem,
@@ -136,14 +136,14 @@ fn two_solve_v_step(
     contain: &[Containment<'_>],
     gc: &GammaCert,
     beta_prev: f64,
-    gap_hint: Option<f64>,
+    reach_hint: Option<f64>,
     opt: &RoaOptions,
     stats: &mut StepStats,
 ) -> Option<VStep> {
     let debug = log::log_enabled!(log::Level::Debug);
     // The nearest failed try with a solved (negative) margin, for the chord below.
     let mut nearest_failure: Option<(f64, f64)> = None;
-    if let Some(r) = gap_hint.filter(|r| r.is_finite() && *r > 0.0) {
+    if let Some(r) = reach_hint.filter(|r| r.is_finite() && *r > 0.0) {
         let b = beta_prev * (1.0 + (1.0 - opt.v_step_backoff) * r);
         let goal = Objective::Margin { beta: b };
         match v_step_solve(prob, degree, contain, gc, goal, opt, stats) {
@@ -168,7 +168,7 @@ fn two_solve_v_step(
         log::debug!("v_step phase 1 failed: {out:?}");
     }
     let b_star = out.solution().map(|y| y[beta]);
-    let gap = b_star
+    let reach = b_star
         .map(|bs| bs / beta_prev - 1.0)
         .filter(|r| r.is_finite() && *r > 0.0);
     // Phase 2: beta fixed part of the way back towards the previous (strictly feasible)
@@ -191,7 +191,7 @@ fn two_solve_v_step(
                 recentred = Some((vs, t0));
                 break;
             }
-            (Some(vs), _) => return Some(VStep { gap, ..vs }),
+            (Some(vs), _) => return Some(VStep { reach, ..vs }),
             (None, t) => {
                 nearest_failure = t
                     .filter(|t| t.is_finite())
@@ -215,13 +215,13 @@ fn two_solve_v_step(
     if let Some(bc) = chord {
         let goal = Objective::Margin { beta: bc };
         if let (Some(better), _) = v_step_solve(prob, degree, contain, gc, goal, opt, stats) {
-            return Some(VStep { gap, ..better });
+            return Some(VStep { reach, ..better });
         }
         if debug {
             log::debug!("v_step at the chord target {bc} failed too");
         }
     }
-    Some(VStep { gap, ..vs })
+    Some(VStep { reach, ..vs })
 }
 
 /// `V - l1 in SOS` on the parameter box, for a decision V.
@@ -435,7 +435,7 @@ fn v_step_solve(
         side_margins: m4,
         beta_margins: m3,
         margin,
-        gap: None,
+        reach: None,
     });
     (step, t_solved)
 }
