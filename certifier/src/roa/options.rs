@@ -79,8 +79,8 @@ pub struct RoaOptions {
     /// the last two measured steps, places, and skip the solve that measures beta* while that
     /// target certifies (`--predict-v-target`; default false). Faster to the same beta where
     /// it was measured (vdp-chain-6's quadratic 1.6x, gtm-design 2/4 9%), but the path
-    /// changes: f18-baseline 2/4 then stopped at 2.0211 (a V step failed after the joint
-    /// steps) where the default path reaches 2.0240.
+    /// changes: f18-baseline 2/4 then stopped at 2.0211 and gtm-long 2/4/6 at 3.5421 (a V
+    /// step failed after the joint steps) where the default path reaches 2.0240 and 3.5664.
     pub predict_v_target: bool,
     /// Solver settings.
     pub solver: SolverSettings,
