@@ -547,7 +547,8 @@ struct Reach {
 }
 
 impl Reach {
-    /// The reach after a V step whose first solve measured the reach `measured` (`None`: it did not run), from `prev`.
+    /// The reach after a V step whose first solve measured the reach `measured` (`None`:
+    /// it did not run), from `prev`.
     fn after(prev: Option<Reach>, measured: Option<f64>) -> Option<Reach> {
         match (prev, measured) {
             (_, Some(g)) => Some(Reach {
