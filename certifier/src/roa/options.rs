@@ -80,9 +80,7 @@ pub struct RoaOptions {
     /// target certifies (`--predict-v-target`; default false). Faster to the same beta where
     /// it was measured (vdp-chain-6's quadratic 1.6x, gtm-design 2/4 9%), but the path
     /// changes: f18-baseline 2/4 then stopped at 2.0211 and gtm-long 2/4/6 at 3.5421 (a V
-    /// step failed after the joint steps) where the default path reaches 2.0240 and 3.5664;
-    /// with the lowered level after a failed V step (`iterate::lowered_level`) the F/A-18
-    /// quartic still ends at 2.0213.
+    /// step failed after the joint steps) where the default path reaches 2.0240 and 3.5664.
     pub predict_v_target: bool,
     /// Solver settings.
     pub solver: SolverSettings,
