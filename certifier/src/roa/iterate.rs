@@ -302,9 +302,8 @@ fn iterate_degrees<R: Proceed>(
         let mut radius = JOINT_RADIUS_START;
         let mut reason = StopReason::IterationLimit;
         let mut betas = vec![cur.beta_model()];
-        // What followed the last failed V step: a cold re-solve of the gamma level, and a
-        // lower level with an interior multiplier ([`lowered_level`]).
-        let mut retried = Retried::default();
+        // Whether the last failed step was followed by a cold re-solve of the gamma level.
+        let mut recentred = false;
         for it in 1..=opt.max_iterations {
             let prob = &cur.problem.clone();
             let mut ist = StepStats::default();
@@ -337,8 +336,8 @@ fn iterate_degrees<R: Proceed>(
                 // A warm-started probe's multiplier can sit nearer the cone's boundary than
                 // a cold solve's and leave the V step less room: certify the level once
                 // more from CSDP's own start, and try the V step again.
-                if !joint && !retried.cold && cur.gamma.end.is_some() {
-                    retried.cold = true;
+                if !joint && !recentred && cur.gamma.end.is_some() {
+                    recentred = true;
                     if let Some(g) = recentre_gamma(prob, degree, &cur, opt, &mut ist) {
                         log::info!(
                             "{name}: the V step failed; gamma {:.6} certified again \
@@ -350,28 +349,11 @@ fn iterate_degrees<R: Proceed>(
                         continue;
                     }
                 }
-                let stage_top = stage_best.beta_model();
-                if !joint && retried.lowered_at.is_none_or(|b| stage_top > b) {
-                    retried.lowered_at = Some(stage_top);
-                    if let Some(lower) = lowered_level(prob, degree, &cur, opt, &mut ist) {
-                        log::info!(
-                            "{name}: the V step failed; gamma {:.6} certified with room \
-                             (beta {:.5} there), V step again",
-                            lower.gamma.gamma,
-                            lower.beta_model()
-                        );
-                        cur = lower;
-                        // The stall rule measures growth from the lowered beta.
-                        recent = vec![cur.beta_model()];
-                        st.merge(&ist);
-                        continue;
-                    }
-                }
                 st.merge(&ist);
                 reason = StopReason::StepFailed;
                 break;
             };
-            retried.cold = false;
+            recentred = false;
             hints = next_hints;
             cur = next;
             if normalize(prob, &mut cur, opt, &mut ist) {
@@ -506,48 +488,6 @@ fn recentre_gamma(
     st: &mut StepStats,
 ) -> Option<GammaCert> {
     steps::gamma_feasible(prob, degree, &cur.v, cur.gamma.gamma, opt, st)
-}
-
-/// The retries after a failed V step (see [`recentre_gamma`] and [`lowered_level`]).
-#[derive(Clone, Copy, Debug, Default)]
-struct Retried {
-    /// A cold re-solve since the last V step that passed: once per failure.
-    cold: bool,
-    /// The stretch's best beta when its level was last lowered: lowered again only after
-    /// the stretch has passed it (so that failures and lowered levels cannot cycle).
-    lowered_at: Option<f64>,
-}
-
-/// `cur` with its gamma level certified a little lower, `gamma (1 - bisect_rel_tol)`, with
-/// the containment's Gram margin maximised ([`steps::GammaProbe::interior`]), and its beta
-/// searched again at that level ([`super::level::beta_below`]); V and its positivity are
-/// kept. For a V step that failed: the level searches certify their levels at the top,
-/// where the multiplier sits on the cone's boundary, and the V step that holds it can then
-/// have no room even at the previous beta. Measured on the F/A-18 quartic with
-/// `--predict-v-target`: right after the joint steps handed back (their containment margin
-/// 3e-10), the V step's margin was -2.5e-7, -2.0e-7 and -1.6e-7 at three targets down to
-/// the previous beta itself, and the run stopped. `None` when either solve fails.
-fn lowered_level(
-    prob: &Problem,
-    degree: u32,
-    cur: &Certified,
-    opt: &RoaOptions,
-    st: &mut StepStats,
-) -> Option<Certified> {
-    let gamma = cur.gamma.gamma * (1.0 - opt.bisect_rel_tol);
-    let probe = steps::GammaProbe {
-        interior: true,
-        ..steps::GammaProbe::default()
-    };
-    let mut gc = steps::gamma_feasible_from(prob, degree, &cur.v, gamma, probe, opt, st)?;
-    // The interior program has one more variable: its end point starts no plain probe.
-    gc.end = None;
-    let bc = super::level::beta_below(prob, degree, &cur.v, gamma, &cur.beta, opt, st)?;
-    Some(Certified {
-        gamma: gc,
-        beta: bc,
-        ..cur.clone()
-    })
 }
 
 /// One iteration's result: the new certified V and the times of its steps.
@@ -1178,50 +1118,6 @@ mod tests {
         assert_eq!(second.predict(0.25, 1e-3), None);
         // A reach that grew is no trend to extrapolate.
         assert_eq!(Reach::after(Some(first), Some(0.005)).unwrap().ratio, None);
-    }
-
-    #[test]
-    fn a_lowered_level_keeps_v_and_gives_its_multiplier_room() {
-        let model = roaguard_models::builtin("gtm-sp-cubic").unwrap();
-        let prob = Problem::new(&model, &model.shape("N1").unwrap().matrix).unwrap();
-        let opt = RoaOptions {
-            degrees: vec![2],
-            max_iterations: 3,
-            ..RoaOptions::default()
-        };
-        let r = certify(&prob, &opt, |_, _| {});
-        let top = r.best.expect("degree 2 certified");
-        let mut st = StepStats::default();
-        let low = lowered_level(&top.problem, 2, &top, &opt, &mut st).expect("lower level");
-        assert_eq!(low.v, top.v);
-        let want = top.gamma.gamma * (1.0 - opt.bisect_rel_tol);
-        assert!((low.gamma.gamma - want).abs() <= 1e-12 * want);
-        // The top level's multiplier is feasible at the lower level with at least its
-        // margin (the containment gains `s2 (gamma - lower)`, SOS); the maximised one has
-        // more.
-        assert!(
-            low.gamma.margin.min_eig > top.gamma.margin.min_eig,
-            "{:?} against {:?}",
-            low.gamma.margin,
-            top.gamma.margin
-        );
-        // And more than the plain probe's at that level (measured: 4.8e-3 against 4.1e-3,
-        // the top level's 3.4e-3).
-        let plain = steps::gamma_feasible(&top.problem, 2, &top.v, want, &opt, &mut st)
-            .expect("plain probe at the lower level");
-        assert!(
-            low.gamma.margin.min_eig > 1.05 * plain.margin.min_eig,
-            "{:?} against the plain probe's {:?}",
-            low.gamma.margin,
-            plain.margin
-        );
-        assert!(low.gamma.margin.passes() && low.beta.margin.passes());
-        assert_eq!(low.beta.gamma, low.gamma.gamma);
-        let (b, b0) = (low.beta.beta, top.beta.beta);
-        assert!(
-            b < b0 && b > b0 * (1.0 - 4.0 * opt.bisect_rel_tol),
-            "{b} from {b0}"
-        );
     }
 
     #[test]

@@ -220,27 +220,6 @@ pub(super) fn certify_v(
     Some((gc, bc, tg, t1.elapsed().as_secs_f64()))
 }
 
-/// The beta step at `gamma` for a V whose beta certificate `above` holds at a higher
-/// level: `above`'s beta is taken not to certify at `gamma` and the search steps down from
-/// it (first by twice the bisection tolerance), to `bisect_rel_tol`.
-pub(super) fn beta_below(
-    prob: &Problem,
-    degree: u32,
-    v: &Poly,
-    gamma: f64,
-    above: &BetaCert,
-    opt: &RoaOptions,
-    st: &mut StepStats,
-) -> Option<BetaCert> {
-    let shape = prob.shape_poly();
-    let feasible_b = |b: f64, st: &mut StepStats| {
-        steps::beta_feasible(prob, degree, v, &shape, gamma, b, opt, st)
-    };
-    let tol = opt.bisect_rel_tol;
-    maximize_level_speculative(feasible_b, None, above.beta, true, tol, 2.0 * tol, st)
-        .map(|(_, c)| c)
-}
-
 /// The first upward step of [`maximize_level`] from a known level (relative) when nothing
 /// better is known.
 pub const LEVEL_UP_STEP: f64 = 0.05;
