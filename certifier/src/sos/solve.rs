@@ -465,7 +465,14 @@ impl SosProgram {
             .tol_gap_abs(settings.tolerance)
             .tol_gap_rel(settings.tolerance);
         if settings.faer {
-            builder.direct_solve_method("faer".to_string());
+            // faer's LDL on one thread: with 0 (Clarabel's default) it runs on rayon's
+            // pool, sized by the machine's cores, whose threads spin between the small
+            // factorisations here (gtm-sp-cubic 2/4/6: 3.06-3.09 s against 3.19-3.29 s,
+            // the same certificate byte for byte) and could make a larger program's
+            // answer depend on the core count (see `single_threaded_blas`).
+            builder
+                .direct_solve_method("faer".to_string())
+                .max_threads(1);
         }
         let Ok(st) = builder.build() else {
             return SolveOutcome::Failed("invalid solver settings".into());
