@@ -6,7 +6,6 @@ use clap::Args;
 use roaguard_certifier::certificate::{build_certificate, write_atomic};
 use roaguard_certifier::job::{robust_certificates, robust_grid, Event, Job, Start};
 use roaguard_certifier::roa::options::degrees_up_to;
-use roaguard_certifier::roa::options::DegreeSeed;
 use roaguard_certifier::roa::RoaOptions;
 use roaguard_certifier::shape::ShapeSpec;
 use roaguard_certifier::sos::{Backend, SolverSettings};
@@ -385,9 +384,9 @@ const SIZE_NOTE: &str = "Sizes: *bound* is the largest gamma containment as plan
      bounds and split by sign symmetry where the program has one. A V step holds several \
      conditions in one SDP, so its rows can exceed the bound.";
 
-/// The robust rows of seed 001: (parametric model, shape, highest degree). Above degree
-/// 2 the quartic starts from the quadratic plus `V^2` (`--degree-seed power:1`): the
-/// default seed starts it far lower on these models.
+/// The robust rows of seed 001: (parametric model, shape, highest degree), with the
+/// defaults (above degree 2 the quartic then starts from the quadratic plus `V^2`, as
+/// `--degree-seed auto` does for a robust problem).
 const ROBUST_ROWS: [(&str, &str, u32); 4] = [
     ("rcam-sp-xcg", "sphere", 2),
     ("rcam-sp-xcg", "sphere", 4),
@@ -411,11 +410,6 @@ fn robust_row(name: &str, shape: &str, deg: u32, max_iter: usize) -> Result<Stri
     let options = RoaOptions {
         degrees: degrees.clone(),
         max_iterations: max_iter,
-        degree_seed: if deg > 2 {
-            DegreeSeed::Power(1.0)
-        } else {
-            RoaOptions::default().degree_seed
-        },
         ..RoaOptions::default()
     };
     log::info!("bench: {name} {shape} degrees {degrees:?}, one V for every parameter value");
