@@ -133,7 +133,7 @@ pub struct SolveFlags {
     /// (falls back to `norm:1e-4`). `auto`: `fit:1e-6` where s2 has its minimal degree (more
     /// than 4 states, or `--s2-extra 0`), `lift` where its extra degree gives a gamma Gram
     /// block of 150 or more (the sextic of a 4-state model), `power:1` for a model with
-    /// uncertain parameters (robust), `norm:1e-4` otherwise.
+    /// uncertain parameters and one V for all of them, `norm:1e-4` otherwise.
     #[arg(long, default_value = "auto")]
     pub degree_seed: DegreeSeed,
 }

@@ -880,14 +880,16 @@ fn joint_line_search(
 }
 
 /// How `degree` starts from a lower degree's V: `opt.degree_seed`, with `Auto` resolved
-/// ([`DegreeSeed::resolve`]), but `power:1` for a robust problem (uncertain parameters: the
-/// other seeds start its quartic far lower) and lifted ([`DegreeSeed::Lift`]) where s2 has
+/// ([`DegreeSeed::resolve`]), but `power:1` for a robust problem with one V for every
+/// parameter value (the fitted seed starts its quartic lower) and lifted ([`DegreeSeed::Lift`]) where s2 has
 /// an extra degree and the gamma containment a Gram block of [`AUTO_LIFT_GRAM`] or more.
 fn degree_seed(prob: &Problem, degree: u32, opt: &RoaOptions) -> DegreeSeed {
     let extra = steps::s2_extra(prob, opt);
     let large = || containment_size(prob, degree, extra, opt).gram >= AUTO_LIFT_GRAM;
     match opt.degree_seed {
-        DegreeSeed::Auto if degree > 2 && prob.n_params > 0 => DegreeSeed::Power(1.0),
+        DegreeSeed::Auto if degree > 2 && prob.n_params > 0 && opt.v_param_degree == 0 => {
+            DegreeSeed::Power(1.0)
+        }
         DegreeSeed::Auto if degree > 2 && extra > 0 && large() => DegreeSeed::Lift,
         seed => seed.resolve(prob.n, opt.s2_extra_degree),
     }
@@ -1151,6 +1153,11 @@ mod tests {
         let robust = Problem::parametric(&pm, &pm.nominal.shapes[0].matrix).unwrap();
         assert_eq!(degree_seed(&robust, 4, &auto), DegreeSeed::Power(1.0));
         assert_eq!(degree_seed(&robust, 4, &norm), DegreeSeed::Norm(1e-2));
+        let moving = RoaOptions {
+            v_param_degree: 1,
+            ..auto.clone()
+        };
+        assert_eq!(degree_seed(&robust, 4, &moving), DegreeSeed::Fit(1e-6));
         // The short period's sextic: a block of 20.
         assert_eq!(
             degree_seed(&problem("gtm-sp-cubic"), 6, &auto),
