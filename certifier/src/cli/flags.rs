@@ -132,8 +132,8 @@ pub struct SolveFlags {
     /// new degree with the lower certificate's s2 held and a fresh s1, 1% below its levels
     /// (falls back to `norm:1e-4`). `auto`: `fit:1e-6` where s2 has its minimal degree (more
     /// than 4 states, or `--s2-extra 0`), `lift` where its extra degree gives a gamma Gram
-    /// block of 150 or more (the sextic of a 4-state model), `power:1` for a model with
-    /// uncertain parameters and one V for all of them, `norm:1e-4` otherwise.
+    /// block of 150 or more (the sextic of a 4-state model), `power:1` for the quartic of
+    /// a model with uncertain parameters and one V for all of them, `norm:1e-4` otherwise.
     #[arg(long, default_value = "auto")]
     pub degree_seed: DegreeSeed,
 }

@@ -880,14 +880,16 @@ fn joint_line_search(
 }
 
 /// How `degree` starts from a lower degree's V: `opt.degree_seed`, with `Auto` resolved
-/// ([`DegreeSeed::resolve`]), but `power:1` for a robust problem with one V for every
-/// parameter value (the fitted seed starts its quartic lower) and lifted ([`DegreeSeed::Lift`]) where s2 has
-/// an extra degree and the gamma containment a Gram block of [`AUTO_LIFT_GRAM`] or more.
+/// ([`DegreeSeed::resolve`]), but `power:1` (V + V^2) for the quartic of a robust problem
+/// with one V for every parameter value (the fitted seed starts it lower), and lifted
+/// ([`DegreeSeed::Lift`]) where s2 has an extra degree and the gamma containment a Gram
+/// block of [`AUTO_LIFT_GRAM`] or more.
 fn degree_seed(prob: &Problem, degree: u32, opt: &RoaOptions) -> DegreeSeed {
     let extra = steps::s2_extra(prob, opt);
     let large = || containment_size(prob, degree, extra, opt).gram >= AUTO_LIFT_GRAM;
     match opt.degree_seed {
-        DegreeSeed::Auto if degree > 2 && prob.n_params > 0 && opt.v_param_degree == 0 => {
+        // `power:c` adds a term of degree 4 only to a quadratic V (V^(d / deg V)).
+        DegreeSeed::Auto if degree == 4 && prob.n_params > 0 && opt.v_param_degree == 0 => {
             DegreeSeed::Power(1.0)
         }
         DegreeSeed::Auto if degree > 2 && extra > 0 && large() => DegreeSeed::Lift,
@@ -1125,7 +1127,7 @@ mod tests {
     }
 
     #[test]
-    fn auto_lifts_only_degrees_whose_extra_s2_programs_are_large() {
+    fn auto_picks_each_degrees_seed_from_the_problem() {
         use super::super::options::DegreeSeed;
         let problem = |name: &str| {
             let model = roaguard_models::builtin(name).unwrap();
@@ -1146,12 +1148,14 @@ mod tests {
             ..auto.clone()
         };
         assert_eq!(degree_seed(&gtm, 6, &norm), DegreeSeed::Norm(1e-2));
-        // A robust problem (uncertain parameters) starts its quartic from V + V^2.
+        // A robust problem with one V for every parameter value starts its quartic from
+        // V + V^2; a sextic, or a V that depends on the parameter, is fitted.
         let pm = roaguard_models::load_parametric("rcam-sp-xcg")
             .unwrap()
             .unwrap();
         let robust = Problem::parametric(&pm, &pm.nominal.shapes[0].matrix).unwrap();
         assert_eq!(degree_seed(&robust, 4, &auto), DegreeSeed::Power(1.0));
+        assert_eq!(degree_seed(&robust, 6, &auto), DegreeSeed::Fit(1e-6));
         assert_eq!(degree_seed(&robust, 4, &norm), DegreeSeed::Norm(1e-2));
         let moving = RoaOptions {
             v_param_degree: 1,

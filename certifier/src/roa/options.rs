@@ -121,9 +121,9 @@ pub enum DegreeSeed {
     /// `fit:1e-6` where s2 has its minimal degree (more than
     /// [`super::steps::S2_EXTRA_MAX_STATES`] states, or `s2_extra_degree = Some(0)`);
     /// [`DegreeSeed::Lift`] where s2 has an extra degree and the degree's gamma containment
-    /// a Gram block of [`AUTO_LIFT_GRAM`] or more ([`containment_size`]); `power:1` above
-    /// degree 2 for a robust problem with one V for every parameter value
-    /// (`v_param_degree` 0); `norm:1e-4` elsewhere.
+    /// a Gram block of [`AUTO_LIFT_GRAM`] or more ([`containment_size`]); `power:1` for the
+    /// quartic of a robust problem with one V for every parameter value (`v_param_degree`
+    /// 0); `norm:1e-4` elsewhere.
     Auto,
     /// `c (z'z)^(d/2)`: the same in every direction.
     Norm(f64),
