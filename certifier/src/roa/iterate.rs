@@ -880,10 +880,8 @@ fn joint_line_search(
 }
 
 /// How `degree` starts from a lower degree's V: `opt.degree_seed`, with `Auto` resolved
-/// ([`DegreeSeed::resolve`]), but `power:1` (V + V^2) for the quartic of a robust problem
-/// with one V for every parameter value (the fitted seed starts it lower), and lifted
-/// ([`DegreeSeed::Lift`]) where s2 has an extra degree and the gamma containment a Gram
-/// block of [`AUTO_LIFT_GRAM`] or more.
+/// for this problem and degree as [`DegreeSeed::Auto`] states (the choices that need the
+/// problem here, the rest in [`DegreeSeed::resolve`]).
 fn degree_seed(prob: &Problem, degree: u32, opt: &RoaOptions) -> DegreeSeed {
     let extra = steps::s2_extra(prob, opt);
     let large = || containment_size(prob, degree, extra, opt).gram >= AUTO_LIFT_GRAM;
