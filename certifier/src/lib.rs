@@ -1,6 +1,9 @@
 //! roaguard-certifier: the SOS/SDP engine on Clarabel, region-of-attraction algorithms,
 //! certificate files and reports.
 #![deny(missing_docs)]
+// The docs describe the engine's internals too (a binary's library): links to private
+// items are meant.
+#![allow(rustdoc::private_intra_doc_links)]
 
 pub mod bound;
 pub mod certificate;

@@ -45,8 +45,8 @@ pub struct RoaOptions {
     /// (`--degree-seed`, default [`DegreeSeed::Auto`]).
     pub degree_seed: DegreeSeed,
     /// Extra degree of the gamma-step multiplier s2 for V of degree > 2 (see
-    /// [`steps::s2_basis`]). `None` (default): 2 for models with at most
-    /// [`steps::S2_EXTRA_MAX_STATES`] states, else 0
+    /// [`super::steps::s2_basis`]). `None` (default): 2 for models with at most
+    /// [`super::steps::S2_EXTRA_MAX_STATES`] states, else 0
     /// (the Gram blocks grow too fast with more states).
     pub s2_extra_degree: Option<u32>,
     /// `Some(block)`: a degree whose s2 has an extra degree and whose gamma Gram block with
@@ -195,7 +195,7 @@ impl FromStr for DegreeSeed {
 }
 
 /// When the V-s iteration replaces its V step by a joint step in V and s2 (see
-/// [`super::steps::joint_candidate`]), which can move along directions the alternation
+/// [`super::vstep::joint_candidate`]), which can move along directions the alternation
 /// cannot.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]

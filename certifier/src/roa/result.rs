@@ -25,7 +25,7 @@ pub struct IterationRecord {
     pub t_beta_s: f64,
     /// Wall time of the V step (s), or of the joint candidate's SDPs.
     pub t_v_s: f64,
-    /// Whether V came from a joint V-s2 step ([`JointStep`]) instead of the V step.
+    /// Whether V came from a joint V-s2 step ([`super::JointStep`]) instead of the V step.
     pub joint: bool,
     /// SDPs solved in this iteration.
     pub solves: usize,
@@ -83,7 +83,7 @@ impl Certified {
     }
 }
 
-/// The result of [`certify`].
+/// The result of [`super::certify`].
 #[derive(Clone, Debug)]
 pub struct RoaResult {
     /// The best certified result (every SOS condition checked), if any.
