@@ -20,8 +20,9 @@ impl Monitor {
     /// (`roaguard models` prints it): the fingerprint is recomputed from the file's own
     /// name, states, units, trim, validity box and field digest, so a file for another
     /// model, or with any of those fields changed, is refused with
-    /// [`roaguard_shared::CertError::ModelMismatch`]. V, gamma, T, N and beta are not bound to the model:
-    /// `roaguard verify` proves them; pin the proved file with [`Monitor::load_pinned`].
+    /// [`roaguard_shared::CertError::ModelMismatch`]. V, gamma, T, N and beta are not bound
+    /// to the model: `roaguard verify` proves them; pin the proved file with
+    /// [`Monitor::load_pinned`].
     pub fn load_for_model(bytes: &[u8], fingerprint: u64) -> Result<Monitor, LoadError> {
         let mut cert = Certificate::empty();
         decode_into(bytes, &mut cert)?;
@@ -31,8 +32,9 @@ impl Monitor {
 
     /// As [`Monitor::load_for_model`], and the file must be the one `roaguard verify`
     /// proved: its certificate digest (SHA-256 of the whole file, first 8 bytes, as
-    /// `verify` prints it) must be `digest`, else [`roaguard_shared::CertError::DigestMismatch`]. Every
-    /// field the monitor reads is then either proved or bound to the model.
+    /// `verify` prints it) must be `digest`, else
+    /// [`roaguard_shared::CertError::DigestMismatch`]. Every field the monitor reads is then
+    /// either proved or bound to the model.
     pub fn load_pinned(bytes: &[u8], fingerprint: u64, digest: u64) -> Result<Monitor, LoadError> {
         roaguard_shared::check_digest(bytes, digest)?;
         Monitor::load_for_model(bytes, fingerprint)
