@@ -467,7 +467,7 @@ impl SosProgram {
         if settings.faer {
             // faer's LDL on one thread: with 0 (Clarabel's default) it runs on rayon's
             // pool, sized by the machine's cores, whose threads spin between the small
-            // factorisations here (gtm-sp-cubic 2/4/6: 3.06-3.09 s against 3.19-3.29 s,
+            // factorisations here (gtm-sp-cubic N1 2/4/6: 3.05-3.09 s against 3.19-3.29 s,
             // the same certificate byte for byte) and could make a larger program's
             // answer depend on the core count (see `single_threaded_blas`).
             builder
