@@ -110,8 +110,18 @@ pub fn write_certificate(path: &Path, c: &Certificate) -> std::io::Result<usize>
 /// Writes `bytes` to `path` atomically: into a temporary file with a unique name in the same
 /// folder, synced to disk, then renamed over `path`. A reader sees the old file or the new
 /// one, never a half-written one, and two files written at once never share a temporary.
+/// A `path` that exists and is not a regular file (a directory, a device such as
+/// `/dev/full`, a pipe) is refused, never replaced.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     use std::io::Write;
+    if let Ok(meta) = std::fs::metadata(path) {
+        if !meta.is_file() {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "not a regular file (a directory, device or pipe is not replaced)",
+            ));
+        }
+    }
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
@@ -127,6 +137,17 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     Ok(())
 }
 
+/// The bytes of a certificate or certificate-set file: a regular file of at most
+/// [`MAX_CERTIFICATE_BYTES`](roaguard_models::files::MAX_CERTIFICATE_BYTES) bytes.
+pub fn read_certificate_bytes(path: &Path) -> Result<Vec<u8>, Error> {
+    roaguard_models::files::read_bytes(
+        path,
+        roaguard_models::files::MAX_CERTIFICATE_BYTES,
+        "a certificate",
+    )
+    .map_err(|e| Error::Other(e.to_string()))
+}
+
 /// Reads and validates a certificate file.
 pub fn read_certificate(path: &Path) -> Result<Certificate, Error> {
     read_certificate_file(path).map(|(c, _)| c)
@@ -136,7 +157,7 @@ pub fn read_certificate(path: &Path) -> Result<Certificate, Error> {
 ///
 /// [`certificate_digest`]: roaguard_shared::certificate_digest
 pub fn read_certificate_file(path: &Path) -> Result<(Certificate, u64), Error> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    let bytes = read_certificate_bytes(path)?;
     if let Some(v) = old_version(&bytes) {
         let why = match v {
             1 => "whose fingerprint does not cover its own trim and validity box",
@@ -334,7 +355,7 @@ pub fn upgrade_v1(bytes: &[u8], model: &PolyModel) -> Result<Certificate, Error>
     // digest is now.
     let mut c = decode_old(old_payload(bytes)?, model.kind)?;
     if c.field_digest != fingerprint_v1(model) {
-        return Err(Error::Other(format!(
+        return Err(Error::NotBound(format!(
             "the certificate's version 1 fingerprint {:016x} is not model '{}''s {:016x}",
             c.field_digest,
             model.name,
@@ -344,7 +365,7 @@ pub fn upgrade_v1(bytes: &[u8], model: &PolyModel) -> Result<Certificate, Error>
     c.field_digest = model.field_digest();
     let why = binding_mismatches(&c, model);
     if !why.is_empty() {
-        return Err(Error::Other(format!(
+        return Err(Error::NotBound(format!(
             "the certificate is not bound to model '{}': {}",
             model.name,
             why.join("; ")

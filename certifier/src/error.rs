@@ -29,6 +29,10 @@ pub enum Error {
         /// What the system said.
         source: std::sync::Arc<std::io::Error>,
     },
+    /// A certificate that is not bound to the model it is checked against (a refusal, not
+    /// bad input: the command line exits with code 1).
+    #[error("{0}")]
+    NotBound(String),
     /// Anything else, with its message.
     #[error("{0}")]
     Other(String),

@@ -427,7 +427,7 @@ pub fn write_robust_set(
             theta[0],
             path.display()
         );
-        certs.push(std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?);
+        certs.push(crate::certificate::read_certificate_bytes(&path)?);
     }
     let values: Vec<f64> = grid.iter().map(|t| t[0]).collect();
     let mut band = crate::sweep::bands(&values);

@@ -567,8 +567,21 @@ pub fn verify_exact(
 ) -> Result<crate::verify::VerifyReport, Error> {
     let n = model.dim();
     let fail = |why: String| Error::Other(format!("model '{}': {why}", model.name));
+    // What the file claims that the model refutes is a refusal (a report that is not
+    // verified, exit code 1), like any other binding failure; only a model that cannot be
+    // used at all is an error.
+    let refused = |why: String| crate::verify::VerifyReport {
+        model: model.name.clone(),
+        fingerprint_matches: false,
+        binding: vec![why],
+        verified: false,
+        conditions: Vec::new(),
+        gamma: cert.gamma,
+        beta: cert.beta,
+        wall_s: 0.0,
+    };
     if cert.dim() != n || cert.validity_lo.len() != n {
-        return Err(fail(format!(
+        return Ok(refused(format!(
             "the certificate has {} states and {} box intervals; the model has {n} states",
             cert.dim(),
             cert.validity_lo.len()
@@ -583,13 +596,21 @@ pub fn verify_exact(
         .map(|(lo, hi)| Interval { lo: *lo, hi: *hi })
         .collect();
     let bx = grown(&s, &radius);
-    let exp = model.expand_on(&bx).map_err(|e| fail(e.to_string()))?;
+    let exp = match model.expand_on(&bx) {
+        Ok(exp) => exp,
+        Err(e) => {
+            return Ok(refused(format!(
+                "the certificate's validity box (grown by the equilibrium's enclosure): {e}"
+            )))
+        }
+    };
     let mut taylor = exp.taylor.clone();
     taylor.validity = Some(s.clone());
     taylor.side = taylor.box_side_constraints();
     let v = crate::certificate::certificate_v(cert);
-    let t_inv = roaguard_models::linear::inverse(&cert.transform, n)
-        .ok_or("the certificate's transform T is singular")?;
+    let Some(t_inv) = roaguard_models::linear::inverse(&cert.transform, n) else {
+        return Ok(refused("the certificate's transform T is singular".into()));
+    };
     let offset = trim_offset(&v, &cert.transform, &taylor.trim(), &s, &radius);
     let rho: Vec<Poly> = exp.remainder.iter().map(|r| r.rho.clone()).collect();
     let mut report = crate::verify::verify_with(

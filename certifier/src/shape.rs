@@ -49,8 +49,12 @@ impl FromStr for ShapeSpec {
             return Ok(ShapeSpec::Matrix(rows));
         }
         if let Some(path) = s.strip_prefix("file:") {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| format!("--shape file:{path}: cannot read: {e}"))?;
+            let text = roaguard_models::files::read_text(
+                std::path::Path::new(path),
+                roaguard_models::files::MAX_TEXT_BYTES,
+                "a shape file",
+            )
+            .map_err(|e| format!("--shape file:{e}"))?;
             let rows = text
                 .lines()
                 .map(|l| l.split('#').next().unwrap_or("").trim())

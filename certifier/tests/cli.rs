@@ -619,7 +619,9 @@ fn upgrade_converts_a_version_1_certificate() {
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    // Refused (exit code 1), as a version 2 file or `verify` refuses a file not bound to
+    // its model; not bad input.
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("trim of 'alpha'"), "{stderr}");
     assert!(!dir.join("never.cert").exists());
 }

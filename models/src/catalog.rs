@@ -186,13 +186,55 @@ pub fn load_model(spec: &str) -> Result<PolyModel, ModelFileError> {
             file: spec.into(),
             line: None,
             field: "(model)".into(),
-            message: format!(
-                "neither a built-in model ({}, vdp-chain-K for K = 1..6; the GTM models also as NAME@SPEED, e.g. gtm-sp-cubic@40) nor an existing file",
-                BUILTIN_NAMES.join(", ")
-            ),
+            message: not_a_model(spec),
         });
     }
     read_model_file(path)
+}
+
+/// Why `spec` names no polynomial model and no file: a built-in model of another kind, a
+/// trim point the built-in model has no equilibrium at, or no model at all.
+fn not_a_model(spec: &str) -> String {
+    if NONPOLY_NAMES.contains(&spec) {
+        return format!(
+            "'{spec}' is a built-in model with a non-polynomial field: `roaguard certify {spec}` certifies it for its own equations; this command needs a polynomial model (see `roaguard models`)"
+        );
+    }
+    if PARAMETRIC_NAMES.contains(&spec) {
+        return format!(
+            "'{spec}' is a built-in model with uncertain parameters: `roaguard certify {spec}` certifies it for every parameter value; for one value write NAME[p=v], e.g. rcam-sp-xcg[xcg=0.25]"
+        );
+    }
+    let head = spec.split_once('[').map_or(spec, |(h, _)| h);
+    if let Some((base, at)) = head.split_once('@') {
+        let known = BUILTIN_NAMES.contains(&base) || PARAMETRIC_NAMES.contains(&base);
+        if known {
+            return match at.parse::<f64>() {
+                Ok(v) if v.is_finite() && v > 0.0 => format!(
+                    "the built-in model '{base}' has no trim at speed {at} (the trim search found no equilibrium there, or this model takes no speed); pick a speed inside its flight envelope"
+                ),
+                _ => format!("'{at}' is not a trim speed (a positive number, in the model's speed unit)"),
+            };
+        }
+    }
+    format!(
+        "neither a built-in model ({}, vdp-chain-K for K = 1..6; the GTM models also as NAME@SPEED, e.g. gtm-sp-cubic@40) nor an existing file",
+        BUILTIN_NAMES.join(", ")
+    )
+}
+
+/// `Ok` when `spec` is the name of a built-in model of any kind (with its trim speed and
+/// parameter values), else why not. Tools that find a certificate's model by the name the
+/// file carries use this, so that a name is never opened as a path.
+pub fn check_builtin_name(spec: &str) -> Result<(), String> {
+    if builtin(spec).is_some()
+        || builtin_nonpoly(spec).is_some()
+        || builtin_parametric(spec).is_some()
+    {
+        Ok(())
+    } else {
+        Err(not_a_model(spec))
+    }
 }
 
 #[cfg(test)]

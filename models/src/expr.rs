@@ -10,7 +10,7 @@
 
 use crate::interval::Iv;
 use crate::nonpoly::{ExactField, FieldError};
-use crate::parse::{ParseError, Scope, Symbol};
+use crate::parse::{too_deep, ParseError, Scope, Symbol, MAX_NESTING};
 use crate::series::Series;
 
 /// The functions an expression may call.
@@ -118,9 +118,20 @@ impl Expr {
 
 /// Parses `input` over the scope's variables and constants.
 pub fn parse_expr(input: &str, scope: &Scope) -> Result<Expr, ParseError> {
+    let length = input.chars().count();
+    if length > MAX_EXPR_CHARS {
+        return Err(ParseError {
+            input: input.chars().take(60).collect::<String>() + " ...",
+            pos: 0,
+            message: format!(
+                "the expression has {length} characters; at most {MAX_EXPR_CHARS} are accepted"
+            ),
+        });
+    }
     let mut p = Parser {
         chars: input.chars().collect(),
         pos: 0,
+        depth: 0,
         input,
         scope,
     };
@@ -132,9 +143,15 @@ pub fn parse_expr(input: &str, scope: &Scope) -> Result<Expr, ParseError> {
     Ok(e)
 }
 
+/// The longest expression (in characters) an exact field may have: every node keeps its own
+/// text for error messages, and the evaluation recurses along the tree.
+pub const MAX_EXPR_CHARS: usize = 4096;
+
 struct Parser<'a> {
     chars: Vec<char>,
     pos: usize,
+    /// Current nesting depth (see [`MAX_NESTING`]).
+    depth: usize,
     input: &'a str,
     scope: &'a Scope,
 }
@@ -209,6 +226,16 @@ impl Parser<'_> {
     }
 
     fn unary(&mut self) -> Result<Expr, ParseError> {
+        if self.depth >= MAX_NESTING {
+            return Err(too_deep(self.input, self.pos));
+        }
+        self.depth += 1;
+        let r = self.signed();
+        self.depth -= 1;
+        r
+    }
+
+    fn signed(&mut self) -> Result<Expr, ParseError> {
         self.skip_ws();
         let start = self.pos;
         match self.peek() {

@@ -11,6 +11,7 @@ pub mod design;
 pub mod expr;
 pub mod f18;
 pub mod f18_full;
+pub mod files;
 pub mod gtm;
 pub mod interval;
 pub mod linear;

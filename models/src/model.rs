@@ -182,7 +182,12 @@ impl PolyModel {
     /// `max_i |f_i(0)|`: how far the origin is from an equilibrium.
     pub fn equilibrium_residual(&self) -> f64 {
         let z = vec![0.0; self.dim()];
-        self.f.iter().map(|p| p.eval(&z).abs()).fold(0.0, f64::max)
+        // NaN-aware: a non-finite residual is infinite, never hidden by `max`.
+        self.f
+            .iter()
+            .map(|p| p.eval(&z).abs())
+            .map(|r| if r.is_nan() { f64::INFINITY } else { r })
+            .fold(0.0, f64::max)
     }
 
     /// The shape named `name`.
@@ -289,13 +294,7 @@ impl PolyModel {
                 crate::mono::MAX_VARS
             ));
         }
-        if self.name.is_empty() || self.name.len() > MAX_MODEL_NAME {
-            return Err(format!(
-                "the model name '{}' must have 1 to {MAX_MODEL_NAME} bytes (it is written into certificates), it has {}",
-                self.name,
-                self.name.len()
-            ));
-        }
+        check_model_name(&self.name)?;
         for (i, s) in self.states.iter().enumerate() {
             if s.name.is_empty() || s.name.len() > MAX_STATE_NAME {
                 return Err(format!(
@@ -378,7 +377,13 @@ impl PolyModel {
         if self.shapes.is_empty() {
             return Err("a model needs at least one shape matrix".into());
         }
-        for s in &self.shapes {
+        for (i, s) in self.shapes.iter().enumerate() {
+            if self.shapes[..i].iter().any(|o| o.name == s.name) {
+                return Err(format!(
+                    "shape '{}' is listed twice (shape names must differ)",
+                    s.name
+                ));
+            }
             if s.matrix.len() != n * n {
                 return Err(format!("shape '{}' must be {n}x{n}", s.name));
             }
@@ -418,6 +423,30 @@ impl PolyModel {
 
 /// Longest model name a certificate holds (bytes).
 pub const MAX_MODEL_NAME: usize = 32;
+
+/// `Ok` for a model name a certificate may carry: 1 to [`MAX_MODEL_NAME`] bytes of ASCII
+/// letters, digits and `- _ . @ [ ] = , +`, not starting with `.`. A name is never a path
+/// (no `/` or `\\`), because tools that read a certificate look its model up by name.
+pub fn check_model_name(name: &str) -> Result<(), String> {
+    if name.is_empty() || name.len() > MAX_MODEL_NAME {
+        return Err(format!(
+            "the model name '{name}' must have 1 to {MAX_MODEL_NAME} bytes (it is written into certificates), it has {}",
+            name.len()
+        ));
+    }
+    let allowed = |c: char| c.is_ascii_alphanumeric() || "-_.@[]=,+".contains(c);
+    if let Some(c) = name.chars().find(|c| !allowed(*c)) {
+        return Err(format!(
+            "the model name '{name}' has the character {c:?}; a model name has ASCII letters, digits and - _ . @ [ ] = , + only (it is a name, not a path)"
+        ));
+    }
+    if name.starts_with('.') {
+        return Err(format!(
+            "the model name '{name}' starts with '.'; a model name is a name, not a path"
+        ));
+    }
+    Ok(())
+}
 /// Longest state name a certificate holds (bytes).
 pub const MAX_STATE_NAME: usize = 16;
 /// Longest unit a certificate holds (bytes).
@@ -459,19 +488,17 @@ impl PolyModel {
 
 /// Removes the constant terms left by a numerical trim from a field shifted to trim, so that
 /// the origin is an *exact* equilibrium of the model as defined (SOS conditions need
-/// `f(0) = 0` exactly).
-///
-/// # Panics
-/// If a constant exceeds `1e-9`: the shift point was not a trim.
+/// `f(0) = 0` exactly). A constant of `1e-9` or more (or one that is not finite) is kept:
+/// the shift point was not a trim, and [`PolyModel::equilibrium_residual`] then says so.
 pub fn drop_trim_residual(f: Vec<Poly>) -> Vec<Poly> {
     f.into_iter()
         .map(|p| {
             let c = p.coeff(crate::mono::Mono::ONE);
-            assert!(
-                c.abs() < 1e-9,
-                "trim residual {c} too large: not an equilibrium"
-            );
-            p.filter(|m, _| m != crate::mono::Mono::ONE)
+            if c.abs() < 1e-9 {
+                p.filter(|m, _| m != crate::mono::Mono::ONE)
+            } else {
+                p
+            }
         })
         .collect()
 }

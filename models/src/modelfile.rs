@@ -399,6 +399,7 @@ fn parse_toml(text: &str, file: &str) -> Result<Parsed, ModelFileError> {
             ),
         ));
     }
+    crate::model::check_model_name(&fm.name).map_err(|m| err(None, "name", m))?;
     let exact = match fm.field.as_deref() {
         None | Some("polynomial") => false,
         Some("exact") => true,
@@ -812,11 +813,13 @@ pub fn read_parametric_file(path: &Path) -> Result<Option<ParametricModel>, Mode
 
 /// A model file's text, or an error naming the file.
 fn read_text(path: &Path) -> Result<String, ModelFileError> {
-    std::fs::read_to_string(path).map_err(|e| ModelFileError {
-        file: path.display().to_string(),
-        line: None,
-        field: "(file)".into(),
-        message: format!("cannot read: {e}"),
+    crate::files::read_text(path, crate::files::MAX_TEXT_BYTES, "a model file").map_err(|e| {
+        ModelFileError {
+            file: path.display().to_string(),
+            line: None,
+            field: "(file)".into(),
+            message: e.reason(),
+        }
     })
 }
 

@@ -77,11 +77,28 @@ impl fmt::Display for ParseError {
 
 impl std::error::Error for ParseError {}
 
+/// The deepest nesting of parentheses, signs and function calls an expression may have:
+/// the parsers recurse once per level, so a deeper one is refused rather than allowed to
+/// exhaust the stack.
+pub const MAX_NESTING: usize = 64;
+
+/// The error for an expression nested deeper than [`MAX_NESTING`] at character `pos`.
+pub(crate) fn too_deep(input: &str, pos: usize) -> ParseError {
+    ParseError {
+        input: input.to_string(),
+        pos,
+        message: format!(
+            "the expression is nested more than {MAX_NESTING} levels deep (parentheses, signs and function calls)"
+        ),
+    }
+}
+
 /// Parses `input` into a polynomial over the scope's variables.
 pub fn parse_poly(input: &str, scope: &Scope) -> Result<Poly, ParseError> {
     let mut p = Parser {
         chars: input.chars().collect(),
         pos: 0,
+        depth: 0,
         input,
         scope,
     };
@@ -96,6 +113,8 @@ pub fn parse_poly(input: &str, scope: &Scope) -> Result<Poly, ParseError> {
 struct Parser<'a> {
     chars: Vec<char>,
     pos: usize,
+    /// Current nesting depth (see [`MAX_NESTING`]).
+    depth: usize,
     input: &'a str,
     scope: &'a Scope,
 }
@@ -169,6 +188,16 @@ impl Parser<'_> {
     }
 
     fn unary(&mut self) -> Result<Poly, ParseError> {
+        if self.depth >= MAX_NESTING {
+            return Err(too_deep(self.input, self.pos.min(self.chars.len())));
+        }
+        self.depth += 1;
+        let r = self.signed();
+        self.depth -= 1;
+        r
+    }
+
+    fn signed(&mut self) -> Result<Poly, ParseError> {
         match self.peek() {
             Some('-') => {
                 self.pos += 1;

@@ -36,8 +36,13 @@ impl Monitor {
     /// [`roaguard_shared::CertError::DigestMismatch`]. Every field the monitor reads is then
     /// either proved or bound to the model.
     pub fn load_pinned(bytes: &[u8], fingerprint: u64, digest: u64) -> Result<Monitor, LoadError> {
+        // Decoded first, so that a damaged file is reported as what it is (truncated, bad
+        // CRC) rather than as another file.
+        let mut cert = Certificate::empty();
+        decode_into(bytes, &mut cert)?;
         roaguard_shared::check_digest(bytes, digest)?;
-        Monitor::load_for_model(bytes, fingerprint)
+        cert.check_model(fingerprint)?;
+        Monitor::from_certificate(&cert)
     }
 
     /// Builds a monitor from an already decoded and validated certificate.

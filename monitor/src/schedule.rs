@@ -17,13 +17,15 @@ use roaguard_shared::CertError;
 pub enum ScheduleError {
     /// All `K` slots are in use.
     Full,
-    /// `lo < hi` does not hold, or a bound is NaN.
+    /// `lo < hi` does not hold, or a bound is not finite.
     InvalidBand,
     /// The band overlaps one already in the set.
     Overlap,
     /// The cell has another number of scheduling variables than the set's first cell (or
     /// none, or more than [`MAX_SCHED_DIMS`]).
     Dimensions,
+    /// The certificate has another number of states than the set's first certificate.
+    States,
 }
 
 impl ScheduleError {
@@ -31,9 +33,12 @@ impl ScheduleError {
     pub const fn message(self) -> &'static str {
         match self {
             ScheduleError::Full => "scheduled set is full",
-            ScheduleError::InvalidBand => "scheduling band must satisfy lo < hi",
+            ScheduleError::InvalidBand => "scheduling band must have finite bounds with lo < hi",
             ScheduleError::Overlap => "scheduling band overlaps another band",
             ScheduleError::Dimensions => "scheduling cell has the wrong number of variables",
+            ScheduleError::States => {
+                "certificate has another number of states than the set's first certificate"
+            }
         }
     }
 }
@@ -99,9 +104,17 @@ impl<const K: usize> ScheduledSet<K> {
         }
         if cell
             .iter()
-            .any(|(lo, hi)| lo.is_nan() || hi.is_nan() || lo >= hi)
+            .any(|(lo, hi)| !lo.is_finite() || !hi.is_finite() || lo >= hi)
         {
             return Err(ScheduleError::InvalidBand);
+        }
+        let first_dim = self
+            .monitors
+            .first()
+            .and_then(|m| m.as_ref())
+            .map(Monitor::dim);
+        if first_dim.is_some_and(|n| n != monitor.dim()) {
+            return Err(ScheduleError::States);
         }
         let used = self.cells.get(..self.len).unwrap_or(&[]);
         let overlaps = |c: &Cell| {
@@ -208,6 +221,27 @@ pub enum SetLoadError {
         /// Why.
         error: ScheduleError,
     },
+}
+
+impl SetLoadError {
+    /// What went wrong, and with which entry, as one line.
+    pub fn describe(&self, out: &mut impl core::fmt::Write) -> core::fmt::Result {
+        match self {
+            SetLoadError::File(e) => write!(out, "{}", e.message()),
+            SetLoadError::Entry { index, error } => {
+                write!(out, "entry {index}: {}", error.message())
+            }
+            SetLoadError::Band { index, error } => {
+                write!(out, "entry {index}: {}", error.message())
+            }
+        }
+    }
+}
+
+impl core::fmt::Display for SetLoadError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        self.describe(f)
+    }
 }
 
 impl<const K: usize> ScheduledSet<K> {

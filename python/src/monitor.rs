@@ -79,12 +79,12 @@ impl PyMonitor {
             Source::Certificate(c) => (c.bytes().to_vec(), "certificate".to_string()),
             Source::Bytes(b) => (b, "certificate bytes".to_string()),
             Source::Path(p) => (
-                std::fs::read(&p).map_err(|e| {
-                    pyo3::exceptions::PyOSError::new_err(format!(
-                        "{}: cannot read: {e}",
-                        p.display()
-                    ))
-                })?,
+                roaguard_models::files::read_bytes(
+                    &p,
+                    roaguard_models::files::MAX_CERTIFICATE_BYTES,
+                    "a certificate",
+                )
+                .map_err(|e| pyo3::exceptions::PyOSError::new_err(e.to_string()))?,
                 p.display().to_string(),
             ),
         };

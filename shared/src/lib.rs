@@ -164,7 +164,7 @@ pub enum CertError {
     DimensionMismatch,
     /// A number is NaN or infinite.
     NonFinite,
-    /// gamma or beta is not positive, or the box is inverted.
+    /// gamma or beta is not a positive normal number, or the box is inverted.
     InvalidLevel,
     /// The recorded post-solve margins do not pass (a file that was never certified).
     NotCertified,
@@ -175,6 +175,10 @@ pub enum CertError {
     /// The file's certificate digest differs from the pinned one: it is not the file that
     /// `roaguard verify` proved.
     DigestMismatch,
+    /// The payload decodes but is not in its one canonical form (bytes after the
+    /// certificate, or a varint longer than it needs to be), so the same claims could have
+    /// several digests.
+    NonCanonical,
 }
 
 impl CertError {
@@ -196,6 +200,9 @@ impl CertError {
                 "certificate is not bound to this model (fingerprint mismatch)"
             }
             CertError::DigestMismatch => "certificate is not the verified file (digest mismatch)",
+            CertError::NonCanonical => {
+                "certificate payload is not canonical (trailing bytes or an overlong varint)"
+            }
         }
     }
 }
@@ -283,7 +290,45 @@ pub fn decode_into(bytes: &[u8], out: &mut Certificate) -> Result<(), CertError>
     let payload = framed_payload(bytes)?;
     let mut de = postcard::Deserializer::from_bytes(payload);
     Certificate::deserialize_in_place(&mut de, out).map_err(|_| CertError::Malformed)?;
+    // Canonical payloads only: no bytes after the certificate, and every varint in its
+    // shortest form (the payload is what this certificate encodes to), so that one claim
+    // has one file and one digest.
+    let rest = de.finalize().map_err(|_| CertError::Malformed)?;
+    if !rest.is_empty() {
+        return Err(CertError::NonCanonical);
+    }
+    postcard::serialize_with_flavor(&*out, SameBytes { expected: payload })
+        .map_err(|_| CertError::NonCanonical)?;
     out.validate()
+}
+
+/// A postcard output that writes nothing and fails at the first byte that differs from
+/// `expected`, or at the end if `expected` is longer: re-encoding a decoded value through it
+/// checks that its encoding was canonical, without a buffer.
+struct SameBytes<'a> {
+    expected: &'a [u8],
+}
+
+impl postcard::ser_flavors::Flavor for SameBytes<'_> {
+    type Output = ();
+
+    fn try_push(&mut self, data: u8) -> postcard::Result<()> {
+        match self.expected.split_first() {
+            Some((first, rest)) if *first == data => {
+                self.expected = rest;
+                Ok(())
+            }
+            _ => Err(postcard::Error::SerializeBufferFull),
+        }
+    }
+
+    fn finalize(self) -> postcard::Result<()> {
+        if self.expected.is_empty() {
+            Ok(())
+        } else {
+            Err(postcard::Error::SerializeBufferFull)
+        }
+    }
 }
 
 /// Checks magic, version, length and CRC; returns the payload.
@@ -391,7 +436,9 @@ impl Certificate {
         if !all_finite {
             return Err(CertError::NonFinite);
         }
-        if !(self.gamma > 0.0 && self.beta > 0.0) {
+        // Normal numbers only: a subnormal level has no finite reciprocal worth using (the
+        // monitor's ratios divide by it).
+        if !(self.gamma >= f64::MIN_POSITIVE && self.beta >= f64::MIN_POSITIVE) {
             return Err(CertError::InvalidLevel);
         }
         if self

@@ -190,3 +190,55 @@ fn crc_matches_the_standard_check_value() {
     // The CRC-32 (ISO-HDLC) check value of "123456789".
     assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
 }
+
+/// A frame around `payload` with a correct length field and CRC.
+fn framed(payload: &[u8]) -> Vec<u8> {
+    let mut out = Vec::new();
+    out.extend_from_slice(&MAGIC);
+    out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    out.extend_from_slice(&(payload.len() as u32).to_le_bytes());
+    out.extend_from_slice(payload);
+    let crc = crc32(&out);
+    out.extend_from_slice(&crc.to_le_bytes());
+    out
+}
+
+#[test]
+fn only_canonical_payloads_decode() {
+    let c = sample();
+    let bytes = encoded(&c);
+    let payload = &bytes[HEADER_LEN..bytes.len() - TRAILER_LEN];
+    assert_eq!(decode(&framed(payload)).unwrap(), c);
+    // Bytes after the certificate, inside the payload: the same claims, another digest.
+    let mut trailing = payload.to_vec();
+    trailing.extend_from_slice(&[0u8; 120]);
+    assert_eq!(decode(&framed(&trailing)), Err(CertError::NonCanonical));
+    // Field 2 (the field digest, a u64 varint) in an overlong form: the last group of
+    // 7 bits followed by a redundant zero group.
+    let name_len = payload[0] as usize;
+    let at = 1 + name_len;
+    let end = at + payload[at..].iter().position(|b| b & 0x80 == 0).unwrap();
+    let mut overlong = payload[..end].to_vec();
+    overlong.push(payload[end] | 0x80);
+    overlong.push(0x00);
+    overlong.extend_from_slice(&payload[end + 1..]);
+    // postcard reads the overlong form as the same value ...
+    let mut de = postcard::Deserializer::from_bytes(&overlong[at..]);
+    let v: u64 = serde::Deserialize::deserialize(&mut de).unwrap();
+    assert_eq!(v, c.field_digest);
+    // ... and the decoder refuses it.
+    assert_eq!(decode(&framed(&overlong)), Err(CertError::NonCanonical));
+}
+
+#[test]
+fn subnormal_levels_are_refused() {
+    for (gamma, beta) in [(1e-310, 1.0), (1.0, 5e-324), (f64::MIN_POSITIVE / 2.0, 1.0)] {
+        let mut c = sample();
+        c.gamma = gamma;
+        c.beta = beta;
+        assert_eq!(c.validate(), Err(CertError::InvalidLevel), "{gamma} {beta}");
+    }
+    let mut c = sample();
+    c.gamma = f64::MIN_POSITIVE;
+    assert_eq!(c.validate(), Ok(()));
+}

@@ -1,10 +1,11 @@
 //! `roaguard certify`, for ordinary models and (robustly) for models with uncertain
 //! parameters.
 
-use super::common::{load, print_summary, resolve_shape};
+use super::common::{check_outputs, load, print_summary, resolve_shape};
 use super::flags::ShapeFlag;
 use super::flags::{SolveFlags, UnionArg};
 use super::output::{say, Spinner};
+use super::{EXIT_REFUSED, EXIT_UNSOUND};
 use clap::Args;
 use roaguard_certifier::bound::{monte_carlo_bound, BoundOptions};
 use roaguard_certifier::certificate::{binding_mismatches, read_certificate, write_certificate};
@@ -77,6 +78,11 @@ pub struct CertifyArgs {
 }
 
 pub fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
+    check_outputs(&[
+        ("--out", a.out.as_deref()),
+        ("--report", a.report.as_deref()),
+        ("--plot", a.plot.as_deref()),
+    ])?;
     if let Some(m) = roaguard_models::load_nonpoly(&a.model).map_err(|e| e.to_string())? {
         return super::certify_exact::cmd_certify_exact(a, m);
     }
@@ -278,16 +284,24 @@ pub fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         );
         return Ok(ExitCode::SUCCESS);
     }
+    let beta_mc = rep.monte_carlo.as_ref().and_then(|m| m.beta_mc);
+    if let Some(mc) = beta_mc.filter(|mc| rep.verified && rep.beta > *mc) {
+        log::error!(
+            "UNSOUND: the certified beta {:.5} exceeds a Monte Carlo upper bound {mc:.5} (an upset inside the certified set does not return to trim)",
+            rep.beta
+        );
+        return Ok(ExitCode::from(EXIT_UNSOUND));
+    }
     let proved = match (&rep.exact_verification, a.verify) {
         (Some(v), _) => v.verified,
         (None, asked) => !asked,
     };
     if !rep.verified {
-        log::info!("NOT VERIFIED: no result passed the post-solve check; no certificate written");
-        Ok(ExitCode::from(1))
+        log::warn!("NOT VERIFIED: no result passed the post-solve check; no certificate written");
+        Ok(ExitCode::from(EXIT_REFUSED))
     } else if !proved {
-        log::info!("NOT PROVED: the exact verification of the certificate failed (see the report)");
-        Ok(ExitCode::from(1))
+        log::warn!("NOT PROVED: the exact verification of the certificate failed (see the report)");
+        Ok(ExitCode::from(EXIT_REFUSED))
     } else {
         Ok(ExitCode::SUCCESS)
     }
@@ -447,15 +461,15 @@ pub fn cmd_certify_robust(a: CertifyArgs, mut pm: ParametricModel) -> Result<Exi
         );
     }
     if rep.verified && rep.beta > min_mc {
-        log::info!(
+        log::error!(
             "UNSOUND: the robust beta {:.5} exceeds a Monte Carlo upper bound {min_mc:.5}",
             rep.beta
         );
-        return Ok(ExitCode::from(2));
+        return Ok(ExitCode::from(EXIT_UNSOUND));
     }
     if !rep.verified {
-        log::info!("NOT VERIFIED: no result passed the post-solve check");
-        return Ok(ExitCode::from(1));
+        log::warn!("NOT VERIFIED: no result passed the post-solve check");
+        return Ok(ExitCode::from(EXIT_REFUSED));
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -6,6 +6,7 @@
 use super::certify::{run_with_progress, CertifyArgs};
 use super::common::{print_summary, resolve_shape};
 use super::output::say;
+use super::{EXIT_REFUSED, EXIT_UNSOUND};
 use roaguard_certifier::bound::{monte_carlo_bound_on, BoundOptions};
 use roaguard_certifier::certificate::write_certificate;
 use roaguard_certifier::job::{add_box_constraints, write_report, Job, Start};
@@ -283,22 +284,22 @@ pub fn cmd_certify_exact(a: CertifyArgs, model: NonPolyModel) -> Result<ExitCode
     );
     if let Some(mc) = beta_mc_exact {
         if rep.verified && rep.beta > mc {
-            log::info!(
+            log::error!(
                 "UNSOUND: the certified beta {:.5} exceeds a Monte Carlo upper bound {mc:.5} on the exact equations",
                 rep.beta
             );
-            return Ok(ExitCode::from(2));
+            return Ok(ExitCode::from(EXIT_UNSOUND));
         }
     }
     if !rep.verified {
-        log::info!(
+        log::warn!(
             "NOT VERIFIED: no result passed the post-solve check and the linear-error budget"
         );
-        return Ok(ExitCode::from(1));
+        return Ok(ExitCode::from(EXIT_REFUSED));
     }
     if proved == Some(false) {
-        log::info!("NOT PROVED: the exact verification of the certificate failed");
-        return Ok(ExitCode::from(1));
+        log::warn!("NOT PROVED: the exact verification of the certificate failed");
+        return Ok(ExitCode::from(EXIT_REFUSED));
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -14,7 +14,7 @@ pub struct CodegenArgs {
 }
 
 pub fn cmd_codegen(a: CodegenArgs) -> Result<ExitCode, String> {
-    let bytes = std::fs::read(&a.file).map_err(|e| format!("{}: {e}", a.file.display()))?;
+    let bytes = roaguard_certifier::certificate::read_certificate_bytes(&a.file)?;
     let code = roaguard_monitor_codegen::rust_source(&bytes)
         .map_err(|e| format!("{}: {e}", a.file.display()))?;
     match &a.out {

@@ -6,6 +6,24 @@ use roaguard_certifier::shape::ShapeSpec;
 use roaguard_models::{load_model, PolyModel};
 use std::path::Path;
 
+/// Refuses, before any work starts, an output path that exists and is not a regular file
+/// (a directory, a device such as `/dev/full`, a pipe): files are replaced by renaming, which
+/// would put a regular file in its place.
+pub fn check_outputs(outputs: &[(&str, Option<&Path>)]) -> Result<(), String> {
+    for (flag, path) in outputs {
+        let Some(path) = path else { continue };
+        if let Ok(meta) = std::fs::metadata(path) {
+            if !meta.is_file() {
+                return Err(format!(
+                    "{flag} {}: exists and is not a regular file (a directory, device or pipe is not replaced); name a file",
+                    path.display()
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 pub fn load(spec: &str) -> Result<PolyModel, String> {
     load_model(spec).map_err(|e| e.to_string())
 }
@@ -19,22 +37,35 @@ pub fn resolve_shape(
     Ok(ShapeSpec::resolve_or_default(spec, m)?)
 }
 
+/// The model to check a certificate against: `given` (`--model`, a built-in name or a
+/// model file), else the built-in model the certificate names. The name a file carries is
+/// never opened as a path: a certificate of a model file needs `--model FILE`.
+pub fn model_spec(
+    cert: &roaguard_shared::Certificate,
+    given: Option<&str>,
+) -> Result<String, String> {
+    match given {
+        Some(g) => Ok(g.to_string()),
+        None => {
+            let name = cert.model_name.as_str();
+            roaguard_models::catalog::check_builtin_name(name).map_err(|e| {
+                format!(
+                    "the certificate names model '{name}': {e}; pass --model FILE with the model file it was certified for"
+                )
+            })?;
+            Ok(name.to_string())
+        }
+    }
+}
+
 /// The model a certificate names, or the one given with `--model`; an error when the
 /// certificate is not bound to it.
 pub fn certificate_model(
     cert: &roaguard_shared::Certificate,
     given: Option<&str>,
 ) -> Result<PolyModel, String> {
-    let spec = given.map_or_else(|| cert.model_name.to_string(), str::to_string);
-    let model = load(&spec).map_err(|e| {
-        if given.is_none() {
-            format!(
-                "{e} (the certificate names model '{spec}'; pass --model FILE for a model file)"
-            )
-        } else {
-            e
-        }
-    })?;
+    let spec = model_spec(cert, given)?;
+    let model = load(&spec)?;
     let why = binding_mismatches(cert, &model);
     if !why.is_empty() {
         return Err(format!(
@@ -74,8 +105,12 @@ pub fn parse_plane(model: &PolyModel, names: Option<&[String]>) -> Result<(usize
 }
 
 pub fn read_json(path: &Path) -> Result<serde_json::Value, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    let text = roaguard_models::files::read_text(
+        path,
+        roaguard_models::files::MAX_TEXT_BYTES,
+        "a JSON file",
+    )
+    .map_err(|e| e.to_string())?;
     serde_json::from_str(&text).map_err(|e| format!("{}: not valid JSON: {e}", path.display()))
 }
 

@@ -78,7 +78,16 @@ enum Command {
     Upgrade(verify::UpgradeArgs),
 }
 
-/// Parses the command line, runs the subcommand and maps an error to exit code 2.
+/// Exit code: the claim was not proved, or the input was refused (a certificate that does
+/// not verify, a file not bound to its model).
+pub const EXIT_REFUSED: u8 = 1;
+/// Exit code: bad input (a flag, file, field or value), reported before the work starts.
+pub const EXIT_BAD_INPUT: u8 = 2;
+/// Exit code: a certified claim failed a check of its own after the solve (UNSOUND: a
+/// certified level above a Monte Carlo counterexample). Always printed, at error level.
+pub const EXIT_UNSOUND: u8 = 3;
+
+/// Parses the command line, runs the subcommand and maps an error to [`EXIT_BAD_INPUT`].
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     output::init(cli.quiet, cli.verbose);
@@ -101,7 +110,7 @@ pub fn main() -> ExitCode {
         Ok(code) => code,
         Err(e) => {
             output::say(&format!("error: {e}"));
-            ExitCode::from(2)
+            ExitCode::from(EXIT_BAD_INPUT)
         }
     }
 }

@@ -53,6 +53,11 @@ pub fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
         }
         return Ok(ExitCode::SUCCESS);
     }
+    if let Some(spec) = a.model.as_deref().filter(|_| !a.json) {
+        if list_parametric(spec) || list_nonpoly(spec) {
+            return Ok(ExitCode::SUCCESS);
+        }
+    }
     let models: Vec<PolyModel> = match &a.model {
         Some(spec) => vec![load(spec)?],
         None => BUILTIN_NAMES.iter().filter_map(|n| builtin(n)).collect(),
@@ -150,40 +155,54 @@ pub fn cmd_models(a: ModelsArgs) -> Result<ExitCode, String> {
         return Ok(ExitCode::SUCCESS);
     }
     for name in roaguard_models::PARAMETRIC_NAMES {
-        let Some(pm) = roaguard_models::builtin_parametric(name) else {
-            continue;
-        };
-        let params: Vec<String> = pm
-            .params
-            .iter()
-            .map(|p| {
-                format!(
-                    "{} in [{}, {}] {} (nominal {})",
-                    p.name, p.range.lo, p.range.hi, p.unit, p.nominal
-                )
-            })
-            .collect();
-        outln!(
-            "{name}  ({} states, uncertain: {}; certified robustly)",
-            pm.dim(),
-            params.join(", ")
-        );
-        outln!("    {}", pm.nominal.description);
+        list_parametric(name);
     }
     for name in roaguard_models::NONPOLY_NAMES {
-        let Some(m) = roaguard_models::builtin_nonpoly(name) else {
-            continue;
-        };
-        let states: Vec<&str> = m.states.iter().map(|s| s.name.as_str()).collect();
-        outln!(
-            "{name}  ({} state{}: {}; non-polynomial field, certified for its own equations inside its box)",
-            m.dim(),
-            if m.dim() == 1 { "" } else { "s" },
-            states.join(", ")
-        );
-        outln!("    {}", m.description);
+        list_nonpoly(name);
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Prints the listing of the built-in model with uncertain parameters `name`; `false` when
+/// there is none of that name.
+fn list_parametric(name: &str) -> bool {
+    let Some(pm) = roaguard_models::builtin_parametric(name) else {
+        return false;
+    };
+    let params: Vec<String> = pm
+        .params
+        .iter()
+        .map(|p| {
+            format!(
+                "{} in [{}, {}] {} (nominal {})",
+                p.name, p.range.lo, p.range.hi, p.unit, p.nominal
+            )
+        })
+        .collect();
+    outln!(
+        "{name}  ({} states, uncertain: {}; certified robustly)",
+        pm.dim(),
+        params.join(", ")
+    );
+    outln!("    {}", pm.nominal.description);
+    true
+}
+
+/// Prints the listing of the built-in model with a non-polynomial field `name`; `false`
+/// when there is none of that name.
+fn list_nonpoly(name: &str) -> bool {
+    let Some(m) = roaguard_models::builtin_nonpoly(name) else {
+        return false;
+    };
+    let states: Vec<&str> = m.states.iter().map(|s| s.name.as_str()).collect();
+    outln!(
+        "{name}  ({} state{}: {}; non-polynomial field, certified for its own equations inside its box)",
+        m.dim(),
+        if m.dim() == 1 { "" } else { "s" },
+        states.join(", ")
+    );
+    outln!("    {}", m.description);
+    true
 }
 
 /// The details `roaguard models MODEL` adds: the linearisation, whether the trim is

@@ -202,7 +202,7 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
         .iter()
         .map(|p| {
             let f = files(*p, "cert");
-            std::fs::read(&f).map_err(|e| format!("{}: {e}", f.display()))
+            roaguard_certifier::certificate::read_certificate_bytes(&f).map_err(String::from)
         })
         .collect::<Result<_, _>>()?;
     let set_path = a.out_dir.join(format!("{}.set", a.model));

@@ -1,10 +1,11 @@
 //! `roaguard verify`, `inspect` and `upgrade`.
 
-use super::common::load;
+use super::common::{load, model_spec};
+use super::EXIT_REFUSED;
 use clap::Args;
 use roaguard_certifier::certificate::{
-    certificate_v, old_version, read_certificate_file, upgrade_v1, upgrade_v2, write_atomic,
-    write_certificate,
+    certificate_v, old_version, read_certificate_bytes, read_certificate_file, upgrade_v1,
+    upgrade_v2, write_atomic, write_certificate,
 };
 use roaguard_certifier::verify::verify;
 use roaguard_shared::ModelKind;
@@ -25,10 +26,7 @@ pub struct VerifyArgs {
 
 pub fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
     let (cert, digest) = read_certificate_file(&a.file)?;
-    let spec = a
-        .model
-        .clone()
-        .unwrap_or_else(|| cert.model_name.to_string());
+    let spec = model_spec(&cert, a.model.as_deref())?;
     // A non-polynomial model: its Taylor model on the certificate's box is what the file
     // binds to, and its fingerprint is the one to show.
     let (r, fingerprint) = match roaguard_models::load_nonpoly(&spec).map_err(|e| e.to_string())? {
@@ -37,15 +35,7 @@ pub fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
             (r, cert.model_fingerprint())
         }
         None => {
-            let model = load(&spec).map_err(|e| {
-                if a.model.is_none() {
-                    format!(
-                        "{e} (the certificate names model '{spec}'; pass --model FILE for a model file)"
-                    )
-                } else {
-                    e
-                }
-            })?;
+            let model = load(&spec)?;
             (verify(&cert, &model)?, model.fingerprint())
         }
     };
@@ -111,7 +101,7 @@ pub fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
     Ok(if r.verified {
         ExitCode::SUCCESS
     } else {
-        ExitCode::from(1)
+        ExitCode::from(EXIT_REFUSED)
     })
 }
 
@@ -128,8 +118,7 @@ pub struct UpgradeArgs {
 }
 
 pub fn cmd_upgrade(a: UpgradeArgs) -> Result<ExitCode, String> {
-    let bytes =
-        std::fs::read(&a.file).map_err(|e| format!("{}: cannot read: {e}", a.file.display()))?;
+    let bytes = read_certificate_bytes(&a.file)?;
     let Some(version) = old_version(&bytes) else {
         return Err(format!(
             "{}: not a format version 1 or 2 certificate (nothing to upgrade)",
@@ -141,12 +130,24 @@ pub fn cmd_upgrade(a: UpgradeArgs) -> Result<ExitCode, String> {
         .get(roaguard_shared::HEADER_LEN..)
         .and_then(|p| postcard::take_from_bytes::<heapless::String<32>>(p).ok())
         .map(|(name, _)| name.to_string());
-    let spec = a.model.clone().or(named).ok_or_else(|| {
-        format!(
-            "{}: cannot read the model name; pass --model",
-            a.file.display()
-        )
-    })?;
+    let spec = match (a.model.clone(), named) {
+        (Some(given), _) => given,
+        (None, Some(name)) => {
+            roaguard_models::catalog::check_builtin_name(&name).map_err(|e| {
+                format!(
+                    "{}: the certificate names model '{name}': {e}; pass --model FILE with the model file it was certified for",
+                    a.file.display()
+                )
+            })?;
+            name.to_string()
+        }
+        (None, None) => {
+            return Err(format!(
+                "{}: cannot read the model name; pass --model",
+                a.file.display()
+            ))
+        }
+    };
     let in_file = |e: String| format!("{}: {e}", a.file.display());
     // A non-polynomial model: the file is about its exact equations, and verify_exact
     // checks the binding to the Taylor model on the file's box.
@@ -170,12 +171,21 @@ pub fn cmd_upgrade(a: UpgradeArgs) -> Result<ExitCode, String> {
         }
         None => {
             let model = load(&spec)?;
-            let cert = if version == 1 {
+            let upgraded = if version == 1 {
                 upgrade_v1(&bytes, &model)
             } else {
                 upgrade_v2(&bytes, model.kind)
-            }
-            .map_err(|e| in_file(e.to_string()))?;
+            };
+            let cert = match upgraded {
+                Ok(c) => c,
+                // Not bound to the model: refused, as `verify` refuses it (exit code 1).
+                Err(roaguard_certifier::error::Error::NotBound(why)) => {
+                    log::warn!("  {why}");
+                    outln!("{}: NOT VERIFIED, nothing written", a.file.display());
+                    return Ok(ExitCode::from(EXIT_REFUSED));
+                }
+                Err(e) => return Err(in_file(e.to_string())),
+            };
             log::info!(
                 "upgrade: proving {} again against model '{}'",
                 a.file.display(),
@@ -197,7 +207,7 @@ pub fn cmd_upgrade(a: UpgradeArgs) -> Result<ExitCode, String> {
             );
         }
         outln!("{}: NOT VERIFIED, nothing written", a.file.display());
-        return Ok(ExitCode::from(1));
+        return Ok(ExitCode::from(EXIT_REFUSED));
     }
     let out = a.out.as_deref().unwrap_or(&a.file);
     let n = write_certificate(out, &cert)

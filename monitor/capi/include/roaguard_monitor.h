@@ -79,6 +79,7 @@ typedef struct {
 #define ROAGUARD_E_MISALIGNED (-16)
 #define ROAGUARD_E_SINGULAR_TRANSFORM (-17)
 #define ROAGUARD_E_DIGEST_MISMATCH (-18)
+#define ROAGUARD_E_NON_CANONICAL (-19)
 #define ROAGUARD_E_OTHER (-99)
 
 /* Guard state codes. */

@@ -143,6 +143,8 @@ pub const ROAGUARD_E_MISALIGNED: i32 = -16;
 pub const ROAGUARD_E_SINGULAR_TRANSFORM: i32 = -17;
 /// See [`CertError::DigestMismatch`].
 pub const ROAGUARD_E_DIGEST_MISMATCH: i32 = -18;
+/// See [`CertError::NonCanonical`].
+pub const ROAGUARD_E_NON_CANONICAL: i32 = -19;
 /// An error this version of the ABI has no code for.
 pub const ROAGUARD_E_OTHER: i32 = -99;
 
@@ -161,6 +163,7 @@ fn error_code(e: LoadError) -> i32 {
             CertError::NotCertified => ROAGUARD_E_NOT_CERTIFIED,
             CertError::ModelMismatch => ROAGUARD_E_MODEL_MISMATCH,
             CertError::DigestMismatch => ROAGUARD_E_DIGEST_MISMATCH,
+            CertError::NonCanonical => ROAGUARD_E_NON_CANONICAL,
             _ => ROAGUARD_E_OTHER,
         },
         LoadError::NoValidityBox => ROAGUARD_E_NO_VALIDITY_BOX,
@@ -451,6 +454,9 @@ pub extern "C" fn roaguard_error_message(code: i32) -> *const u8 {
             b"certificate is not bound to this model (fingerprint mismatch)\0"
         }
         ROAGUARD_E_DIGEST_MISMATCH => b"certificate is not the verified file (digest mismatch)\0",
+        ROAGUARD_E_NON_CANONICAL => {
+            b"certificate payload is not canonical (trailing bytes or an overlong varint)\0"
+        }
         ROAGUARD_E_NO_VALIDITY_BOX => b"certificate has no validity box\0",
         ROAGUARD_E_TOO_MANY_MONOMIALS => b"certificate V exceeds the monitor's monomial capacity\0",
         ROAGUARD_E_ERROR_BOUND_OVERFLOW => b"rounding-error bound overflows\0",

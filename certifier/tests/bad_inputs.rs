@@ -1,0 +1,251 @@
+//! Inputs that once panicked, hung, read a device, dropped rows or replaced a device node:
+//! each is now a clear error with exit code 2 (bad input) or 1 (refused), quickly, and
+//! nothing is written.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+fn roaguard() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_roaguard"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("roaguard-bad-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/fixtures")
+        .join(name)
+}
+
+/// Runs `cmd`, which must end within `limit` (else it is killed and the test fails), and
+/// returns its output.
+fn run_within(cmd: &mut Command, limit: Duration) -> Output {
+    let start = Instant::now();
+    let mut child = cmd
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > limit {
+            child.kill().ok();
+            panic!("{cmd:?} ran past {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// `cmd` exits with `code` within 60 s, printing nothing on standard output, and its
+/// standard error contains `says`.
+fn expect(cmd: &mut Command, code: i32, says: &str) -> String {
+    let out = run_within(cmd, Duration::from_secs(60));
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    assert_eq!(out.status.code(), Some(code), "{cmd:?}: {stderr}");
+    assert!(
+        stderr.contains(says),
+        "{cmd:?}: expected '{says}' in: {stderr}"
+    );
+    assert!(
+        out.stdout.is_empty(),
+        "{cmd:?} printed: {}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    stderr
+}
+
+#[test]
+fn trim_speeds_without_an_equilibrium_are_errors_not_panics() {
+    for spec in [
+        "gtm-sp-cubic@1e6",
+        "gtm-sp-cubic@0.0001",
+        "gtm-sp-cubic@1e308",
+        "gtm-long@1e308",
+        "gtm-design@1e308",
+    ] {
+        expect(roaguard().args(["models", spec]), 2, "has no trim at speed");
+    }
+    expect(
+        roaguard().args(["simulate", "gtm-sp-cubic@1e308", "--x0", "0.1,0"]),
+        2,
+        "has no trim at speed",
+    );
+    let dir = scratch("speeds");
+    expect(
+        roaguard()
+            .args(["sweep", "gtm-sp-cubic", "--speeds", "40,1e308", "--out-dir"])
+            .arg(&dir),
+        2,
+        "1e308",
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A one-state model file whose dynamics are `expr`.
+fn model_file(dir: &Path, name: &str, field: &str, expr: &str) -> PathBuf {
+    let path = dir.join(format!("{name}.toml"));
+    let exact = if field == "exact" {
+        "field = \"exact\"\n"
+    } else {
+        ""
+    };
+    let text = format!(
+        "format = 1\nname = \"{name}\"\n{exact}[[states]]\nname = \"x\"\ntrim = 0.0\nvalid = [-1.0, 1.0]\n[dynamics]\nx = \"{expr}\"\n[[shapes]]\nname = \"I\"\nmatrix = [[1.0]]\n"
+    );
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn deeply_nested_expressions_are_refused_not_a_stack_overflow() {
+    let dir = scratch("nesting");
+    let parens = format!("{}-x{}", "(".repeat(10_000), ")".repeat(10_000));
+    let minus = format!("{}x", "-".repeat(100_000));
+    let sines = format!("-{}x{}", "sin(".repeat(3_000), ")".repeat(3_000));
+    for (name, field, expr) in [
+        ("parens", "polynomial", parens.as_str()),
+        ("minus", "polynomial", minus.as_str()),
+        ("parens-exact", "exact", parens.as_str()),
+        ("sines", "exact", sines.as_str()),
+    ] {
+        let file = model_file(&dir, name, field, expr);
+        expect(
+            roaguard().arg("certify").arg(&file).arg("-q"),
+            2,
+            "nested more than 64 levels",
+        );
+    }
+    // A long flat expression is refused by its length, not evaluated along a deep tree.
+    let long = vec!["x"; 3_000].join(" - ");
+    let file = model_file(&dir, "long", "exact", &long);
+    expect(
+        roaguard().arg("certify").arg(&file).arg("-q"),
+        2,
+        "characters; at most",
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn model_names_are_names_and_devices_are_not_read() {
+    let dir = scratch("names");
+    // A model file may not call its model by a path ...
+    let file = model_file(&dir, "ok", "polynomial", "-x");
+    let text = std::fs::read_to_string(&file)
+        .unwrap()
+        .replace("name = \"ok\"", "name = \"/dev/zero\"");
+    std::fs::write(&file, text).unwrap();
+    expect(
+        roaguard().arg("certify").arg(&file).arg("-q"),
+        2,
+        "it is a name, not a path",
+    );
+    // ... and a certificate that names one is not opened as a file by `verify`.
+    let bytes = std::fs::read(fixture("gtm-sp-cubic-N1-deg4.cert")).unwrap();
+    let mut c = roaguard_shared::decode(&bytes).unwrap();
+    c.model_name = heapless::String::try_from("/dev/zero").unwrap();
+    let mut buf = vec![0u8; 1 << 16];
+    let len = roaguard_shared::encode(&c, &mut buf).unwrap();
+    let named = dir.join("named.cert");
+    std::fs::write(&named, &buf[..len]).unwrap();
+    expect(roaguard().arg("verify").arg(&named), 2, "pass --model FILE");
+    // Devices and folders are refused as inputs.
+    for input in ["/dev/zero", "/tmp"] {
+        expect(roaguard().args(["verify", input]), 2, "not a regular file");
+        expect(roaguard().args(["models", input]), 2, "not a regular file");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn outputs_that_are_not_regular_files_are_never_replaced() {
+    let dir = scratch("outputs");
+    let fifo = dir.join("pipe");
+    let made = Command::new("mkfifo").arg(&fifo).status().unwrap();
+    assert!(made.success());
+    let sub = dir.join("folder");
+    std::fs::create_dir_all(&sub).unwrap();
+    for target in [&fifo, &sub] {
+        for flag in ["--out", "--report", "--plot"] {
+            expect(
+                roaguard()
+                    .args(["certify", "gtm-sp-cubic", "--degree", "2", "-q", flag])
+                    .arg(target),
+                2,
+                "is not a regular file",
+            );
+        }
+    }
+    use std::os::unix::fs::FileTypeExt;
+    assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo());
+    assert!(std::fs::metadata(&sub).unwrap().is_dir());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// `check` of the quartic fixture on the rows `text`.
+fn check_rows(dir: &Path, name: &str, text: &[u8]) -> Command {
+    let states = dir.join(name);
+    std::fs::write(&states, text).unwrap();
+    let mut cmd = roaguard();
+    cmd.arg("check")
+        .arg(fixture("gtm-sp-cubic-N1-deg4.cert"))
+        .arg("--digest")
+        .arg(fixture_digest())
+        .arg("--states")
+        .arg(&states);
+    cmd
+}
+
+/// The fixture's certificate digest, as `verify` prints it.
+fn fixture_digest() -> String {
+    let bytes = std::fs::read(fixture("gtm-sp-cubic-N1-deg4.cert")).unwrap();
+    format!("{:016x}", roaguard_shared::certificate_digest(&bytes))
+}
+
+#[test]
+fn check_refuses_rows_it_would_drop_or_shift() {
+    let dir = scratch("rows");
+    for (name, text, says) in [
+        (
+            "bom.csv",
+            &b"\xef\xbb\xbf0.7,0.5\n0.05,0\n"[..],
+            "byte-order mark",
+        ),
+        (
+            "header.csv",
+            b"speed,rate\n0.7,0.5\n",
+            "nor a header naming the states",
+        ),
+        ("garbage.csv", b"0.7,x\n0.05,0\n", "line 1, field 2"),
+        ("short.csv", b"0.05,0\n0.7\n", "line 2: 1 fields"),
+        ("trailing.csv", b"0.05,0,\n", "line 1: 3 fields"),
+        ("semicolon.csv", b"0.05;0\n", "line 1: 1 fields"),
+        ("empty-field.csv", b"0.05,\n", "line 1, field 2: empty"),
+        ("long.csv", b"0.05,0,1\n", "line 1: 3 fields"),
+    ] {
+        expect(&mut check_rows(&dir, name, text), 2, says);
+    }
+    // A header that names the states is read as one; `--names` prints words.
+    let out = check_rows(&dir, "named.csv", b"alpha,q\n0.05,0\n0.7,0.5\n")
+        .arg("--names")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let verdicts: Vec<&str> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(verdicts, ["INSIDE", "OUTSIDE"], "{text}");
+    std::fs::remove_dir_all(&dir).ok();
+}
