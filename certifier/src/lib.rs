@@ -16,6 +16,7 @@ pub mod nonpoly;
 pub mod plot;
 pub mod report;
 pub mod roa;
+pub mod set_proof;
 pub mod shape;
 pub mod sos;
 pub mod sweep;

@@ -81,7 +81,7 @@ fn trim_speeds_without_an_equilibrium_are_errors_not_panics() {
             .args(["sweep", "gtm-sp-cubic", "--speeds", "40,1e308", "--out-dir"])
             .arg(&dir),
         2,
-        "1e308",
+        "or no trim there",
     );
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -107,11 +107,14 @@ fn deeply_nested_expressions_are_refused_not_a_stack_overflow() {
     let parens = format!("{}-x{}", "(".repeat(10_000), ")".repeat(10_000));
     let minus = format!("{}x", "-".repeat(100_000));
     let sines = format!("-{}x{}", "sin(".repeat(3_000), ")".repeat(3_000));
+    // Short enough for the length cap of exact expressions, too deep for the parser.
+    let parens_100 = format!("{}-x{}", "(".repeat(100), ")".repeat(100));
+    let sines_100 = format!("-{}x{}", "sin(".repeat(100), ")".repeat(100));
     for (name, field, expr) in [
         ("parens", "polynomial", parens.as_str()),
         ("minus", "polynomial", minus.as_str()),
-        ("parens-exact", "exact", parens.as_str()),
-        ("sines", "exact", sines.as_str()),
+        ("parens-exact", "exact", parens_100.as_str()),
+        ("sines", "exact", sines_100.as_str()),
     ] {
         let file = model_file(&dir, name, field, expr);
         expect(
@@ -120,7 +123,15 @@ fn deeply_nested_expressions_are_refused_not_a_stack_overflow() {
             "nested more than 64 levels",
         );
     }
-    // A long flat expression is refused by its length, not evaluated along a deep tree.
+    // Long expressions are refused by their length, not parsed into a deep tree.
+    for (name, expr) in [("parens-long", &parens), ("sines-long", &sines)] {
+        let file = model_file(&dir, name, "exact", expr);
+        expect(
+            roaguard().arg("certify").arg(&file).arg("-q"),
+            2,
+            "characters; at most",
+        );
+    }
     let long = vec!["x"; 3_000].join(" - ");
     let file = model_file(&dir, "long", "exact", &long);
     expect(
@@ -247,5 +258,103 @@ fn check_refuses_rows_it_would_drop_or_shift() {
         .map(|l| l.split(',').next().unwrap())
         .collect();
     assert_eq!(verdicts, ["INSIDE", "OUTSIDE"], "{text}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Every field of a set's entry edited (both CRCs recomputed): `verify`, `check` (proving
+/// first, or pinned to the set's digest) and the pinned set loader refuse the set.
+#[test]
+fn an_edited_entry_of_a_set_is_refused_everywhere() {
+    use roaguard_monitor::ScheduledSet;
+    let dir = scratch("sets");
+    let out = roaguard()
+        .args([
+            "sweep",
+            "gtm-sp-cubic",
+            "--speeds",
+            "40,50",
+            "--degree",
+            "2",
+            "-q",
+            "--out-dir",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let set_path = dir.join("gtm-sp-cubic.set");
+    let bytes = std::fs::read(&set_path).unwrap();
+    let digest = roaguard_shared::certificate_digest(&bytes);
+    let states = dir.join("states.csv");
+    std::fs::write(&states, "40,0.05,0\n").unwrap();
+    let proved = roaguard().arg("verify").arg(&set_path).output().unwrap();
+    assert!(
+        proved.status.success(),
+        "{}",
+        String::from_utf8_lossy(&proved.stdout)
+    );
+    assert!(String::from_utf8_lossy(&proved.stdout).contains(&format!("{digest:016x}")));
+    assert!(ScheduledSet::<4>::load_pinned(&bytes, digest).is_ok());
+    type Entry = (Vec<(f64, f64)>, Vec<u8>);
+    let entries: Vec<Entry> = roaguard_shared::set::decode_set(&bytes)
+        .unwrap()
+        .map(|e| (e.cell[..e.dims].to_vec(), e.cert.to_vec()))
+        .collect();
+    type Edit = fn(&mut roaguard_shared::Certificate);
+    let edits: [(&str, Edit); 8] = [
+        ("gamma x10", |c| c.gamma *= 10.0),
+        ("beta x10", |c| c.beta *= 10.0),
+        ("T x1e-300", |c| {
+            c.transform.iter_mut().for_each(|t| *t *= 1e-300)
+        }),
+        ("trim moved", |c| c.trim[0] += 0.01),
+        ("V coefficient", |c| c.v_coeffs[0] *= 0.5),
+        ("shape", |c| c.shape.iter_mut().for_each(|t| *t *= 0.1)),
+        ("box widened", |c| c.validity_hi[0] += 1.0),
+        ("model renamed", |c| {
+            c.model_name = heapless::String::try_from("gtm-sp-cubic@60").unwrap()
+        }),
+    ];
+    for (what, edit) in edits {
+        let mut c = roaguard_shared::decode(&entries[0].1).unwrap();
+        edit(&mut c);
+        let mut buf = vec![0u8; 1 << 16];
+        let len = roaguard_shared::encode(&c, &mut buf).unwrap();
+        let cells: Vec<roaguard_shared::set::CellEntry> = entries
+            .iter()
+            .enumerate()
+            .map(|(k, (cell, cert))| {
+                let cert: &[u8] = if k == 0 { &buf[..len] } else { cert };
+                (cell.as_slice(), cert)
+            })
+            .collect();
+        let mut set = vec![0u8; 1 << 17];
+        let n = roaguard_shared::set::encode_set_cells(1, &cells, &mut set).unwrap();
+        let edited = dir.join("edited.set");
+        std::fs::write(&edited, &set[..n]).unwrap();
+        let v = roaguard().arg("verify").arg(&edited).output().unwrap();
+        assert_eq!(v.status.code(), Some(1), "verify, {what}");
+        for pinned in [None, Some(format!("{digest:016x}"))] {
+            let mut cmd = roaguard();
+            cmd.arg("check").arg(&edited).arg("--states").arg(&states);
+            if let Some(d) = &pinned {
+                cmd.arg("--digest").arg(d);
+            }
+            let out = cmd.output().unwrap();
+            assert_eq!(out.status.code(), Some(1), "check {pinned:?}, {what}");
+            assert!(
+                out.stdout.is_empty(),
+                "check {pinned:?} printed verdicts, {what}"
+            );
+        }
+        assert!(
+            ScheduledSet::<4>::load_pinned(&set[..n], digest).is_err(),
+            "load_pinned, {what}"
+        );
+    }
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -948,7 +948,7 @@ fn two_variable_envelope_sweep_and_its_set() {
     let bytes = std::fs::read(dir.join("gtm-sp-cubic.set")).unwrap();
     let entries: Vec<_> = roaguard_shared::set::decode_set(&bytes).unwrap().collect();
     assert_eq!(entries.len(), 4);
-    let set: ScheduledSet<8> = ScheduledSet::load(&bytes).unwrap();
+    let set: ScheduledSet<8> = ScheduledSet::load_unverified(&bytes).unwrap();
     assert_eq!(set.dims(), 2);
     // Speed-major: (40, -2), (40, 2), (50, -2), (50, 2); cells split halfway (45 m/s, 0 deg).
     let grid = [(40.0, -2.0), (40.0, 2.0), (50.0, -2.0), (50.0, 2.0)];
@@ -956,7 +956,7 @@ fn two_variable_envelope_sweep_and_its_set() {
         let c = roaguard_shared::decode(e.cert).unwrap();
         assert_eq!(c.model_name.as_str(), format!("gtm-sp-cubic@{v}[fpa={g}]"));
         assert!(e.cell[0].0 < v && v < e.cell[0].1 && e.cell[1].0 < g && g < e.cell[1].1);
-        let own = Monitor::load(e.cert).unwrap();
+        let own = Monitor::load_unverified(e.cert).unwrap();
         let trim = [c.trim[0], c.trim[1]];
         // A state inside this certificate's set, and one outside it (along alpha).
         let inside = [trim[0] + 0.02, trim[1]];

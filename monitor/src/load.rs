@@ -6,32 +6,33 @@ use crate::{Block, LoadError, Monitor, Tables, MAX_BLOCKS, MAX_MONOMIALS, MONO_B
 use roaguard_shared::{decode_into, monomials, Certificate, MAX_MATRIX, MAX_STATES};
 
 impl Monitor {
-    /// Loads a certificate from its file bytes, checking its frame, content and recorded
-    /// margins but **not** which model it is for: flight software should use
-    /// [`Monitor::load_for_model`] or [`Monitor::load_pinned`], which also bind the trim
-    /// and validity box the verdicts depend on.
-    pub fn load(bytes: &[u8]) -> Result<Monitor, LoadError> {
+    /// Loads a certificate from its file bytes **trusting its claims**: it checks the frame,
+    /// the content and the recorded margins, but neither which model the file is for nor
+    /// that V, gamma, T, N and beta are the ones `roaguard verify` proved, so an edited file
+    /// (gamma raised, T scaled, CRC recomputed) loads and may call any state inside. For
+    /// tools that inspect files; flight software uses [`Monitor::load_pinned`].
+    pub fn load_unverified(bytes: &[u8]) -> Result<Monitor, LoadError> {
         let mut cert = Certificate::empty();
         decode_into(bytes, &mut cert)?;
         Monitor::from_certificate(&cert)
     }
 
     /// Loads a certificate and checks that it is bound to the model with this fingerprint
-    /// (`roaguard models` prints it): the fingerprint is recomputed from the file's own
-    /// name, states, units, trim, validity box and field digest, so a file for another
-    /// model, or with any of those fields changed, is refused with
-    /// [`roaguard_shared::CertError::ModelMismatch`]. V, gamma, T, N and beta are not bound
-    /// to the model: `roaguard verify` proves them; pin the proved file with
-    /// [`Monitor::load_pinned`].
-    pub fn load_for_model(bytes: &[u8], fingerprint: u64) -> Result<Monitor, LoadError> {
+    /// (`roaguard models` prints it), **trusting its proved fields**: the fingerprint is
+    /// recomputed from the file's own name, states, units, trim, validity box and field
+    /// digest, so a file for another model, or with any of those fields changed, is refused
+    /// with [`roaguard_shared::CertError::ModelMismatch`]; but V, gamma, T, N and beta are
+    /// not checked, so a file whose gamma was raised still loads. Flight software uses
+    /// [`Monitor::load_pinned`], which also pins the file `roaguard verify` proved.
+    pub fn load_for_model_unverified(bytes: &[u8], fingerprint: u64) -> Result<Monitor, LoadError> {
         let mut cert = Certificate::empty();
         decode_into(bytes, &mut cert)?;
         cert.check_model(fingerprint)?;
         Monitor::from_certificate(&cert)
     }
 
-    /// As [`Monitor::load_for_model`], and the file must be the one `roaguard verify`
-    /// proved: its certificate digest (SHA-256 of the whole file, first 8 bytes, as
+    /// The loader for flight software: as [`Monitor::load_for_model_unverified`], and the
+    /// file must be the one `roaguard verify` proved: its certificate digest (SHA-256 of the whole file, first 8 bytes, as
     /// `verify` prints it) must be `digest`, else
     /// [`roaguard_shared::CertError::DigestMismatch`]. Every field the monitor reads is then
     /// either proved or bound to the model.

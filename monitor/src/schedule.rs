@@ -245,13 +245,29 @@ impl core::fmt::Display for SetLoadError {
 }
 
 impl<const K: usize> ScheduledSet<K> {
-    /// Loads a certificate set file (`roaguard sweep` writes them; layout in FORMAT.md).
-    /// Every entry must load and every band must be valid and disjoint, or nothing loads.
-    pub fn load(bytes: &[u8]) -> Result<Self, SetLoadError> {
+    /// The loader for flight software: loads a certificate set file only if it is the one
+    /// `roaguard verify FILE.set` proved, whose *set digest* (the first 8 bytes, little
+    /// endian, of the SHA-256 of the whole set file, as `verify` prints it) is `digest`;
+    /// else [`SetLoadError::File`] with [`CertError::DigestMismatch`]. A damaged file is
+    /// reported as what it is (truncated, bad CRC) first. Every entry is then a certificate
+    /// `verify` proved against its model at its scheduling point.
+    pub fn load_pinned(bytes: &[u8], digest: u64) -> Result<Self, SetLoadError> {
+        decode_set(bytes).map_err(SetLoadError::File)?;
+        roaguard_shared::check_digest(bytes, digest).map_err(SetLoadError::File)?;
+        Self::load_unverified(bytes)
+    }
+
+    /// Loads a certificate set file (`roaguard sweep` writes them; layout in FORMAT.md)
+    /// **trusting its entries**: every entry must load and every cell must be valid and
+    /// disjoint, or nothing loads, but no entry is checked against its model or its proof,
+    /// so an edited entry (CRCs recomputed) loads. For tools; flight software uses
+    /// [`ScheduledSet::load_pinned`].
+    pub fn load_unverified(bytes: &[u8]) -> Result<Self, SetLoadError> {
         let entries = decode_set(bytes).map_err(SetLoadError::File)?;
         let mut set = ScheduledSet::new();
         for (index, e) in entries.enumerate() {
-            let m = Monitor::load(e.cert).map_err(|error| SetLoadError::Entry { index, error })?;
+            let m = Monitor::load_unverified(e.cert)
+                .map_err(|error| SetLoadError::Entry { index, error })?;
             let cell = e.cell.get(..e.dims).unwrap_or(&[]);
             set.insert_cell(cell, m)
                 .map_err(|error| SetLoadError::Band { index, error })?;

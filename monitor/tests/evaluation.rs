@@ -54,7 +54,7 @@ fn lcg(state: &mut u64) -> f64 {
 
 fn check_against_direct(name: &str, bytes: &[u8]) {
     let c: Certificate = roaguard_shared::decode(bytes).unwrap();
-    let m = Monitor::load(bytes).unwrap_or_else(|e| panic!("{name}: {e:?}"));
+    let m = Monitor::load_unverified(bytes).unwrap_or_else(|e| panic!("{name}: {e:?}"));
     let n = c.dim();
     let mut seed = 7u64;
     let mut worst64: f64 = 0.0;

@@ -8,8 +8,8 @@ const DEG6: &[u8] = include_bytes!("../../tests/fixtures/gtm-sp-cubic-N1-deg6.ce
 
 #[test]
 fn selects_by_band_and_refuses_what_no_band_covers() {
-    let a = Monitor::load(DEG4).unwrap();
-    let b = Monitor::load(DEG6).unwrap();
+    let a = Monitor::load_unverified(DEG4).unwrap();
+    let b = Monitor::load_unverified(DEG6).unwrap();
     let mut set: ScheduledSet<2> = ScheduledSet::new();
     set.insert(40.0, 45.0, a.clone()).unwrap();
     assert_eq!(
@@ -65,7 +65,7 @@ fn loads_a_set_file_and_refuses_damaged_ones() {
     let mut buf = [0u8; 4096];
     let len = encode_set(&[(40.0, 45.0, DEG4), (45.0, 50.0, DEG6)], &mut buf).unwrap();
     let bytes = &buf[..len];
-    let set: ScheduledSet<4> = ScheduledSet::load(bytes).unwrap();
+    let set: ScheduledSet<4> = ScheduledSet::load_unverified(bytes).unwrap();
     assert_eq!(set.len(), 2);
     let trim = [0.0492662, 0.0];
     assert_eq!(set.check(42.0, &trim).verdict, Verdict::Inside);
@@ -74,23 +74,26 @@ fn loads_a_set_file_and_refuses_damaged_ones() {
     for i in 0..len {
         let mut b = bytes.to_vec();
         b[i] ^= 0x04;
-        assert!(ScheduledSet::<4>::load(&b).is_err(), "flip at {i} loaded");
+        assert!(
+            ScheduledSet::<4>::load_unverified(&b).is_err(),
+            "flip at {i} loaded"
+        );
     }
     // Too many entries for the capacity, and overlapping bands.
     assert!(matches!(
-        ScheduledSet::<1>::load(bytes),
+        ScheduledSet::<1>::load_unverified(bytes),
         Err(SetLoadError::Band { index: 1, .. })
     ));
     let len2 = encode_set(&[(40.0, 46.0, DEG4), (45.0, 50.0, DEG6)], &mut buf).unwrap();
     assert!(matches!(
-        ScheduledSet::<4>::load(&buf[..len2]),
+        ScheduledSet::<4>::load_unverified(&buf[..len2]),
         Err(SetLoadError::Band {
             index: 1,
             error: ScheduleError::Overlap
         })
     ));
     assert!(matches!(
-        ScheduledSet::<4>::load(DEG4),
+        ScheduledSet::<4>::load_unverified(DEG4),
         Err(SetLoadError::File(roaguard_shared::CertError::BadMagic))
     ));
 }
@@ -120,10 +123,10 @@ fn selects_by_cell_in_two_variables() {
     let len = encode_set_cells(2, &entries, &mut buf).unwrap();
     let bytes = &buf[..len];
     assert_eq!(decode_set(bytes).unwrap().dims(), 2);
-    let set: ScheduledSet<4> = ScheduledSet::load(bytes).unwrap();
+    let set: ScheduledSet<4> = ScheduledSet::load_unverified(bytes).unwrap();
     assert_eq!((set.len(), set.dims()), (4, 2));
-    let deg4 = Monitor::load(DEG4).unwrap();
-    let deg6 = Monitor::load(DEG6).unwrap();
+    let deg4 = Monitor::load_unverified(DEG4).unwrap();
+    let deg6 = Monitor::load_unverified(DEG6).unwrap();
     // A state the degree-6 certificate vouches for and the degree-4 one does not.
     let trim = 0.04926621529090903;
     let x = (0..200 * 200)
@@ -162,14 +165,17 @@ fn selects_by_cell_in_two_variables() {
     for i in 0..len {
         let mut b = bytes.to_vec();
         b[i] ^= 0x10;
-        assert!(ScheduledSet::<4>::load(&b).is_err(), "flip at {i} loaded");
+        assert!(
+            ScheduledSet::<4>::load_unverified(&b).is_err(),
+            "flip at {i} loaded"
+        );
     }
     // Overlapping cells, and a cell with another number of variables.
     let overlapping = [[(40.0, 45.0), (0.15, 0.25)], [(44.0, 50.0), (0.20, 0.30)]];
     let e: Vec<CellEntry> = overlapping.iter().map(|c| (c.as_slice(), DEG4)).collect();
     let len = encode_set_cells(2, &e, &mut buf).unwrap();
     assert!(matches!(
-        ScheduledSet::<4>::load(&buf[..len]),
+        ScheduledSet::<4>::load_unverified(&buf[..len]),
         Err(SetLoadError::Band {
             index: 1,
             error: ScheduleError::Overlap
@@ -179,7 +185,12 @@ fn selects_by_cell_in_two_variables() {
     let apart = [[(40.0, 45.0), (0.15, 0.25)], [(45.0, 50.0), (0.20, 0.30)]];
     let e: Vec<CellEntry> = apart.iter().map(|c| (c.as_slice(), DEG4)).collect();
     let len = encode_set_cells(2, &e, &mut buf).unwrap();
-    assert_eq!(ScheduledSet::<4>::load(&buf[..len]).unwrap().len(), 2);
+    assert_eq!(
+        ScheduledSet::<4>::load_unverified(&buf[..len])
+            .unwrap()
+            .len(),
+        2
+    );
     let mut mixed: ScheduledSet<4> = ScheduledSet::new();
     mixed.insert(40.0, 45.0, deg4.clone()).unwrap();
     assert_eq!(

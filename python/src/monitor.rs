@@ -70,7 +70,7 @@ impl PyMonitor {
 #[pymethods]
 impl PyMonitor {
     /// Loads a certificate (a `Certificate`, bytes or a path). With `fingerprint` the file
-    /// must be bound to that model (`Monitor::load_for_model`); with `digest` too, it must
+    /// must be bound to that model (`Monitor::load_for_model_unverified`); with `digest` too, it must
     /// be the file `verify` proved (`Monitor::load_pinned`), as flight software loads it.
     #[new]
     #[pyo3(signature = (source, fingerprint = None, digest = None))]
@@ -91,8 +91,8 @@ impl PyMonitor {
         let loaded =
             match (fingerprint, digest) {
                 (Some(f), Some(d)) => Monitor::load_pinned(&bytes, f, d),
-                (Some(f), None) => Monitor::load_for_model(&bytes, f),
-                (None, None) => Monitor::load(&bytes),
+                (Some(f), None) => Monitor::load_for_model_unverified(&bytes, f),
+                (None, None) => Monitor::load_unverified(&bytes),
                 (None, Some(_)) => return Err(input(
                     "digest needs the model fingerprint too (Monitor(source, fingerprint, digest))",
                 )),

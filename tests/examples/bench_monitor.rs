@@ -77,7 +77,7 @@ struct Prepared {
 }
 
 fn prepare(bytes: &[u8], compiled: CompiledV) -> Prepared {
-    let plain = Monitor::load(bytes).expect("loads");
+    let plain = Monitor::load_unverified(bytes).expect("loads");
     let fast = plain
         .clone()
         .with_compiled(compiled)

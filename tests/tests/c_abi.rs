@@ -82,7 +82,7 @@ fn c_program_gives_the_rust_verdicts() {
     let bytes = std::fs::read(&cert_path).unwrap();
     let model = roaguard_models::builtin("gtm-sp-cubic").unwrap();
     let fp = model.fingerprint();
-    let mon = Monitor::load_for_model(&bytes, fp).expect("fixture loads");
+    let mon = Monitor::load_for_model_unverified(&bytes, fp).expect("fixture loads");
 
     // A recorded trajectory: closed-loop responses from upsets of several sizes (some
     // inside, some crossing, some leaving the validity box), plus fault frames.

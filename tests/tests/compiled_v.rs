@@ -50,7 +50,7 @@ fn lcg(state: &mut u64) -> f64 {
 #[test]
 fn compiled_v_is_bit_identical_to_the_monitor() {
     for (name, bytes, compiled) in CASES {
-        let plain = Monitor::load(bytes).unwrap();
+        let plain = Monitor::load_unverified(bytes).unwrap();
         let fast = plain.clone().with_compiled(*compiled).unwrap();
         assert!(fast.is_compiled() && !plain.is_compiled());
         let c: Certificate = roaguard_shared::decode(bytes).unwrap();
@@ -97,7 +97,7 @@ fn compiled_v_is_bit_identical_to_the_monitor() {
 fn compiled_v_of_another_certificate_is_refused() {
     let (_, sp, _) = CASES[0];
     let (_, _, sextic) = CASES[1];
-    let m = Monitor::load(sp).unwrap();
+    let m = Monitor::load_unverified(sp).unwrap();
     assert_eq!(
         m.with_compiled(sextic).err(),
         Some(LoadError::CompiledMismatch)

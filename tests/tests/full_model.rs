@@ -178,7 +178,7 @@ fn f18_bounded(s: &[f64]) -> bool {
 #[test]
 fn polynomial_certificate_against_the_full_model() {
     let model = roaguard_models::builtin("gtm-design").unwrap();
-    let m = Monitor::load_for_model(CERT, model.fingerprint()).unwrap();
+    let m = Monitor::load_for_model_unverified(CERT, model.fingerprint()).unwrap();
     let cert = roaguard_shared::decode(CERT).unwrap();
     let trim = cert.trim.to_vec();
     let poly = PolyField::new(&model.f);
@@ -245,7 +245,7 @@ fn gtm_exact_certificate_holds(bytes: &[u8]) {
     let cert = roaguard_shared::decode(bytes).unwrap();
     let report = roaguard_certifier::nonpoly::verify_exact(&cert, &model).unwrap();
     assert!(report.verified, "{:#?}", report.conditions);
-    let m = Monitor::load_for_model(bytes, cert.model_fingerprint()).unwrap();
+    let m = Monitor::load_for_model_unverified(bytes, cert.model_fingerprint()).unwrap();
     let trim = cert.trim.to_vec();
     let exact = roaguard_models::nonpoly::ShiftedField {
         field: model.field.clone(),
@@ -348,7 +348,7 @@ fn f18_exact_equation_certificate_holds_for_every_inside_upset() {
     assert_eq!(cert.model_kind, roaguard_shared::ModelKind::ExactEquations);
     let report = roaguard_certifier::nonpoly::verify_exact(&cert, &model).unwrap();
     assert!(report.verified, "{:#?}", report.conditions);
-    let m = Monitor::load_for_model(F18_EXACT_CERT, cert.model_fingerprint()).unwrap();
+    let m = Monitor::load_for_model_unverified(F18_EXACT_CERT, cert.model_fingerprint()).unwrap();
     assert_eq!(m.model_kind(), roaguard_monitor::ModelKind::ExactEquations);
     let trim = cert.trim.to_vec();
     let exact = roaguard_models::nonpoly::ShiftedField {
@@ -377,7 +377,7 @@ fn f18_exact_equation_certificate_holds_for_every_inside_upset() {
 #[test]
 fn f18_polynomial_certificate_against_the_full_model() {
     let model = roaguard_models::builtin("f18-baseline").unwrap();
-    let m = Monitor::load_for_model(F18_CERT, model.fingerprint()).unwrap();
+    let m = Monitor::load_for_model_unverified(F18_CERT, model.fingerprint()).unwrap();
     let cert = roaguard_shared::decode(F18_CERT).unwrap();
     let trim = cert.trim.to_vec();
     let poly = PolyField::new(&model.f);

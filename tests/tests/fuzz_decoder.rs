@@ -32,7 +32,7 @@ fn reframe(mut b: Vec<u8>) -> Vec<u8> {
 
 fn exercise(bytes: &[u8]) {
     let _ = decode(bytes);
-    if let Ok(m) = Monitor::load(bytes) {
+    if let Ok(m) = Monitor::load_unverified(bytes) {
         let n = m.dim();
         let zeros = vec![0.0; n];
         let _ = m.check(&zeros);

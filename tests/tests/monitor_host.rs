@@ -65,7 +65,7 @@ fn v_exact(c: &Certificate, x: &[f64]) -> f64 {
 #[test]
 fn verdicts_agree_with_the_certifier() {
     let f = fixture();
-    let m = Monitor::load_for_model(&f.bytes, f.model.fingerprint()).unwrap();
+    let m = Monitor::load_for_model_unverified(&f.bytes, f.model.fingerprint()).unwrap();
     assert!(
         m.error_bound_f64() > 0.0 && m.error_bound_f64() < 1e-9 * m.gamma(),
         "E64 = {}",
@@ -113,7 +113,7 @@ fn verdicts_agree_with_the_certifier() {
 #[test]
 fn certified_set_is_invariant_in_closed_loop_at_100_hz() {
     let f = fixture();
-    let m = Monitor::load(&f.bytes).unwrap();
+    let m = Monitor::load_unverified(&f.bytes).unwrap();
     let field = PolyField::new(&f.model.f);
     let mut seed = 9u64;
     let mut runs = 0;
@@ -146,7 +146,7 @@ fn certified_set_is_invariant_in_closed_loop_at_100_hz() {
 #[test]
 fn faults_are_never_inside() {
     let f = fixture();
-    let m = Monitor::load(&f.bytes).unwrap();
+    let m = Monitor::load_unverified(&f.bytes).unwrap();
     let t = [f.cert.trim[0], f.cert.trim[1]];
     assert_eq!(m.check(&t).verdict, Verdict::Inside);
     assert_eq!(m.check(&[f64::NAN, t[1]]).verdict, Verdict::Invalid);
@@ -182,17 +182,17 @@ fn corrupted_or_foreign_certificates_are_rejected() {
             let mut b = f.bytes.clone();
             b[i] ^= 1 << bit;
             assert!(
-                Monitor::load(&b).is_err(),
+                Monitor::load_unverified(&b).is_err(),
                 "bit {bit} of byte {i} flipped and still loaded"
             );
         }
     }
     for len in 0..f.bytes.len() {
-        assert!(Monitor::load(&f.bytes[..len]).is_err());
+        assert!(Monitor::load_unverified(&f.bytes[..len]).is_err());
     }
     let other = roaguard_models::builtin("gtm-sp-linear").unwrap();
     assert!(matches!(
-        Monitor::load_for_model(&f.bytes, other.fingerprint()),
+        Monitor::load_for_model_unverified(&f.bytes, other.fingerprint()),
         Err(LoadError::Certificate(
             roaguard_shared::CertError::ModelMismatch
         ))
@@ -207,7 +207,7 @@ fn divergent_upsets_are_flagged_from_the_first_frame() {
     use roaguard_certifier::bound::{monte_carlo_bound, BoundOptions};
     use roaguard_models::sim::{simulate, Outcome, SimOptions};
     let f = fixture();
-    let m = Monitor::load(&f.bytes).unwrap();
+    let m = Monitor::load_unverified(&f.bytes).unwrap();
     let n1 = f.model.shape("N1").unwrap().matrix.clone();
     let mc = monte_carlo_bound(
         &f.model,
@@ -270,7 +270,7 @@ fn divergent_upsets_are_flagged_from_the_first_frame() {
 fn gusts_across_the_boundary_and_the_debounce() {
     use roaguard_monitor::{Guard, GuardState};
     let f = early_quadratic();
-    let m = Monitor::load(&f.bytes).unwrap();
+    let m = Monitor::load_unverified(&f.bytes).unwrap();
     let field = PolyField::new(&f.model.f);
     let (raise, clear) = (3u16, 10u16);
     let mut guard = Guard::new(raise, clear);

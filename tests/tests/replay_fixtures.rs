@@ -79,7 +79,7 @@ fn frames(cert: &[u8], model_name: &str) -> Vec<Vec<f64>> {
 }
 
 fn encode_replay(cert: &[u8], states: &[Vec<f64>]) -> Vec<u8> {
-    let m = Monitor::load(cert).unwrap();
+    let m = Monitor::load_unverified(cert).unwrap();
     let n = m.dim();
     let mut b = b"RPLY".to_vec();
     b.extend_from_slice(&(n as u32).to_le_bytes());

@@ -5,7 +5,7 @@
 //!
 //! Fields fall in three kinds (see `shared/FORMAT.md`):
 //! - copied from the model (name, state names, units, trim, validity box, field digest):
-//!   `verify` names the field and refuses, and `Monitor::load_for_model` refuses;
+//!   `verify` names the field and refuses, and `Monitor::load_for_model_unverified` refuses;
 //! - proved (T, V, gamma, N, beta): `verify` either refuses or proves the changed claim;
 //!   a proved one is checked again here by simulating states the monitor calls inside;
 //! - records (the post-solve margins, the writer's version): no verdict depends on them.
@@ -189,7 +189,10 @@ fn check_change(change: &Change) -> bool {
     );
     // A change the decoder refuses (dimensions, levels, margins) is refused everywhere.
     let Ok(decoded) = decode(&bytes) else {
-        assert!(Monitor::load_for_model(&bytes, fp).is_err(), "{change:?}");
+        assert!(
+            Monitor::load_for_model_unverified(&bytes, fp).is_err(),
+            "{change:?}"
+        );
         return false;
     };
     let report = verify(&decoded, &f.model);
@@ -208,7 +211,7 @@ fn check_change(change: &Change) -> bool {
             );
             assert!(
                 matches!(
-                    Monitor::load_for_model(&bytes, fp),
+                    Monitor::load_for_model_unverified(&bytes, fp),
                     Err(LoadError::Certificate(CertError::ModelMismatch))
                 ),
                 "{change:?}: the monitor loaded a file not bound to the model"
@@ -217,7 +220,7 @@ fn check_change(change: &Change) -> bool {
         Kind::Proved => {
             if verified {
                 // Proved again: the monitor's inside verdicts must hold up in simulation.
-                let m = Monitor::load_for_model(&bytes, fp).unwrap();
+                let m = Monitor::load_for_model_unverified(&bytes, fp).unwrap();
                 for x in grid(&changed) {
                     if m.check(&x).verdict == Verdict::Inside {
                         assert!(
@@ -231,8 +234,8 @@ fn check_change(change: &Change) -> bool {
         Kind::Record => {
             assert!(verified, "{change:?}: a record changed the proof");
             let (a, b) = (
-                Monitor::load_for_model(&f.bytes, fp).unwrap(),
-                Monitor::load_for_model(&bytes, fp).unwrap(),
+                Monitor::load_for_model_unverified(&f.bytes, fp).unwrap(),
+                Monitor::load_for_model_unverified(&bytes, fp).unwrap(),
             );
             for x in grid(&f.cert) {
                 let (ca, cb) = (a.check(&x), b.check(&x));
@@ -251,7 +254,7 @@ fn check_change(change: &Change) -> bool {
 fn a_moved_trim_and_a_widened_box_are_refused() {
     let f = fixture();
     let fp = f.model.fingerprint();
-    let original = Monitor::load_for_model(&f.bytes, fp).unwrap();
+    let original = Monitor::load_for_model_unverified(&f.bytes, fp).unwrap();
 
     let mut moved = f.cert.clone();
     moved.trim[0] = 0.433;
@@ -265,11 +268,14 @@ fn a_moved_trim_and_a_widened_box_are_refused() {
     let moved_bytes = to_bytes(&moved);
     // Unbound, the moved file calls the divergent state inside: what the binding prevents.
     assert_eq!(
-        Monitor::load(&moved_bytes).unwrap().check(&x).verdict,
+        Monitor::load_unverified(&moved_bytes)
+            .unwrap()
+            .check(&x)
+            .verdict,
         Verdict::Inside
     );
     assert_eq!(
-        Monitor::load_for_model(&moved_bytes, fp).err(),
+        Monitor::load_for_model_unverified(&moved_bytes, fp).err(),
         Some(LoadError::Certificate(CertError::ModelMismatch))
     );
     let r = verify(&moved, &f.model).unwrap();
@@ -293,7 +299,7 @@ fn a_moved_trim_and_a_widened_box_are_refused() {
     }
     let wide_bytes = to_bytes(&wide);
     assert_eq!(
-        Monitor::load_for_model(&wide_bytes, fp).err(),
+        Monitor::load_for_model_unverified(&wide_bytes, fp).err(),
         Some(LoadError::Certificate(CertError::ModelMismatch))
     );
     let r = verify(&wide, &f.model).unwrap();

@@ -3,8 +3,10 @@
 //! and Python interfaces), for one certificate or for a certificate set (a sweep's, whose
 //! rows then start with the scheduling variables).
 
+use super::EXIT_REFUSED;
 use clap::Args;
-use roaguard_monitor::{Check, Monitor, ScheduledSet, Verdict};
+use roaguard_monitor::{Check, Monitor, ScheduledSet, SetLoadError, Verdict};
+use roaguard_shared::CertError;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -19,10 +21,18 @@ pub struct CheckArgs {
     #[arg(long)]
     states: PathBuf,
     /// The model fingerprint the certificate must be bound to (hex, as `roaguard models`
-    /// prints it); without it the file is loaded unbound, as a tool (not flight software)
-    /// does.
+    /// prints it), as flight software checks it.
     #[arg(long, value_parser = parse_hex)]
     fingerprint: Option<u64>,
+    /// The certificate (or set) digest `roaguard verify` printed for the file: the file is
+    /// then loaded only if it is that one, as flight software loads it. Without it the file
+    /// is proved first (as `verify` does) and refused unless it verifies.
+    #[arg(long, value_parser = parse_hex)]
+    digest: Option<u64>,
+    /// Without `--digest`: the model file to prove the certificate against (default: the
+    /// built-in model it names).
+    #[arg(long)]
+    model: Option<String>,
     /// Single-precision evaluation (`check_f32`).
     #[arg(long)]
     f32: bool,
@@ -50,26 +60,56 @@ enum Checker {
 
 pub fn cmd_check(a: CheckArgs) -> Result<ExitCode, String> {
     let bytes = roaguard_certifier::certificate::read_certificate_bytes(&a.file)?;
-    let checker = if bytes.starts_with(&roaguard_shared::set::SET_MAGIC) {
-        if a.fingerprint.is_some() {
-            return Err("--fingerprint applies to one certificate, not a set".into());
+    let is_set = bytes.starts_with(&roaguard_shared::set::SET_MAGIC);
+    if is_set && a.fingerprint.is_some() {
+        return Err("--fingerprint applies to one certificate, not a set".into());
+    }
+    let file = a.file.display();
+    // Without a pinned digest, the file is proved first, so that no edited claim is used.
+    if a.digest.is_none() && !prove_first(&a.file, &bytes, is_set, a.model.as_deref())? {
+        return Ok(ExitCode::from(EXIT_REFUSED));
+    }
+    let checker = if is_set {
+        let set = match a.digest {
+            Some(d) => ScheduledSet::<64>::load_pinned(&bytes, d),
+            None => ScheduledSet::<64>::load_unverified(&bytes),
         }
-        let set = ScheduledSet::<64>::load(&bytes).map_err(|e| {
-            format!(
-                "{}: not a loadable certificate set (at most 64 certificates): {e}",
-                a.file.display()
-            )
-        })?;
+        .map_err(|e| match e {
+            SetLoadError::File(CertError::DigestMismatch) => None,
+            e => Some(format!(
+                "{file}: not a loadable certificate set (at most 64 certificates): {e}"
+            )),
+        });
+        let set = match set {
+            Ok(set) => set,
+            Err(Some(e)) => return Err(e),
+            Err(None) => {
+                log::error!("{file}: {}; no verdicts", CertError::DigestMismatch);
+                return Ok(ExitCode::from(EXIT_REFUSED));
+            }
+        };
         Checker::Set(Box::new(set))
     } else {
-        let loaded = match a.fingerprint {
-            Some(fp) => Monitor::load_for_model(&bytes, fp),
-            None => Monitor::load(&bytes),
+        let loaded = match (a.fingerprint, a.digest) {
+            (Some(fp), Some(d)) => Monitor::load_pinned(&bytes, fp, d),
+            (None, Some(d)) => roaguard_shared::check_digest(&bytes, d)
+                .map_err(roaguard_monitor::LoadError::from)
+                .and_then(|()| Monitor::load_unverified(&bytes)),
+            (Some(fp), None) => Monitor::load_for_model_unverified(&bytes, fp),
+            (None, None) => Monitor::load_unverified(&bytes),
         };
-        let m = loaded.map_err(|e| format!("{}: {}", a.file.display(), e.message()))?;
+        let m = match loaded {
+            Ok(m) => m,
+            Err(roaguard_monitor::LoadError::Certificate(
+                e @ (CertError::DigestMismatch | CertError::ModelMismatch),
+            )) => {
+                log::error!("{file}: {e}; no verdicts");
+                return Ok(ExitCode::from(EXIT_REFUSED));
+            }
+            Err(e) => return Err(format!("{file}: {}", e.message())),
+        };
         log::info!(
-            "{}: {} states, about the {}",
-            a.file.display(),
+            "{file}: {} states, about the {}",
             m.dim(),
             m.model_kind().describe()
         );
@@ -115,6 +155,42 @@ pub fn cmd_check(a: CheckArgs) -> Result<ExitCode, String> {
         None => out!("{out}"),
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Proves the certificate or set `bytes` (read from `path`) as `roaguard verify` does;
+/// `false`, with the reasons logged, when it does not verify.
+fn prove_first(
+    path: &std::path::Path,
+    bytes: &[u8],
+    is_set: bool,
+    model: Option<&str>,
+) -> Result<bool, String> {
+    let file = path.display();
+    log::info!("{file}: proving the claims before use (pass --digest to load a verified file)");
+    if is_set {
+        if model.is_some() {
+            return Err("--model applies to one certificate, not a set".into());
+        }
+        let proof = roaguard_certifier::set_proof::prove_set(bytes, |_| {})
+            .map_err(|e| format!("{file}: {e}"))?;
+        for e in proof.entries.iter().filter(|e| !e.verified()) {
+            let why = e
+                .refused
+                .clone()
+                .unwrap_or_else(|| "its claims are not proved".into());
+            log::warn!("{file}: entry {} (model {}): {why}", e.index, e.model);
+        }
+        if !proof.verified() {
+            log::warn!("{file}: NOT VERIFIED; no verdicts (roaguard verify {file} says why)");
+        }
+        return Ok(proof.verified());
+    }
+    let cert = roaguard_certifier::certificate::read_certificate(path)?;
+    let (r, _) = roaguard_certifier::set_proof::prove_certificate(&cert, model)?;
+    if !r.verified {
+        log::warn!("{file}: NOT VERIFIED; no verdicts (roaguard verify {file} says why)");
+    }
+    Ok(r.verified)
 }
 
 /// The state names of a certificate file, or of a set's first certificate (every entry of a

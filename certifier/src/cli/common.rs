@@ -37,25 +37,13 @@ pub fn resolve_shape(
     Ok(ShapeSpec::resolve_or_default(spec, m)?)
 }
 
-/// The model to check a certificate against: `given` (`--model`, a built-in name or a
-/// model file), else the built-in model the certificate names. The name a file carries is
-/// never opened as a path: a certificate of a model file needs `--model FILE`.
+/// The model to check a certificate against (see
+/// [`roaguard_certifier::set_proof::model_spec`]).
 pub fn model_spec(
     cert: &roaguard_shared::Certificate,
     given: Option<&str>,
 ) -> Result<String, String> {
-    match given {
-        Some(g) => Ok(g.to_string()),
-        None => {
-            let name = cert.model_name.as_str();
-            roaguard_models::catalog::check_builtin_name(name).map_err(|e| {
-                format!(
-                    "the certificate names model '{name}': {e}; pass --model FILE with the model file it was certified for"
-                )
-            })?;
-            Ok(name.to_string())
-        }
-    }
+    Ok(roaguard_certifier::set_proof::model_spec(cert, given)?)
 }
 
 /// The model a certificate names, or the one given with `--model`; an error when the

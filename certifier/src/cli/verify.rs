@@ -1,12 +1,13 @@
 //! `roaguard verify`, `inspect` and `upgrade`.
 
-use super::common::{load, model_spec};
+use super::common::load;
 use super::EXIT_REFUSED;
 use clap::Args;
 use roaguard_certifier::certificate::{
     certificate_v, old_version, read_certificate_bytes, read_certificate_file, upgrade_v1,
     upgrade_v2, write_atomic, write_certificate,
 };
+use roaguard_certifier::set_proof::{prove_certificate, prove_set};
 use roaguard_certifier::verify::verify;
 use roaguard_shared::ModelKind;
 use std::path::{Path, PathBuf};
@@ -14,7 +15,8 @@ use std::process::ExitCode;
 
 #[derive(Args)]
 pub struct VerifyArgs {
-    /// Certificate file.
+    /// Certificate file, or certificate set file (`roaguard sweep` writes them): every entry
+    /// is then proved against the built-in model it names.
     file: PathBuf,
     /// Built-in model name or model file (default: the built-in model the certificate names).
     #[arg(long)]
@@ -25,20 +27,12 @@ pub struct VerifyArgs {
 }
 
 pub fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
+    let bytes = read_certificate_bytes(&a.file)?;
+    if bytes.starts_with(&roaguard_shared::set::SET_MAGIC) {
+        return verify_set(&a, &bytes);
+    }
     let (cert, digest) = read_certificate_file(&a.file)?;
-    let spec = model_spec(&cert, a.model.as_deref())?;
-    // A non-polynomial model: its Taylor model on the certificate's box is what the file
-    // binds to, and its fingerprint is the one to show.
-    let (r, fingerprint) = match roaguard_models::load_nonpoly(&spec).map_err(|e| e.to_string())? {
-        Some(m) => {
-            let r = roaguard_certifier::nonpoly::verify_exact(&cert, &m)?;
-            (r, cert.model_fingerprint())
-        }
-        None => {
-            let model = load(&spec)?;
-            (verify(&cert, &model)?, model.fingerprint())
-        }
-    };
+    let (r, fingerprint) = prove_certificate(&cert, a.model.as_deref())?;
     outln!(
         "{}: model {} (fingerprint {:016x} {})",
         a.file.display(),
@@ -103,6 +97,109 @@ pub fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
     } else {
         ExitCode::from(EXIT_REFUSED)
     })
+}
+
+/// `verify FILE.set`: every entry proved against the built-in model it names, at a point of
+/// its own cell; the set digest printed when all are.
+fn verify_set(a: &VerifyArgs, bytes: &[u8]) -> Result<ExitCode, String> {
+    if a.model.is_some() {
+        return Err(format!(
+            "{}: --model applies to one certificate; each entry of a set is proved against the built-in model it names",
+            a.file.display()
+        ));
+    }
+    let proof = prove_set(bytes, |e| {
+        let cell: Vec<String> = e
+            .cell
+            .iter()
+            .map(|(lo, hi)| format!("[{lo}, {hi})"))
+            .collect();
+        match (&e.refused, &e.report) {
+            (Some(why), _) => outln!("  entry {} {}: REFUSED: {why}", e.index, cell.join(" x ")),
+            (None, Some(r)) => {
+                let failed: Vec<String> = r
+                    .binding
+                    .iter()
+                    .cloned()
+                    .chain(r.conditions.iter().filter(|c| !c.verified).map(|c| {
+                        format!(
+                            "{}: {}",
+                            c.name,
+                            c.failure.as_deref().unwrap_or("not proved")
+                        )
+                    }))
+                    .collect();
+                if r.verified {
+                    outln!(
+                        "  entry {} {}: model {}, VERIFIED (gamma = {}, beta = {})",
+                        e.index,
+                        cell.join(" x "),
+                        r.model,
+                        r.gamma,
+                        r.beta
+                    );
+                } else {
+                    outln!(
+                        "  entry {} {}: model {}, NOT VERIFIED: {}",
+                        e.index,
+                        cell.join(" x "),
+                        r.model,
+                        failed.join("; ")
+                    );
+                }
+            }
+            (None, None) => {}
+        }
+    })
+    .map_err(|e| format!("{}: {e}", a.file.display()))?;
+    let proved = proof.entries.iter().filter(|e| e.verified()).count();
+    if proof.verified() {
+        outln!(
+            "{}: certificate set of {} entries, VERIFIED; set digest {:016x}: flight software pins this file with ScheduledSet::load_pinned",
+            a.file.display(),
+            proof.entries.len(),
+            proof.digest
+        );
+        Ok(ExitCode::SUCCESS)
+    } else {
+        outln!(
+            "{}: certificate set NOT VERIFIED ({proved} of {} entries proved)",
+            a.file.display(),
+            proof.entries.len()
+        );
+        Ok(ExitCode::from(EXIT_REFUSED))
+    }
+}
+
+/// `inspect FILE.set`: each entry's cell, model and levels, unproved.
+fn inspect_set(file: &Path, bytes: &[u8]) -> Result<ExitCode, String> {
+    let entries = roaguard_shared::set::decode_set(bytes)
+        .map_err(|e| format!("{}: not a certificate set: {e}", file.display()))?;
+    outln!(
+        "certificate set {} ({} scheduling variable{}, set digest {:016x}; `roaguard verify` proves it)",
+        file.display(),
+        entries.dims(),
+        if entries.dims() == 1 { "" } else { "s" },
+        roaguard_shared::certificate_digest(bytes)
+    );
+    for (k, e) in entries.enumerate() {
+        let cell: Vec<String> = e.cell[..e.dims]
+            .iter()
+            .map(|(lo, hi)| format!("[{lo}, {hi})"))
+            .collect();
+        match roaguard_shared::decode(e.cert) {
+            Ok(c) => outln!(
+                "  entry {k} {}: model {}, degree {}, gamma {}, beta {}",
+                cell.join(" x "),
+                c.model_name,
+                c.v_degree_hi,
+                c.gamma,
+                c.beta
+            ),
+            Err(err) => outln!("  entry {k} {}: does not load: {err}", cell.join(" x ")),
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 #[derive(Args)]
@@ -223,6 +320,10 @@ pub fn cmd_upgrade(a: UpgradeArgs) -> Result<ExitCode, String> {
 }
 
 pub fn cmd_inspect(file: &Path) -> Result<ExitCode, String> {
+    let bytes = read_certificate_bytes(file)?;
+    if bytes.starts_with(&roaguard_shared::set::SET_MAGIC) {
+        return inspect_set(file, &bytes);
+    }
     let (c, digest) = read_certificate_file(file)?;
     outln!(
         "certificate {} ({}, digest {digest:016x})",
@@ -230,7 +331,7 @@ pub fn cmd_inspect(file: &Path) -> Result<ExitCode, String> {
         c.certifier_version
     );
     outln!(
-        "  model {} fingerprint {:016x} (field digest {:016x})",
+        "  model {}: the file's model fields have fingerprint {:016x} (field digest {:016x}); `roaguard verify` compares them with the model's",
         c.model_name,
         c.model_fingerprint(),
         c.field_digest

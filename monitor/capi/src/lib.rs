@@ -251,9 +251,9 @@ pub unsafe extern "C" fn roaguard_monitor_load(
 ) -> i32 {
     load_with(m, bytes, len, |input| {
         if check_fingerprint != 0 {
-            Monitor::load_for_model(input, fingerprint)
+            Monitor::load_for_model_unverified(input, fingerprint)
         } else {
-            Monitor::load(input)
+            Monitor::load_unverified(input)
         }
     })
 }

@@ -25,8 +25,8 @@ use std::path::{Path, PathBuf};
 pub fn rust_source(bytes: &[u8]) -> Result<String, String> {
     let cert =
         decode(bytes).map_err(|e| format!("certificate does not decode: {}", e.message()))?;
-    let monitor =
-        Monitor::load(bytes).map_err(|e| format!("monitor refuses it: {}", e.message()))?;
+    let monitor = Monitor::load_unverified(bytes)
+        .map_err(|e| format!("monitor refuses it: {}", e.message()))?;
     let plan = monitor.plan();
     let mut out = String::new();
     let _ = writeln!(

@@ -192,7 +192,7 @@ fn instructions(syst: &mut SYST, ipt: f32, m: &Monitor, c: &Certificate) -> (f32
 
 /// One row of the table: the monitor's loop and generated code, f32 and f64.
 fn measure(syst: &mut SYST, ipt: f32, name: &str, cert: &[u8], compiled: CompiledV) {
-    let (Ok(c), Ok(m)) = (decode(cert), Monitor::load(cert)) else {
+    let (Ok(c), Ok(m)) = (decode(cert), Monitor::load_unverified(cert)) else {
         hprintln!("{}: certificate does not load", name);
         return;
     };
@@ -246,7 +246,7 @@ fn stack_of(f: impl FnOnce()) -> usize {
 fn main() -> ! {
     // Stack of one load and of one check of the largest real certificate, each alone.
     let load_stack = stack_of(|| {
-        core::hint::black_box(Monitor::load(core::hint::black_box(F18_2)).is_ok());
+        core::hint::black_box(Monitor::load_unverified(core::hint::black_box(F18_2)).is_ok());
     });
     let pinned_stack = stack_of(|| {
         core::hint::black_box(
@@ -262,7 +262,7 @@ fn main() -> ! {
     let decode_stack = stack_of(|| {
         core::hint::black_box(decode_into(core::hint::black_box(F18_2), &mut cert).is_ok());
     });
-    let m = Monitor::load(F18_2).ok();
+    let m = Monitor::load_unverified(F18_2).ok();
     let x = [0.0f32; 7];
     let check_stack = stack_of(|| {
         if let Some(m) = &m {
