@@ -622,7 +622,7 @@ class Certificate(_States):
         (``pinned``) to this file's digest."""
         if pinned:
             return Monitor(self, fingerprint=self.fingerprint, digest=self.digest)
-        return Monitor(self)
+        return Monitor(self, unverified=True)
 
     def plot(self, model: Optional[Model] = None, **kwargs: Any) -> Any:
         """The slice through trim as a matplotlib figure (see :func:`roaguard.plotting.plot_slice`)."""
@@ -680,8 +680,9 @@ class Monitor:
     """The flight monitor (``roaguard-monitor``, the code the Rust and C APIs run) for one
     certificate: a :class:`Certificate`, the file's bytes or its path.
 
-    With ``fingerprint`` the file must be bound to that model; with ``digest`` as well it
-    must be the very file ``verify`` proved (how flight software loads it).
+    With ``fingerprint`` and ``digest`` the file must be bound to that model and be the
+    very file ``verify`` proved (how flight software loads it). ``unverified=True`` loads it
+    without the digest, trusting its claims unchecked (a tool's view; an edited file loads).
     """
 
     def __init__(
@@ -689,6 +690,8 @@ class Monitor:
         source: Union[Certificate, bytes, PathLike],
         fingerprint: Optional[int] = None,
         digest: Optional[int] = None,
+        *,
+        unverified: bool = False,
     ):
         if isinstance(source, Certificate):
             source = source._native
@@ -696,7 +699,7 @@ class Monitor:
             source = bytes(source)
         elif not isinstance(source, bytes):
             source = os.fspath(source)
-        self._native = _roaguard.Monitor(source, fingerprint, digest)
+        self._native = _roaguard.Monitor(source, fingerprint, digest, unverified)
 
     dim = _Native[int]("dim", "The number of states.")
 

@@ -85,6 +85,7 @@ class Monitor:
         source: Union[Certificate, bytes, str, PathLike[str]],
         fingerprint: Optional[int] = None,
         digest: Optional[int] = None,
+        unverified: bool = False,
     ) -> None: ...
     dim: int
     gamma: float

@@ -69,12 +69,19 @@ impl PyMonitor {
 
 #[pymethods]
 impl PyMonitor {
-    /// Loads a certificate (a `Certificate`, bytes or a path). With `fingerprint` the file
-    /// must be bound to that model (`Monitor::load_for_model_unverified`); with `digest` too, it must
-    /// be the file `verify` proved (`Monitor::load_pinned`), as flight software loads it.
+    /// Loads a certificate (a `Certificate`, bytes or a path) as flight software does: with
+    /// `fingerprint` and `digest`, the file must be bound to that model and be the file
+    /// `verify` proved (`Monitor::load_pinned`). `unverified=True` loads without the digest,
+    /// trusting the file's claims (`Monitor::load_for_model_unverified` with a fingerprint,
+    /// `Monitor::load_unverified` without), for tools that inspect files.
     #[new]
-    #[pyo3(signature = (source, fingerprint = None, digest = None))]
-    fn new(source: Source<'_>, fingerprint: Option<u64>, digest: Option<u64>) -> PyResult<Self> {
+    #[pyo3(signature = (source, fingerprint = None, digest = None, unverified = false))]
+    fn new(
+        source: Source<'_>,
+        fingerprint: Option<u64>,
+        digest: Option<u64>,
+        unverified: bool,
+    ) -> PyResult<Self> {
         let (bytes, what) = match source {
             Source::Certificate(c) => (c.bytes().to_vec(), "certificate".to_string()),
             Source::Bytes(b) => (b, "certificate bytes".to_string()),
@@ -88,15 +95,26 @@ impl PyMonitor {
                 p.display().to_string(),
             ),
         };
-        let loaded =
-            match (fingerprint, digest) {
-                (Some(f), Some(d)) => Monitor::load_pinned(&bytes, f, d),
-                (Some(f), None) => Monitor::load_for_model_unverified(&bytes, f),
-                (None, None) => Monitor::load_unverified(&bytes),
-                (None, Some(_)) => return Err(input(
+        let loaded = match (fingerprint, digest, unverified) {
+            (Some(f), Some(d), false) => Monitor::load_pinned(&bytes, f, d),
+            (Some(f), None, true) => Monitor::load_for_model_unverified(&bytes, f),
+            (None, None, true) => Monitor::load_unverified(&bytes),
+            (_, Some(_), true) => {
+                return Err(input(
+                    "unverified=True loads without a digest; pass either digest or unverified=True",
+                ))
+            }
+            (None, Some(_), false) => {
+                return Err(input(
                     "digest needs the model fingerprint too (Monitor(source, fingerprint, digest))",
-                )),
-            };
+                ))
+            }
+            (_, None, false) => {
+                return Err(input(
+                    "Monitor needs the model's fingerprint and the file's digest (Certificate.digest, or the one `roaguard verify` printed), as flight software loads it; pass unverified=True to trust the file's claims unchecked",
+                ))
+            }
+        };
         Ok(PyMonitor {
             inner: Box::new(loaded.map_err(|e| load_error(&what, e))?),
             pinned: digest.is_some(),

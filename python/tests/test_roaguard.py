@@ -194,9 +194,9 @@ def test_command_line_certificate_is_read_by_python(tmp_path) -> None:
 
 
 def test_monitor_says_what_the_certificate_is_about(sp_cert) -> None:
-    assert roaguard.Monitor(sp_cert).model_kind == "polynomial"
+    assert roaguard.Monitor(sp_cert, unverified=True).model_kind == "polynomial"
     exact = Path(__file__).resolve().parents[2] / "tests/fixtures/gtm-design-exact-deg2.cert"
-    mon = roaguard.Monitor(str(exact))
+    mon = roaguard.Monitor(str(exact), unverified=True)
     assert mon.model_kind == "exact-equations"
     assert "exact-equations" in repr(mon)
 
@@ -206,7 +206,12 @@ def test_pinned_monitor_refuses_another_file(sp_cert, tmp_path) -> None:
     with pytest.raises(roaguard.CertificateError, match="digest"):
         roaguard.Monitor(other, fingerprint=sp_cert.fingerprint, digest=sp_cert.digest)
     with pytest.raises(roaguard.CertificateError, match="model"):
-        roaguard.Monitor(sp_cert, fingerprint=sp_cert.fingerprint ^ 1)
+        roaguard.Monitor(sp_cert, fingerprint=sp_cert.fingerprint ^ 1, digest=sp_cert.digest)
+    # The plain constructor needs the digest (or says it trusts the file).
+    with pytest.raises(InputError, match="unverified=True"):
+        roaguard.Monitor(sp_cert)
+    with pytest.raises(InputError, match="unverified=True"):
+        roaguard.Monitor(sp_cert, fingerprint=sp_cert.fingerprint)
     broken = bytearray(sp_cert.to_bytes())
     broken[40] ^= 0xFF
     with pytest.raises(roaguard.CertificateError):

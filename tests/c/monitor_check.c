@@ -71,21 +71,21 @@ int main(int argc, char **argv) {
     EXPECT(isnan(roaguard_monitor_gamma(&mon)));
 
     /* NULL pointers. */
-    EXPECT(roaguard_monitor_load(NULL, buf, len, 0, 0) == ROAGUARD_E_NULL);
-    EXPECT(roaguard_monitor_load(&mon, NULL, len, 0, 0) == ROAGUARD_E_NULL);
+    EXPECT(roaguard_monitor_load_unverified(NULL, buf, len, 0, 0) == ROAGUARD_E_NULL);
+    EXPECT(roaguard_monitor_load_unverified(&mon, NULL, len, 0, 0) == ROAGUARD_E_NULL);
     EXPECT(roaguard_monitor_check(NULL, zero, 2, NULL) == ROAGUARD_INVALID);
 
     /* Corrupted, truncated and mismatched certificates are refused and change nothing. */
     static uint8_t bad[65536];
     memcpy(bad, buf, len);
     bad[len / 2] ^= 0x10;
-    EXPECT(roaguard_monitor_load(&mon, bad, len, 0, 0) == ROAGUARD_E_CRC_MISMATCH);
-    EXPECT(roaguard_monitor_load(&mon, buf, 3, 0, 0) == ROAGUARD_E_TRUNCATED);
-    EXPECT(roaguard_monitor_load(&mon, buf, len - 1, 0, 0) == ROAGUARD_E_TRUNCATED);
-    EXPECT(roaguard_monitor_load(&mon, buf, len + 1, 0, 0) == ROAGUARD_E_LENGTH_MISMATCH);
-    EXPECT(roaguard_monitor_load(&mon, buf, len, 1, fp ^ 1) == ROAGUARD_E_MODEL_MISMATCH);
+    EXPECT(roaguard_monitor_load_unverified(&mon, bad, len, 0, 0) == ROAGUARD_E_CRC_MISMATCH);
+    EXPECT(roaguard_monitor_load_unverified(&mon, buf, 3, 0, 0) == ROAGUARD_E_TRUNCATED);
+    EXPECT(roaguard_monitor_load_unverified(&mon, buf, len - 1, 0, 0) == ROAGUARD_E_TRUNCATED);
+    EXPECT(roaguard_monitor_load_unverified(&mon, buf, len + 1, 0, 0) == ROAGUARD_E_LENGTH_MISMATCH);
+    EXPECT(roaguard_monitor_load_unverified(&mon, buf, len, 1, fp ^ 1) == ROAGUARD_E_MODEL_MISMATCH);
     /* A field copied from the model changed, CRC recomputed: not bound to the model. */
-    EXPECT(roaguard_monitor_load(&mon, tampered, tampered_len, 1, fp) == ROAGUARD_E_MODEL_MISMATCH);
+    EXPECT(roaguard_monitor_load_unverified(&mon, tampered, tampered_len, 1, fp) == ROAGUARD_E_MODEL_MISMATCH);
     EXPECT(roaguard_monitor_load_pinned(&mon, tampered, tampered_len, fp, digest) ==
            ROAGUARD_E_DIGEST_MISMATCH);
     EXPECT(roaguard_monitor_load_pinned(&mon, buf, len, fp, digest ^ 1) == ROAGUARD_E_DIGEST_MISMATCH);
@@ -103,7 +103,7 @@ int main(int argc, char **argv) {
     EXPECT(n >= 1 && n <= 8);
     EXPECT(roaguard_monitor_fingerprint(&mon) == fp);
     /* A failed reload keeps the loaded certificate. */
-    EXPECT(roaguard_monitor_load(&mon, bad, len, 0, 0) == ROAGUARD_E_CRC_MISMATCH);
+    EXPECT(roaguard_monitor_load_unverified(&mon, bad, len, 0, 0) == ROAGUARD_E_CRC_MISMATCH);
     EXPECT(roaguard_monitor_dim(&mon) == n);
 
     /* Wrong length and NaN. */

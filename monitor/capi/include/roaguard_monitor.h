@@ -88,14 +88,16 @@ typedef struct {
 #define ROAGUARD_GUARD_PENDING 2 /* not inside, for fewer than raise_after frames */
 #define ROAGUARD_GUARD_ALARM 3   /* not inside for raise_after frames, not yet cleared */
 
-/* Loads a certificate file's bytes. check_fingerprint != 0: the certificate must be bound
+/* Loads a certificate file's bytes TRUSTING ITS CLAIMS: V, gamma, T, N and beta are not
+ * checked, so an edited file (gamma raised, CRC recomputed) loads. For tools; flight software
+ * uses roaguard_monitor_load_pinned. check_fingerprint != 0: the certificate must be bound
  * to the model with this fingerprint (`roaguard models` prints it); the fingerprint is
  * recomputed from the file's name, states, units, trim and validity box, so a file with
  * any of them changed is refused (ROAGUARD_E_MODEL_MISMATCH). Returns ROAGUARD_OK or an
  * error code. */
-int32_t roaguard_monitor_load(roaguard_monitor_t *m, const uint8_t *bytes, size_t len,
-                              int32_t check_fingerprint, uint64_t fingerprint);
-/* As roaguard_monitor_load with the fingerprint checked, and the file must be the one
+int32_t roaguard_monitor_load_unverified(roaguard_monitor_t *m, const uint8_t *bytes, size_t len,
+                                         int32_t check_fingerprint, uint64_t fingerprint);
+/* As roaguard_monitor_load_unverified with the fingerprint checked, and the file must be the one
  * `roaguard verify` proved: its certificate digest (verify prints it) must be `digest`
  * (else ROAGUARD_E_DIGEST_MISMATCH). Every field the monitor reads is then proved or
  * bound to the model. */

@@ -233,8 +233,9 @@ unsafe fn loaded<'a>(m: *const RoaguardMonitor) -> Option<&'a Monitor> {
     Some(&(*slot).monitor)
 }
 
-/// Loads into `m` a certificate from `bytes[0..len]`; on success returns `ROAGUARD_OK`.
-/// When `check_fingerprint` is non-zero, the certificate must be bound to the model with
+/// Loads into `m` a certificate from `bytes[0..len]` **trusting its claims** (V, gamma, T,
+/// N and beta are not checked: flight software uses [`roaguard_monitor_load_pinned`]); on
+/// success returns `ROAGUARD_OK`. When `check_fingerprint` is non-zero, the certificate must be bound to the model with
 /// `fingerprint` (as `roaguard models` prints it): the fingerprint is recomputed from the
 /// file's name, states, units, trim and validity box. On failure `m` is unchanged.
 ///
@@ -242,7 +243,7 @@ unsafe fn loaded<'a>(m: *const RoaguardMonitor) -> Option<&'a Monitor> {
 /// `m` is NULL or points to writable [`RoaguardMonitor`] storage not in use by another
 /// thread; `bytes` is NULL or points to `len` readable bytes.
 #[no_mangle]
-pub unsafe extern "C" fn roaguard_monitor_load(
+pub unsafe extern "C" fn roaguard_monitor_load_unverified(
     m: *mut RoaguardMonitor,
     bytes: *const u8,
     len: usize,
@@ -258,12 +259,12 @@ pub unsafe extern "C" fn roaguard_monitor_load(
     })
 }
 
-/// As [`roaguard_monitor_load`] with the fingerprint checked, and the file must be the one
+/// As [`roaguard_monitor_load_unverified`] with the fingerprint checked, and the file must be the one
 /// `roaguard verify` proved: its certificate digest must be `digest` (as `verify` prints
 /// it), else `ROAGUARD_E_DIGEST_MISMATCH`.
 ///
 /// # Safety
-/// As [`roaguard_monitor_load`].
+/// As [`roaguard_monitor_load_unverified`].
 #[no_mangle]
 pub unsafe extern "C" fn roaguard_monitor_load_pinned(
     m: *mut RoaguardMonitor,
@@ -280,7 +281,7 @@ pub unsafe extern "C" fn roaguard_monitor_load_pinned(
 /// The checks and the storage write both load functions share.
 ///
 /// # Safety
-/// As [`roaguard_monitor_load`].
+/// As [`roaguard_monitor_load_unverified`].
 unsafe fn load_with(
     m: *mut RoaguardMonitor,
     bytes: *const u8,
@@ -310,7 +311,7 @@ unsafe fn load_with(
 /// Marks `m` as not loaded (later checks return `ROAGUARD_INVALID`).
 ///
 /// # Safety
-/// As [`roaguard_monitor_load`].
+/// As [`roaguard_monitor_load_unverified`].
 #[no_mangle]
 pub unsafe extern "C" fn roaguard_monitor_unload(m: *mut RoaguardMonitor) {
     if !m.is_null() && aligned(m) {
@@ -336,7 +337,7 @@ const INVALID_CHECK: RoaguardCheck = RoaguardCheck {
 /// returns the verdict code; when `out` is not NULL the margins are written there too.
 ///
 /// # Safety
-/// `m` as [`roaguard_monitor_load`]; `x` is NULL or points to `n` readable doubles; `out`
+/// `m` as [`roaguard_monitor_load_unverified`]; `x` is NULL or points to `n` readable doubles; `out`
 /// is NULL or points to a writable [`RoaguardCheck`].
 #[no_mangle]
 pub unsafe extern "C" fn roaguard_monitor_check(
