@@ -179,6 +179,14 @@ pub enum UnionRounds {
 }
 
 impl Run {
+    /// The certificate of the best result, when one passed the post-solve check.
+    pub fn certificate(&self) -> Result<Option<Certificate>, Error> {
+        match (&self.result.best, self.report.verified) {
+            (Some(best), true) => Ok(Some(build_certificate(&self.model, best)?)),
+            _ => Ok(None),
+        }
+    }
+
     /// Writes the best result's certificate to `path` when it passed the post-solve check,
     /// and records the file in the report. Returns the certificate written.
     pub fn write_certificate(&mut self, path: &Path) -> Result<Option<Certificate>, Error> {

@@ -141,6 +141,10 @@ pub struct CertifyReport {
     pub monte_carlo: Option<crate::bound::MonteCarloBound>,
     /// The exact verification of the written certificate, when `--verify` asked for it.
     pub exact_verification: Option<crate::verify::VerifyReport>,
+    /// Whether the certified set `{V <= gamma}` lies inside the model's validity box
+    /// (decided in exact arithmetic for the written certificate; `None` without a box or a
+    /// certificate).
+    pub inside_box: Option<crate::verify::BoxContainment>,
     /// The union method's rounds after the first, when `--union` asked for them (seed 002).
     pub union_rounds: Option<Vec<crate::roa::union::RoundRecord>>,
     /// For a model with uncertain parameters: the box, and the region's checks at fixed
@@ -317,6 +321,7 @@ pub fn build_report(
         certificate_bytes: None,
         monte_carlo: None,
         exact_verification: None,
+        inside_box: None,
         union_rounds: None,
         robust: None,
         exact: None,
@@ -355,6 +360,9 @@ pub fn markdown(rep: &CertifyReport) -> String {
                 mc.sims
             )),
         }
+    }
+    if let Some(b) = &rep.inside_box {
+        s.push_str(&format!("- where it holds: {}\n", b.describe()));
     }
     if let Some(v) = &rep.exact_verification {
         s.push_str(&format!(

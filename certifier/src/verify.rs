@@ -363,6 +363,152 @@ fn failed(name: &str, why: &str) -> ConditionCheck {
     }
 }
 
+/// Proves `g >= 0` on `{V <= level}` in exact arithmetic: `g - s (level - V)` SOS with `s`
+/// SOS, `g` in the model's shifted coordinates, tried with the multiplier degrees of
+/// [`crate::roa::steps::side_basis`] and 2 more.
+fn side_condition(
+    ex: &ExactProblem,
+    prob: &Problem,
+    v: &roaguard_models::Poly,
+    level: f64,
+    name: &str,
+    g_model: &roaguard_models::Poly,
+    opt: &RoaOptions,
+) -> ConditionCheck {
+    let n = ex.n;
+    let vdeg = v.degree();
+    let g = QPoly::from_poly(g_model).linear_change(&ex.t_inv);
+    let g_float = g.to_poly();
+    let tries = [0, 2]
+        .into_iter()
+        .flat_map(|extra| GramChoice::ALL.map(|choice| (extra, choice)));
+    first_proved(
+        tries,
+        failed(name, "no multiplier found (SDP not solved)"),
+        |(extra, choice)| {
+            let basis: Vec<Mono> = {
+                let base = crate::roa::steps::side_basis(prob, &g_float, vdeg);
+                let top = base.iter().map(|m| m.degree()).max().unwrap_or(0) + extra / 2;
+                Mono::all_up_to(n, 0, top)
+            };
+            let mut prog = SosProgram::new(n);
+            let (s, gs) = prog.new_sos_poly(basis.clone(), Margin::Fixed(0.0));
+            let g_minus_v = (-v).add_const(level);
+            let h = AffPoly::from_poly(&g_float).sub(&s.mul_poly(&g_minus_v));
+            let margin = choice.margin(&mut prog);
+            let c = prog.require_sos(name, h, margin);
+            let (out, _, _) = prog.solve(&opt.solver);
+            let y = out.solution()?;
+            let (sq, s_ok) = exact_multiplier(&prog.gram_matrix(gs, y), n);
+            let target = g.sub(&sq.mul(&QPoly::zero(n).sub(&ex.v).add_const(&rational(level))));
+            let gram = prog.constraint_gram(c, y);
+            let proof = prove_sos(&target, &gram.basis, &gram.q);
+            Some(condition(name, gram.size(), proof, s_ok))
+        },
+    )
+}
+
+/// Where `{p <= beta}` (which the certificate claims lies in `{V <= gamma}`) leaves the
+/// file's validity box: one line per state it provably crosses (its extreme
+/// `trim_i +- sqrt(beta (N^-1)_ii)`, physical units), and the indices of the other states.
+/// A point of the ellipsoid outside the box is a point of the certified set outside it.
+pub fn ellipsoid_beyond_box(cert: &Certificate) -> (Vec<String>, Vec<usize>) {
+    let n = cert.dim();
+    let n_inv = roaguard_models::linear::inverse(&cert.shape, n);
+    let mut beyond = Vec::new();
+    let mut within = Vec::new();
+    let bx = cert.validity_lo.iter().zip(&cert.validity_hi);
+    for (i, ((name, trim), (lo, hi))) in cert.state_names.iter().zip(&cert.trim).zip(bx).enumerate()
+    {
+        let half = n_inv
+            .as_ref()
+            .map(|m| (cert.beta * m[i * n + i]).max(0.0).sqrt())
+            .unwrap_or(0.0);
+        let margin = 1e-9 * (1.0 + trim.abs());
+        if trim - half < lo - margin {
+            beyond.push(format!("{name} down to {:.6} < {lo}", trim - half));
+        } else if trim + half > hi + margin {
+            beyond.push(format!("{name} up to {:.6} > {hi}", trim + half));
+        } else {
+            within.push(i);
+        }
+    }
+    (beyond, within)
+}
+
+/// Whether the certified set `{V <= gamma}` lies inside the model's validity box, decided
+/// per state: refuted by a point of `{p <= beta}` outside the box
+/// ([`ellipsoid_beyond_box`]), else proved in exact arithmetic (`(x_i - lo_i)(hi_i - x_i) >= 0` on the set, as a side
+/// constraint is proved); `None` for a model without a box. A polynomial model's claim
+/// holds for its polynomial everywhere; where the set leaves the box it says nothing about
+/// the aircraft, whose model holds only in the box.
+pub fn prove_inside_box(
+    cert: &Certificate,
+    model: &PolyModel,
+) -> Result<Option<BoxContainment>, Error> {
+    let sides = model.box_side_constraints();
+    if sides.is_empty() || cert.validity_lo.len() != cert.dim() {
+        return Ok(None);
+    };
+    let (reaches_outside, undecided) = ellipsoid_beyond_box(cert);
+    let mut not_proved = Vec::new();
+    if !undecided.is_empty() {
+        let ex = exact_problem(cert, model)?;
+        let opt = RoaOptions::default();
+        let v = ex.v.to_poly();
+        let prob = Problem::with_transform(model, &cert.transform, &cert.shape, 1.0)?;
+        for i in undecided {
+            let side = &sides[i];
+            if !side_condition(&ex, &prob, &v, cert.gamma, &side.name, &side.g, &opt).verified {
+                not_proved.push(model.states[i].name.clone());
+            }
+        }
+    }
+    Ok(Some(BoxContainment {
+        inside: reaches_outside.is_empty() && not_proved.is_empty(),
+        reaches_outside,
+        not_proved,
+    }))
+}
+
+/// Whether `{V <= gamma}` lies inside the validity box ([`prove_inside_box`]).
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct BoxContainment {
+    /// Proved for every state.
+    pub inside: bool,
+    /// States along which the set provably reaches outside the box, each with the point
+    /// of `{p <= beta}` (physical units) that does.
+    pub reaches_outside: Vec<String>,
+    /// States whose interval the set was neither proved to stay in nor shown to leave.
+    pub not_proved: Vec<String>,
+}
+
+impl BoxContainment {
+    /// One line for a summary.
+    pub fn describe(&self) -> String {
+        if self.inside {
+            return "{V <= gamma} lies inside the validity box (proved)".into();
+        }
+        let mut why = Vec::new();
+        if !self.reaches_outside.is_empty() {
+            why.push(format!(
+                "it reaches outside: {}",
+                self.reaches_outside.join(", ")
+            ));
+        }
+        if !self.not_proved.is_empty() {
+            why.push(format!(
+                "not proved inside in {}",
+                self.not_proved.join(", ")
+            ));
+        }
+        format!(
+            "{{V <= gamma}} is NOT inside the validity box ({}): the claim is about the polynomial model beyond the box where it holds; --inside-box keeps the set inside",
+            why.join("; ")
+        )
+    }
+}
+
 /// How the gamma containment is stated.
 #[derive(Clone, Copy, Debug)]
 pub enum GammaCondition<'a> {
@@ -487,35 +633,8 @@ pub fn verify_with(
     //    `{V <= gamma}` (the certified region lies where the model says its field holds).
     for side in &model.side {
         let name = format!("side: {}", side.name);
-        let g = QPoly::from_poly(&side.g).linear_change(&ex.t_inv);
-        let g_float = g.to_poly();
-        let tries = [0, 2]
-            .into_iter()
-            .flat_map(|extra| GramChoice::ALL.map(|choice| (extra, choice)));
-        conditions.push(first_proved(
-            tries,
-            failed(&name, "no multiplier found (SDP not solved)"),
-            |(extra, choice)| {
-                let basis: Vec<Mono> = {
-                    let base = crate::roa::steps::side_basis(&prob, &g_float, vdeg);
-                    let top = base.iter().map(|m| m.degree()).max().unwrap_or(0) + extra / 2;
-                    Mono::all_up_to(n, 0, top)
-                };
-                let mut prog = SosProgram::new(n);
-                let (s, gs) = prog.new_sos_poly(basis.clone(), Margin::Fixed(0.0));
-                let g_minus_v = (-&v).add_const(side_gamma);
-                let h = AffPoly::from_poly(&g_float).sub(&s.mul_poly(&g_minus_v));
-                let margin = choice.margin(&mut prog);
-                let c = prog.require_sos(&name, h, margin);
-                let (out, _, _) = prog.solve(&opt.solver);
-                let y = out.solution()?;
-                let (sq, s_ok) = exact_multiplier(&prog.gram_matrix(gs, y), n);
-                let target =
-                    g.sub(&sq.mul(&QPoly::zero(n).sub(&ex.v).add_const(&rational(side_gamma))));
-                let gram = prog.constraint_gram(c, y);
-                let proof = prove_sos(&target, &gram.basis, &gram.q);
-                Some(condition(&name, gram.size(), proof, s_ok))
-            },
+        conditions.push(side_condition(
+            &ex, &prob, &v, side_gamma, &name, &side.g, &opt,
         ));
     }
     let verified = fingerprint_matches && conditions.iter().all(|c| c.verified);

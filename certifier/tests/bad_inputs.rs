@@ -358,3 +358,126 @@ fn an_edited_entry_of_a_set_is_refused_everywhere() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The fingerprint covers the model's side constraints: a certificate of the same field
+/// without them (whose set reaches where the constraint fails) is not bound to the model
+/// that has them, and `verify` refuses it.
+#[test]
+fn side_constraints_are_in_the_fingerprint() {
+    let dir = scratch("sides");
+    let free = model_file(&dir, "cubic", "polynomial", "-x - x^3");
+    let constrained = dir.join("cubic-side.toml");
+    let text = std::fs::read_to_string(&free).unwrap()
+        + "[[side]]\nname = \"x above -1.95\"\nexpr = \"x + 1.95\"\n";
+    std::fs::write(&constrained, text).unwrap();
+    let fingerprint = |file: &Path| {
+        let out = roaguard()
+            .args(["models", "--json"])
+            .arg(file)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        v[0]["fingerprint"].as_str().unwrap().to_string()
+    };
+    assert_ne!(fingerprint(&free), fingerprint(&constrained));
+    let cert = dir.join("free.cert");
+    let out = roaguard()
+        .args(["certify", "--degree", "2", "-q"])
+        .arg(&free)
+        .arg("--out")
+        .arg(&cert)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let ok = roaguard()
+        .arg("verify")
+        .arg(&cert)
+        .arg("--model")
+        .arg(&free)
+        .output()
+        .unwrap();
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stdout)
+    );
+    let refused = roaguard()
+        .arg("verify")
+        .arg(&cert)
+        .arg("--model")
+        .arg(&constrained)
+        .output()
+        .unwrap();
+    assert_eq!(refused.status.code(), Some(1));
+    let said = String::from_utf8_lossy(&refused.stdout);
+    assert!(said.contains("DOES NOT MATCH"), "{said}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A user model whose certified set, left alone, reaches outside its validity box: the
+/// summary, the report and `inspect` say so; with `--inside-box` the set is proved to stay
+/// inside, and the summary and report say that.
+#[test]
+fn a_certificate_says_where_it_holds() {
+    let dir = scratch("where");
+    let file = model_file(&dir, "narrow", "polynomial", "-x + x^3");
+    let text = std::fs::read_to_string(&file)
+        .unwrap()
+        .replace("valid = [-1.0, 1.0]", "valid = [-0.5, 0.5]");
+    std::fs::write(&file, text).unwrap();
+    for (inside_box, says) in [
+        (
+            false,
+            "is NOT inside the validity box (it reaches outside: x",
+        ),
+        (true, "lies inside the validity box (proved)"),
+    ] {
+        let (cert, report) = (dir.join("n.cert"), dir.join("n.json"));
+        let mut cmd = roaguard();
+        cmd.args(["certify", "--degree", "2", "-q"])
+            .arg(&file)
+            .arg("--out")
+            .arg(&cert)
+            .arg("--report")
+            .arg(&report);
+        if inside_box {
+            cmd.arg("--inside-box");
+        }
+        let out = cmd.output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let summary = String::from_utf8_lossy(&out.stdout);
+        assert!(summary.contains(says), "{summary}");
+        let rep: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+        assert_eq!(
+            rep["inside_box"]["inside"],
+            serde_json::Value::Bool(inside_box)
+        );
+        let shown = roaguard().arg("inspect").arg(&cert).output().unwrap();
+        let shown = String::from_utf8_lossy(&shown.stdout);
+        let beyond = shown.contains("reaches outside the box (x");
+        assert_eq!(beyond, !inside_box, "{shown}");
+        let verified = roaguard()
+            .arg("verify")
+            .arg(&cert)
+            .arg("--model")
+            .arg(&file)
+            .output()
+            .unwrap();
+        assert!(String::from_utf8_lossy(&verified.stdout).contains(says));
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -213,21 +213,41 @@ impl PolyModel {
             .map(|p| p.value)
     }
 
-    /// The digest of the vector field `f` (shifted coordinates), as
-    /// `roaguard_shared::binding::FieldDigest` defines it: every term of every component,
-    /// in graded-lex order. Side constraints are not part of it: `roaguard verify` proves
-    /// them from the model, and a region certified inside more constraints (`--inside-box`)
-    /// is also a region of the same field inside fewer.
+    /// The digest of the vector field `f` (shifted coordinates) and of the side constraints
+    /// the model declares, as `roaguard_shared::binding::FieldDigest` defines it: every term
+    /// of every component, in graded-lex order, then every term of every declared side
+    /// constraint ([`PolyModel::declared_sides`]). The side constraints say where the field
+    /// holds, so a certificate of the same field without them is not one of this model.
     pub fn field_digest(&self) -> u64 {
         let n = self.dim();
         let mut h = roaguard_shared::binding::FieldDigest::new(n);
-        for p in &self.f {
+        let feed = |h: &mut roaguard_shared::binding::FieldDigest, p: &Poly| {
             h.component(p.len());
             for (m, c) in p.terms() {
                 h.term((0..n).map(|i| m.exp(i) as u8), c);
             }
+        };
+        for p in &self.f {
+            feed(&mut h, p);
+        }
+        let sides = self.declared_sides();
+        h.side_constraints(sides.len());
+        for g in sides {
+            feed(&mut h, g);
         }
         h.finish()
+    }
+
+    /// The side constraints the model itself declares, in order: those that are not one of
+    /// the validity box's own ([`PolyModel::box_side_constraints`], which `--inside-box`
+    /// adds and the box in the fingerprint already fixes).
+    pub fn declared_sides(&self) -> Vec<&Poly> {
+        let from_box = self.box_side_constraints();
+        self.side
+            .iter()
+            .map(|s| &s.g)
+            .filter(|g| !from_box.iter().any(|b| b.g == **g))
+            .collect()
     }
 
     /// The model fingerprint (`roaguard_shared::binding`): SHA-256 of the name, the kind, the states'

@@ -140,8 +140,23 @@ impl FieldDigest {
         self.sha.update(coeff.to_bits().to_le_bytes());
     }
 
+    /// After the field's components: the model's side constraints (the polynomials `g`
+    /// with `g >= 0` required on the certified set), `count` of them, each then fed as a
+    /// component (`component` and `term`). Nothing is fed for a model without any, so its
+    /// digest is the field's alone.
+    pub fn side_constraints(&mut self, count: usize) {
+        if count > 0 {
+            self.sha.update(SIDE_TAG);
+            self.sha
+                .update(u32::try_from(count).unwrap_or(u32::MAX).to_le_bytes());
+        }
+    }
+
     /// The digest.
     pub fn finish(self) -> u64 {
         digest_u64(self.sha)
     }
 }
+
+/// The bytes that start the side constraints in a field digest's preimage.
+pub const SIDE_TAG: &[u8; 4] = b"side";

@@ -222,6 +222,13 @@ pub fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         );
         rep.monte_carlo = Some(mc);
     }
+    let result = match &written {
+        Some(c) => Some(c.clone()),
+        None => run.certificate()?,
+    };
+    if let Some(cert) = &result {
+        rep.inside_box = roaguard_certifier::verify::prove_inside_box(cert, &run.model)?;
+    }
     if a.verify {
         match &written {
             Some(cert) => {
@@ -276,6 +283,9 @@ pub fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         log::info!("plot written: {}", path.display());
     }
     print_summary(&rep);
+    if let Some(b) = &rep.inside_box {
+        outln!("  {}", b.describe());
+    }
     print_stops(&rep, &opt, &a);
     if let Some(c) = below_start {
         outln!(

@@ -1,6 +1,6 @@
 //! `roaguard verify`, `inspect` and `upgrade`.
 
-use super::common::load;
+use super::common::{load, model_spec};
 use super::EXIT_REFUSED;
 use clap::Args;
 use roaguard_certifier::certificate::{
@@ -33,6 +33,15 @@ pub fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
     }
     let (cert, digest) = read_certificate_file(&a.file)?;
     let (r, fingerprint) = prove_certificate(&cert, a.model.as_deref())?;
+    // Where the claim holds: inside the validity box or beyond it (polynomial models; an
+    // exact-equation certificate holds only inside its box by construction).
+    let inside_box = match (r.verified, cert.model_kind) {
+        (true, ModelKind::Polynomial) => {
+            let model = load(&model_spec(&cert, a.model.as_deref())?)?;
+            roaguard_certifier::verify::prove_inside_box(&cert, &model)?
+        }
+        _ => None,
+    };
     outln!(
         "{}: model {} (fingerprint {:016x} {})",
         a.file.display(),
@@ -81,6 +90,9 @@ pub fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
         r.beta,
         r.wall_s
     );
+    if let Some(b) = &inside_box {
+        outln!("  {}", b.describe());
+    }
     if r.verified {
         outln!(
             "  certificate digest {digest:016x}: flight software pins this file with \
@@ -352,6 +364,19 @@ pub fn cmd_inspect(file: &Path) -> Result<ExitCode, String> {
             .map(|(n, (lo, hi))| format!("{n} in [{lo:.6}, {hi:.6}]"))
             .collect();
         outln!("  limited to the box: {}", b.join(", "));
+        if c.model_kind == ModelKind::Polynomial {
+            let (beyond, _) = roaguard_certifier::verify::ellipsoid_beyond_box(&c);
+            if beyond.is_empty() {
+                outln!(
+                    "  whether {{V <= gamma}} stays inside the box: `roaguard verify` decides it"
+                );
+            } else {
+                outln!(
+                    "  the certified set reaches outside the box ({}), as the file claims: there the claim is about the polynomial model only",
+                    beyond.join(", ")
+                );
+            }
+        }
     }
     outln!("  about the {}", c.model_kind.describe());
     outln!(
