@@ -179,14 +179,22 @@ fn check_change(change: &Change) -> bool {
         // Scaling a zero entry changes nothing.
         return true;
     }
-    // The digest pins the proved file: any change is refused.
+    // The digest pins the proved file: any change is refused, as a digest mismatch once
+    // the file decodes (a file that does not decode is reported as what is wrong with it).
+    let pinned_load = Monitor::load_pinned(&bytes, fp, pinned);
     assert!(
-        matches!(
-            Monitor::load_pinned(&bytes, fp, pinned),
-            Err(LoadError::Certificate(CertError::DigestMismatch))
-        ),
+        pinned_load.is_err(),
         "{change:?}: load_pinned accepted a changed file"
     );
+    if decode(&bytes).is_ok() {
+        assert!(
+            matches!(
+                pinned_load,
+                Err(LoadError::Certificate(CertError::DigestMismatch))
+            ),
+            "{change:?}: {pinned_load:?}"
+        );
+    }
     // A change the decoder refuses (dimensions, levels, margins) is refused everywhere.
     let Ok(decoded) = decode(&bytes) else {
         assert!(
