@@ -151,7 +151,14 @@ impl ShapeSpec {
                 ("custom".into(), rows.concat())
             }
         };
-        check_shape_matrix(&matrix, n).map_err(|why| bad(format!("shape '{name}': {why}")))?;
+        check_shape_matrix(&matrix, n).map_err(|why| match self {
+            // A named shape is the model's own: the fault is in the model, not the flag.
+            ShapeSpec::Named(_) => Error::Other(format!(
+                "model '{}': shape '{name}' is not usable: {why}",
+                model.name
+            )),
+            _ => bad(format!("shape '{name}': {why}")),
+        })?;
         Ok((name, matrix))
     }
 }

@@ -45,7 +45,9 @@ pub fn parse_values(spec: &str, flag: &str) -> Result<Vec<f64>, String> {
         return Err(bad("values must be finite"));
     }
     v.sort_by(f64::total_cmp);
-    v.dedup();
+    if let Some(w) = v.windows(2).find(|w| w[0] == w[1]) {
+        return Err(bad(&format!("the value {} is given twice", w[0])));
+    }
     if v.is_empty() {
         return Err(bad("no values"));
     }
@@ -223,7 +225,8 @@ impl PointStatus {
 }
 
 /// The status of a sweep point whose certificate is `cert_path` and report `report_path`,
-/// for `model` and `options`.
+/// for `model` and `options`: done only when the certificate is bound to `model`, proved
+/// again in exact arithmetic, and was made with `options`.
 pub fn point_status(
     cert_path: &Path,
     report_path: &Path,
@@ -251,6 +254,26 @@ pub fn point_status(
             why.join("; ")
         ));
     }
+    // A file on disk is proved again before it goes into a set: it may have been edited.
+    match crate::verify::verify(&cert, model) {
+        Ok(r) if r.verified => {}
+        Ok(r) => {
+            let failed: Vec<String> = r
+                .conditions
+                .iter()
+                .filter(|c| !c.verified)
+                .map(|c| c.name.clone())
+                .collect();
+            return PointStatus::Invalid(format!(
+                "{}: does not verify ({} not proved)",
+                cert_path.display(),
+                failed.join(", ")
+            ));
+        }
+        Err(e) => {
+            return PointStatus::Invalid(format!("{}: does not verify ({e})", cert_path.display()))
+        }
+    }
     let made_with = std::fs::read_to_string(report_path)
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
@@ -273,10 +296,10 @@ mod tests {
     #[test]
     fn speeds_shards_and_bands() {
         assert_eq!(parse_speeds("30:40:5").unwrap(), vec![30.0, 35.0, 40.0]);
-        assert_eq!(
-            parse_speeds("45, 35,40,40").unwrap(),
-            vec![35.0, 40.0, 45.0]
-        );
+        assert_eq!(parse_speeds("45, 35,40").unwrap(), vec![35.0, 40.0, 45.0]);
+        assert!(parse_speeds("45, 35,40,40")
+            .unwrap_err()
+            .contains("the value 40 is given twice"));
         assert!(parse_speeds("40:30:5").is_err());
         assert!(parse_speeds("30:40:0").is_err());
         assert!(parse_speeds("-5,10").is_err());

@@ -525,6 +525,16 @@ pub fn cmd_bench(a: BenchArgs) -> Result<ExitCode, String> {
         ("f18-revised", "N", 2, 3.719, "0.11 h"),
         ("f18-revised", "N", 4, 4.299, "7.4 h"),
     ];
+    // Every number is checked before the first row runs.
+    if a.compare_solvers == Some(0) {
+        return Err(
+            "--compare-solvers must be at least 1 (the iterations per degree of each solver path), got 0"
+                .into(),
+        );
+    }
+    if a.max_iter == 0 {
+        return Err("--max-iter must be at least 1, got 0".into());
+    }
     check_selection(
         &a,
         rows.iter()

@@ -4,7 +4,7 @@
 use super::common::{check_outputs, load, print_summary, resolve_shape};
 use super::flags::ShapeFlag;
 use super::flags::{SolveFlags, UnionArg};
-use super::output::{say, Spinner};
+use super::output::Spinner;
 use super::{EXIT_REFUSED, EXIT_UNSOUND};
 use clap::Args;
 use roaguard_certifier::bound::{monte_carlo_bound, BoundOptions};
@@ -489,10 +489,10 @@ pub(super) fn run_with_progress(job: Job<'_>) -> Result<Run, String> {
     let spinner = Spinner::start("starting");
     let run = job.run(|event| match event {
         Event::Started { size, degree } => {
-            say(&format!(
+            log::info!(
                 "largest SOS program: Gram block <= {}, <= {} equality rows (degree {}); starting at degree {degree}",
                 size.gram, size.rows, size.degree
-            ));
+            );
             spinner.message(format!("degree {degree}: first certificate"));
         }
         Event::Iteration(rec) => {

@@ -5,7 +5,6 @@
 
 use super::certify::{run_with_progress, CertifyArgs};
 use super::common::{print_summary, resolve_shape};
-use super::output::say;
 use super::{EXIT_REFUSED, EXIT_UNSOUND};
 use roaguard_certifier::bound::{monte_carlo_bound_on, BoundOptions};
 use roaguard_certifier::certificate::write_certificate;
@@ -44,13 +43,13 @@ pub fn cmd_certify_exact(a: CertifyArgs, model: NonPolyModel) -> Result<ExitCode
     opt.validate()?;
     let t0 = Instant::now();
     let o = model.expansion;
-    say(&format!(
+    log::info!(
         "expanding {} at its equilibrium: Taylor degree {}, remainder of order {} bounded on {} sub-boxes of the validity box",
         model.name,
         o.order,
         o.order + 1,
         o.subdivisions.pow(model.dim() as u32)
-    ));
+    );
     let exp = model
         .expand()
         .map_err(|e| format!("model '{}': {e}", model.name))?;
@@ -102,18 +101,18 @@ pub fn cmd_certify_exact(a: CertifyArgs, model: NonPolyModel) -> Result<ExitCode
             checkpoint: None,
         })?;
         for s in &run.report.stops {
-            say(&format!(
+            log::info!(
                 "{} (the Taylor polynomial)",
                 super::certify::stop_line(s, &opt)
-            ));
+            );
         }
         let Some(best) = run.result.best.as_ref() else {
             rep.get_or_insert(run.report.clone());
             break;
         };
-        say(&format!(
+        log::info!(
             "degree {degree}: robust level search, the same V against the remainder bound on boxes around its region"
-        ));
+        );
         let mut st = StepStats::default();
         let t1 = Instant::now();
         let found = exact_levels(&model, &exp.equilibrium, best, &opt, &mut st, |line| {
@@ -151,10 +150,10 @@ pub fn cmd_certify_exact(a: CertifyArgs, model: NonPolyModel) -> Result<ExitCode
     let top = opt.degrees.iter().copied().max().unwrap_or(2);
     let mut lifted_to = None;
     if let Some(c) = exact.as_ref().filter(|c| c.v.degree() < top) {
-        say(&format!(
+        log::info!(
             "degree {top}: robust V steps from the degree-{} robust V",
             c.v.degree()
-        ));
+        );
         let mut st = StepStats::default();
         let lifted = roaguard_certifier::nonpoly::robust_v_steps(
             c.clone(),
@@ -217,10 +216,10 @@ pub fn cmd_certify_exact(a: CertifyArgs, model: NonPolyModel) -> Result<ExitCode
             field: model.field.clone(),
             trim: eq.point.clone(),
         });
-        say(&format!(
+        log::info!(
             "Monte Carlo upper bound on the exact equations ({} simulations)",
             a.bound_sims
-        ));
+        );
         monte_carlo_bound_on(&taylor, field, &shape, &bo, |_, _| {})?.beta_mc
     } else {
         None
@@ -253,7 +252,7 @@ pub fn cmd_certify_exact(a: CertifyArgs, model: NonPolyModel) -> Result<ExitCode
             write_certificate(path, &file).map_err(|e| format!("{}: {e}", path.display()))?;
         log::info!("certificate written: {} ({bytes} bytes)", path.display());
         if a.verify {
-            say("proving the certificate in exact arithmetic");
+            log::info!("proving the certificate in exact arithmetic");
             let r = verify_exact(&file, &model)?;
             for c in r.conditions.iter().filter(|c| !c.verified) {
                 log::info!(

@@ -301,7 +301,13 @@ impl RoaOptions {
             "from 1 to 100000",
         )?;
         count("stall_window", self.stall_window, 1, 100, "from 1 to 100")?;
-        check_range("stall_rel_tol", self.stall_rel_tol, 0.0, 0.5, "in [0, 0.5]")?;
+        check_range(
+            "--stall-tol (stall_rel_tol)",
+            self.stall_rel_tol,
+            0.0,
+            0.5,
+            "in [0, 0.5]",
+        )?;
         check_range(
             "warm_start_stall_rel_tol",
             self.warm_start_stall_rel_tol,
