@@ -481,3 +481,46 @@ fn a_certificate_says_where_it_holds() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A refusal is exit code 1 however it is found: an exact-equation certificate whose box was
+/// widened, as a polynomial certificate whose trim was moved.
+#[test]
+fn refusals_exit_1_for_every_kind_of_certificate() {
+    let dir = scratch("refusals");
+    for (fixture_name, edit) in [
+        (
+            "gtm-design-exact-deg2.cert",
+            (|c: &mut roaguard_shared::Certificate| {
+                c.validity_hi
+                    .iter_mut()
+                    .zip(c.validity_lo.iter_mut())
+                    .for_each(|(hi, lo)| {
+                        let w = *hi - *lo;
+                        *hi += w;
+                        *lo -= w;
+                    })
+            }) as fn(&mut roaguard_shared::Certificate),
+        ),
+        ("gtm-sp-cubic-N1-deg4.cert", |c| c.trim[0] += 0.01),
+    ] {
+        let mut c =
+            roaguard_shared::decode(&std::fs::read(fixture(fixture_name)).unwrap()).unwrap();
+        edit(&mut c);
+        let mut buf = vec![0u8; 1 << 16];
+        let len = roaguard_shared::encode(&c, &mut buf).unwrap();
+        let edited = dir.join(fixture_name);
+        std::fs::write(&edited, &buf[..len]).unwrap();
+        let out = run_within(
+            roaguard().arg("verify").arg(&edited),
+            Duration::from_secs(120),
+        );
+        assert_eq!(
+            out.status.code(),
+            Some(1),
+            "{fixture_name}: {}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -33,6 +33,7 @@ __all__ = [
     "Options",
     "Certificate",
     "Monitor",
+    "MonitorSet",
     "Check",
     "Checks",
     "Verdict",
@@ -731,6 +732,45 @@ class Monitor:
             raise InputError(f"states must be a 2-D array (one state per row), got shape {a.shape}")
         codes, v, p = self._native.check_many(a, f32, allow_invalid)
         return Checks(codes, v, p)
+
+    def __repr__(self) -> str:
+        return self._native.__repr__()
+
+
+class MonitorSet:
+    """A certificate set (a sweep's ``.set`` file, by bytes or path) in the flight monitor:
+    each check uses the certificate of the cell its scheduling variables are in.
+
+    With ``digest`` (the set digest ``roaguard verify FILE.set`` prints) the file must be
+    the one ``verify`` proved, as flight software loads it; ``unverified=True`` trusts
+    every entry unchecked (a tool's view; an edited entry loads).
+    """
+
+    def __init__(
+        self,
+        source: Union[bytes, PathLike],
+        digest: Optional[int] = None,
+        *,
+        unverified: bool = False,
+    ):
+        if isinstance(source, (bytearray, memoryview)):
+            source = bytes(source)
+        elif not isinstance(source, bytes):
+            source = os.fspath(source)
+        self._native = _roaguard.MonitorSet(source, digest, unverified)
+
+    dims = _Native[int]("dims", "The number of scheduling variables.")
+
+    pinned = _Native[bool]("pinned", "Whether the set was loaded pinned to its digest.")
+
+    def __len__(self) -> int:
+        return len(self._native)
+
+    def check(self, s: Sequence[float], x: Sequence[float], *, f32: bool = False) -> Check:
+        """The verdict at the scheduling point ``s`` (trim speed, then the second variable)
+        for the physical state ``x``; ``Verdict.OUT_OF_VALIDITY`` outside every cell."""
+        code, v, p = self._native.check([float(a) for a in s], [float(a) for a in x], f32)
+        return Check(Verdict(code), v, p)
 
     def __repr__(self) -> str:
         return self._native.__repr__()

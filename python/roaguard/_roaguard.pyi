@@ -100,3 +100,16 @@ class Monitor:
     def check_many(
         self, states: npt.NDArray[np.float64], f32: bool = False, allow_invalid: bool = False
     ) -> Tuple[npt.NDArray[np.uint8], npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+
+class MonitorSet:
+    def __init__(
+        self,
+        source: Union[bytes, str, PathLike[str]],
+        digest: Optional[int] = None,
+        unverified: bool = False,
+    ) -> None: ...
+    dims: int
+    pinned: bool
+    def __len__(self) -> int: ...
+    def check(self, s: List[float], x: List[float], f32: bool = False) -> Tuple[int, float, float]: ...
+    def __repr__(self) -> str: ...

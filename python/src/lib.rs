@@ -9,6 +9,7 @@ mod errors;
 mod logging;
 mod model;
 mod monitor;
+mod set;
 
 use pyo3::prelude::*;
 
@@ -20,6 +21,7 @@ fn _roaguard(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<model::PyModel>()?;
     m.add_class::<certify::PyCertificate>()?;
     m.add_class::<monitor::PyMonitor>()?;
+    m.add_class::<set::PyMonitorSet>()?;
     m.add_function(wrap_pyfunction!(model::builtin_names, m)?)?;
     m.add_function(wrap_pyfunction!(certify::certify, m)?)?;
     m.add_function(wrap_pyfunction!(certify::bound, m)?)?;

@@ -361,3 +361,40 @@ def test_pictures(sp_cert, builtin_sp, tmp_path) -> None:
     assert (tmp_path / "slice.png").stat().st_size > 10_000
     svg = sp_cert.svg(tmp_path / "slice.svg")
     assert svg.startswith("<svg") or "<svg" in svg[:200]
+
+
+def test_a_set_loads_pinned_with_the_command_lines_verdicts(tmp_path) -> None:
+    out_dir = tmp_path / "sweep"
+    subprocess.run(
+        [cli(), "sweep", "gtm-sp-cubic", "--speeds", "40,50", "--degree", "2", "-q", "--out-dir", str(out_dir)],
+        check=True,
+        capture_output=True,
+    )
+    set_path = out_dir / "gtm-sp-cubic.set"
+    proved = subprocess.run([cli(), "verify", str(set_path)], check=True, capture_output=True, text=True).stdout
+    digest = int(proved.split("set digest ")[1].split(":")[0], 16)
+    rows = [(40.0, 0.1, 0.0), (41.0, 0.9, 0.5), (50.0, 0.05, -0.1), (60.0, 0.05, 0.0)]
+    csv = tmp_path / "rows.csv"
+    csv.write_text("".join(f"{s!r},{a!r},{q!r}\n" for s, a, q in rows))
+    out = subprocess.run(
+        [cli(), "check", str(set_path), "--states", str(csv), "--digest", f"{digest:016x}"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
+    rust = [line.split(",") for line in out.strip().splitlines()[1:]]
+    cells = roaguard.MonitorSet(set_path, digest)
+    assert cells.pinned and len(cells) == 2 and cells.dims == 1
+    for (s, a, q), r in zip(rows, rust):
+        c = cells.check([s], [a, q])
+        assert int(c.verdict) == int(r[0])
+        for mine, theirs in [(c.v_ratio, float(r[1])), (c.p_ratio, float(r[2]))]:
+            # Bit for bit, or both NaN (no certificate's cell: no ratio).
+            assert mine == theirs or (np.isnan(mine) and np.isnan(theirs)), (mine, theirs)
+    assert {int(r[0]) for r in rust} >= {1, 3}
+    # Another digest is refused, and the plain constructor needs one.
+    with pytest.raises(roaguard.CertificateError, match="digest"):
+        roaguard.MonitorSet(set_path, digest ^ 1)
+    with pytest.raises(InputError, match="unverified=True"):
+        roaguard.MonitorSet(set_path)
+    assert not roaguard.MonitorSet(set_path.read_bytes(), unverified=True).pinned
