@@ -524,3 +524,76 @@ fn refusals_exit_1_for_every_kind_of_certificate() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The lesser findings: each message names what the user typed or the file said.
+#[test]
+fn messages_name_the_flag_the_model_and_the_value() {
+    let dir = scratch("messages");
+    // Built-in models of every kind are described, not called unknown.
+    for (name, says) in [
+        ("gtm-design-exact", "non-polynomial field"),
+        ("rcam-sp-xcg", "uncertain: xcg"),
+    ] {
+        let out = roaguard().args(["models", name]).output().unwrap();
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(
+            String::from_utf8_lossy(&out.stdout).contains(says),
+            "{name}"
+        );
+    }
+    expect(
+        roaguard().args(["certify", "gtm-sp-cubic", "--stall-tol", "2"]),
+        2,
+        "--stall-tol (stall_rel_tol) must be in [0, 0.5], got 2",
+    );
+    // A bench option out of range is refused before the first row runs.
+    expect(
+        roaguard()
+            .args([
+                "bench",
+                "--only",
+                "gtm-design:2",
+                "--compare-solvers",
+                "0",
+                "--out",
+            ])
+            .arg(dir.join("bench.md")),
+        2,
+        "--compare-solvers must be at least 1",
+    );
+    assert!(!dir.join("bench.md").exists());
+    // Two shapes of one name in a model file; a model's own unusable shape is the model's.
+    let file = model_file(&dir, "shapes", "polynomial", "-x");
+    let twice =
+        std::fs::read_to_string(&file).unwrap() + "[[shapes]]\nname = \"I\"\nmatrix = [[2.0]]\n";
+    let twice_file = dir.join("twice.toml");
+    std::fs::write(&twice_file, twice).unwrap();
+    expect(
+        roaguard().arg("certify").arg(&twice_file),
+        2,
+        "shape 'I' is listed twice",
+    );
+    let bad = std::fs::read_to_string(&file)
+        .unwrap()
+        .replace("matrix = [[1.0]]", "matrix = [[-1.0]]");
+    let bad_file = dir.join("bad-shape.toml");
+    std::fs::write(&bad_file, bad).unwrap();
+    let said = expect(
+        roaguard().arg("certify").arg(&bad_file),
+        2,
+        "model 'shapes': shape 'I'",
+    );
+    assert!(!said.contains("--shape"), "{said}");
+    expect(
+        roaguard()
+            .args(["sweep", "gtm-sp-cubic", "--speeds", "40,45,40", "--out-dir"])
+            .arg(dir.join("sweep")),
+        2,
+        "the value 40 is given twice",
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -199,3 +199,32 @@ fn selects_by_cell_in_two_variables() {
     );
     assert!(encode_set_cells(2, &[(&[(40.0, 45.0)][..], DEG4)], &mut buf).is_err());
 }
+
+#[test]
+fn cells_are_bounded_and_entries_have_one_state_count() {
+    let sp = Monitor::load_unverified(DEG4).unwrap();
+    let f18 = Monitor::load_unverified(F18).unwrap();
+    let mut set: ScheduledSet<4> = ScheduledSet::new();
+    assert_eq!(
+        set.insert(f64::NEG_INFINITY, 40.0, sp.clone()),
+        Err(ScheduleError::InvalidBand)
+    );
+    assert_eq!(
+        set.insert(40.0, f64::INFINITY, sp.clone()),
+        Err(ScheduleError::InvalidBand)
+    );
+    set.insert(40.0, 45.0, sp.clone()).unwrap();
+    assert_eq!(set.insert(45.0, 50.0, f18), Err(ScheduleError::States));
+    assert_eq!(set.len(), 1);
+    // Load errors read as messages, naming the entry.
+    let e = roaguard_monitor::SetLoadError::Band {
+        index: 1,
+        error: ScheduleError::Overlap,
+    };
+    assert_eq!(
+        e.to_string(),
+        "entry 1: scheduling band overlaps another band"
+    );
+}
+
+const F18: &[u8] = include_bytes!("../../tests/fixtures/f18-baseline-deg2.cert");
