@@ -597,3 +597,41 @@ fn messages_name_the_flag_the_model_and_the_value() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `codegen` pins the file's digest in the module it writes, so it proves the file first: an
+/// edited certificate gets no code.
+#[test]
+fn codegen_writes_code_only_for_a_proved_file() {
+    let dir = scratch("codegen");
+    let good = fixture("gtm-sp-cubic-N1-deg4.cert");
+    let out = roaguard()
+        .arg("codegen")
+        .arg(&good)
+        .arg("-q")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let code = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        code.contains(&format!("CERT_DIGEST: u64 = 0x{}", fixture_digest())),
+        "{code}"
+    );
+    let mut c = roaguard_shared::decode(&std::fs::read(&good).unwrap()).unwrap();
+    c.gamma *= 10.0;
+    let mut buf = vec![0u8; 1 << 16];
+    let len = roaguard_shared::encode(&c, &mut buf).unwrap();
+    let edited = dir.join("edited.cert");
+    std::fs::write(&edited, &buf[..len]).unwrap();
+    let rs = dir.join("v.rs");
+    expect(
+        roaguard().arg("codegen").arg(&edited).arg("--out").arg(&rs),
+        1,
+        "NOT VERIFIED",
+    );
+    assert!(!rs.exists());
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -54,8 +54,9 @@ pub fn rust_source(bytes: &[u8]) -> Result<String, String> {
     let _ = writeln!(
         out,
         "/// The model fingerprint recorded in the certificate's bound fields and the file's\n\
-         /// certificate digest, for `Monitor::load_pinned` (check the fingerprint against the\n\
-         /// model's, as `roaguard models` prints it).\n\
+         /// certificate digest, for `Monitor::load_pinned` (`roaguard codegen` proved the file\n\
+         /// before it wrote them; check the fingerprint against the model's, as `roaguard\n\
+         /// models` prints it).\n\
          pub const MODEL_FINGERPRINT: u64 = {:#018x};\n\
          /// See [`MODEL_FINGERPRINT`].\n\
          pub const CERT_DIGEST: u64 = {:#018x};\n",
