@@ -8,6 +8,7 @@
 pub mod bound;
 pub mod certificate;
 pub mod cholesky_proof;
+pub mod containment;
 pub mod coverage;
 pub mod error;
 pub mod exact;

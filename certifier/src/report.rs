@@ -144,7 +144,7 @@ pub struct CertifyReport {
     /// Whether the certified set `{V <= gamma}` lies inside the model's validity box
     /// (decided in exact arithmetic for the written certificate; `None` without a box or a
     /// certificate).
-    pub inside_box: Option<crate::verify::BoxContainment>,
+    pub inside_box: Option<crate::containment::BoxContainment>,
     /// The union method's rounds after the first, when `--union` asked for them (seed 002).
     pub union_rounds: Option<Vec<crate::roa::union::RoundRecord>>,
     /// For a model with uncertain parameters: the box, and the region's checks at fixed

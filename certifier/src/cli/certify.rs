@@ -227,7 +227,7 @@ pub fn cmd_certify(a: CertifyArgs) -> Result<ExitCode, String> {
         None => run.certificate()?,
     };
     if let Some(cert) = &result {
-        rep.inside_box = roaguard_certifier::verify::prove_inside_box(cert, &run.model)?;
+        rep.inside_box = roaguard_certifier::containment::prove_inside_box(cert, &run.model)?;
     }
     if a.verify {
         match &written {

@@ -38,7 +38,7 @@ pub fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
     let inside_box = match (r.verified, cert.model_kind) {
         (true, ModelKind::Polynomial) => {
             let model = load(&model_spec(&cert, a.model.as_deref())?)?;
-            roaguard_certifier::verify::prove_inside_box(&cert, &model)?
+            roaguard_certifier::containment::prove_inside_box(&cert, &model)?
         }
         _ => None,
     };
@@ -365,7 +365,7 @@ pub fn cmd_inspect(file: &Path) -> Result<ExitCode, String> {
             .collect();
         outln!("  limited to the box: {}", b.join(", "));
         if c.model_kind == ModelKind::Polynomial {
-            let (beyond, _) = roaguard_certifier::verify::ellipsoid_beyond_box(&c);
+            let (beyond, _) = roaguard_certifier::containment::ellipsoid_beyond_box(&c);
             if beyond.is_empty() {
                 outln!(
                     "  whether {{V <= gamma}} stays inside the box: `roaguard verify` decides it"
