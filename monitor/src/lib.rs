@@ -198,6 +198,8 @@ pub struct Monitor {
     monomials: usize,
     /// Generated code for V, if attached ([`Monitor::with_compiled`]).
     compiled: Option<CompiledV>,
+    /// See [`Monitor::leaves_box`].
+    leaves_box: bool,
 }
 
 /// One step of the layered evaluation of V.
@@ -385,6 +387,15 @@ impl Monitor {
     /// fingerprint: a file whose kind was changed does not load for the model's fingerprint.
     pub fn model_kind(&self) -> ModelKind {
         self.model_kind
+    }
+
+    /// Whether the certified set provably reaches outside the validity box: a point of
+    /// `{x'Nx <= beta}`, which lies in `{V <= gamma}`, is outside it. The claim is then about
+    /// the polynomial model beyond the box where the model holds, and a trajectory from a
+    /// state called inside may leave the box. `false` does not prove the set inside the box:
+    /// `roaguard verify` decides that (and `certify --inside-box` makes it so).
+    pub fn leaves_box(&self) -> bool {
+        self.leaves_box
     }
 
     /// Bound `E` on |computed V - exact V| of the f64 path, for any state in the validity

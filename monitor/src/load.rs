@@ -79,6 +79,7 @@ impl Monitor {
             v_digest: c.v_digest(),
             monomials: total,
             compiled: None,
+            leaves_box: false,
         };
         copy_into(m.p64.coeff.iter_mut().skip(skip), &c.v_coeffs);
         copy_into(m.p64.trim.iter_mut(), &c.trim);
@@ -92,6 +93,8 @@ impl Monitor {
         copy_into(m.p64.hi.iter_mut(), &c.validity_hi);
         m.p64.inv_gamma = 1.0 / c.gamma;
         m.p64.inv_beta = 1.0 / c.beta;
+        // `q` is free again: the workspace of the box check.
+        m.leaves_box = ellipsoid_leaves_box(c, n, &mut q);
         m.build_blocks(hi_deg, total)?;
         (m.bound64, m.bound32) = rounding::error_bounds(c, &m.p64, n, total, hi_deg)?;
         m.p64.threshold = c.gamma - m.bound64;
@@ -292,6 +295,66 @@ fn shape_in_certificate_coordinates(
 
 /// Swaps rows `r` and `s` of the row-major `n x n` matrix `m` (nothing if either is out of
 /// range).
+/// Whether `{(x - trim)' N (x - trim) <= beta}` reaches outside the validity box along some
+/// state: its extreme along state `i` is `trim_i +- h_i` with `h_i^2 = beta (N^-1)_ii`, and
+/// `(N^-1)_ii = sum_r y_r^2 / d_r` for `N = L D L'` (unit lower `L` below the diagonal of
+/// `work`, `D` on it) and `y = L^-1 e_i`. Compared squared (no square root in `no_std`),
+/// beyond a relative margin of 1e-9, so that rounding never says `true` for a set inside.
+/// `false` when the shape does not factor (it then proves nothing either way).
+fn ellipsoid_leaves_box(c: &Certificate, n: usize, work: &mut [f64; MAX_MATRIX]) -> bool {
+    let get = |m: &[f64; MAX_MATRIX], i: usize, j: usize| m.get(i * n + j).copied().unwrap_or(0.0);
+    for w in work.iter_mut() {
+        *w = 0.0;
+    }
+    for j in 0..n {
+        let mut d = c.shape.get(j * n + j).copied().unwrap_or(f64::NAN);
+        for k in 0..j {
+            d -= get(work, j, k) * get(work, j, k) * get(work, k, k);
+        }
+        if !(d > 0.0 && d.is_finite()) {
+            return false;
+        }
+        if let Some(w) = work.get_mut(j * n + j) {
+            *w = d;
+        }
+        for i in j + 1..n {
+            let mut l = c.shape.get(i * n + j).copied().unwrap_or(f64::NAN);
+            for k in 0..j {
+                l -= get(work, i, k) * get(work, j, k) * get(work, k, k);
+            }
+            if let Some(w) = work.get_mut(i * n + j) {
+                *w = l / d;
+            }
+        }
+    }
+    let mut y = [0.0f64; MAX_STATES];
+    for i in 0..n {
+        let mut inv_ii = 0.0;
+        for r in 0..n {
+            let mut sum = if r == i { 1.0 } else { 0.0 };
+            for k in 0..r {
+                sum -= get(work, r, k) * y.get(k).copied().unwrap_or(0.0);
+            }
+            if let Some(slot) = y.get_mut(r) {
+                *slot = sum;
+            }
+            inv_ii += sum * sum / get(work, r, r);
+        }
+        let reach2 = c.beta * inv_ii;
+        let (Some(t), Some(lo), Some(hi)) =
+            (c.trim.get(i), c.validity_lo.get(i), c.validity_hi.get(i))
+        else {
+            return false;
+        };
+        let margin = 1e-9 * (1.0 + t.abs() + lo.abs() + hi.abs());
+        let beyond = |room: f64| room + margin < 0.0 || reach2 > (room + margin) * (room + margin);
+        if beyond(t - lo) || beyond(hi - t) {
+            return true;
+        }
+    }
+    false
+}
+
 fn swap_rows(m: &mut [f64; MAX_MATRIX], n: usize, r: usize, s: usize) {
     for j in 0..n {
         let (a, b) = (m.get(r * n + j).copied(), m.get(s * n + j).copied());

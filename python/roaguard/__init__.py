@@ -708,6 +708,12 @@ class Monitor:
 
     beta = _Native[float]("beta", "The certified level of ``p(x) = x'Nx``.")
 
+    leaves_box = _Native[bool](
+        "leaves_box",
+        "Whether the certified set provably reaches outside the validity box (a point of "
+        "``x'Nx <= beta`` lies outside it): there the claim is about the polynomial model only.",
+    )
+
     model_kind = _Native[str](
         "model_kind",
         "What the certificate is about: ``\"polynomial\"`` (a polynomial model) or "

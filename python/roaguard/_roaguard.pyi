@@ -93,6 +93,7 @@ class Monitor:
     fingerprint: int
     model_kind: str
     pinned: bool
+    leaves_box: bool
     def error_bound(self, f32: bool = False) -> float: ...
     def check(
         self, x: npt.NDArray[np.float64], f32: bool = False, allow_invalid: bool = False

@@ -157,6 +157,13 @@ impl PyMonitor {
         self.pinned
     }
 
+    /// Whether the certified set provably reaches outside the validity box
+    /// (`Monitor::leaves_box`).
+    #[getter]
+    fn leaves_box(&self) -> bool {
+        self.inner.leaves_box()
+    }
+
     /// The rounding-error bound on V of the double-precision evaluation (and of `f32`).
     #[pyo3(signature = (f32 = false))]
     fn error_bound(&self, f32: bool) -> f64 {

@@ -195,6 +195,8 @@ def test_command_line_certificate_is_read_by_python(tmp_path) -> None:
 
 def test_monitor_says_what_the_certificate_is_about(sp_cert) -> None:
     assert roaguard.Monitor(sp_cert, unverified=True).model_kind == "polynomial"
+    # The short period's certified set reaches below the box's alpha (-5 deg).
+    assert sp_cert.monitor().leaves_box
     exact = Path(__file__).resolve().parents[2] / "tests/fixtures/gtm-design-exact-deg2.cert"
     mon = roaguard.Monitor(str(exact), unverified=True)
     assert mon.model_kind == "exact-equations"

@@ -69,6 +69,7 @@ int main(int argc, char **argv) {
     EXPECT(c.verdict == ROAGUARD_INVALID && isnan(c.v_ratio));
     EXPECT(roaguard_monitor_dim(&mon) == 0);
     EXPECT(isnan(roaguard_monitor_gamma(&mon)));
+    EXPECT(roaguard_monitor_leaves_box(&mon) == -1);
 
     /* NULL pointers. */
     EXPECT(roaguard_monitor_load_unverified(NULL, buf, len, 0, 0) == ROAGUARD_E_NULL);
@@ -102,6 +103,7 @@ int main(int argc, char **argv) {
     size_t n = roaguard_monitor_dim(&mon);
     EXPECT(n >= 1 && n <= 8);
     EXPECT(roaguard_monitor_fingerprint(&mon) == fp);
+    EXPECT(roaguard_monitor_leaves_box(&mon) == 0 || roaguard_monitor_leaves_box(&mon) == 1);
     /* A failed reload keeps the loaded certificate. */
     EXPECT(roaguard_monitor_load_unverified(&mon, bad, len, 0, 0) == ROAGUARD_E_CRC_MISMATCH);
     EXPECT(roaguard_monitor_dim(&mon) == n);

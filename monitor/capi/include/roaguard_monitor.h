@@ -124,6 +124,11 @@ uint64_t roaguard_monitor_fingerprint(const roaguard_monitor_t *m);
 #define ROAGUARD_MODEL_POLYNOMIAL 0
 #define ROAGUARD_MODEL_EXACT_EQUATIONS 1
 int32_t roaguard_monitor_model_kind(const roaguard_monitor_t *m);
+/* 1 when the loaded certificate's set provably reaches outside its validity box (a point of
+   {x'Nx <= beta} lies outside it: there the claim is about the polynomial model only, and a
+   trajectory from a state called inside may leave the box), 0 when not shown to (`roaguard
+   verify` decides whether it is inside); -1 when not loaded. */
+int32_t roaguard_monitor_leaves_box(const roaguard_monitor_t *m);
 
 size_t roaguard_monitor_storage_bytes(void);
 size_t roaguard_guard_storage_bytes(void);

@@ -423,6 +423,17 @@ pub unsafe extern "C" fn roaguard_monitor_model_kind(m: *const RoaguardMonitor) 
     loaded(m).map_or(-1, |mon| mon.model_kind() as i32)
 }
 
+/// 1 when the loaded certificate's set provably reaches outside its validity box
+/// ([`Monitor::leaves_box`]: the claim there is about the polynomial model only), 0 when it
+/// is not shown to; -1 when `m` is not loaded.
+///
+/// # Safety
+/// As [`roaguard_monitor_check`].
+#[no_mangle]
+pub unsafe extern "C" fn roaguard_monitor_leaves_box(m: *const RoaguardMonitor) -> i32 {
+    loaded(m).map_or(-1, |mon| i32::from(mon.leaves_box()))
+}
+
 /// [`STORAGE_BYTES`], so C code can check its header against the library.
 #[no_mangle]
 pub extern "C" fn roaguard_monitor_storage_bytes() -> usize {
