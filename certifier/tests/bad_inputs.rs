@@ -59,6 +59,18 @@ fn expect(cmd: &mut Command, code: i32, says: &str) -> String {
     stderr
 }
 
+/// Runs `cmd`, which must succeed (else the test fails with its standard error and output).
+fn succeeds(cmd: &mut Command) -> Output {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{cmd:?}: {}{}",
+        String::from_utf8_lossy(&out.stderr),
+        String::from_utf8_lossy(&out.stdout)
+    );
+    out
+}
+
 #[test]
 fn trim_speeds_without_an_equilibrium_are_errors_not_panics() {
     for spec in [
@@ -267,36 +279,26 @@ fn check_refuses_rows_it_would_drop_or_shift() {
 fn an_edited_entry_of_a_set_is_refused_everywhere() {
     use roaguard_monitor::ScheduledSet;
     let dir = scratch("sets");
-    let out = roaguard()
-        .args([
-            "sweep",
-            "gtm-sp-cubic",
-            "--speeds",
-            "40,50",
-            "--degree",
-            "2",
-            "-q",
-            "--out-dir",
-        ])
-        .arg(&dir)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeeds(
+        roaguard()
+            .args([
+                "sweep",
+                "gtm-sp-cubic",
+                "--speeds",
+                "40,50",
+                "--degree",
+                "2",
+                "-q",
+                "--out-dir",
+            ])
+            .arg(&dir),
     );
     let set_path = dir.join("gtm-sp-cubic.set");
     let bytes = std::fs::read(&set_path).unwrap();
     let digest = roaguard_shared::certificate_digest(&bytes);
     let states = dir.join("states.csv");
     std::fs::write(&states, "40,0.05,0\n").unwrap();
-    let proved = roaguard().arg("verify").arg(&set_path).output().unwrap();
-    assert!(
-        proved.status.success(),
-        "{}",
-        String::from_utf8_lossy(&proved.stdout)
-    );
+    let proved = succeeds(roaguard().arg("verify").arg(&set_path));
     assert!(String::from_utf8_lossy(&proved.stdout).contains(&format!("{digest:016x}")));
     assert!(ScheduledSet::<4>::load_pinned(&bytes, digest).is_ok());
     type Entry = (Vec<(f64, f64)>, Vec<u8>);
@@ -371,44 +373,25 @@ fn side_constraints_are_in_the_fingerprint() {
         + "[[side]]\nname = \"x above -1.95\"\nexpr = \"x + 1.95\"\n";
     std::fs::write(&constrained, text).unwrap();
     let fingerprint = |file: &Path| {
-        let out = roaguard()
-            .args(["models", "--json"])
-            .arg(file)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let out = succeeds(roaguard().args(["models", "--json"]).arg(file));
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         v[0]["fingerprint"].as_str().unwrap().to_string()
     };
     assert_ne!(fingerprint(&free), fingerprint(&constrained));
     let cert = dir.join("free.cert");
-    let out = roaguard()
-        .args(["certify", "--degree", "2", "-q"])
-        .arg(&free)
-        .arg("--out")
-        .arg(&cert)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeeds(
+        roaguard()
+            .args(["certify", "--degree", "2", "-q"])
+            .arg(&free)
+            .arg("--out")
+            .arg(&cert),
     );
-    let ok = roaguard()
-        .arg("verify")
-        .arg(&cert)
-        .arg("--model")
-        .arg(&free)
-        .output()
-        .unwrap();
-    assert!(
-        ok.status.success(),
-        "{}",
-        String::from_utf8_lossy(&ok.stdout)
+    succeeds(
+        roaguard()
+            .arg("verify")
+            .arg(&cert)
+            .arg("--model")
+            .arg(&free),
     );
     let refused = roaguard()
         .arg("verify")
@@ -604,17 +587,7 @@ fn messages_name_the_flag_the_model_and_the_value() {
 fn codegen_writes_code_only_for_a_proved_file() {
     let dir = scratch("codegen");
     let good = fixture("gtm-sp-cubic-N1-deg4.cert");
-    let out = roaguard()
-        .arg("codegen")
-        .arg(&good)
-        .arg("-q")
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = succeeds(roaguard().arg("codegen").arg(&good).arg("-q"));
     let code = String::from_utf8_lossy(&out.stdout);
     assert!(
         code.contains(&format!("CERT_DIGEST: u64 = 0x{}", fixture_digest())),
