@@ -157,8 +157,13 @@ pub fn read_certificate(path: &Path) -> Result<Certificate, Error> {
 ///
 /// [`certificate_digest`]: roaguard_shared::certificate_digest
 pub fn read_certificate_file(path: &Path) -> Result<(Certificate, u64), Error> {
-    let bytes = read_certificate_bytes(path)?;
-    if let Some(v) = old_version(&bytes) {
+    decode_certificate_file(path, &read_certificate_bytes(path)?)
+}
+
+/// As [`read_certificate_file`], for the `bytes` already read from `path` (so that what is
+/// proved or loaded next is exactly what was read).
+pub fn decode_certificate_file(path: &Path, bytes: &[u8]) -> Result<(Certificate, u64), Error> {
+    if let Some(v) = old_version(bytes) {
         let why = match v {
             1 => "whose fingerprint does not cover its own trim and validity box",
             _ => "which does not record whether it is about a polynomial model or the exact equations",
@@ -169,8 +174,8 @@ pub fn read_certificate_file(path: &Path) -> Result<(Certificate, u64), Error> {
             path.display()
         )));
     }
-    let c = decode(&bytes).map_err(|e: CertError| format!("{}: {e}", path.display()))?;
-    Ok((c, roaguard_shared::certificate_digest(&bytes)))
+    let c = decode(bytes).map_err(|e: CertError| format!("{}: {e}", path.display()))?;
+    Ok((c, roaguard_shared::certificate_digest(bytes)))
 }
 
 /// V of a certificate as a polynomial in the certificate's scaled coordinates `z`.

@@ -185,7 +185,8 @@ fn prove_first(
         }
         return Ok(proof.verified());
     }
-    let cert = roaguard_certifier::certificate::read_certificate(path)?;
+    // The bytes that are loaded are the bytes that are proved (the file is read once).
+    let cert = roaguard_shared::decode(bytes).map_err(|e| format!("{file}: {e}"))?;
     let (r, _) = roaguard_certifier::set_proof::prove_certificate(&cert, model)?;
     if !r.verified {
         log::warn!("{file}: NOT VERIFIED; no verdicts (roaguard verify {file} says why)");

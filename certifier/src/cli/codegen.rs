@@ -2,7 +2,7 @@
 
 use super::common::check_outputs;
 use super::EXIT_REFUSED;
-use roaguard_certifier::certificate::{read_certificate_file, write_atomic};
+use roaguard_certifier::certificate::write_atomic;
 use roaguard_certifier::set_proof::prove_certificate;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -22,7 +22,9 @@ pub struct CodegenArgs {
 
 pub fn cmd_codegen(a: CodegenArgs) -> Result<ExitCode, String> {
     check_outputs(&[("--out", a.out.as_deref())])?;
-    let (cert, _) = read_certificate_file(&a.file)?;
+    // Read once: the bytes proved are the bytes whose digest the module pins.
+    let bytes = roaguard_certifier::certificate::read_certificate_bytes(&a.file)?;
+    let cert = roaguard_shared::decode(&bytes).map_err(|e| format!("{}: {e}", a.file.display()))?;
     let (proof, _) = prove_certificate(&cert, a.model.as_deref())?;
     if !proof.verified {
         log::error!(
@@ -32,7 +34,6 @@ pub fn cmd_codegen(a: CodegenArgs) -> Result<ExitCode, String> {
         );
         return Ok(ExitCode::from(EXIT_REFUSED));
     }
-    let bytes = roaguard_certifier::certificate::read_certificate_bytes(&a.file)?;
     let code = roaguard_monitor_codegen::rust_source(&bytes)
         .map_err(|e| format!("{}: {e}", a.file.display()))?;
     match &a.out {

@@ -198,13 +198,15 @@ pub fn cmd_sweep(a: SweepArgs) -> Result<ExitCode, String> {
         );
         return Ok(ExitCode::from(if a.shard.is_some() { 0 } else { 1 }));
     }
-    let certs: Vec<Vec<u8>> = points
+    // The set holds the certificates just proved (payloads are canonical, so this is each
+    // file's bytes), not the files read again.
+    let certs: Vec<Vec<u8>> = status
         .iter()
-        .map(|p| {
-            let f = files(*p, "cert");
-            roaguard_certifier::certificate::read_certificate_bytes(&f).map_err(String::from)
+        .filter_map(|st| match st {
+            PointStatus::Done(c) => Some(roaguard_certifier::certificate::to_bytes(c)),
+            _ => None,
         })
-        .collect::<Result<_, _>>()?;
+        .collect();
     let set_path = a.out_dir.join(format!("{}.set", a.model));
     let len = if grid.dims() == 1 {
         write_set(&set_path, &bands(&grid.speeds), &certs)?

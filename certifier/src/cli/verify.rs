@@ -4,7 +4,7 @@ use super::common::{load, model_spec};
 use super::EXIT_REFUSED;
 use clap::Args;
 use roaguard_certifier::certificate::{
-    certificate_v, old_version, read_certificate_bytes, read_certificate_file, upgrade_v1,
+    certificate_v, decode_certificate_file, old_version, read_certificate_bytes, upgrade_v1,
     upgrade_v2, write_atomic, write_certificate,
 };
 use roaguard_certifier::set_proof::{prove_certificate, prove_set};
@@ -31,7 +31,7 @@ pub fn cmd_verify(a: VerifyArgs) -> Result<ExitCode, String> {
     if bytes.starts_with(&roaguard_shared::set::SET_MAGIC) {
         return verify_set(&a, &bytes);
     }
-    let (cert, digest) = read_certificate_file(&a.file)?;
+    let (cert, digest) = decode_certificate_file(&a.file, &bytes)?;
     let (r, fingerprint) = prove_certificate(&cert, a.model.as_deref())?;
     // Where the claim holds: inside the validity box or beyond it (polynomial models; an
     // exact-equation certificate holds only inside its box by construction).
@@ -336,7 +336,7 @@ pub fn cmd_inspect(file: &Path) -> Result<ExitCode, String> {
     if bytes.starts_with(&roaguard_shared::set::SET_MAGIC) {
         return inspect_set(file, &bytes);
     }
-    let (c, digest) = read_certificate_file(file)?;
+    let (c, digest) = decode_certificate_file(file, &bytes)?;
     outln!(
         "certificate {} ({}, digest {digest:016x})",
         file.display(),
