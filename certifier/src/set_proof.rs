@@ -85,26 +85,26 @@ impl SetProof {
     }
 }
 
-/// The scheduling values a built-in model name carries: the trim speed of `NAME@SPEED`
-/// first, then each `k=v` of `[k=v,...]`, in order (empty for a name with neither).
-fn scheduling_point(name: &str) -> Vec<f64> {
+/// The scheduling values a built-in model name carries, one per variable of a cell of
+/// `dims` variables (`None` where the name does not say): the trim speed of `NAME@SPEED`
+/// is the first variable, a parameter value `[k=v]` the second; in a set of one variable
+/// whose names carry no speed (a robust set, scheduled on the parameter) the parameter is
+/// the first.
+fn scheduling_point(name: &str, dims: usize) -> Vec<Option<f64>> {
     let (head, fixed) = match name.split_once('[') {
         Some((h, rest)) => (h, rest.strip_suffix(']')),
         None => (name, None),
     };
-    let mut point = Vec::new();
-    if let Some(v) = head.split_once('@').and_then(|(_, s)| s.parse().ok()) {
-        point.push(v);
+    let speed: Option<f64> = head.split_once('@').and_then(|(_, s)| s.parse().ok());
+    let param: Option<f64> = fixed
+        .and_then(|b| b.split(',').next())
+        .and_then(|item| item.split_once('='))
+        .and_then(|(_, v)| v.trim().parse().ok());
+    match (dims, speed) {
+        (1, None) => vec![param],
+        (1, Some(_)) => vec![speed],
+        _ => vec![speed, param],
     }
-    for item in fixed.into_iter().flat_map(|b| b.split(',')) {
-        if let Some(v) = item
-            .split_once('=')
-            .and_then(|(_, v)| v.trim().parse().ok())
-        {
-            point.push(v);
-        }
-    }
-    point
 }
 
 /// Proves every entry of the set file `bytes` against the built-in model it names, and
@@ -127,11 +127,12 @@ pub fn prove_set(bytes: &[u8], mut progress: impl FnMut(&EntryProof)) -> Result<
             Err(err) => proof.refused = Some(format!("the certificate does not load: {err}")),
             Ok(cert) => {
                 proof.model = cert.model_name.to_string();
-                let point = scheduling_point(&proof.model);
+                let point = scheduling_point(&proof.model, cell.len());
                 let outside = point
                     .iter()
                     .zip(&cell)
-                    .find(|(v, (lo, hi))| !(*lo <= **v && **v < *hi));
+                    .filter_map(|(v, c)| v.map(|v| (v, c)))
+                    .find(|(v, (lo, hi))| !(*lo <= *v && *v < *hi));
                 if let Some((v, (lo, hi))) = outside {
                     proof.refused = Some(format!(
                         "its model '{}' is at {v}, outside the entry's cell [{lo}, {hi})",
@@ -160,9 +161,21 @@ mod tests {
 
     #[test]
     fn scheduling_points_from_names() {
-        assert_eq!(scheduling_point("gtm-sp-cubic@40"), vec![40.0]);
-        assert_eq!(scheduling_point("gtm-sp-cubic@45[fpa=3]"), vec![45.0, 3.0]);
-        assert_eq!(scheduling_point("rcam-sp-xcg[xcg=0.25]"), vec![0.25]);
-        assert!(scheduling_point("gtm-sp-cubic").is_empty());
+        assert_eq!(scheduling_point("gtm-sp-cubic@40", 1), vec![Some(40.0)]);
+        assert_eq!(scheduling_point("gtm-sp-cubic", 1), vec![None]);
+        assert_eq!(
+            scheduling_point("gtm-sp-cubic@45[fpa=3]", 2),
+            vec![Some(45.0), Some(3.0)]
+        );
+        // The nominal speed of a two-variable sweep: the parameter is still the second.
+        assert_eq!(
+            scheduling_point("rcam-sp-xcg[xcg=0.15]", 2),
+            vec![None, Some(0.15)]
+        );
+        // A robust set is scheduled on the parameter alone.
+        assert_eq!(
+            scheduling_point("rcam-sp-xcg[xcg=0.25]", 1),
+            vec![Some(0.25)]
+        );
     }
 }

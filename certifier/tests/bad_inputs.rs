@@ -608,3 +608,34 @@ fn codegen_writes_code_only_for_a_proved_file() {
     assert!(!rs.exists());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A two-variable set proves, including the entries at the nominal trim speed, whose model
+/// names carry only the second variable (`gtm-sp-cubic[fpa=2]`).
+#[test]
+fn a_two_variable_set_verifies_at_every_point() {
+    let dir = scratch("envelope");
+    succeeds(
+        roaguard()
+            .args([
+                "sweep",
+                "gtm-sp-cubic",
+                "--speeds",
+                "40,45",
+                "--second",
+                "fpa=0,2",
+            ])
+            .args(["--degree", "2", "-q", "--out-dir"])
+            .arg(&dir),
+    );
+    let out = succeeds(roaguard().arg("verify").arg(dir.join("gtm-sp-cubic.set")));
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        said.contains("model gtm-sp-cubic[fpa=2], VERIFIED"),
+        "{said}"
+    );
+    assert!(
+        said.contains("certificate set of 4 entries, VERIFIED"),
+        "{said}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
