@@ -71,6 +71,25 @@ fn succeeds(cmd: &mut Command) -> Output {
     out
 }
 
+/// The certificate file of `c`.
+fn file_bytes(c: &roaguard_shared::Certificate) -> Vec<u8> {
+    let mut buf = vec![0u8; 1 << 16];
+    let len = roaguard_shared::encode(c, &mut buf).unwrap();
+    buf.truncate(len);
+    buf
+}
+
+/// `roaguard sweep gtm-sp-cubic` at degree 2 into `dir`, with the grid flags `grid`.
+fn sweep_sp(dir: &Path, grid: &[&str]) {
+    succeeds(
+        roaguard()
+            .args(["sweep", "gtm-sp-cubic", "--degree", "2", "-q"])
+            .args(grid)
+            .arg("--out-dir")
+            .arg(dir),
+    );
+}
+
 #[test]
 fn trim_speeds_without_an_equilibrium_are_errors_not_panics() {
     for spec in [
@@ -172,10 +191,8 @@ fn model_names_are_names_and_devices_are_not_read() {
     let bytes = std::fs::read(fixture("gtm-sp-cubic-N1-deg4.cert")).unwrap();
     let mut c = roaguard_shared::decode(&bytes).unwrap();
     c.model_name = heapless::String::try_from("/dev/zero").unwrap();
-    let mut buf = vec![0u8; 1 << 16];
-    let len = roaguard_shared::encode(&c, &mut buf).unwrap();
     let named = dir.join("named.cert");
-    std::fs::write(&named, &buf[..len]).unwrap();
+    std::fs::write(&named, file_bytes(&c)).unwrap();
     expect(roaguard().arg("verify").arg(&named), 2, "pass --model FILE");
     // Devices and folders are refused as inputs.
     for input in ["/dev/zero", "/tmp"] {
@@ -279,20 +296,7 @@ fn check_refuses_rows_it_would_drop_or_shift() {
 fn an_edited_entry_of_a_set_is_refused_everywhere() {
     use roaguard_monitor::ScheduledSet;
     let dir = scratch("sets");
-    succeeds(
-        roaguard()
-            .args([
-                "sweep",
-                "gtm-sp-cubic",
-                "--speeds",
-                "40,50",
-                "--degree",
-                "2",
-                "-q",
-                "--out-dir",
-            ])
-            .arg(&dir),
-    );
+    sweep_sp(&dir, &["--speeds", "40,50"]);
     let set_path = dir.join("gtm-sp-cubic.set");
     let bytes = std::fs::read(&set_path).unwrap();
     let digest = roaguard_shared::certificate_digest(&bytes);
@@ -324,13 +328,12 @@ fn an_edited_entry_of_a_set_is_refused_everywhere() {
     for (what, edit) in edits {
         let mut c = roaguard_shared::decode(&entries[0].1).unwrap();
         edit(&mut c);
-        let mut buf = vec![0u8; 1 << 16];
-        let len = roaguard_shared::encode(&c, &mut buf).unwrap();
+        let edited_entry = file_bytes(&c);
         let cells: Vec<roaguard_shared::set::CellEntry> = entries
             .iter()
             .enumerate()
             .map(|(k, (cell, cert))| {
-                let cert: &[u8] = if k == 0 { &buf[..len] } else { cert };
+                let cert: &[u8] = if k == 0 { &edited_entry } else { cert };
                 (cell.as_slice(), cert)
             })
             .collect();
@@ -489,10 +492,8 @@ fn refusals_exit_1_for_every_kind_of_certificate() {
         let mut c =
             roaguard_shared::decode(&std::fs::read(fixture(fixture_name)).unwrap()).unwrap();
         edit(&mut c);
-        let mut buf = vec![0u8; 1 << 16];
-        let len = roaguard_shared::encode(&c, &mut buf).unwrap();
         let edited = dir.join(fixture_name);
-        std::fs::write(&edited, &buf[..len]).unwrap();
+        std::fs::write(&edited, file_bytes(&c)).unwrap();
         let out = run_within(
             roaguard().arg("verify").arg(&edited),
             Duration::from_secs(120),
@@ -595,10 +596,8 @@ fn codegen_writes_code_only_for_a_proved_file() {
     );
     let mut c = roaguard_shared::decode(&std::fs::read(&good).unwrap()).unwrap();
     c.gamma *= 10.0;
-    let mut buf = vec![0u8; 1 << 16];
-    let len = roaguard_shared::encode(&c, &mut buf).unwrap();
     let edited = dir.join("edited.cert");
-    std::fs::write(&edited, &buf[..len]).unwrap();
+    std::fs::write(&edited, file_bytes(&c)).unwrap();
     let rs = dir.join("v.rs");
     expect(
         roaguard().arg("codegen").arg(&edited).arg("--out").arg(&rs),
@@ -614,19 +613,7 @@ fn codegen_writes_code_only_for_a_proved_file() {
 #[test]
 fn a_two_variable_set_verifies_at_every_point() {
     let dir = scratch("envelope");
-    succeeds(
-        roaguard()
-            .args([
-                "sweep",
-                "gtm-sp-cubic",
-                "--speeds",
-                "40,45",
-                "--second",
-                "fpa=0,2",
-            ])
-            .args(["--degree", "2", "-q", "--out-dir"])
-            .arg(&dir),
-    );
+    sweep_sp(&dir, &["--speeds", "40,45", "--second", "fpa=0,2"]);
     let out = succeeds(roaguard().arg("verify").arg(dir.join("gtm-sp-cubic.set")));
     let said = String::from_utf8_lossy(&out.stdout);
     assert!(

@@ -37,22 +37,13 @@ pub fn resolve_shape(
     Ok(ShapeSpec::resolve_or_default(spec, m)?)
 }
 
-/// The model to check a certificate against (see
-/// [`roaguard_certifier::set_proof::model_spec`]).
-pub fn model_spec(
-    cert: &roaguard_shared::Certificate,
-    given: Option<&str>,
-) -> Result<String, String> {
-    Ok(roaguard_certifier::set_proof::model_spec(cert, given)?)
-}
-
 /// The model a certificate names, or the one given with `--model`; an error when the
 /// certificate is not bound to it.
 pub fn certificate_model(
     cert: &roaguard_shared::Certificate,
     given: Option<&str>,
 ) -> Result<PolyModel, String> {
-    let spec = model_spec(cert, given)?;
+    let spec = roaguard_certifier::set_proof::model_spec(cert, given)?;
     let model = load(&spec)?;
     let why = binding_mismatches(cert, &model);
     if !why.is_empty() {

@@ -1,13 +1,13 @@
 //! `roaguard verify`, `inspect` and `upgrade`.
 
-use super::common::{load, model_spec};
+use super::common::load;
 use super::EXIT_REFUSED;
 use clap::Args;
 use roaguard_certifier::certificate::{
     certificate_v, decode_certificate_file, old_version, read_certificate_bytes, upgrade_v1,
     upgrade_v2, write_atomic, write_certificate,
 };
-use roaguard_certifier::set_proof::{prove_certificate, prove_set};
+use roaguard_certifier::set_proof::{model_spec, prove_certificate, prove_set};
 use roaguard_certifier::verify::verify;
 use roaguard_shared::ModelKind;
 use std::path::{Path, PathBuf};
